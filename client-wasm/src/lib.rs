@@ -1,0 +1,1 @@
+//! The participant's game (filled by the client issue).

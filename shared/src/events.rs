@@ -1,0 +1,174 @@
+//! The event log of `api.md`: what a session sends, one JSON object per event.
+
+use serde::{Deserialize, Serialize};
+
+use crate::learner::{ChosenBy, Choice, HumanReward, TestOutcome};
+use crate::world::{Action, Object};
+
+/// One logged event: what happened, after how many actions, and when on the
+/// client's clock.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// The number of actions taken in this session before this event.
+    pub step: u32,
+    /// Client milliseconds since the session began.
+    pub t_ms: u64,
+    #[serde(flatten)]
+    pub kind: EventKind,
+}
+
+/// The event types; `type` in JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum EventKind {
+    /// The participant pressed Start: training begins.
+    Start,
+    /// The agent acted.
+    Action {
+        action: Action,
+        a_star: u32,
+        chosen_by: ChosenBy,
+    },
+    /// A human feedback message, optionally about an object.
+    Reward {
+        value: HumanReward,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        object: Option<Object>,
+    },
+    /// A guidance message (whether the agent saw it is derived by replay).
+    Guidance { object: Object },
+    /// The agent gazed at an object.
+    Gaze { object: Object, ms: u32 },
+    /// "Sophie is Ready!": training ends, test mode begins.
+    Ready,
+    /// Test mode ended.
+    TestEnd {
+        outcome: TestOutcome,
+        steps: u32,
+        score: u32,
+    },
+    /// Optional claims a client may send; replay checks them.
+    Goal,
+    Disaster,
+    TrialStart,
+}
+
+impl EventKind {
+    /// The `type` name of the event, as in JSON.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Start => "start",
+            EventKind::Action { .. } => "action",
+            EventKind::Reward { .. } => "reward",
+            EventKind::Guidance { .. } => "guidance",
+            EventKind::Gaze { .. } => "gaze",
+            EventKind::Ready => "ready",
+            EventKind::TestEnd { .. } => "test_end",
+            EventKind::Goal => "goal",
+            EventKind::Disaster => "disaster",
+            EventKind::TrialStart => "trial_start",
+        }
+    }
+
+    /// The event of an agent's choice.
+    pub fn action(choice: Choice) -> EventKind {
+        EventKind::Action {
+            action: choice.action,
+            a_star: choice.a_star,
+            chosen_by: choice.chosen_by,
+        }
+    }
+}
+
+/// An event that is not of the log's format.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("event {index}: {message}")]
+pub struct MalformedEvent {
+    /// Position of the event in its batch.
+    pub index: usize,
+    pub message: String,
+}
+
+/// Parses a batch event by event, so that the first bad one can be named.
+pub fn parse_events(values: &[serde_json::Value]) -> Result<Vec<Event>, MalformedEvent> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(index, value)| {
+            Event::deserialize(value).map_err(|e| MalformedEvent {
+                index,
+                message: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+impl Event {
+    pub fn new(step: u32, t_ms: u64, kind: EventKind) -> Self {
+        Self { step, t_ms, kind }
+    }
+
+    /// The choice an `action` event records.
+    pub fn choice(&self) -> Option<Choice> {
+        match self.kind {
+            EventKind::Action {
+                action,
+                a_star,
+                chosen_by,
+            } => Some(Choice {
+                action,
+                a_star,
+                chosen_by,
+            }),
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn events_have_the_api_shape() {
+        let event = Event::new(
+            3,
+            1200,
+            EventKind::Action {
+                action: Action::PickUp(Object::Tray),
+                a_star: 2,
+                chosen_by: ChosenBy::Default,
+            },
+        );
+        assert_eq!(
+            serde_json::to_value(&event).unwrap(),
+            json!({"type": "action", "step": 3, "t_ms": 1200, "action": "pick_up:tray", "a_star": 2, "chosen_by": "default"})
+        );
+        let reward: Event =
+            serde_json::from_value(json!({"type": "reward", "step": 1, "t_ms": 5, "value": 1})).unwrap();
+        assert_eq!(
+            reward.kind,
+            EventKind::Reward {
+                value: HumanReward::try_from(1.0).unwrap(),
+                object: None
+            }
+        );
+    }
+
+    #[test]
+    fn the_first_bad_event_of_a_batch_is_named() {
+        let batch = [
+            json!({"type": "start", "step": 0, "t_ms": 0}),
+            json!({"type": "reward", "step": 0, "t_ms": 1, "value": 2.0}),
+            json!({"type": "dance", "step": 0, "t_ms": 2}),
+        ];
+        let err = parse_events(&batch).unwrap_err();
+        assert_eq!(err.index, 1);
+        assert!(err.message.contains("[-1, 1]"), "{}", err.message);
+        let err = parse_events(&batch[2..]).unwrap_err();
+        assert!(err.message.contains("dance"), "{}", err.message);
+        let bad_object = [json!({"type": "guidance", "step": 0, "t_ms": 2, "object": "cake"})];
+        assert!(parse_events(&bad_object).is_err());
+    }
+}

@@ -1,0 +1,572 @@
+//! The four learners of `kitchen-spec.md` section 2, as one [`Agent`] whose
+//! [`Condition`] changes the pre-action phase and the choice.
+//!
+//! The agent has no clock. Whoever drives it (the browser, the server's
+//! replay, the simulator) calls, in each cycle:
+//! [`Agent::begin_phase`] ("phase began"), any number of
+//! [`Agent::reward_arrived`] and [`Agent::guidance_arrived`], then
+//! [`Agent::choose_now`] ("choose now") and [`Agent::execute`]. Given the
+//! seed and that sequence of calls, the session is the same everywhere.
+
+use std::fmt;
+use std::str::FromStr;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::config::KitchenConfig;
+use crate::world::{Action, ActionId, IllegalAction, Object, Outcome, ParseError, StateId, Step, World};
+
+/// The study's conditions, one learner each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// Alg. 1: feedback only.
+    Baseline,
+    /// Alg. 2: waits for guidance before acting.
+    Guidance,
+    /// Alg. 4: shows by gaze what it considers, then as guidance.
+    GazeGuide,
+    /// Alg. 5: undoes an action that drew strong negative feedback.
+    Undo,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 4] = [
+        Condition::Baseline,
+        Condition::Guidance,
+        Condition::GazeGuide,
+        Condition::Undo,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::Baseline => "baseline",
+            Condition::Guidance => "guidance",
+            Condition::GazeGuide => "gaze-guide",
+            Condition::Undo => "undo",
+        }
+    }
+
+    /// Whether the participant can guide the agent's attention.
+    pub fn has_guidance(self) -> bool {
+        matches!(self, Condition::Guidance | Condition::GazeGuide)
+    }
+}
+
+impl fmt::Display for Condition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Condition {
+    type Err = ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Condition::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| ParseError {
+                what: "condition",
+                got: s.to_owned(),
+                expected: "baseline, guidance, gaze-guide, undo",
+            })
+    }
+}
+
+/// A human feedback value, in [-1, 1] by construction.
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Serialize, Deserialize)]
+#[serde(try_from = "f64", into = "f64")]
+pub struct HumanReward(f64);
+
+/// A feedback value outside [-1, 1] (or not a number).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("a reward must be a number in [-1, 1], got {0}")]
+pub struct RewardOutOfRange(pub f64);
+
+impl HumanReward {
+    pub fn value(self) -> f64 {
+        self.0
+    }
+}
+
+impl TryFrom<f64> for HumanReward {
+    type Error = RewardOutOfRange;
+    fn try_from(value: f64) -> Result<Self, Self::Error> {
+        if (-1.0..=1.0).contains(&value) {
+            Ok(HumanReward(value))
+        } else {
+            Err(RewardOutOfRange(value))
+        }
+    }
+}
+
+impl From<HumanReward> for f64 {
+    fn from(reward: HumanReward) -> f64 {
+        reward.0
+    }
+}
+
+/// Why an action was chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChosenBy {
+    Default,
+    Guidance,
+    Undo,
+    Greedy,
+}
+
+/// What the agent does before it acts.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PreActionPhase {
+    /// Baseline and undo: nothing but the reward window.
+    None,
+    /// Guidance: wait for a guidance message.
+    AwaitGuidance,
+    /// Gaze-guide: gaze at each of these objects in turn (the objects of
+    /// attention of the actions in A*), then wait as guidance does.
+    Gaze(Vec<Object>),
+}
+
+/// A decision of the agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Choice {
+    pub action: Action,
+    /// |A*| in the state it was chosen in.
+    pub a_star: u32,
+    pub chosen_by: ChosenBy,
+}
+
+/// How a test run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TestOutcome {
+    Goal,
+    Disaster,
+    Truncated,
+}
+
+/// The result of test mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TestResult {
+    pub outcome: TestOutcome,
+    pub steps: u32,
+}
+
+/// The score of a test: 0 unless the goal is reached, otherwise
+/// `max(0, round(100 * L / steps - training_minutes))`.
+pub fn score(shortest: u32, result: TestResult, training_minutes: u64) -> u32 {
+    if result.outcome != TestOutcome::Goal || result.steps == 0 {
+        return 0;
+    }
+    let raw = 100.0 * f64::from(shortest) / f64::from(result.steps) - training_minutes as f64;
+    raw.round().max(0.0) as u32
+}
+
+/// Where the agent is in its session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Training,
+    Testing { steps: u32 },
+    Tested(TestResult),
+}
+
+/// A finished action waiting for its Q update at the next choice.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    from: StateId,
+    action: ActionId,
+    next: StateId,
+    reward: f64,
+    terminal: bool,
+    was_undo: bool,
+}
+
+/// One learner: a tabular Q-learner whose condition sets its pre-action
+/// phase and its choice.
+#[derive(Debug, Clone)]
+pub struct Agent<'w> {
+    world: &'w World,
+    condition: Condition,
+    config: KitchenConfig,
+    q: Vec<f64>,
+    rng: ChaCha8Rng,
+    /// The state the next action is chosen in (s0 right after a terminal step).
+    state: StateId,
+    mode: Mode,
+    pending: Option<Pending>,
+    /// Sum of the human rewards of the current cycle, unclamped.
+    human_sum: f64,
+    /// The last seen guidance since the last action.
+    guidance: Option<Object>,
+    /// What the undo learner would undo: the last action of this trial, unless
+    /// it was itself an undo; set at the Q update together with `last_h`.
+    undo_offer: Option<Action>,
+    last_h: f64,
+}
+
+impl<'w> Agent<'w> {
+    pub fn new(world: &'w World, condition: Condition, seed: u64) -> Self {
+        Self {
+            world,
+            condition,
+            config: *world.config(),
+            q: vec![0.0; world.state_count() * world.action_count()],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            state: world.initial(),
+            mode: Mode::Training,
+            pending: None,
+            human_sum: 0.0,
+            guidance: None,
+            undo_offer: None,
+            last_h: 0.0,
+        }
+    }
+
+    pub fn world(&self) -> &'w World {
+        self.world
+    }
+
+    pub fn condition(&self) -> Condition {
+        self.condition
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The state the next action will be chosen in.
+    pub fn state(&self) -> StateId {
+        self.state
+    }
+
+    pub fn q(&self, state: StateId, action: ActionId) -> f64 {
+        self.q[state.index() * self.world.action_count() + action.index()]
+    }
+
+    fn q_mut(&mut self, state: StateId, action: ActionId) -> &mut f64 {
+        &mut self.q[state.index() * self.world.action_count() + action.index()]
+    }
+
+    fn max_q(&self, state: StateId) -> f64 {
+        self.world
+            .edges(state)
+            .iter()
+            .map(|e| self.q(state, e.action))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// A* = { a : Q(s,a) >= max Q(s,.) - beta }, as indices into the state's edges.
+    fn a_star(&self, state: StateId, out: &mut Vec<usize>) {
+        out.clear();
+        let threshold = self.max_q(state) - self.config.beta;
+        out.extend(
+            self.world
+                .edges(state)
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| self.q(state, e.action) >= threshold)
+                .map(|(i, _)| i),
+        );
+    }
+
+    /// The actions of A* in the current state.
+    pub fn a_star_actions(&self) -> Vec<Action> {
+        let mut idx = Vec::new();
+        self.a_star(self.state, &mut idx);
+        let edges = self.world.edges(self.state);
+        idx.iter().map(|&i| self.world.action(edges[i].action)).collect()
+    }
+
+    /// "Phase began": what the agent does before its next choice.
+    pub fn begin_phase(&self) -> PreActionPhase {
+        match self.condition {
+            Condition::Baseline | Condition::Undo => PreActionPhase::None,
+            Condition::Guidance => PreActionPhase::AwaitGuidance,
+            Condition::GazeGuide => {
+                let mut objects = Vec::new();
+                for action in self.a_star_actions() {
+                    if let Some(o) = action.attention()
+                        && !objects.contains(&o)
+                    {
+                        objects.push(o);
+                    }
+                }
+                PreActionPhase::Gaze(objects)
+            }
+        }
+    }
+
+    /// "Reward arrived": belongs to the last action's cycle. Returns whether
+    /// it will be learned from (not before the first action, not in test mode).
+    pub fn reward_arrived(&mut self, reward: HumanReward) -> bool {
+        if self.mode != Mode::Training || self.pending.is_none() {
+            return false;
+        }
+        self.human_sum += reward.value();
+        true
+    }
+
+    /// "Guidance arrived": returns whether the agent saw it (the object is at
+    /// its place or in its hands). An unseen message changes nothing.
+    pub fn guidance_arrived(&mut self, object: Object) -> bool {
+        let seen = self.mode == Mode::Training
+            && self.condition.has_guidance()
+            && self.world.variant().has(object)
+            && self.world.state(self.state).sees(object);
+        if seen {
+            self.guidance = Some(object);
+        }
+        seen
+    }
+
+    /// Applies the pending Q update with the cycle's human rewards:
+    /// r = r_env + clamp(H, -1, 1); target r (terminal) or r + gamma max Q(s').
+    fn learn(&mut self) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let h = self.human_sum.clamp(-1.0, 1.0);
+        self.human_sum = 0.0;
+        let r = p.reward + h;
+        let target = if p.terminal {
+            r
+        } else {
+            r + self.config.gamma * self.max_q(p.next)
+        };
+        let alpha = self.config.alpha;
+        let q = self.q_mut(p.from, p.action);
+        *q += alpha * (target - *q);
+        self.last_h = h;
+        // Nothing is undone across a reset, and an undo is never undone.
+        self.undo_offer = if p.terminal || p.was_undo {
+            None
+        } else {
+            self.world.action(p.action).undo()
+        };
+    }
+
+    fn pick(&mut self, n: usize) -> usize {
+        self.rng.random_range(0..n as u32) as usize
+    }
+
+    /// "Choose now": learns from the last cycle, then chooses the next action.
+    /// Returns `None` once the test is over.
+    pub fn choose_now(&mut self) -> Option<Choice> {
+        let state = self.state;
+        let edges = self.world.edges(state);
+        if edges.is_empty() {
+            return None;
+        }
+        let mut a_star = Vec::with_capacity(edges.len());
+        match self.mode {
+            Mode::Tested(_) => None,
+            Mode::Testing { .. } => {
+                self.a_star(state, &mut a_star);
+                let best = self.max_q(state);
+                let ties: Vec<usize> = (0..edges.len())
+                    .filter(|&i| self.q(state, edges[i].action) == best)
+                    .collect();
+                let i = ties[self.pick(ties.len())];
+                Some(Choice {
+                    action: self.world.action(edges[i].action),
+                    a_star: a_star.len() as u32,
+                    chosen_by: ChosenBy::Greedy,
+                })
+            }
+            Mode::Training => {
+                self.learn();
+                self.a_star(state, &mut a_star);
+                let a_star_size = a_star.len() as u32;
+                let guidance = self.guidance.take();
+                if self.condition == Condition::Undo
+                    && self.last_h < self.config.undo_threshold
+                    && let Some(undo) = self.undo_offer
+                    && self.world.available(state).any(|a| a == undo)
+                {
+                    return Some(Choice {
+                        action: undo,
+                        a_star: a_star_size,
+                        chosen_by: ChosenBy::Undo,
+                    });
+                }
+                if let Some(g) = guidance {
+                    let involving: Vec<usize> = (0..edges.len())
+                        .filter(|&i| self.world.action(edges[i].action).involves(g))
+                        .collect();
+                    if !involving.is_empty() {
+                        let i = involving[self.pick(involving.len())];
+                        return Some(Choice {
+                            action: self.world.action(edges[i].action),
+                            a_star: a_star_size,
+                            chosen_by: ChosenBy::Guidance,
+                        });
+                    }
+                }
+                let i = a_star[self.pick(a_star.len())];
+                Some(Choice {
+                    action: self.world.action(edges[i].action),
+                    a_star: a_star_size,
+                    chosen_by: ChosenBy::Default,
+                })
+            }
+        }
+    }
+
+    /// Carries out a chosen action. After a terminal step the agent's next
+    /// choice is made in s0 (the trial resets); the returned observation is
+    /// the terminal state itself, for the display.
+    pub fn execute(&mut self, choice: Choice) -> Result<Step, IllegalAction> {
+        let illegal = || IllegalAction {
+            action: choice.action.to_string(),
+            state: self.world.state(self.state).describe(self.world.variant()),
+        };
+        if matches!(self.mode, Mode::Tested(_)) {
+            return Err(illegal());
+        }
+        let id = self.world.action_id(choice.action).ok_or_else(illegal)?;
+        let edge = *self.world.edge(self.state, id).ok_or_else(illegal)?;
+        let terminated = edge.outcome != Outcome::Continue;
+        let mut truncated = false;
+        match self.mode {
+            Mode::Training => {
+                self.pending = Some(Pending {
+                    from: self.state,
+                    action: id,
+                    next: edge.next,
+                    reward: edge.reward,
+                    terminal: terminated,
+                    was_undo: choice.chosen_by == ChosenBy::Undo,
+                });
+                self.guidance = None;
+            }
+            Mode::Testing { steps } => {
+                let steps = steps + 1;
+                self.mode = Mode::Testing { steps };
+                let outcome = match edge.outcome {
+                    Outcome::Goal => Some(TestOutcome::Goal),
+                    Outcome::Disaster => Some(TestOutcome::Disaster),
+                    Outcome::Continue if steps >= self.config.test_step_limit => {
+                        truncated = true;
+                        Some(TestOutcome::Truncated)
+                    }
+                    Outcome::Continue => None,
+                };
+                if let Some(outcome) = outcome {
+                    self.mode = Mode::Tested(TestResult { outcome, steps });
+                }
+            }
+            Mode::Tested(_) => unreachable!("refused above"),
+        }
+        self.state = if terminated {
+            self.world.initial()
+        } else {
+            edge.next
+        };
+        Ok(Step {
+            observation: self.world.state(edge.next),
+            reward: edge.reward,
+            terminated,
+            truncated,
+            outcome: edge.outcome,
+        })
+    }
+
+    /// "Sophie is Ready!": learns from the last cycle, then test mode begins
+    /// from s0 with learning and human input stopped.
+    pub fn start_test(&mut self) {
+        if self.mode == Mode::Training {
+            self.learn();
+            self.guidance = None;
+            self.state = self.world.initial();
+            self.mode = Mode::Testing { steps: 0 };
+        }
+    }
+
+    /// Runs test mode to its end (on this agent; clone it to keep training).
+    pub fn run_test(&mut self) -> TestResult {
+        self.start_test();
+        loop {
+            if let Mode::Tested(result) = self.mode {
+                return result;
+            }
+            let choice = self
+                .choose_now()
+                .expect("a test in progress is never in a terminal state");
+            self.execute(choice)
+                .expect("the agent only chooses available actions");
+        }
+    }
+
+    /// A test run on the current Q-table that changes nothing of the agent:
+    /// greedy from s0, exact ties broken by `rng`. The simulator checks
+    /// progress with it after every trial.
+    pub fn check_test(&self, rng: &mut impl Rng) -> TestResult {
+        let mut state = self.world.initial();
+        let limit = self.config.test_step_limit;
+        let mut ties: Vec<&crate::world::Edge> = Vec::with_capacity(8);
+        for steps in 1..=limit {
+            let edges = self.world.edges(state);
+            let best = self.max_q(state);
+            ties.clear();
+            ties.extend(edges.iter().filter(|e| self.q(state, e.action) == best));
+            let edge = ties[rng.random_range(0..ties.len() as u32) as usize];
+            match edge.outcome {
+                Outcome::Goal => return TestResult { outcome: TestOutcome::Goal, steps },
+                Outcome::Disaster => return TestResult { outcome: TestOutcome::Disaster, steps },
+                Outcome::Continue => state = edge.next,
+            }
+        }
+        TestResult { outcome: TestOutcome::Truncated, steps: limit }
+    }
+
+    /// Overwrites one Q value (for tests and hand-worked examples).
+    pub fn set_q(&mut self, state: StateId, action: ActionId, value: f64) {
+        *self.q_mut(state, action) = value;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reward_above_one_is_rejected() {
+        assert!(HumanReward::try_from(1.01).is_err());
+        assert!(HumanReward::try_from(f64::NAN).is_err());
+        assert!(HumanReward::try_from(-1.0).is_ok());
+    }
+
+    #[test]
+    fn a_reward_parses_only_inside_its_range() {
+        assert!(serde_json::from_str::<HumanReward>("0.5").is_ok());
+        assert!(serde_json::from_str::<HumanReward>("-1.5").is_err());
+    }
+
+    #[test]
+    fn conditions_use_the_api_names() {
+        for c in Condition::ALL {
+            assert_eq!(c.name().parse::<Condition>(), Ok(c));
+            assert_eq!(serde_json::to_string(&c).unwrap(), format!("\"{}\"", c.name()));
+        }
+    }
+
+    #[test]
+    fn the_score_rewards_short_tests_and_short_training() {
+        let goal = |steps| TestResult {
+            outcome: TestOutcome::Goal,
+            steps,
+        };
+        assert_eq!(score(16, goal(16), 0), 100);
+        assert_eq!(score(16, goal(16), 7), 93);
+        assert_eq!(score(16, goal(32), 0), 50);
+        assert_eq!(score(16, goal(16), 200), 0);
+        let lost = TestResult {
+            outcome: TestOutcome::Disaster,
+            steps: 3,
+        };
+        assert_eq!(score(16, lost, 0), 0);
+    }
+}

@@ -1,0 +1,40 @@
+//! Sophie's Kitchen: the world, the learners, the event log, the measures
+//! and the statistics of the study (`kitchen-spec.md`).
+//!
+//! Pure logic: no I/O, no clock, no global randomness. The same code runs in
+//! the participant's browser (WASM), in the server's replay and in the
+//! simulator, and gives the same session for the same seed and inputs.
+//!
+//! ```
+//! use shared::{simulate, Condition, Variant, World};
+//!
+//! let world = World::get(Variant::Online);
+//! assert_eq!(world.shortest_solution(), 16);
+//! let plan = simulate::Plan {
+//!     condition: Condition::Guidance,
+//!     teacher: simulate::Teacher::Expert,
+//!     seed: 7,
+//!     timing: Default::default(),
+//!     stop: Default::default(),
+//! };
+//! let log = simulate::play(world, &plan);
+//! let m = shared::measures(world, Condition::Guidance, &log).unwrap();
+//! assert!(m.actions > 0);
+//! ```
+
+pub mod analysis;
+pub mod config;
+pub mod events;
+pub mod learner;
+pub mod measures;
+pub mod replay;
+pub mod simulate;
+pub mod stats;
+pub mod world;
+
+pub use config::KitchenConfig;
+pub use events::{Event, EventKind, parse_events};
+pub use learner::{Agent, ChosenBy, Choice, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult};
+pub use measures::{Measure, Measures, measures};
+pub use replay::{Replay, ReplayError, Stage};
+pub use world::{Action, Dir, Kitchen, Object, Outcome, Place, State, StateId, Step, Variant, World};

@@ -1,0 +1,347 @@
+//! The per-session measures of `kitchen-spec.md` section 3, computed from a
+//! replayed log: the one definition the simulator, the server's exports and
+//! the analysis all use.
+
+use std::collections::HashSet;
+
+use serde::{Deserialize, Serialize};
+
+use crate::events::{Event, EventKind};
+use crate::learner::{Condition, TestOutcome};
+use crate::replay::{Replay, ReplayError, Stage};
+use crate::world::{BowlState, Location, Object, Outcome, Place, TrayState, World};
+
+/// One session's measures. `None` is an undefined value (an empty cell),
+/// never zero. Percentages are 0 to 100.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measures {
+    pub stage: Stage,
+    /// Training trials with at least one action.
+    pub trials: u32,
+    /// Training actions.
+    pub actions: u32,
+    /// F: trials ended by a disaster.
+    pub failures: u32,
+    /// Disasters before the first goal (all of F if there is no goal).
+    pub failures_before_goal: u32,
+    /// Actions up to and including the first goal.
+    pub actions_to_goal: Option<u32>,
+    /// Distinct states occupied: s0 and every state after an action.
+    pub states: u32,
+    pub pct_good_states: Option<f64>,
+    /// Share of pre-action phases with |A*| <= 3 in which seen guidance arrived.
+    pub pct_guidance_low: Option<f64>,
+    /// Share of pre-action phases with |A*| >= 3 in which seen guidance arrived.
+    pub pct_guidance_high: Option<f64>,
+    pub rewards_per_action: Option<f64>,
+    pub pct_positive_rewards: Option<f64>,
+    pub object_rewards: u32,
+    /// Share of object rewards (after the first action) about an object the
+    /// last action involved.
+    pub pct_object_rewards_last_object: Option<f64>,
+    /// Object rewards to an empty bowl or tray standing on the shelf while
+    /// the agent is at the shelf.
+    pub rewards_empty_container_shelf: u32,
+    pub test_outcome: Option<TestOutcome>,
+    pub test_steps: Option<u32>,
+    pub score: Option<u32>,
+    pub training_seconds: Option<f64>,
+    /// Human rewards per action in each quarter of training (by action count).
+    pub rewards_per_action_by_quarter: [Option<f64>; 4],
+    /// Object rewards in the first and the last quarter of training.
+    pub object_rewards_first_quarter: u32,
+    pub object_rewards_last_quarter: u32,
+    /// The values of the human rewards of the first quarter of training.
+    pub first_quarter_rewards: Vec<f64>,
+}
+
+fn pct(part: u32, whole: u32) -> Option<f64> {
+    (whole > 0).then(|| 100.0 * f64::from(part) / f64::from(whole))
+}
+
+/// The quarter (0..4) of training that action number `i` (0-based) of `n` falls in.
+fn quarter(i: u32, n: u32) -> usize {
+    if n == 0 {
+        0
+    } else {
+        ((4 * u64::from(i)) / u64::from(n)).min(3) as usize
+    }
+}
+
+/// Computes every measure of a session from its log.
+pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result<Measures, ReplayError> {
+    let (replay, replayed) = Replay::log(world, condition, events)?;
+    let config = world.config();
+    let mut m = Measures {
+        stage: replay.stage(),
+        trials: 0,
+        actions: 0,
+        failures: 0,
+        failures_before_goal: 0,
+        actions_to_goal: None,
+        states: 0,
+        pct_good_states: None,
+        pct_guidance_low: None,
+        pct_guidance_high: None,
+        rewards_per_action: None,
+        pct_positive_rewards: None,
+        object_rewards: 0,
+        pct_object_rewards_last_object: None,
+        rewards_empty_container_shelf: 0,
+        test_outcome: None,
+        test_steps: None,
+        score: None,
+        training_seconds: replay.training_ms().map(|ms| ms as f64 / 1000.0),
+        rewards_per_action_by_quarter: [None; 4],
+        object_rewards_first_quarter: 0,
+        object_rewards_last_quarter: 0,
+        first_quarter_rewards: Vec::new(),
+    };
+    let training_actions = events
+        .iter()
+        .zip(&replayed)
+        .filter(|(e, r)| matches!(e.kind, EventKind::Action { .. }) && r.stage == Stage::Training)
+        .count() as u32;
+
+    let mut visited = HashSet::new();
+    let mut good_actions = 0;
+    let mut actions_in_trial = 0;
+    let mut seen_goal = false;
+    // Pre-action phases by uncertainty class: (phases, phases with seen guidance).
+    let (mut low, mut high) = ((0u32, 0u32), (0u32, 0u32));
+    let mut guided_this_phase = false;
+    let mut rewards = 0u32;
+    let mut positive = 0u32;
+    let mut about_last = (0u32, 0u32);
+    let mut last_action = None;
+    let mut quarter_rewards = [0u32; 4];
+    let mut quarter_actions = [0u32; 4];
+    for i in 0..training_actions {
+        quarter_actions[quarter(i, training_actions)] += 1;
+    }
+
+    for (event, r) in events.iter().zip(&replayed) {
+        match &event.kind {
+            EventKind::Start => {
+                visited.insert(world.initial());
+            }
+            EventKind::Action { action, a_star, .. } if r.stage == Stage::Training => {
+                m.actions += 1;
+                actions_in_trial += 1;
+                visited.insert(r.state);
+                if world.is_good(r.state) {
+                    good_actions += 1;
+                }
+                if *a_star <= config.low_uncertainty_max {
+                    low.0 += 1;
+                    low.1 += u32::from(guided_this_phase);
+                }
+                if *a_star >= config.high_uncertainty_min {
+                    high.0 += 1;
+                    high.1 += u32::from(guided_this_phase);
+                }
+                guided_this_phase = false;
+                last_action = Some(*action);
+                match r.outcome {
+                    Some(Outcome::Goal) => {
+                        m.trials += 1;
+                        actions_in_trial = 0;
+                        if !seen_goal {
+                            seen_goal = true;
+                            m.actions_to_goal = Some(m.actions);
+                        }
+                    }
+                    Some(Outcome::Disaster) => {
+                        m.trials += 1;
+                        actions_in_trial = 0;
+                        m.failures += 1;
+                        if !seen_goal {
+                            m.failures_before_goal += 1;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            EventKind::Guidance { .. } if r.seen == Some(true) => guided_this_phase = true,
+            EventKind::Reward { value, object } if r.stage == Stage::Training => {
+                rewards += 1;
+                if value.value() > 0.0 {
+                    positive += 1;
+                }
+                // A reward after action k belongs to action k's cycle.
+                let q = quarter(event.step.saturating_sub(1), training_actions);
+                quarter_rewards[q] += 1;
+                if q == 0 {
+                    m.first_quarter_rewards.push(value.value());
+                }
+                if let Some(o) = object {
+                    m.object_rewards += 1;
+                    if q == 0 {
+                        m.object_rewards_first_quarter += 1;
+                    }
+                    if q == 3 {
+                        m.object_rewards_last_quarter += 1;
+                    }
+                    if let Some(last) = last_action {
+                        about_last.0 += 1;
+                        about_last.1 += u32::from(last.involves(*o));
+                    }
+                    let state = world.state(r.state);
+                    let empty = match o {
+                        Object::Tray => state.tray == TrayState::Empty,
+                        Object::Bowl => state.bowl == BowlState::Empty,
+                        _ => false,
+                    };
+                    if empty && state.agent == Place::Shelf && state.location(*o) == Location::Shelf {
+                        m.rewards_empty_container_shelf += 1;
+                    }
+                }
+            }
+            EventKind::TestEnd { outcome, steps, score } => {
+                m.test_outcome = Some(*outcome);
+                m.test_steps = Some(*steps);
+                m.score = Some(*score);
+            }
+            _ => {}
+        }
+    }
+    if actions_in_trial > 0 {
+        m.trials += 1;
+    }
+    if !seen_goal {
+        m.failures_before_goal = m.failures;
+    }
+    m.states = visited.len() as u32;
+    m.pct_good_states = pct(good_actions, m.actions);
+    if condition.has_guidance() {
+        m.pct_guidance_low = pct(low.1, low.0);
+        m.pct_guidance_high = pct(high.1, high.0);
+    }
+    m.rewards_per_action = (m.actions > 0).then(|| f64::from(rewards) / f64::from(m.actions));
+    m.pct_positive_rewards = pct(positive, rewards);
+    m.pct_object_rewards_last_object = pct(about_last.1, about_last.0);
+    for q in 0..4 {
+        m.rewards_per_action_by_quarter[q] =
+            (quarter_actions[q] > 0).then(|| f64::from(quarter_rewards[q]) / f64::from(quarter_actions[q]));
+    }
+    Ok(m)
+}
+
+/// A measure by name, as a number (for comparisons and tables).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Measure {
+    Trials,
+    Actions,
+    Failures,
+    FailuresBeforeGoal,
+    ActionsToGoal,
+    States,
+    PctGoodStates,
+    PctGuidanceLow,
+    PctGuidanceHigh,
+    RewardsPerAction,
+    PctPositiveRewards,
+    ObjectRewards,
+    PctObjectRewardsLastObject,
+    RewardsEmptyContainerShelf,
+    TestSteps,
+    Score,
+    TrainingSeconds,
+}
+
+impl Measure {
+    pub const ALL: [Measure; 17] = [
+        Measure::Trials,
+        Measure::Actions,
+        Measure::Failures,
+        Measure::FailuresBeforeGoal,
+        Measure::ActionsToGoal,
+        Measure::States,
+        Measure::PctGoodStates,
+        Measure::PctGuidanceLow,
+        Measure::PctGuidanceHigh,
+        Measure::RewardsPerAction,
+        Measure::PctPositiveRewards,
+        Measure::ObjectRewards,
+        Measure::PctObjectRewardsLastObject,
+        Measure::RewardsEmptyContainerShelf,
+        Measure::TestSteps,
+        Measure::Score,
+        Measure::TrainingSeconds,
+    ];
+
+    /// The column name in `measures.csv`.
+    pub fn column(self) -> &'static str {
+        match self {
+            Measure::Trials => "trials",
+            Measure::Actions => "actions",
+            Measure::Failures => "failures",
+            Measure::FailuresBeforeGoal => "failures_before_goal",
+            Measure::ActionsToGoal => "actions_to_goal",
+            Measure::States => "states",
+            Measure::PctGoodStates => "pct_good_states",
+            Measure::PctGuidanceLow => "pct_guidance_low",
+            Measure::PctGuidanceHigh => "pct_guidance_high",
+            Measure::RewardsPerAction => "rewards_per_action",
+            Measure::PctPositiveRewards => "pct_positive_rewards",
+            Measure::ObjectRewards => "object_rewards",
+            Measure::PctObjectRewardsLastObject => "pct_object_rewards_last_object",
+            Measure::RewardsEmptyContainerShelf => "rewards_empty_container_shelf",
+            Measure::TestSteps => "test_steps",
+            Measure::Score => "score",
+            Measure::TrainingSeconds => "training_seconds",
+        }
+    }
+
+    /// The label of the source's tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Measure::Trials => "# trials",
+            Measure::Actions => "# actions",
+            Measure::Failures => "# F",
+            Measure::FailuresBeforeGoal => "# F before G",
+            Measure::ActionsToGoal => "# actions to G",
+            Measure::States => "# states",
+            Measure::PctGoodStates => "% good states",
+            Measure::PctGuidanceLow => "% guidance, uncertainty low",
+            Measure::PctGuidanceHigh => "% guidance, uncertainty high",
+            Measure::RewardsPerAction => "rewards per action",
+            Measure::PctPositiveRewards => "% positive rewards",
+            Measure::ObjectRewards => "# object rewards",
+            Measure::PctObjectRewardsLastObject => "% object rewards about last object",
+            Measure::RewardsEmptyContainerShelf => "# rewards to empty container on shelf",
+            Measure::TestSteps => "test steps",
+            Measure::Score => "score",
+            Measure::TrainingSeconds => "training seconds",
+        }
+    }
+
+    pub fn from_column(name: &str) -> Option<Measure> {
+        Measure::ALL.into_iter().find(|m| m.column() == name)
+    }
+
+    /// The value of this measure in a session.
+    pub fn of(self, m: &Measures) -> Option<f64> {
+        let n = |v: u32| Some(f64::from(v));
+        match self {
+            Measure::Trials => n(m.trials),
+            Measure::Actions => n(m.actions),
+            Measure::Failures => n(m.failures),
+            Measure::FailuresBeforeGoal => n(m.failures_before_goal),
+            Measure::ActionsToGoal => m.actions_to_goal.map(f64::from),
+            Measure::States => n(m.states),
+            Measure::PctGoodStates => m.pct_good_states,
+            Measure::PctGuidanceLow => m.pct_guidance_low,
+            Measure::PctGuidanceHigh => m.pct_guidance_high,
+            Measure::RewardsPerAction => m.rewards_per_action,
+            Measure::PctPositiveRewards => m.pct_positive_rewards,
+            Measure::ObjectRewards => n(m.object_rewards),
+            Measure::PctObjectRewardsLastObject => m.pct_object_rewards_last_object,
+            Measure::RewardsEmptyContainerShelf => n(m.rewards_empty_container_shelf),
+            Measure::TestSteps => m.test_steps.map(f64::from),
+            Measure::Score => m.score.map(f64::from),
+            Measure::TrainingSeconds => m.training_seconds,
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Scripted teachers playing whole sessions through the learners: a
+//! researcher's power analysis before a study, and the bots of the tests.
+
+use std::fmt;
+use std::str::FromStr;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::events::{Event, EventKind};
+use crate::learner::{Agent, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
+use crate::world::{Object, Outcome, StateId, World};
+
+/// Who teaches the simulated agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Teacher {
+    /// The source's expert protocol: +1 for every action that brings the
+    /// goal closer, -1 for every other; guidance to a shortest-path object.
+    Expert,
+    /// The expert's feedback 70% of the time, with its sign flipped 10% of
+    /// the time; guidance half the time.
+    Noisy,
+    /// No human input at all.
+    None,
+}
+
+impl Teacher {
+    pub fn name(self) -> &'static str {
+        match self {
+            Teacher::Expert => "expert",
+            Teacher::Noisy => "noisy",
+            Teacher::None => "none",
+        }
+    }
+}
+
+impl fmt::Display for Teacher {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Teacher {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "expert" => Ok(Teacher::Expert),
+            "noisy" => Ok(Teacher::Noisy),
+            "none" => Ok(Teacher::None),
+            _ => Err(format!("unknown teacher `{s}` (expected expert, noisy, none)")),
+        }
+    }
+}
+
+/// How long things take on the simulated clock, in milliseconds (the
+/// defaults are the study's: the score depends on the training minutes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimTiming {
+    pub action_ms: u64,
+    pub reward_window_ms: u64,
+    pub guidance_wait_ms: u64,
+    pub gaze_ms_per_object: u64,
+}
+
+impl Default for SimTiming {
+    fn default() -> Self {
+        Self {
+            action_ms: 600,
+            reward_window_ms: 800,
+            guidance_wait_ms: 1500,
+            gaze_ms_per_object: 1000,
+        }
+    }
+}
+
+/// When a simulated session stops training.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StopRule {
+    /// Stop after this many training actions at the latest.
+    pub max_actions: u32,
+    /// Stop once this many checks in a row (one after each finished trial)
+    /// bake the cake in the shortest number of actions.
+    pub perfect_checks: u32,
+}
+
+impl Default for StopRule {
+    fn default() -> Self {
+        Self {
+            max_actions: 5000,
+            perfect_checks: 3,
+        }
+    }
+}
+
+/// Everything that defines one simulated session.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    pub condition: Condition,
+    pub teacher: Teacher,
+    pub seed: u64,
+    pub timing: SimTiming,
+    pub stop: StopRule,
+}
+
+/// The teacher's own random numbers, separate from the agent's.
+const TEACHER_STREAM: u64 = 0x7EAC_4E55;
+
+/// The expert's guidance: the object of attention of a shortest-path action
+/// from `state`, when one exists and the agent can see it.
+pub fn expert_guidance(world: &World, state: StateId, rng: &mut impl Rng) -> Option<Object> {
+    let here = world.state(state);
+    let mut candidates: Vec<Object> = Vec::new();
+    for edge in world.edges(state) {
+        if world.brings_closer(state, edge)
+            && let Some(o) = world.action(edge.action).attention()
+            && here.sees(o)
+            && !candidates.contains(&o)
+        {
+            candidates.push(o);
+        }
+    }
+    (!candidates.is_empty()).then(|| candidates[rng.random_range(0..candidates.len() as u32) as usize])
+}
+
+/// Plays one whole session (Start, training, Ready, test) and returns its log.
+pub fn play(world: &World, plan: &Plan) -> Vec<Event> {
+    let mut events = Vec::with_capacity(512);
+    play_into(world, plan, &mut events);
+    events
+}
+
+/// As [`play`], into a reused buffer.
+pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
+    events.clear();
+    let mut agent = Agent::new(world, plan.condition, plan.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ TEACHER_STREAM);
+    let timing = plan.timing;
+    let shortest = world.shortest_solution();
+    let mut t = 0u64;
+    let mut actions = 0u32;
+    let mut streak = 0;
+    events.push(Event::new(0, t, EventKind::Start));
+    while actions < plan.stop.max_actions {
+        let state = agent.state();
+        match agent.begin_phase() {
+            PreActionPhase::None => {}
+            PreActionPhase::AwaitGuidance => t += timing.guidance_wait_ms,
+            PreActionPhase::Gaze(objects) => {
+                for object in objects {
+                    events.push(Event::new(
+                        actions,
+                        t,
+                        EventKind::Gaze {
+                            object,
+                            ms: timing.gaze_ms_per_object as u32,
+                        },
+                    ));
+                    t += timing.gaze_ms_per_object;
+                }
+            }
+        }
+        if plan.condition.has_guidance() {
+            let guide = match plan.teacher {
+                Teacher::Expert => true,
+                Teacher::Noisy => rng.random_bool(0.5),
+                Teacher::None => false,
+            };
+            if guide && let Some(object) = expert_guidance(world, state, &mut rng) {
+                agent.guidance_arrived(object);
+                events.push(Event::new(actions, t, EventKind::Guidance { object }));
+            }
+        }
+        let choice = agent.choose_now().expect("training never stops in a terminal state");
+        events.push(Event::new(actions, t, EventKind::action(choice)));
+        let action = world.action_id(choice.action).expect("an action of the world");
+        let edge = *world.edge(state, action).expect("the agent chose an available action");
+        agent.execute(choice).expect("the agent chose an available action");
+        actions += 1;
+        t += timing.action_ms;
+
+        let expert = if world.brings_closer(state, &edge) { 1.0 } else { -1.0 };
+        let feedback = match plan.teacher {
+            Teacher::Expert => Some(expert),
+            Teacher::Noisy if rng.random_bool(0.7) => Some(if rng.random_bool(0.1) { -expert } else { expert }),
+            Teacher::Noisy | Teacher::None => None,
+        };
+        if let Some(value) = feedback {
+            let value = HumanReward::try_from(value).expect("+1 or -1");
+            agent.reward_arrived(value);
+            events.push(Event::new(actions, t, EventKind::Reward { value, object: None }));
+        }
+        t += timing.reward_window_ms;
+
+        if edge.outcome != Outcome::Continue {
+            let check = agent.check_test(&mut rng);
+            if check.outcome == TestOutcome::Goal && check.steps == shortest {
+                streak += 1;
+                if streak >= plan.stop.perfect_checks {
+                    break;
+                }
+            } else {
+                streak = 0;
+            }
+        }
+    }
+    events.push(Event::new(actions, t, EventKind::Ready));
+    let training_minutes = t / 60_000;
+    agent.start_test();
+    loop {
+        if let Mode::Tested(result) = agent.mode() {
+            events.push(Event::new(
+                actions,
+                t,
+                EventKind::TestEnd {
+                    outcome: result.outcome,
+                    steps: result.steps,
+                    score: score(shortest, result, training_minutes),
+                },
+            ));
+            break;
+        }
+        let choice = agent.choose_now().expect("a test in progress can act");
+        events.push(Event::new(actions, t, EventKind::action(choice)));
+        agent.execute(choice).expect("the agent chose an available action");
+        actions += 1;
+        t += timing.action_ms;
+    }
+}

@@ -1,0 +1,970 @@
+//! The kitchen as a Markov decision process (`kitchen-spec.md`, section 1).
+//!
+//! [`World`] is the static model of one variant: every reachable state, the
+//! transition table, each state's distance to the goal and the Good set. It
+//! is built once per variant ([`World::get`]) and then only read, so the hot
+//! paths (learning, simulation, replay) are table look-ups. [`Kitchen`] is the
+//! environment in Gymnasium's terms: `reset`, `step`.
+
+use std::collections::{HashMap, VecDeque};
+use std::fmt;
+use std::str::FromStr;
+use std::sync::OnceLock;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::KitchenConfig;
+
+/// Which task the study runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Variant {
+    /// Flour, eggs and a tray: the web study.
+    #[default]
+    Online,
+    /// Flour, eggs, spoon, bowl and tray: the in-lab study.
+    Lab,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 2] = [Variant::Online, Variant::Lab];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Online => "online",
+            Variant::Lab => "lab",
+        }
+    }
+
+    /// The objects of this variant, in a fixed order.
+    pub fn objects(self) -> &'static [Object] {
+        match self {
+            Variant::Online => &[Object::Flour, Object::Eggs, Object::Tray],
+            Variant::Lab => &[
+                Object::Flour,
+                Object::Eggs,
+                Object::Spoon,
+                Object::Bowl,
+                Object::Tray,
+            ],
+        }
+    }
+
+    pub fn has(self, object: Object) -> bool {
+        self.objects().contains(&object)
+    }
+}
+
+impl fmt::Display for Variant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Variant {
+    type Err = ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "online" => Ok(Variant::Online),
+            "lab" => Ok(Variant::Lab),
+            _ => Err(ParseError::new("variant", s, "online, lab")),
+        }
+    }
+}
+
+/// A text that does not name a thing of the kitchen.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} `{got}` (expected {expected})")]
+pub struct ParseError {
+    pub what: &'static str,
+    pub got: String,
+    pub expected: &'static str,
+}
+
+impl ParseError {
+    fn new(what: &'static str, got: &str, expected: &'static str) -> Self {
+        Self {
+            what,
+            got: got.to_owned(),
+            expected,
+        }
+    }
+}
+
+/// The three places on the ring `Shelf -right-> Table -right-> Oven -right-> Shelf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Place {
+    Shelf,
+    Table,
+    Oven,
+}
+
+impl Place {
+    pub const ALL: [Place; 3] = [Place::Shelf, Place::Table, Place::Oven];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Place::Shelf => "shelf",
+            Place::Table => "table",
+            Place::Oven => "oven",
+        }
+    }
+
+    /// The place one step along the ring.
+    pub fn towards(self, dir: Dir) -> Place {
+        match (self, dir) {
+            (Place::Shelf, Dir::Right) | (Place::Oven, Dir::Left) => Place::Table,
+            (Place::Table, Dir::Right) | (Place::Shelf, Dir::Left) => Place::Oven,
+            (Place::Oven, Dir::Right) | (Place::Table, Dir::Left) => Place::Shelf,
+        }
+    }
+}
+
+/// A direction of walking around the ring.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dir {
+    Left,
+    Right,
+}
+
+impl Dir {
+    pub fn reverse(self) -> Dir {
+        match self {
+            Dir::Left => Dir::Right,
+            Dir::Right => Dir::Left,
+        }
+    }
+}
+
+/// The objects of the kitchen (a variant uses some of them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Object {
+    Flour,
+    Eggs,
+    Spoon,
+    Bowl,
+    Tray,
+}
+
+impl Object {
+    pub const ALL: [Object; 5] = [
+        Object::Flour,
+        Object::Eggs,
+        Object::Spoon,
+        Object::Bowl,
+        Object::Tray,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Object::Flour => "flour",
+            Object::Eggs => "eggs",
+            Object::Spoon => "spoon",
+            Object::Bowl => "bowl",
+            Object::Tray => "tray",
+        }
+    }
+
+    fn slot(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for Object {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Object {
+    type Err = ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Object::ALL
+            .into_iter()
+            .find(|o| o.name() == s)
+            .ok_or_else(|| ParseError::new("object", s, "flour, eggs, spoon, bowl, tray"))
+    }
+}
+
+/// Where an object is: at one of the places, or in the agent's hands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Location {
+    Shelf,
+    Table,
+    Oven,
+    Held,
+}
+
+impl From<Place> for Location {
+    fn from(place: Place) -> Self {
+        match place {
+            Place::Shelf => Location::Shelf,
+            Place::Table => Location::Table,
+            Place::Oven => Location::Oven,
+        }
+    }
+}
+
+/// What the tray holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrayState {
+    Empty,
+    Flour,
+    Eggs,
+    Batter,
+    Baked,
+}
+
+/// What the bowl holds (lab variant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BowlState {
+    Empty,
+    Flour,
+    Eggs,
+    Both,
+    Mixed,
+}
+
+/// One configuration of the kitchen. Objects a variant does not use stay on
+/// the shelf in their first state, so equal kitchens are equal values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct State {
+    pub agent: Place,
+    locations: [Location; 5],
+    pub tray: TrayState,
+    pub bowl: BowlState,
+}
+
+impl State {
+    /// s0: the agent at the shelf, hands empty, everything on the shelf.
+    pub const INITIAL: State = State {
+        agent: Place::Shelf,
+        locations: [Location::Shelf; 5],
+        tray: TrayState::Empty,
+        bowl: BowlState::Empty,
+    };
+
+    pub fn location(&self, object: Object) -> Location {
+        self.locations[object.slot()]
+    }
+
+    /// The object in the agent's hands, if any.
+    pub fn held(&self) -> Option<Object> {
+        Object::ALL
+            .into_iter()
+            .find(|&o| self.location(o) == Location::Held)
+    }
+
+    /// Whether `object` is where the agent is (not in its hands).
+    pub fn is_here(&self, object: Object) -> bool {
+        self.location(object) == Location::from(self.agent)
+    }
+
+    /// Whether the agent can see `object`: it is at the agent's place or in its hands.
+    pub fn sees(&self, object: Object) -> bool {
+        self.is_here(object) || self.location(object) == Location::Held
+    }
+
+    /// A terminal state: something was put down at the oven.
+    pub fn is_terminal(&self) -> bool {
+        self.locations.contains(&Location::Oven)
+    }
+
+    /// The goal: the tray is baked (it was put in the oven with batter).
+    pub fn is_goal(&self) -> bool {
+        self.tray == TrayState::Baked
+    }
+
+    pub fn is_disaster(&self) -> bool {
+        self.is_terminal() && !self.is_goal()
+    }
+
+    fn with_location(mut self, object: Object, location: Location) -> Self {
+        self.locations[object.slot()] = location;
+        self
+    }
+
+    /// A compact, human-readable description, used in exports:
+    /// `agent=table held=tray flour=shelf eggs=shelf tray=table:empty`.
+    pub fn describe(&self, variant: Variant) -> String {
+        let mut out = format!("agent={}", self.agent.name());
+        out.push_str(" held=");
+        out.push_str(self.held().map_or("none", Object::name));
+        for &object in variant.objects() {
+            let location = match self.location(object) {
+                Location::Shelf => "shelf",
+                Location::Table => "table",
+                Location::Oven => "oven",
+                Location::Held => "held",
+            };
+            out.push(' ');
+            out.push_str(object.name());
+            out.push('=');
+            out.push_str(location);
+            match object {
+                Object::Tray => out.push_str(&format!(":{:?}", self.tray).to_lowercase()),
+                Object::Bowl => out.push_str(&format!(":{:?}", self.bowl).to_lowercase()),
+                _ => {}
+            }
+        }
+        out
+    }
+}
+
+/// An action of the agent. Printed and parsed as `go:left`, `pick_up:tray`,
+/// `put_down:eggs`, `use:flour:tray`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Action {
+    Go(Dir),
+    PickUp(Object),
+    PutDown(Object),
+    /// Use the held object on a target at the agent's place.
+    Use(Object, Object),
+}
+
+impl Action {
+    /// The object the action is about: PickUp/PutDown -> the object, Use -> the target.
+    pub fn attention(self) -> Option<Object> {
+        match self {
+            Action::Go(_) => None,
+            Action::PickUp(o) | Action::PutDown(o) => Some(o),
+            Action::Use(_, target) => Some(target),
+        }
+    }
+
+    /// Whether the action involves `object` (as the object used or the target).
+    pub fn involves(self, object: Object) -> bool {
+        match self {
+            Action::Go(_) => false,
+            Action::PickUp(o) | Action::PutDown(o) => o == object,
+            Action::Use(o, t) => o == object || t == object,
+        }
+    }
+
+    /// The action that reverses this one, if it can be reversed at all.
+    pub fn undo(self) -> Option<Action> {
+        match self {
+            Action::Go(dir) => Some(Action::Go(dir.reverse())),
+            Action::PickUp(o) => Some(Action::PutDown(o)),
+            Action::PutDown(o) => Some(Action::PickUp(o)),
+            Action::Use(..) => None,
+        }
+    }
+}
+
+impl fmt::Display for Action {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Action::Go(Dir::Left) => f.write_str("go:left"),
+            Action::Go(Dir::Right) => f.write_str("go:right"),
+            Action::PickUp(o) => write!(f, "pick_up:{o}"),
+            Action::PutDown(o) => write!(f, "put_down:{o}"),
+            Action::Use(o, t) => write!(f, "use:{o}:{t}"),
+        }
+    }
+}
+
+impl FromStr for Action {
+    type Err = ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || {
+            ParseError::new(
+                "action",
+                s,
+                "go:left, go:right, pick_up:<object>, put_down:<object>, use:<object>:<object>",
+            )
+        };
+        let parts: Vec<&str> = s.split(':').collect();
+        match parts.as_slice() {
+            ["go", "left"] => Ok(Action::Go(Dir::Left)),
+            ["go", "right"] => Ok(Action::Go(Dir::Right)),
+            ["pick_up", o] => Ok(Action::PickUp(o.parse()?)),
+            ["put_down", o] => Ok(Action::PutDown(o.parse()?)),
+            ["use", o, t] => Ok(Action::Use(o.parse()?, t.parse()?)),
+            _ => Err(bad()),
+        }
+    }
+}
+
+impl Serialize for Action {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Action {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// How a transition ended the trial, if it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Continue,
+    Goal,
+    Disaster,
+}
+
+/// The semantic transition function: the state after `action`, or `None`
+/// when the action is not available in `state`.
+pub fn transition(variant: Variant, state: State, action: Action) -> Option<(State, Outcome)> {
+    if state.is_terminal() {
+        return None;
+    }
+    let here = Location::from(state.agent);
+    let held = state.held();
+    match action {
+        Action::Go(dir) => Some((
+            State {
+                agent: state.agent.towards(dir),
+                ..state
+            },
+            Outcome::Continue,
+        )),
+        Action::PickUp(o) => {
+            if !variant.has(o) || held.is_some() || state.location(o) != here {
+                return None;
+            }
+            Some((state.with_location(o, Location::Held), Outcome::Continue))
+        }
+        Action::PutDown(o) => {
+            if !variant.has(o) || held != Some(o) {
+                return None;
+            }
+            let mut next = state.with_location(o, here);
+            if state.agent != Place::Oven {
+                return Some((next, Outcome::Continue));
+            }
+            if o == Object::Tray && state.tray == TrayState::Batter {
+                next.tray = TrayState::Baked;
+                Some((next, Outcome::Goal))
+            } else {
+                Some((next, Outcome::Disaster))
+            }
+        }
+        Action::Use(o, t) => {
+            if !variant.has(o) || !variant.has(t) || o == t || held != Some(o) || state.location(t) != here
+            {
+                return None;
+            }
+            let mut next = state;
+            // Containers change only while they stand on the table.
+            if state.location(t) == Location::Table {
+                apply_use(variant, &mut next, o, t);
+            }
+            Some((next, Outcome::Continue))
+        }
+    }
+}
+
+fn apply_use(variant: Variant, state: &mut State, used: Object, target: Object) {
+    use Object::*;
+    match (variant, used, target) {
+        (Variant::Online, Flour, Tray) => {
+            state.tray = match state.tray {
+                TrayState::Empty => TrayState::Flour,
+                TrayState::Eggs => TrayState::Batter,
+                other => other,
+            }
+        }
+        (Variant::Online, Eggs, Tray) => {
+            state.tray = match state.tray {
+                TrayState::Empty => TrayState::Eggs,
+                TrayState::Flour => TrayState::Batter,
+                other => other,
+            }
+        }
+        (Variant::Lab, Flour, Bowl) => {
+            state.bowl = match state.bowl {
+                BowlState::Empty => BowlState::Flour,
+                BowlState::Eggs => BowlState::Both,
+                other => other,
+            }
+        }
+        (Variant::Lab, Eggs, Bowl) => {
+            state.bowl = match state.bowl {
+                BowlState::Empty => BowlState::Eggs,
+                BowlState::Flour => BowlState::Both,
+                other => other,
+            }
+        }
+        (Variant::Lab, Spoon, Bowl) => {
+            if state.bowl == BowlState::Both {
+                state.bowl = BowlState::Mixed;
+            }
+        }
+        (Variant::Lab, Bowl, Tray) => {
+            if state.bowl == BowlState::Mixed && state.tray == TrayState::Empty {
+                state.tray = TrayState::Batter;
+                state.bowl = BowlState::Empty;
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Every action of a variant, in a fixed order (the columns of a Q-table).
+pub fn all_actions(variant: Variant) -> Vec<Action> {
+    let objects = variant.objects();
+    let mut actions = vec![Action::Go(Dir::Left), Action::Go(Dir::Right)];
+    actions.extend(objects.iter().map(|&o| Action::PickUp(o)));
+    actions.extend(objects.iter().map(|&o| Action::PutDown(o)));
+    for &o in objects {
+        for &t in objects {
+            if o != t {
+                actions.push(Action::Use(o, t));
+            }
+        }
+    }
+    actions
+}
+
+/// A reachable state's dense index: Q-tables and visit sets are flat arrays over these.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct StateId(u32);
+
+impl StateId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// An action's dense index within its variant ([`all_actions`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ActionId(u8);
+
+impl ActionId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// One precomputed transition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    pub action: ActionId,
+    pub next: StateId,
+    pub outcome: Outcome,
+    /// The environment reward of this transition.
+    pub reward: f64,
+}
+
+/// The result of one step of the environment, in Gymnasium's terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    pub observation: State,
+    pub reward: f64,
+    /// The world ended the trial (goal or disaster).
+    pub terminated: bool,
+    /// A limit outside the world ended it (test mode's step cap).
+    pub truncated: bool,
+    pub outcome: Outcome,
+}
+
+/// Not an action of this state.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{action}` is not available when {state}")]
+pub struct IllegalAction {
+    pub action: String,
+    pub state: String,
+}
+
+/// The static model of one variant.
+#[derive(Debug, Clone)]
+pub struct World {
+    variant: Variant,
+    config: KitchenConfig,
+    actions: Vec<Action>,
+    action_ids: HashMap<Action, ActionId>,
+    states: Vec<State>,
+    ids: HashMap<State, StateId>,
+    /// `edges[edge_start[s]..edge_start[s + 1]]` are the transitions out of `s`.
+    edge_start: Vec<u32>,
+    edges: Vec<Edge>,
+    /// Actions left on a shortest path to the goal; `u32::MAX` where there is none.
+    to_goal: Vec<u32>,
+    good: Vec<bool>,
+}
+
+/// Distance of a state from which the goal cannot be reached.
+pub const UNREACHABLE: u32 = u32::MAX;
+
+impl World {
+    /// The world of `variant` with the default configuration, built once per process.
+    pub fn get(variant: Variant) -> &'static World {
+        static ONLINE: OnceLock<World> = OnceLock::new();
+        static LAB: OnceLock<World> = OnceLock::new();
+        let cell = match variant {
+            Variant::Online => &ONLINE,
+            Variant::Lab => &LAB,
+        };
+        cell.get_or_init(|| World::build(variant, KitchenConfig::default()))
+    }
+
+    /// Enumerates the reachable states breadth-first from s0 and precomputes
+    /// the transition table, the distances to the goal and the Good set.
+    pub fn build(variant: Variant, config: KitchenConfig) -> World {
+        let actions = all_actions(variant);
+        let action_ids = actions
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| (a, ActionId(i as u8)))
+            .collect();
+        let mut states = vec![State::INITIAL];
+        let mut ids = HashMap::from([(State::INITIAL, StateId(0))]);
+        let mut edge_start = vec![0u32];
+        let mut edges = Vec::new();
+        // States are numbered in discovery order, so walking `states` in
+        // order is a breadth-first search.
+        let mut next_to_expand = 0;
+        while next_to_expand < states.len() {
+            let state = states[next_to_expand];
+            for (i, &action) in actions.iter().enumerate() {
+                let Some((next, outcome)) = transition(variant, state, action) else {
+                    continue;
+                };
+                let next_id = *ids.entry(next).or_insert_with(|| {
+                    states.push(next);
+                    StateId((states.len() - 1) as u32)
+                });
+                let reward = match outcome {
+                    Outcome::Continue => config.step_reward,
+                    Outcome::Goal => config.goal_reward,
+                    Outcome::Disaster => config.disaster_reward,
+                };
+                edges.push(Edge {
+                    action: ActionId(i as u8),
+                    next: next_id,
+                    outcome,
+                    reward,
+                });
+            }
+            edge_start.push(edges.len() as u32);
+            next_to_expand += 1;
+        }
+        let mut world = World {
+            variant,
+            config,
+            actions,
+            action_ids,
+            states,
+            ids,
+            edge_start,
+            edges,
+            to_goal: Vec::new(),
+            good: Vec::new(),
+        };
+        world.to_goal = world.distances_to_goal();
+        world.good = world.find_good_states();
+        world
+    }
+
+    pub fn variant(&self) -> Variant {
+        self.variant
+    }
+
+    pub fn config(&self) -> &KitchenConfig {
+        &self.config
+    }
+
+    /// Number of reachable states, terminal ones included.
+    pub fn state_count(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Number of actions of the variant (the width of a Q-table).
+    pub fn action_count(&self) -> usize {
+        self.actions.len()
+    }
+
+    pub fn initial(&self) -> StateId {
+        StateId(0)
+    }
+
+    pub fn state(&self, id: StateId) -> State {
+        self.states[id.index()]
+    }
+
+    /// The dense index of a state, if it is reachable.
+    pub fn id(&self, state: &State) -> Option<StateId> {
+        self.ids.get(state).copied()
+    }
+
+    pub fn action(&self, id: ActionId) -> Action {
+        self.actions[id.index()]
+    }
+
+    pub fn action_id(&self, action: Action) -> Option<ActionId> {
+        self.action_ids.get(&action).copied()
+    }
+
+    pub fn state_ids(&self) -> impl Iterator<Item = StateId> + '_ {
+        (0..self.states.len() as u32).map(StateId)
+    }
+
+    /// The transitions out of a state (none from a terminal state).
+    pub fn edges(&self, id: StateId) -> &[Edge] {
+        let start = self.edge_start[id.index()] as usize;
+        let end = self.edge_start[id.index() + 1] as usize;
+        &self.edges[start..end]
+    }
+
+    /// The actions available in a state.
+    pub fn available(&self, id: StateId) -> impl Iterator<Item = Action> + '_ {
+        self.edges(id).iter().map(|e| self.action(e.action))
+    }
+
+    /// The transition for `action` from `id`, if the action is available there.
+    pub fn edge(&self, id: StateId, action: ActionId) -> Option<&Edge> {
+        self.edges(id).iter().find(|e| e.action == action)
+    }
+
+    pub fn is_terminal(&self, id: StateId) -> bool {
+        self.edges(id).is_empty()
+    }
+
+    /// Actions left on a shortest path to the goal ([`UNREACHABLE`] if none).
+    pub fn to_goal(&self, id: StateId) -> u32 {
+        self.to_goal[id.index()]
+    }
+
+    /// L: the length of the shortest solution from s0.
+    pub fn shortest_solution(&self) -> u32 {
+        self.to_goal(self.initial())
+    }
+
+    pub fn is_good(&self, id: StateId) -> bool {
+        self.good[id.index()]
+    }
+
+    /// The longest action list of any state.
+    pub fn max_actions(&self) -> usize {
+        self.state_ids()
+            .map(|s| self.edges(s).len())
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// One shortest solution, following the distance table greedily.
+    pub fn solution(&self) -> Vec<Action> {
+        let mut state = self.initial();
+        let mut actions = Vec::new();
+        while self.to_goal(state) > 0 && self.to_goal(state) != UNREACHABLE {
+            let edge = self
+                .edges(state)
+                .iter()
+                .find(|e| self.to_goal(e.next) + 1 == self.to_goal(state))
+                .expect("a state at distance d has a successor at distance d - 1");
+            actions.push(self.action(edge.action));
+            state = edge.next;
+        }
+        actions
+    }
+
+    /// Whether the transition `edge` brings the world closer to the goal:
+    /// fewer actions left on a shortest path, or the goal itself.
+    pub fn brings_closer(&self, from: StateId, edge: &Edge) -> bool {
+        edge.outcome == Outcome::Goal
+            || (edge.outcome == Outcome::Continue && self.to_goal(edge.next) < self.to_goal(from))
+    }
+
+    fn distances_to_goal(&self) -> Vec<u32> {
+        let n = self.states.len();
+        let mut predecessors: Vec<Vec<StateId>> = vec![Vec::new(); n];
+        for s in self.state_ids() {
+            for e in self.edges(s) {
+                predecessors[e.next.index()].push(s);
+            }
+        }
+        let mut dist = vec![UNREACHABLE; n];
+        let mut queue = VecDeque::new();
+        for s in self.state_ids() {
+            if self.states[s.index()].is_goal() {
+                dist[s.index()] = 0;
+                queue.push_back(s);
+            }
+        }
+        while let Some(s) = queue.pop_front() {
+            for &p in &predecessors[s.index()] {
+                if dist[p.index()] == UNREACHABLE {
+                    dist[p.index()] = dist[s.index()] + 1;
+                    queue.push_back(p);
+                }
+            }
+        }
+        dist
+    }
+
+    /// Good: the states on some non-cyclic action sequence from s0 to a goal
+    /// with at most floor(slack * L) actions. A depth-first search over simple
+    /// paths, pruned by depth + distance-to-goal <= bound, marks every state
+    /// of every path that reaches a goal within the bound.
+    fn find_good_states(&self) -> Vec<bool> {
+        let n = self.states.len();
+        let mut good = vec![false; n];
+        let shortest = self.to_goal[0];
+        if shortest == UNREACHABLE {
+            return good;
+        }
+        let bound = (self.config.good_slack * f64::from(shortest)).floor() as u32;
+        let mut search = GoodSearch {
+            world: self,
+            bound,
+            on_path: vec![false; n],
+            path: vec![self.initial()],
+            good: &mut good,
+        };
+        search.on_path[0] = true;
+        search.explore(self.initial(), 0);
+        good
+    }
+}
+
+struct GoodSearch<'a> {
+    world: &'a World,
+    bound: u32,
+    on_path: Vec<bool>,
+    path: Vec<StateId>,
+    good: &'a mut Vec<bool>,
+}
+
+impl GoodSearch<'_> {
+    fn explore(&mut self, state: StateId, depth: u32) {
+        if self.world.states[state.index()].is_goal() {
+            for s in &self.path {
+                self.good[s.index()] = true;
+            }
+            return;
+        }
+        for edge in self.world.edges(state) {
+            let next = edge.next;
+            let left = self.world.to_goal(next);
+            if self.on_path[next.index()] || left == UNREACHABLE || depth + 1 + left > self.bound {
+                continue;
+            }
+            self.on_path[next.index()] = true;
+            self.path.push(next);
+            self.explore(next, depth + 1);
+            self.path.pop();
+            self.on_path[next.index()] = false;
+        }
+    }
+}
+
+/// The environment in Gymnasium's terms: one kitchen with a current state.
+#[derive(Debug, Clone)]
+pub struct Kitchen<'w> {
+    world: &'w World,
+    state: StateId,
+}
+
+impl<'w> Kitchen<'w> {
+    pub fn new(world: &'w World) -> Self {
+        Self {
+            world,
+            state: world.initial(),
+        }
+    }
+
+    /// Back to s0; returns the observation.
+    pub fn reset(&mut self) -> State {
+        self.state = self.world.initial();
+        self.world.state(self.state)
+    }
+
+    pub fn state(&self) -> State {
+        self.world.state(self.state)
+    }
+
+    pub fn state_id(&self) -> StateId {
+        self.state
+    }
+
+    pub fn available_actions(&self) -> Vec<Action> {
+        self.world.available(self.state).collect()
+    }
+
+    /// Applies `action`; a terminal step leaves the kitchen in the terminal
+    /// state until the caller resets it.
+    pub fn step(&mut self, action: Action) -> Result<Step, IllegalAction> {
+        let illegal = || IllegalAction {
+            action: action.to_string(),
+            state: self.world.state(self.state).describe(self.world.variant),
+        };
+        let id = self.world.action_id(action).ok_or_else(illegal)?;
+        let edge = *self.world.edge(self.state, id).ok_or_else(illegal)?;
+        self.state = edge.next;
+        Ok(Step {
+            observation: self.world.state(edge.next),
+            reward: edge.reward,
+            terminated: edge.outcome != Outcome::Continue,
+            truncated: false,
+            outcome: edge.outcome,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actions_print_and_parse_as_in_the_api() {
+        for variant in Variant::ALL {
+            for action in all_actions(variant) {
+                let text = action.to_string();
+                assert_eq!(text.parse::<Action>(), Ok(action), "{text}");
+            }
+        }
+        assert_eq!(
+            "use:flour:tray".parse(),
+            Ok(Action::Use(Object::Flour, Object::Tray))
+        );
+        assert!("use:flour".parse::<Action>().is_err());
+        assert!("pick_up:cake".parse::<Action>().is_err());
+    }
+
+    #[test]
+    fn the_ring_goes_right_from_shelf_to_table_to_oven() {
+        assert_eq!(Place::Shelf.towards(Dir::Right), Place::Table);
+        assert_eq!(Place::Table.towards(Dir::Right), Place::Oven);
+        assert_eq!(Place::Oven.towards(Dir::Right), Place::Shelf);
+        for p in Place::ALL {
+            assert_eq!(p.towards(Dir::Right).towards(Dir::Left), p);
+        }
+    }
+
+    #[test]
+    fn a_container_changes_only_on_the_table() {
+        let world = World::get(Variant::Online);
+        let mut kitchen = Kitchen::new(world);
+        // Flour used on the tray while both are on the shelf changes nothing.
+        kitchen.step(Action::PickUp(Object::Flour)).unwrap();
+        let before = kitchen.state();
+        let step = kitchen.step(Action::Use(Object::Flour, Object::Tray)).unwrap();
+        assert_eq!(step.observation, before);
+        assert_eq!(step.reward, -0.04);
+    }
+
+    #[test]
+    fn putting_anything_but_batter_in_the_oven_is_a_disaster() {
+        let world = World::get(Variant::Online);
+        let mut kitchen = Kitchen::new(world);
+        kitchen.step(Action::PickUp(Object::Tray)).unwrap();
+        kitchen.step(Action::Go(Dir::Left)).unwrap();
+        let step = kitchen.step(Action::PutDown(Object::Tray)).unwrap();
+        assert!(step.terminated);
+        assert_eq!(step.outcome, Outcome::Disaster);
+        assert_eq!(step.reward, -1.0);
+        assert!(kitchen.available_actions().is_empty());
+    }
+}
