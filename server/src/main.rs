@@ -1,1 +1,35 @@
-fn main() {}
+//! `sophie`: the study server and its command-line tools.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use sophie_server::cli;
+
+#[derive(Parser)]
+#[command(name = "sophie", version, about = "Sophie's Kitchen: an online study of how people teach a learning agent")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Facts about a variant's world: states, shortest solution, Good states.
+    WorldStats(cli::world_stats::Args),
+    /// Simulated sessions with a scripted teacher, and the comparison tables.
+    Simulate(cli::simulate::Args),
+}
+
+fn main() -> ExitCode {
+    let result = match Cli::parse().command {
+        Command::WorldStats(args) => cli::world_stats::run(&args),
+        Command::Simulate(args) => cli::simulate::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -86,7 +86,7 @@ pub fn values<'a>(
 }
 
 /// Computes one table over sessions given as (condition, measures).
-pub fn table<'a>(sessions: &[(Condition, &'a Measures)], view: &View) -> Vec<Row> {
+pub fn table(sessions: &[(Condition, &Measures)], view: &View) -> Vec<Row> {
     view.rows
         .iter()
         .map(|&(measure, hypothesis)| {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::learner::{ChosenBy, Choice, HumanReward, TestOutcome};
+use crate::learner::{Choice, ChosenBy, HumanReward, TestOutcome};
 use crate::world::{Action, Object};
 
 /// One logged event: what happened, after how many actions, and when on the
@@ -36,9 +36,14 @@ pub enum EventKind {
         object: Option<Object>,
     },
     /// A guidance message (whether the agent saw it is derived by replay).
-    Guidance { object: Object },
+    Guidance {
+        object: Object,
+    },
     /// The agent gazed at an object.
-    Gaze { object: Object, ms: u32 },
+    Gaze {
+        object: Object,
+        ms: u32,
+    },
     /// "Sophie is Ready!": training ends, test mode begins.
     Ready,
     /// Test mode ended.

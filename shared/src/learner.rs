@@ -176,7 +176,8 @@ pub enum Mode {
 /// A finished action waiting for its Q update at the next choice.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
-    from: StateId,
+    /// Index of the taken transition in the world's edge table (and the Q-table).
+    edge: usize,
     action: ActionId,
     next: StateId,
     reward: f64,
@@ -213,7 +214,7 @@ impl<'w> Agent<'w> {
             world,
             condition,
             config: *world.config(),
-            q: vec![0.0; world.state_count() * world.action_count()],
+            q: vec![0.0; world.edge_total()],
             rng: ChaCha8Rng::seed_from_u64(seed),
             state: world.initial(),
             mode: Mode::Training,
@@ -242,42 +243,47 @@ impl<'w> Agent<'w> {
         self.state
     }
 
+    /// Q(s, a) of an action available in `state` (the table holds only those).
     pub fn q(&self, state: StateId, action: ActionId) -> f64 {
-        self.q[state.index() * self.world.action_count() + action.index()]
+        self.q[self.q_index(state, action)]
     }
 
-    fn q_mut(&mut self, state: StateId, action: ActionId) -> &mut f64 {
-        &mut self.q[state.index() * self.world.action_count() + action.index()]
+    fn q_index(&self, state: StateId, action: ActionId) -> usize {
+        let position = self
+            .world
+            .edges(state)
+            .iter()
+            .position(|e| e.action == action)
+            .expect("Q is defined for the actions available in a state");
+        self.world.edge_offset(state) + position
+    }
+
+    /// The Q values of a state's available actions, in the order of its edges.
+    fn q_row(&self, state: StateId) -> &[f64] {
+        let start = self.world.edge_offset(state);
+        &self.q[start..start + self.world.edges(state).len()]
     }
 
     fn max_q(&self, state: StateId) -> f64 {
-        self.world
-            .edges(state)
+        self.q_row(state)
             .iter()
-            .map(|e| self.q(state, e.action))
+            .copied()
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// A* = { a : Q(s,a) >= max Q(s,.) - beta }, as indices into the state's edges.
-    fn a_star(&self, state: StateId, out: &mut Vec<usize>) {
-        out.clear();
+    fn a_star(&self, state: StateId) -> Picks {
         let threshold = self.max_q(state) - self.config.beta;
-        out.extend(
-            self.world
-                .edges(state)
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| self.q(state, e.action) >= threshold)
-                .map(|(i, _)| i),
-        );
+        Picks::where_(self.q_row(state), |q| q >= threshold)
     }
 
     /// The actions of A* in the current state.
     pub fn a_star_actions(&self) -> Vec<Action> {
-        let mut idx = Vec::new();
-        self.a_star(self.state, &mut idx);
         let edges = self.world.edges(self.state);
-        idx.iter().map(|&i| self.world.action(edges[i].action)).collect()
+        self.a_star(self.state)
+            .iter()
+            .map(|i| self.world.action(edges[i].action))
+            .collect()
     }
 
     /// "Phase began": what the agent does before its next choice.
@@ -337,7 +343,7 @@ impl<'w> Agent<'w> {
             r + self.config.gamma * self.max_q(p.next)
         };
         let alpha = self.config.alpha;
-        let q = self.q_mut(p.from, p.action);
+        let q = &mut self.q[p.edge];
         *q += alpha * (target - *q);
         self.last_h = h;
         // Nothing is undone across a reset, and an undo is never undone.
@@ -348,8 +354,9 @@ impl<'w> Agent<'w> {
         };
     }
 
+    /// A uniform draw from 0..n; a single candidate needs no random number.
     fn pick(&mut self, n: usize) -> usize {
-        self.rng.random_range(0..n as u32) as usize
+        uniform(&mut self.rng, n)
     }
 
     /// "Choose now": learns from the last cycle, then chooses the next action.
@@ -360,16 +367,13 @@ impl<'w> Agent<'w> {
         if edges.is_empty() {
             return None;
         }
-        let mut a_star = Vec::with_capacity(edges.len());
         match self.mode {
             Mode::Tested(_) => None,
             Mode::Testing { .. } => {
-                self.a_star(state, &mut a_star);
+                let a_star = self.a_star(state);
                 let best = self.max_q(state);
-                let ties: Vec<usize> = (0..edges.len())
-                    .filter(|&i| self.q(state, edges[i].action) == best)
-                    .collect();
-                let i = ties[self.pick(ties.len())];
+                let ties = Picks::where_(self.q_row(state), |q| q == best);
+                let i = ties.get(self.pick(ties.len()));
                 Some(Choice {
                     action: self.world.action(edges[i].action),
                     a_star: a_star.len() as u32,
@@ -378,7 +382,7 @@ impl<'w> Agent<'w> {
             }
             Mode::Training => {
                 self.learn();
-                self.a_star(state, &mut a_star);
+                let a_star = self.a_star(state);
                 let a_star_size = a_star.len() as u32;
                 let guidance = self.guidance.take();
                 if self.condition == Condition::Undo
@@ -393,11 +397,9 @@ impl<'w> Agent<'w> {
                     });
                 }
                 if let Some(g) = guidance {
-                    let involving: Vec<usize> = (0..edges.len())
-                        .filter(|&i| self.world.action(edges[i].action).involves(g))
-                        .collect();
+                    let involving = Picks::where_(edges, |e| self.world.action(e.action).involves(g));
                     if !involving.is_empty() {
-                        let i = involving[self.pick(involving.len())];
+                        let i = involving.get(self.pick(involving.len()));
                         return Some(Choice {
                             action: self.world.action(edges[i].action),
                             a_star: a_star_size,
@@ -405,7 +407,7 @@ impl<'w> Agent<'w> {
                         });
                     }
                 }
-                let i = a_star[self.pick(a_star.len())];
+                let i = a_star.get(self.pick(a_star.len()));
                 Some(Choice {
                     action: self.world.action(edges[i].action),
                     a_star: a_star_size,
@@ -427,13 +429,22 @@ impl<'w> Agent<'w> {
             return Err(illegal());
         }
         let id = self.world.action_id(choice.action).ok_or_else(illegal)?;
-        let edge = *self.world.edge(self.state, id).ok_or_else(illegal)?;
+        let position = self
+            .world
+            .edges(self.state)
+            .iter()
+            .position(|e| e.action == id)
+            .ok_or_else(illegal)?;
+        let edge = self.world.edges(self.state)[position];
+        let edge_index = self.world.edge_offset(self.state) + position;
         let terminated = edge.outcome != Outcome::Continue;
         let mut truncated = false;
         match self.mode {
             Mode::Training => {
+                // A driver that executes without choosing first still learns.
+                self.learn();
                 self.pending = Some(Pending {
-                    from: self.state,
+                    edge: edge_index,
                     action: id,
                     next: edge.next,
                     reward: edge.reward,
@@ -506,25 +517,100 @@ impl<'w> Agent<'w> {
     pub fn check_test(&self, rng: &mut impl Rng) -> TestResult {
         let mut state = self.world.initial();
         let limit = self.config.test_step_limit;
-        let mut ties: Vec<&crate::world::Edge> = Vec::with_capacity(8);
+        // While no tie has been met the walk is a function of the state, so a
+        // state seen twice means a loop that can only end truncated.
+        let mut deterministic = true;
+        let mut seen = vec![0u64; self.world.state_count().div_ceil(64)];
         for steps in 1..=limit {
+            if deterministic {
+                let (word, bit) = (state.index() / 64, 1 << (state.index() % 64));
+                if seen[word] & bit != 0 {
+                    break;
+                }
+                seen[word] |= bit;
+            }
             let edges = self.world.edges(state);
             let best = self.max_q(state);
-            ties.clear();
-            ties.extend(edges.iter().filter(|e| self.q(state, e.action) == best));
-            let edge = ties[rng.random_range(0..ties.len() as u32) as usize];
+            let ties = Picks::where_(self.q_row(state), |q| q == best);
+            deterministic &= ties.len() == 1;
+            let edge = edges[ties.get(uniform(rng, ties.len()))];
             match edge.outcome {
-                Outcome::Goal => return TestResult { outcome: TestOutcome::Goal, steps },
-                Outcome::Disaster => return TestResult { outcome: TestOutcome::Disaster, steps },
+                Outcome::Goal => {
+                    return TestResult {
+                        outcome: TestOutcome::Goal,
+                        steps,
+                    };
+                }
+                Outcome::Disaster => {
+                    return TestResult {
+                        outcome: TestOutcome::Disaster,
+                        steps,
+                    };
+                }
                 Outcome::Continue => state = edge.next,
             }
         }
-        TestResult { outcome: TestOutcome::Truncated, steps: limit }
+        TestResult {
+            outcome: TestOutcome::Truncated,
+            steps: limit,
+        }
     }
 
     /// Overwrites one Q value (for tests and hand-worked examples).
     pub fn set_q(&mut self, state: StateId, action: ActionId, value: f64) {
-        *self.q_mut(state, action) = value;
+        let index = self.q_index(state, action);
+        self.q[index] = value;
+    }
+}
+
+fn uniform(rng: &mut impl Rng, n: usize) -> usize {
+    if n == 1 {
+        0
+    } else {
+        rng.random_range(0..n as u32) as usize
+    }
+}
+
+/// Positions within a state's actions, on the stack: choosing happens every
+/// cycle and must not allocate.
+#[derive(Debug, Clone, Copy)]
+struct Picks {
+    positions: [u8; MAX_ACTIONS],
+    len: usize,
+}
+
+/// No state of any variant offers more actions than a variant has.
+const MAX_ACTIONS: usize = 32;
+
+impl Picks {
+    fn where_<T: Copy>(items: &[T], keep: impl Fn(T) -> bool) -> Picks {
+        let mut picks = Picks {
+            positions: [0; MAX_ACTIONS],
+            len: 0,
+        };
+        for (i, &item) in items.iter().enumerate() {
+            if keep(item) {
+                picks.positions[picks.len] = i as u8;
+                picks.len += 1;
+            }
+        }
+        picks
+    }
+
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn get(&self, i: usize) -> usize {
+        usize::from(self.positions[..self.len][i])
+    }
+
+    fn iter(&self) -> impl Iterator<Item = usize> + '_ {
+        self.positions[..self.len].iter().map(|&p| usize::from(p))
     }
 }
 

@@ -34,7 +34,9 @@ pub mod world;
 
 pub use config::KitchenConfig;
 pub use events::{Event, EventKind, parse_events};
-pub use learner::{Agent, ChosenBy, Choice, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult};
+pub use learner::{
+    Agent, Choice, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult,
+};
 pub use measures::{Measure, Measures, measures};
 pub use replay::{Replay, ReplayError, Stage};
 pub use world::{Action, Dir, Kitchen, Object, Outcome, Place, State, StateId, Step, Variant, World};

@@ -197,7 +197,11 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
                     }
                 }
             }
-            EventKind::TestEnd { outcome, steps, score } => {
+            EventKind::TestEnd {
+                outcome,
+                steps,
+                score,
+            } => {
                 m.test_outcome = Some(*outcome);
                 m.test_steps = Some(*steps);
                 m.score = Some(*score);
@@ -343,5 +347,74 @@ impl Measure {
             Measure::Score => m.score.map(f64::from),
             Measure::TrainingSeconds => m.training_seconds,
         }
+    }
+}
+
+/// The measure columns of `measures.csv` (after the session's own columns),
+/// in their fixed order.
+pub const MEASURE_COLUMNS: [&str; 18] = [
+    "trials",
+    "actions",
+    "failures",
+    "failures_before_goal",
+    "actions_to_goal",
+    "states",
+    "pct_good_states",
+    "pct_guidance_low",
+    "pct_guidance_high",
+    "rewards_per_action",
+    "pct_positive_rewards",
+    "object_rewards",
+    "pct_object_rewards_last_object",
+    "rewards_empty_container_shelf",
+    "test_outcome",
+    "test_steps",
+    "score",
+    "training_seconds",
+];
+
+impl Measures {
+    /// The cells of [`MEASURE_COLUMNS`]: numbers as text, an undefined value
+    /// as an empty cell (never 0).
+    pub fn cells(&self) -> Vec<String> {
+        MEASURE_COLUMNS
+            .iter()
+            .map(|&column| match column {
+                "test_outcome" => self
+                    .test_outcome
+                    .map(|o| format!("{o:?}").to_lowercase())
+                    .unwrap_or_default(),
+                _ => {
+                    let measure = Measure::from_column(column).expect("every numeric column is a measure");
+                    measure.of(self).map(format_number).unwrap_or_default()
+                }
+            })
+            .collect()
+    }
+
+    /// The same values as JSON (undefined values are `null`).
+    pub fn to_json(&self) -> serde_json::Map<String, serde_json::Value> {
+        MEASURE_COLUMNS
+            .iter()
+            .map(|&column| {
+                let value = match column {
+                    "test_outcome" => serde_json::to_value(self.test_outcome).expect("an enum"),
+                    _ => Measure::from_column(column)
+                        .and_then(|m| m.of(self))
+                        .map_or(serde_json::Value::Null, serde_json::Value::from),
+                };
+                (column.to_owned(), value)
+            })
+            .collect()
+    }
+}
+
+/// Whole numbers print without a fraction, others with up to 4 decimals.
+pub fn format_number(value: f64) -> String {
+    if value.fract() == 0.0 && value.abs() < 1e15 {
+        format!("{}", value as i64)
+    } else {
+        let text = format!("{value:.4}");
+        text.trim_end_matches('0').trim_end_matches('.').to_owned()
     }
 }

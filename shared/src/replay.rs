@@ -61,10 +61,7 @@ pub enum Inconsistency {
         condition: &'static str,
     },
     #[error("`{kind}` is not possible in the {stage} stage")]
-    WrongStage {
-        kind: &'static str,
-        stage: &'static str,
-    },
+    WrongStage { kind: &'static str, stage: &'static str },
     #[error("the test is not over yet ({steps} steps taken, no goal or disaster)")]
     TestNotOver { steps: u32 },
     #[error("test_end says {field} = {got}, but replay gives {expected}")]
@@ -173,7 +170,11 @@ impl<'w> Replay<'w> {
     }
 
     /// Replays a whole log.
-    pub fn log(world: &'w World, condition: Condition, events: &[Event]) -> Result<(Self, Vec<Replayed>), ReplayError> {
+    pub fn log(
+        world: &'w World,
+        condition: Condition,
+        events: &[Event],
+    ) -> Result<(Self, Vec<Replayed>), ReplayError> {
         let mut replay = Replay::new(world, condition);
         let replayed = replay.check_batch(events)?;
         Ok((replay, replayed))

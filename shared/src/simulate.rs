@@ -111,17 +111,24 @@ const TEACHER_STREAM: u64 = 0x7EAC_4E55;
 /// from `state`, when one exists and the agent can see it.
 pub fn expert_guidance(world: &World, state: StateId, rng: &mut impl Rng) -> Option<Object> {
     let here = world.state(state);
-    let mut candidates: Vec<Object> = Vec::new();
+    // A set of objects as bits, so the teacher does not allocate each cycle.
+    let mut candidates = 0u8;
     for edge in world.edges(state) {
         if world.brings_closer(state, edge)
             && let Some(o) = world.action(edge.action).attention()
             && here.sees(o)
-            && !candidates.contains(&o)
         {
-            candidates.push(o);
+            candidates |= 1 << (o as u8);
         }
     }
-    (!candidates.is_empty()).then(|| candidates[rng.random_range(0..candidates.len() as u32) as usize])
+    if candidates == 0 {
+        return None;
+    }
+    let pick = rng.random_range(0..candidates.count_ones());
+    Object::ALL
+        .into_iter()
+        .filter(|&o| candidates & (1 << (o as u8)) != 0)
+        .nth(pick as usize)
 }
 
 /// Plays one whole session (Start, training, Ready, test) and returns its log.
@@ -172,18 +179,30 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
                 events.push(Event::new(actions, t, EventKind::Guidance { object }));
             }
         }
-        let choice = agent.choose_now().expect("training never stops in a terminal state");
+        let choice = agent
+            .choose_now()
+            .expect("training never stops in a terminal state");
         events.push(Event::new(actions, t, EventKind::action(choice)));
         let action = world.action_id(choice.action).expect("an action of the world");
-        let edge = *world.edge(state, action).expect("the agent chose an available action");
-        agent.execute(choice).expect("the agent chose an available action");
+        let edge = *world
+            .edge(state, action)
+            .expect("the agent chose an available action");
+        agent
+            .execute(choice)
+            .expect("the agent chose an available action");
         actions += 1;
         t += timing.action_ms;
 
-        let expert = if world.brings_closer(state, &edge) { 1.0 } else { -1.0 };
+        let expert = if world.brings_closer(state, &edge) {
+            1.0
+        } else {
+            -1.0
+        };
         let feedback = match plan.teacher {
             Teacher::Expert => Some(expert),
-            Teacher::Noisy if rng.random_bool(0.7) => Some(if rng.random_bool(0.1) { -expert } else { expert }),
+            Teacher::Noisy if rng.random_bool(0.7) => {
+                Some(if rng.random_bool(0.1) { -expert } else { expert })
+            }
             Teacher::Noisy | Teacher::None => None,
         };
         if let Some(value) = feedback {
@@ -223,7 +242,9 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         }
         let choice = agent.choose_now().expect("a test in progress can act");
         events.push(Event::new(actions, t, EventKind::action(choice)));
-        agent.execute(choice).expect("the agent chose an available action");
+        agent
+            .execute(choice)
+            .expect("the agent chose an available action");
         actions += 1;
         t += timing.action_ms;
     }

@@ -101,9 +101,7 @@ pub fn compare(a: &[f64], b: &[f64], hypothesis: Hypothesis) -> Option<Compariso
     let se = (pooled_var * (1.0 / na + 1.0 / nb)).sqrt();
     let t = diff / se;
     let p = one_tailed(t, df, hypothesis);
-    let critical = StudentsT::new(0.0, 1.0, df)
-        .expect("df > 0")
-        .inverse_cdf(0.975);
+    let critical = StudentsT::new(0.0, 1.0, df).expect("df > 0").inverse_cdf(0.975);
 
     let (wa, wb) = (va / na, vb / nb);
     let welch_se = (wa + wb).sqrt();

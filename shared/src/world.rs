@@ -452,8 +452,7 @@ pub fn transition(variant: Variant, state: State, action: Action) -> Option<(Sta
             }
         }
         Action::Use(o, t) => {
-            if !variant.has(o) || !variant.has(t) || o == t || held != Some(o) || state.location(t) != here
-            {
+            if !variant.has(o) || !variant.has(t) || o == t || held != Some(o) || state.location(t) != here {
                 return None;
             }
             let mut next = state;
@@ -497,16 +496,10 @@ fn apply_use(variant: Variant, state: &mut State, used: Object, target: Object) 
                 other => other,
             }
         }
-        (Variant::Lab, Spoon, Bowl) => {
-            if state.bowl == BowlState::Both {
-                state.bowl = BowlState::Mixed;
-            }
-        }
-        (Variant::Lab, Bowl, Tray) => {
-            if state.bowl == BowlState::Mixed && state.tray == TrayState::Empty {
-                state.tray = TrayState::Batter;
-                state.bowl = BowlState::Empty;
-            }
+        (Variant::Lab, Spoon, Bowl) if state.bowl == BowlState::Both => state.bowl = BowlState::Mixed,
+        (Variant::Lab, Bowl, Tray) if state.bowl == BowlState::Mixed && state.tray == TrayState::Empty => {
+            state.tray = TrayState::Batter;
+            state.bowl = BowlState::Empty;
         }
         _ => {}
     }
@@ -584,7 +577,8 @@ pub struct World {
     variant: Variant,
     config: KitchenConfig,
     actions: Vec<Action>,
-    action_ids: HashMap<Action, ActionId>,
+    /// Each object's position in the variant's object list (`u8::MAX` if absent).
+    object_position: [u8; 5],
     states: Vec<State>,
     ids: HashMap<State, StateId>,
     /// `edges[edge_start[s]..edge_start[s + 1]]` are the transitions out of `s`.
@@ -614,11 +608,10 @@ impl World {
     /// the transition table, the distances to the goal and the Good set.
     pub fn build(variant: Variant, config: KitchenConfig) -> World {
         let actions = all_actions(variant);
-        let action_ids = actions
-            .iter()
-            .enumerate()
-            .map(|(i, &a)| (a, ActionId(i as u8)))
-            .collect();
+        let mut object_position = [u8::MAX; 5];
+        for (i, &o) in variant.objects().iter().enumerate() {
+            object_position[o.slot()] = i as u8;
+        }
         let mut states = vec![State::INITIAL];
         let mut ids = HashMap::from([(State::INITIAL, StateId(0))]);
         let mut edge_start = vec![0u32];
@@ -655,7 +648,7 @@ impl World {
             variant,
             config,
             actions,
-            action_ids,
+            object_position,
             states,
             ids,
             edge_start,
@@ -703,8 +696,29 @@ impl World {
         self.actions[id.index()]
     }
 
+    /// The dense index of an action of this variant: computed, not looked
+    /// up, since every step of the hot path asks for it. The order is that
+    /// of [`all_actions`].
     pub fn action_id(&self, action: Action) -> Option<ActionId> {
-        self.action_ids.get(&action).copied()
+        let n = self.variant.objects().len();
+        let pos = |o: Object| {
+            let p = self.object_position[o.slot()];
+            (p != u8::MAX).then_some(usize::from(p))
+        };
+        let index = match action {
+            Action::Go(Dir::Left) => 0,
+            Action::Go(Dir::Right) => 1,
+            Action::PickUp(o) => 2 + pos(o)?,
+            Action::PutDown(o) => 2 + n + pos(o)?,
+            Action::Use(o, t) => {
+                let (o, t) = (pos(o)?, pos(t)?);
+                if o == t {
+                    return None;
+                }
+                2 + 2 * n + o * (n - 1) + if t < o { t } else { t - 1 }
+            }
+        };
+        Some(ActionId(index as u8))
     }
 
     pub fn state_ids(&self) -> impl Iterator<Item = StateId> + '_ {
@@ -716,6 +730,17 @@ impl World {
         let start = self.edge_start[id.index()] as usize;
         let end = self.edge_start[id.index() + 1] as usize;
         &self.edges[start..end]
+    }
+
+    /// Where a state's transitions start in the table of all transitions
+    /// (Q-tables indexed by transition use it).
+    pub fn edge_offset(&self, id: StateId) -> usize {
+        self.edge_start[id.index()] as usize
+    }
+
+    /// Number of transitions of the whole world.
+    pub fn edge_total(&self) -> usize {
+        self.edges.len()
     }
 
     /// The actions available in a state.
@@ -748,10 +773,7 @@ impl World {
 
     /// The longest action list of any state.
     pub fn max_actions(&self) -> usize {
-        self.state_ids()
-            .map(|s| self.edges(s).len())
-            .max()
-            .unwrap_or(0)
+        self.state_ids().map(|s| self.edges(s).len()).max().unwrap_or(0)
     }
 
     /// One shortest solution, following the distance table greedily.
@@ -931,6 +953,21 @@ mod tests {
         );
         assert!("use:flour".parse::<Action>().is_err());
         assert!("pick_up:cake".parse::<Action>().is_err());
+    }
+
+    #[test]
+    fn action_ids_follow_the_order_of_all_actions() {
+        for variant in Variant::ALL {
+            let world = World::get(variant);
+            for (i, action) in all_actions(variant).into_iter().enumerate() {
+                assert_eq!(world.action_id(action).map(ActionId::index), Some(i), "{action}");
+            }
+            assert_eq!(world.action_id(Action::Use(Object::Tray, Object::Tray)), None);
+        }
+        assert_eq!(
+            World::get(Variant::Online).action_id(Action::PickUp(Object::Spoon)),
+            None
+        );
     }
 
     #[test]
