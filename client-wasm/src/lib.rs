@@ -1,1 +1,42 @@
-//! The participant's game (filled by the client issue).
+//! The participant's game: Sophie's Kitchen in the browser, taught by mouse,
+//! logged losslessly.
+//!
+//! The game logic is plain Rust that runs natively in tests: [`game::Game`]
+//! drives `shared`'s learner on a fixed timestep, [`outbox::Outbox`] gets
+//! every event to the server, [`scene`] lays out and paints the kitchen as a
+//! display list, [`teach`] turns pointer gestures into messages. The clock,
+//! the storage and the network are the traits of [`ports`]. Only the
+//! `browser` module (compiled for wasm32) calls web-sys.
+//!
+//! ```
+//! use sophie_client::game::{Game, Input, Stage};
+//! use sophie_client::ports::{ManualClock, MemoryStorage, RecordingNetwork, Reply, Request, RequestKind, Response};
+//! use sophie_client::session::{GameConfig, PageData};
+//!
+//! let page = PageData {
+//!     session_id: "s1".into(),
+//!     condition: shared::Condition::Baseline,
+//!     variant: shared::Variant::Online,
+//!     config: GameConfig::default(),
+//! };
+//! let clock = ManualClock::new();
+//! let net = RecordingNetwork::new();
+//! let mut game = Game::new(page, clock.clone(), MemoryStorage::new(), net.clone());
+//! assert_eq!(net.take(), vec![Request::GetSession]);
+//! game.push(Input::Response(Response {
+//!     to: RequestKind::GetSession,
+//!     result: Ok(Reply { status: 200, body: r#"{"next_seq": 0, "events": []}"#.into() }),
+//! }));
+//! game.frame();
+//! assert_eq!(game.stage(), Stage::Practice);
+//! ```
+
+pub mod game;
+pub mod outbox;
+pub mod ports;
+pub mod scene;
+pub mod session;
+pub mod teach;
+
+#[cfg(target_arch = "wasm32")]
+mod browser;

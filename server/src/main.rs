@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand};
 use sophie_server::cli;
 
 #[derive(Parser)]
-#[command(name = "sophie", version, about = "Sophie's Kitchen: an online study of how people teach a learning agent")]
+#[command(
+    name = "sophie",
+    version,
+    about = "Sophie's Kitchen: an online study of how people teach a learning agent"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -14,16 +18,22 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the study server: participant pages, JSON API, admin and exports.
+    Serve(sophie_server::serve::ServeArgs),
     /// Facts about a variant's world: states, shortest solution, Good states.
     WorldStats(cli::world_stats::Args),
     /// Simulated sessions with a scripted teacher, and the comparison tables.
     Simulate(cli::simulate::Args),
+    /// The researcher's analysis of a study database: tables, findings, survey.
+    Analyze(cli::analyze::Args),
 }
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
+        Command::Serve(args) => sophie_server::serve::run(args),
         Command::WorldStats(args) => cli::world_stats::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
+        Command::Analyze(args) => cli::analyze::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,14 +5,22 @@ use std::process::Command;
 use serde_json::Value;
 
 fn sophie(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_sophie")).args(args).output().unwrap();
-    assert!(out.status.success(), "sophie {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sophie {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout).unwrap()
 }
 
 #[test]
 fn world_stats_describes_the_online_kitchen() {
-    let stats: Value = serde_json::from_str(&sophie(&["world-stats", "--variant", "online", "--json"])).unwrap();
+    let stats: Value =
+        serde_json::from_str(&sophie(&["world-stats", "--variant", "online", "--json"])).unwrap();
     for key in [
         "variant",
         "states",
@@ -29,7 +37,10 @@ fn world_stats_describes_the_online_kitchen() {
     }
     assert_eq!(stats["variant"], "online");
     let solution = stats["solution"].as_array().unwrap();
-    assert_eq!(solution.len() as u64, stats["shortest_solution"].as_u64().unwrap());
+    assert_eq!(
+        solution.len() as u64,
+        stats["shortest_solution"].as_u64().unwrap()
+    );
     assert_eq!(solution.last().unwrap(), "put_down:tray");
     assert!(stats["good_states"].as_u64().unwrap() < stats["states"].as_u64().unwrap());
 }
@@ -38,7 +49,13 @@ fn world_stats_describes_the_online_kitchen() {
 fn world_stats_describes_the_lab_kitchen() {
     let stats: Value = serde_json::from_str(&sophie(&["world-stats", "--variant", "lab", "--json"])).unwrap();
     assert_eq!(stats["variant"], "lab");
-    assert!(stats["solution"].as_array().unwrap().iter().any(|a| a == "use:spoon:bowl"));
+    assert!(
+        stats["solution"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a == "use:spoon:bowl")
+    );
 }
 
 #[test]
@@ -65,29 +82,58 @@ fn comparison<'a>(doc: &'a Value, a: &str, b: &str) -> &'a Vec<Value> {
 fn mean_change(rows: &[Value], measure: &str) -> (f64, f64, f64) {
     let row = rows.iter().find(|r| r["measure"] == measure).unwrap();
     let c = &row["comparison"];
-    (c["a"]["mean"].as_f64().unwrap(), c["b"]["mean"].as_f64().unwrap(), c["p"].as_f64().unwrap())
+    (
+        c["a"]["mean"].as_f64().unwrap(),
+        c["b"]["mean"].as_f64().unwrap(),
+        c["p"].as_f64().unwrap(),
+    )
 }
 
 #[test]
 fn the_expert_teacher_shows_the_source_directions_of_effect() {
     let doc: Value = serde_json::from_str(&sophie(&[
-        "simulate", "--teacher", "expert", "--sessions", "20", "--seed", "100", "--format", "json",
+        "simulate",
+        "--teacher",
+        "expert",
+        "--sessions",
+        "20",
+        "--seed",
+        "100",
+        "--format",
+        "json",
     ]))
     .unwrap();
     let sessions = doc["sessions"].as_array().unwrap();
     assert_eq!(sessions.len(), 80);
-    for column in ["condition", "seed", "trials", "actions", "failures", "pct_good_states", "score"] {
+    for column in [
+        "condition",
+        "seed",
+        "trials",
+        "actions",
+        "failures",
+        "pct_good_states",
+        "score",
+    ] {
         assert!(sessions[0].get(column).is_some(), "missing {column}");
     }
     let guidance = comparison(&doc, "baseline", "guidance");
     for measure in ["trials", "actions", "failures", "failures_before_goal", "states"] {
         let (a, b, p) = mean_change(guidance, measure);
-        assert!(b < a && p < 0.05, "guidance lowers {measure}: {a} -> {b}, p = {p}");
+        assert!(
+            b < a && p < 0.05,
+            "guidance lowers {measure}: {a} -> {b}, p = {p}"
+        );
     }
     let (a, b, _) = mean_change(guidance, "pct_good_states");
     assert!(b > a, "guidance raises % good states");
     let undo = comparison(&doc, "baseline", "undo");
-    for measure in ["states", "failures", "failures_before_goal", "actions_to_goal", "actions"] {
+    for measure in [
+        "states",
+        "failures",
+        "failures_before_goal",
+        "actions_to_goal",
+        "actions",
+    ] {
         let (a, b, p) = mean_change(undo, measure);
         assert!(b < a && p < 0.05, "undo lowers {measure}: {a} -> {b}, p = {p}");
     }
@@ -95,15 +141,35 @@ fn the_expert_teacher_shows_the_source_directions_of_effect() {
 
 #[test]
 fn simulate_writes_csv_with_the_measure_columns() {
-    let csv = sophie(&["simulate", "--conditions", "baseline,undo", "--sessions", "3", "--format", "csv"]);
+    let csv = sophie(&[
+        "simulate",
+        "--conditions",
+        "baseline,undo",
+        "--sessions",
+        "3",
+        "--format",
+        "csv",
+    ]);
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
-    assert!(header.starts_with("condition,seed,trials,actions,failures,failures_before_goal,actions_to_goal"));
+    assert!(
+        header.starts_with("condition,seed,trials,actions,failures,failures_before_goal,actions_to_goal")
+    );
     assert_eq!(lines.count(), 6);
 }
 
 #[test]
 fn seeds_make_simulations_repeatable() {
-    let args = ["simulate", "--teacher", "noisy", "--sessions", "4", "--seed", "9", "--format", "csv"];
+    let args = [
+        "simulate",
+        "--teacher",
+        "noisy",
+        "--sessions",
+        "4",
+        "--seed",
+        "9",
+        "--format",
+        "csv",
+    ];
     assert_eq!(sophie(&args), sophie(&args));
 }

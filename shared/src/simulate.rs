@@ -20,7 +20,8 @@ pub enum Teacher {
     /// goal closer, -1 for every other; guidance to a shortest-path object.
     Expert,
     /// The expert's feedback 70% of the time, with its sign flipped 10% of
-    /// the time; guidance half the time.
+    /// the time; guidance half the time; three in ten of its messages name
+    /// the object the action was about.
     Noisy,
     /// No human input at all.
     None,
@@ -207,8 +208,14 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         };
         if let Some(value) = feedback {
             let value = HumanReward::try_from(value).expect("+1 or -1");
+            // The noisy teacher sometimes says what its message is about, as
+            // people did with object rewards; they are learned as plain rewards.
+            let object = match plan.teacher {
+                Teacher::Noisy if rng.random_bool(0.3) => choice.action.attention(),
+                _ => None,
+            };
             agent.reward_arrived(value);
-            events.push(Event::new(actions, t, EventKind::Reward { value, object: None }));
+            events.push(Event::new(actions, t, EventKind::Reward { value, object }));
         }
         t += timing.reward_window_ms;
 

@@ -168,3 +168,70 @@ mod tests {
         close(c.pct_change.unwrap(), expected);
     }
 }
+
+/// Two measurements of the same participants (say, object rewards in the
+/// first and the last quarter of training): a one-tailed paired t-test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PairedComparison {
+    pub n: usize,
+    pub mean_first: f64,
+    pub mean_second: f64,
+    /// Mean of second - first.
+    pub mean_difference: f64,
+    pub hypothesis: Hypothesis,
+    pub t: f64,
+    pub df: f64,
+    pub p: f64,
+    /// Cohen's d_z: mean difference over the standard deviation of the differences.
+    pub cohens_dz: f64,
+    pub ci_low: f64,
+    pub ci_high: f64,
+}
+
+/// Compares paired values (`second` against `first`); `None` for fewer than two pairs.
+pub fn paired(first: &[f64], second: &[f64], hypothesis: Hypothesis) -> Option<PairedComparison> {
+    assert_eq!(first.len(), second.len(), "paired values come in pairs");
+    let differences: Vec<f64> = first.iter().zip(second).map(|(a, b)| b - a).collect();
+    let d = Summary::of(&differences)?;
+    let sd = d.sd?;
+    let df = d.n as f64 - 1.0;
+    let se = sd / (d.n as f64).sqrt();
+    let t = d.mean / se;
+    let critical = StudentsT::new(0.0, 1.0, df).expect("df > 0").inverse_cdf(0.975);
+    Some(PairedComparison {
+        n: d.n,
+        mean_first: Summary::of(first)?.mean,
+        mean_second: Summary::of(second)?.mean,
+        mean_difference: d.mean,
+        hypothesis,
+        t,
+        df,
+        p: one_tailed(t, df, hypothesis),
+        cohens_dz: d.mean / sd,
+        ci_low: d.mean - critical * se,
+        ci_high: d.mean + critical * se,
+    })
+}
+
+#[cfg(test)]
+mod paired_tests {
+    use super::*;
+
+    /// Expected values computed with SciPy 1.x:
+    /// `stats.ttest_rel(last, first, alternative='less')` and its
+    /// `confidence_interval(0.95)`; d_z with numpy.
+    #[test]
+    fn the_paired_test_matches_scipy_on_a_worked_example() {
+        let first = [5.0, 3.0, 6.0, 2.0, 4.0, 7.0, 3.0];
+        let last = [2.0, 1.0, 4.0, 2.0, 1.0, 3.0, 0.0];
+        let c = paired(&first, &last, Hypothesis::Less).unwrap();
+        let close = |x: f64, y: f64| assert!((x - y).abs() < 1e-9, "{x} != {y}");
+        close(c.t, -5.049752469181038);
+        close(c.df, 6.0);
+        close(c.p, 0.0011671021519820165);
+        close(c.mean_difference, -2.4285714285714284);
+        close(c.cohens_dz, -1.9086270308410551);
+        close(c.ci_low, -3.6053618249702573);
+        close(c.ci_high, -1.2517810321725995);
+    }
+}

@@ -1,1 +1,434 @@
-fn main() {}
+//! `cargo xtask`: what cargo alone cannot do here: install the toolchain the
+//! browser client needs, build the WASM client, run the study locally, and
+//! run every check including the browser tests (`cargo xtask ci` is CI).
+//!
+//! ```text
+//! cargo xtask setup       idempotent installs (wasm target, wasm-bindgen CLI, Chromium, npm packages)
+//! cargo xtask build-wasm  the client into static/pkg, optimised with wasm-opt -Oz
+//! cargo xtask run         setup, build-wasm, then the release server on 127.0.0.1:8080
+//! cargo xtask test        setup, fmt, clippy, unit and API tests, wasm builds, browser tests
+//! cargo xtask ci          the same as test
+//! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
+//! ```
+
+use std::ffi::OsStr;
+use std::fs;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result, bail};
+
+const WASM_TARGET: &str = "wasm32-unknown-unknown";
+const BROWSER_TESTS: &str = "tests/browser";
+const CHROMIUM: &str = "/usr/bin/chromium";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("setup") => setup(),
+        Some("build-wasm") => build_wasm(),
+        Some("run") => run(),
+        Some("test") | Some("ci") => test(),
+        Some("measure") => measure(),
+        _ => {
+            eprintln!("usage: cargo xtask <setup | build-wasm | run | test | ci | measure>");
+            return ExitCode::from(2);
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("xtask: error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The workspace root (the parent of this crate).
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask sits in the workspace")
+        .to_path_buf()
+}
+
+fn step(name: &str) {
+    println!("\n==> {name}");
+    let _ = std::io::stdout().flush();
+}
+
+/// Runs a command in the workspace root and fails unless it succeeds.
+fn run_cmd(program: &str, args: &[&str]) -> Result<()> {
+    run_in(&root(), program, args)
+}
+
+fn run_in(dir: &Path, program: &str, args: &[&str]) -> Result<()> {
+    let status = Command::new(program)
+        .args(args)
+        .current_dir(dir)
+        .status()
+        .with_context(|| format!("could not start `{program}`"))?;
+    if !status.success() {
+        bail!("`{program} {}` failed ({status})", args.join(" "));
+    }
+    Ok(())
+}
+
+/// The output of a command, or `None` when it cannot run.
+fn output(program: &str, args: &[&str]) -> Option<String> {
+    let out = Command::new(program)
+        .args(args)
+        .current_dir(root())
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// The `wasm-bindgen` version the lockfile pins: the CLI must be the same.
+fn locked_wasm_bindgen() -> Result<String> {
+    let lock = fs::read_to_string(root().join("Cargo.lock")).context("reading Cargo.lock")?;
+    let mut lines = lock.lines();
+    while let Some(line) = lines.next() {
+        if line.trim() == r#"name = "wasm-bindgen""# {
+            let version = lines.next().unwrap_or_default().trim();
+            if let Some(v) = version
+                .strip_prefix("version = \"")
+                .and_then(|v| v.strip_suffix('"'))
+            {
+                return Ok(v.to_owned());
+            }
+        }
+    }
+    bail!("Cargo.lock has no wasm-bindgen package")
+}
+
+fn setup() -> Result<()> {
+    step("setup: wasm32 target");
+    let installed = output("rustup", &["target", "list", "--installed"]).unwrap_or_default();
+    if installed.lines().any(|l| l.trim() == WASM_TARGET) {
+        println!("{WASM_TARGET} is installed");
+    } else {
+        run_cmd("rustup", &["target", "add", WASM_TARGET])?;
+    }
+
+    step("setup: wasm-bindgen CLI");
+    let wanted = locked_wasm_bindgen()?;
+    let have = output("wasm-bindgen", &["--version"]).unwrap_or_default();
+    if have.split_whitespace().nth(1) == Some(wanted.as_str()) {
+        println!("wasm-bindgen {wanted} is installed");
+    } else {
+        // Without --locked: the registry may lack one of the CLI's locked dependencies.
+        run_cmd("cargo", &["install", "wasm-bindgen-cli", "--version", &wanted])?;
+    }
+
+    step("setup: Chromium");
+    if Path::new(CHROMIUM).exists() {
+        println!("{CHROMIUM} is installed");
+    } else {
+        run_cmd("apt-get", &["update"])?;
+        run_cmd("apt-get", &["install", "-y", "chromium", "chromium-driver"])?;
+    }
+
+    step("setup: npm packages of the browser tests");
+    let dir = root().join(BROWSER_TESTS);
+    let lock = fs::read(dir.join("package-lock.json")).context("reading tests/browser/package-lock.json")?;
+    let stamp = dir.join("node_modules/.xtask-lock-stamp");
+    let fingerprint = format!("{:016x}", fnv1a(&lock));
+    if fs::read_to_string(&stamp).ok().as_deref() == Some(fingerprint.as_str()) {
+        println!("node_modules matches package-lock.json");
+    } else {
+        run_in(&dir, "npm", &["ci", "--no-audit", "--no-fund"])?;
+        fs::write(&stamp, &fingerprint)?;
+    }
+    Ok(())
+}
+
+/// A stable fingerprint of the lockfile (no need for a cryptographic hash).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+fn build_wasm() -> Result<()> {
+    step("build-wasm: cargo build (release, wasm32, optimised for size)");
+    // The client's size profile is set here rather than in the workspace,
+    // so that the server's release build keeps the defaults.
+    let status = Command::new("cargo")
+        .args([
+            "build",
+            "--release",
+            "--target",
+            WASM_TARGET,
+            "-p",
+            "sophie-client",
+        ])
+        .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", "z")
+        .env("CARGO_PROFILE_RELEASE_LTO", "true")
+        .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "1")
+        .env("CARGO_PROFILE_RELEASE_PANIC", "abort")
+        .current_dir(root())
+        .status()
+        .context("could not start cargo")?;
+    if !status.success() {
+        bail!("the wasm build failed ({status})");
+    }
+    step("build-wasm: wasm-bindgen --target web");
+    let root = root();
+    let input = root.join("target/wasm32-unknown-unknown/release/sophie_client.wasm");
+    let pkg = root.join("static/pkg");
+    fs::create_dir_all(&pkg)?;
+    run_cmd(
+        "wasm-bindgen",
+        &[
+            "--target",
+            "web",
+            "--no-typescript",
+            "--out-dir",
+            path_str(&pkg)?,
+            path_str(&input)?,
+        ],
+    )?;
+    step("build-wasm: wasm-opt -Oz");
+    let wasm = pkg.join("sophie_client_bg.wasm");
+    let before = fs::metadata(&wasm)?.len();
+    let wasm_opt = root.join(BROWSER_TESTS).join("node_modules/.bin/wasm-opt");
+    if !wasm_opt.exists() {
+        bail!("{} is missing: run `cargo xtask setup`", wasm_opt.display());
+    }
+    let wasm_s = path_str(&wasm)?;
+    run_cmd(
+        path_str(&wasm_opt)?,
+        &[
+            "-Oz",
+            "--enable-bulk-memory",
+            "--enable-nontrapping-float-to-int",
+            "--enable-sign-ext",
+            "--enable-mutable-globals",
+            "--enable-reference-types",
+            "--enable-multivalue",
+            wasm_s,
+            "-o",
+            wasm_s,
+        ],
+    )?;
+    let after = fs::metadata(&wasm)?.len();
+    let gzipped = gzip_size(&wasm)?;
+    println!(
+        "static/pkg/sophie_client_bg.wasm: {} KB before wasm-opt, {} KB after, {} KB gzipped",
+        before / 1024,
+        after / 1024,
+        gzipped / 1024
+    );
+    Ok(())
+}
+
+fn path_str(path: &Path) -> Result<&str> {
+    path.to_str()
+        .with_context(|| format!("{} is not UTF-8", path.display()))
+}
+
+/// The size of the file after `gzip -9`, as a web server would send it.
+fn gzip_size(path: &Path) -> Result<u64> {
+    let out = Command::new("gzip")
+        .args([OsStr::new("-9"), OsStr::new("-c"), path.as_os_str()])
+        .output()
+        .context("running gzip")?;
+    if !out.status.success() {
+        bail!("gzip failed");
+    }
+    Ok(out.stdout.len() as u64)
+}
+
+fn run() -> Result<()> {
+    setup()?;
+    build_wasm()?;
+    step("run: cargo build --release -p sophie-server");
+    run_cmd("cargo", &["build", "--release", "-p", "sophie-server"])?;
+    step("run: sophie serve on http://127.0.0.1:8080");
+    let root = root();
+    fs::create_dir_all(root.join("data"))?;
+    let mut command = Command::new(root.join("target/release/sophie"));
+    command
+        .args(["serve", "--addr", "127.0.0.1:8080", "--db", "data/study.db"])
+        .current_dir(&root);
+    exec(command)
+}
+
+#[cfg(unix)]
+fn exec(mut command: Command) -> Result<()> {
+    use std::os::unix::process::CommandExt;
+    Err(command.exec()).context("could not start the server")
+}
+
+#[cfg(not(unix))]
+fn exec(mut command: Command) -> Result<()> {
+    let status = command.status()?;
+    if !status.success() {
+        bail!("the server exited with {status}");
+    }
+    Ok(())
+}
+
+fn test() -> Result<()> {
+    setup()?;
+    step("test: cargo fmt --check");
+    run_cmd("cargo", &["fmt", "--all", "--", "--check"])?;
+    step("test: cargo clippy (workspace)");
+    run_cmd(
+        "cargo",
+        &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
+    )?;
+    step("test: cargo clippy (client, wasm32)");
+    run_cmd(
+        "cargo",
+        &[
+            "clippy",
+            "-p",
+            "sophie-client",
+            "--target",
+            WASM_TARGET,
+            "--",
+            "-D",
+            "warnings",
+        ],
+    )?;
+    step("test: cargo test --workspace");
+    run_cmd("cargo", &["test", "--workspace"])?;
+    step("test: cargo build -p sophie-shared (wasm32)");
+    run_cmd(
+        "cargo",
+        &["build", "-p", "sophie-shared", "--target", WASM_TARGET],
+    )?;
+    build_wasm()?;
+    browser_tests()
+}
+
+/// Kills the server when the browser tests end, however they end.
+struct Server {
+    child: Child,
+    db: PathBuf,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        for suffix in ["", "-wal", "-shm"] {
+            let _ = fs::remove_file(format!("{}{suffix}", self.db.display()));
+        }
+    }
+}
+
+fn random_hex(bytes: usize) -> Result<String> {
+    let mut buf = vec![0u8; bytes];
+    fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut buf))
+        .context("reading /dev/urandom")?;
+    Ok(buf.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Starts `target/debug/sophie serve` on a free port with a fresh database
+/// and returns it with its base URL.
+fn start_server(admin_token: &str) -> Result<(Server, String)> {
+    let root = root();
+    let nanos = SystemTime::now().duration_since(UNIX_EPOCH)?.as_nanos();
+    let db = std::env::temp_dir().join(format!("sophie-browser-{}-{nanos}.db", std::process::id()));
+    let artifacts = root.join(BROWSER_TESTS).join("artifacts");
+    fs::create_dir_all(&artifacts)?;
+    let log = fs::File::create(artifacts.join("server.log"))?;
+    let child = Command::new(root.join("target/debug/sophie"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+        .arg(&db)
+        .args(["--admin-token", admin_token, "--static-dir", "static"])
+        .current_dir(&root)
+        .stdout(Stdio::piped())
+        .stderr(log)
+        .spawn()
+        .context("starting target/debug/sophie")?;
+    let mut server = Server { child, db };
+    let stdout = server.child.stdout.take().expect("piped stdout");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        // Keep reading so that the server never blocks on a full pipe.
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if let Some(url) = line.trim().strip_prefix("listening on ") {
+                let _ = tx.send(url.to_owned());
+            }
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Ok(url) = rx.recv_timeout(Duration::from_millis(200)) {
+            return Ok((server, url.trim_end_matches('/').to_owned()));
+        }
+        if let Some(status) = server.child.try_wait()? {
+            bail!("the server exited before listening ({status}); see tests/browser/artifacts/server.log");
+        }
+        if Instant::now() > deadline {
+            bail!("the server did not say `listening on` within a minute");
+        }
+    }
+}
+
+/// Node with the server's address and the admin token, in tests/browser.
+fn node(base_url: &str, token: &str) -> Command {
+    let mut command = Command::new("node");
+    command
+        .current_dir(root().join(BROWSER_TESTS))
+        .env("SOPHIE_BASE_URL", base_url)
+        .env("SOPHIE_ADMIN_TOKEN", token)
+        .env("CHROMIUM", CHROMIUM);
+    command
+}
+
+fn measure() -> Result<()> {
+    setup()?;
+    build_wasm()?;
+    step("measure: cargo build -p sophie-server");
+    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
+    step("measure: first frame and frame time in headless Chromium");
+    let token = random_hex(24)?;
+    let (server, base_url) = start_server(&token)?;
+    let status = node(&base_url, &token).arg("measure.mjs").status()?;
+    drop(server);
+    if !status.success() {
+        bail!("measure.mjs failed ({status})");
+    }
+    Ok(())
+}
+
+fn browser_tests() -> Result<()> {
+    step("test: cargo build -p sophie-server");
+    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
+    step("test: browser tests (node --test, headless Chromium)");
+    let token = random_hex(24)?;
+    let (server, base_url) = start_server(&token)?;
+    println!("server at {base_url}");
+    let dir = root().join(BROWSER_TESTS);
+    let mut files: Vec<String> = fs::read_dir(&dir)?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.ends_with(".test.mjs"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("no browser tests in {BROWSER_TESTS}");
+    }
+    let status = node(&base_url, &token)
+        .arg("--test")
+        .arg("--test-concurrency=1")
+        .args(&files)
+        .status()
+        .context("running node")?;
+    drop(server);
+    if !status.success() {
+        bail!("browser tests failed ({status})");
+    }
+    Ok(())
+}

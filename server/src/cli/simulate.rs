@@ -10,7 +10,7 @@ use shared::measures::MEASURE_COLUMNS;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::{Condition, Measures, Variant, World, measures};
 
-use super::table::render;
+use crate::analysis::render::render;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
@@ -27,7 +27,11 @@ pub struct Args {
     #[arg(long, default_value = "expert")]
     pub teacher: Teacher,
     /// Comma-separated conditions.
-    #[arg(long, value_delimiter = ',', default_value = "baseline,guidance,gaze-guide,undo")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "baseline,guidance,gaze-guide,undo"
+    )]
     pub conditions: Vec<Condition>,
     /// Sessions per condition.
     #[arg(long, default_value_t = 30)]
@@ -37,6 +41,14 @@ pub struct Args {
     pub seed: u64,
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
+    /// Instead of printing, play `--sessions` participants in all through the
+    /// JSON API of the study at this URL (the server assigns conditions).
+    #[arg(long, conflicts_with = "db")]
+    pub into: Option<String>,
+    /// As --into, for the study database in this file (the real server runs
+    /// on a free loopback port for the time of the fill).
+    #[arg(long)]
+    pub db: Option<std::path::PathBuf>,
 }
 
 /// One simulated session and its measures.
@@ -87,6 +99,9 @@ pub fn comparisons(sessions: &[Simulated], conditions: &[Condition]) -> Vec<(Vie
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
+    if args.into.is_some() || args.db.is_some() {
+        return fill(args);
+    }
     let sessions = simulate_study(args)?;
     let tables = comparisons(&sessions, &args.conditions);
     let mut out = std::io::stdout().lock();
@@ -154,9 +169,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 writeln!(out, "\n{}", render(view, rows))?;
             }
             if tables.is_empty() {
-                writeln!(out, "\n(no comparison table: simulate two conditions of one of the source's tables)")?;
+                writeln!(
+                    out,
+                    "\n(no comparison table: simulate two conditions of one of the source's tables)"
+                )?;
             }
         }
     }
+    Ok(())
+}
+
+fn fill(args: &Args) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let participants = runtime.block_on(async {
+        match (&args.into, &args.db) {
+            (Some(url), _) => super::fill::fill(url, args.teacher, args.sessions, args.seed).await,
+            (None, Some(db)) => super::fill::fill_database(db, args.teacher, args.sessions, args.seed).await,
+            (None, None) => unreachable!("checked by the caller"),
+        }
+    })?;
+    let mut out = std::io::stdout().lock();
+    for p in &participants {
+        writeln!(out, "{}\t{}\t{} events", p.session_id, p.condition, p.events)?;
+    }
+    writeln!(
+        out,
+        "{} simulated participants played through the API",
+        participants.len()
+    )?;
     Ok(())
 }

@@ -1,0 +1,595 @@
+//! The browser: the only module that calls web-sys. It builds the game's
+//! DOM inside `#game`, implements the clock, storage and network ports with
+//! `performance.now()`, `localStorage`, `fetch` and `sendBeacon`, queues DOM
+//! events for the game, runs the `requestAnimationFrame` loop and paints the
+//! scene's display list on the canvas.
+
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::rc::Rc;
+
+use serde_json::json;
+use wasm_bindgen::JsCast;
+use wasm_bindgen::prelude::*;
+use wasm_bindgen_futures::JsFuture;
+use web_sys::{
+    CanvasRenderingContext2d, Document, HtmlAnchorElement, HtmlButtonElement, HtmlCanvasElement, HtmlElement,
+    Performance, PointerEvent, RequestCache, RequestCredentials, RequestInit, Window,
+};
+
+use crate::game::{Button, Game, Input, Stage, Ui};
+use crate::ports::{Clock, NetError, Network, Reply, Request, Response, Storage};
+use crate::scene::{self, Align, Cmd, Rgba};
+use crate::session::PageData;
+
+type Queue = Rc<RefCell<VecDeque<Input>>>;
+
+fn window() -> Window {
+    web_sys::window().expect("a browser window")
+}
+
+struct WebClock(Performance);
+
+impl Clock for WebClock {
+    fn now_ms(&self) -> f64 {
+        self.0.now()
+    }
+}
+
+/// `localStorage`, or nothing where the browser refuses it (the game then
+/// keeps unacknowledged events in memory only).
+struct WebStorage(Option<web_sys::Storage>);
+
+impl Storage for WebStorage {
+    fn get(&self, key: &str) -> Option<String> {
+        self.0.as_ref()?.get_item(key).ok().flatten()
+    }
+
+    fn set(&mut self, key: &str, value: &str) -> bool {
+        self.0.as_ref().is_some_and(|s| s.set_item(key, value).is_ok())
+    }
+
+    fn remove(&mut self, key: &str) {
+        if let Some(s) = &self.0 {
+            let _ = s.remove_item(key);
+        }
+    }
+}
+
+/// `fetch` for requests (answers go into the input queue) and
+/// `navigator.sendBeacon` for the page's last words.
+struct WebNetwork {
+    session_url: String,
+    queue: Queue,
+}
+
+impl Network for WebNetwork {
+    fn send(&mut self, request: Request) {
+        let to = request.kind();
+        let queue = self.queue.clone();
+        let (url, body) = match request {
+            Request::GetSession => (self.session_url.clone(), None),
+            Request::PostEvents { body, .. } => (format!("{}/events", self.session_url), Some(body)),
+        };
+        wasm_bindgen_futures::spawn_local(async move {
+            let result = fetch(&url, body).await;
+            queue
+                .borrow_mut()
+                .push_back(Input::Response(Response { to, result }));
+        });
+    }
+
+    fn beacon(&mut self, body: &str) -> bool {
+        let url = format!("{}/events", self.session_url);
+        window()
+            .navigator()
+            .send_beacon_with_opt_str(&url, Some(body))
+            .unwrap_or(false)
+    }
+}
+
+fn js_error(value: JsValue) -> NetError {
+    NetError(value.as_string().unwrap_or_else(|| format!("{value:?}")))
+}
+
+async fn fetch(url: &str, body: Option<String>) -> Result<Reply, NetError> {
+    let init = RequestInit::new();
+    init.set_credentials(RequestCredentials::SameOrigin);
+    init.set_cache(RequestCache::NoStore);
+    if let Some(body) = body {
+        init.set_method("POST");
+        let headers = web_sys::Headers::new().map_err(js_error)?;
+        headers
+            .set("Content-Type", "application/json")
+            .map_err(js_error)?;
+        init.set_headers(&headers);
+        init.set_body(&JsValue::from_str(&body));
+    } else {
+        init.set_method("GET");
+    }
+    let answer = JsFuture::from(window().fetch_with_str_and_init(url, &init))
+        .await
+        .map_err(js_error)?;
+    let answer: web_sys::Response = answer.dyn_into().map_err(js_error)?;
+    let status = answer.status();
+    let text = JsFuture::from(answer.text().map_err(js_error)?)
+        .await
+        .map_err(js_error)?;
+    Ok(Reply {
+        status,
+        body: text.as_string().unwrap_or_default(),
+    })
+}
+
+/// The elements the game owns inside `#game`.
+struct Dom {
+    document: Document,
+    root: HtmlElement,
+    canvas: HtmlCanvasElement,
+    start: HtmlButtonElement,
+    ready: HtmlButtonElement,
+    score: HtmlElement,
+    text: HtmlElement,
+    problem: HtmlElement,
+    next: HtmlElement,
+}
+
+fn element<T: JsCast>(document: &Document, tag: &str) -> Result<T, JsValue> {
+    document
+        .create_element(tag)?
+        .dyn_into::<T>()
+        .map_err(|_| JsValue::from_str(tag))
+}
+
+impl Dom {
+    fn build(document: Document, root: HtmlElement) -> Result<Dom, JsValue> {
+        let stage = element::<HtmlElement>(&document, "div")?;
+        stage.set_class_name("sophie-stage");
+        let canvas = element::<HtmlCanvasElement>(&document, "canvas")?;
+        canvas.set_id("scene");
+        canvas.set_width(scene::WIDTH as u32);
+        canvas.set_height(scene::HEIGHT as u32);
+        // The picture is described in words by #scene-text.
+        canvas.set_attribute("role", "img")?;
+        canvas.set_attribute("aria-label", "Sophie's kitchen (described below)")?;
+        stage.append_child(&canvas)?;
+
+        let controls = element::<HtmlElement>(&document, "div")?;
+        controls.set_class_name("sophie-controls");
+        let start = element::<HtmlButtonElement>(&document, "button")?;
+        start.set_id("start-button");
+        start.set_type("button");
+        start.set_text_content(Some("Start"));
+        let ready = element::<HtmlButtonElement>(&document, "button")?;
+        ready.set_id("ready-button");
+        ready.set_type("button");
+        ready.set_text_content(Some("Sophie is Ready!"));
+        let score = element::<HtmlElement>(&document, "p")?;
+        score.set_id("score");
+        score.set_class_name("sophie-score");
+        score.set_attribute("aria-live", "polite")?;
+        controls.append_child(&start)?;
+        controls.append_child(&ready)?;
+        controls.append_child(&score)?;
+
+        let text = element::<HtmlElement>(&document, "p")?;
+        text.set_id("scene-text");
+        text.set_class_name("sophie-scene-text");
+        text.set_attribute("aria-live", "polite")?;
+        let problem = element::<HtmlElement>(&document, "p")?;
+        problem.set_id("game-problem");
+        problem.set_attribute("role", "alert")?;
+        problem.set_hidden(true);
+        let next = element::<HtmlElement>(&document, "p")?;
+        next.set_class_name("sophie-next");
+
+        root.append_child(&stage)?;
+        root.append_child(&controls)?;
+        root.append_child(&text)?;
+        root.append_child(&problem)?;
+        root.append_child(&next)?;
+        Ok(Dom {
+            document,
+            root,
+            canvas,
+            start,
+            ready,
+            score,
+            text,
+            problem,
+            next,
+        })
+    }
+
+    fn set_button(&self, button: &HtmlButtonElement, state: Button) {
+        button.set_hidden(state == Button::Hidden);
+        button.set_disabled(state != Button::Enabled);
+    }
+
+    /// Brings the page in line with the game, touching only what changed.
+    fn apply(&self, ui: &Ui, last: Option<&Ui>) -> Result<(), JsValue> {
+        if last.map(|l| l.start) != Some(ui.start) {
+            let had_focus = self.document.active_element().is_some_and(|e| e == **self.start);
+            self.set_button(&self.start, ui.start);
+            if had_focus && ui.start == Button::Hidden {
+                self.ready.focus()?;
+            }
+        }
+        if last.map(|l| l.ready) != Some(ui.ready) {
+            self.set_button(&self.ready, ui.ready);
+        }
+        if last.map(|l| &l.score) != Some(&ui.score) {
+            self.score.set_text_content(ui.score.as_deref());
+        }
+        if last.map(|l| &l.description) != Some(&ui.description) {
+            self.text.set_text_content(Some(&ui.description));
+        }
+        if last.map(|l| &l.problem) != Some(&ui.problem) {
+            self.problem.set_hidden(ui.problem.is_none());
+            self.problem.set_text_content(ui.problem.as_deref());
+        }
+        if ui.survey && !last.is_some_and(|l| l.survey) {
+            // The link exists only once the server has the whole log.
+            let link = element::<HtmlAnchorElement>(&self.document, "a")?;
+            link.set_id("to-survey");
+            link.set_href("/survey");
+            link.set_text_content(Some("Continue to the questionnaire"));
+            self.next.append_child(&link)?;
+            self.root.class_list().add_1("sophie-done")?;
+        }
+        Ok(())
+    }
+}
+
+fn css(c: Rgba) -> String {
+    format!("rgba({},{},{},{:.3})", c.0, c.1, c.2, c.3)
+}
+
+/// Paints a display list.
+fn paint(
+    ctx: &CanvasRenderingContext2d,
+    cmds: &[Cmd],
+    dash: &JsValue,
+    solid: &JsValue,
+) -> Result<(), JsValue> {
+    for cmd in cmds {
+        match cmd {
+            Cmd::Fill(r, c) => {
+                ctx.set_fill_style_str(&css(*c));
+                ctx.fill_rect(r.x, r.y, r.w, r.h);
+            }
+            Cmd::Stroke(r, c, width) => {
+                ctx.set_stroke_style_str(&css(*c));
+                ctx.set_line_width(*width);
+                ctx.stroke_rect(r.x, r.y, r.w, r.h);
+            }
+            Cmd::Disc { x, y, r, colour } => {
+                ctx.set_fill_style_str(&css(*colour));
+                ctx.begin_path();
+                ctx.arc(*x, *y, *r, 0.0, std::f64::consts::TAU)?;
+                ctx.fill();
+            }
+            Cmd::Circle {
+                x,
+                y,
+                r,
+                colour,
+                width,
+            } => {
+                ctx.set_stroke_style_str(&css(*colour));
+                ctx.set_line_width(*width);
+                ctx.begin_path();
+                ctx.arc(*x, *y, *r, 0.0, std::f64::consts::TAU)?;
+                ctx.stroke();
+            }
+            Cmd::Line {
+                from,
+                to,
+                colour,
+                width,
+                dashed,
+            } => {
+                ctx.set_stroke_style_str(&css(*colour));
+                ctx.set_line_width(*width);
+                if *dashed {
+                    ctx.set_line_dash(dash)?;
+                }
+                ctx.begin_path();
+                ctx.move_to(from.0, from.1);
+                ctx.line_to(to.0, to.1);
+                ctx.stroke();
+                if *dashed {
+                    ctx.set_line_dash(solid)?;
+                }
+            }
+            Cmd::Triangle(points, c) => {
+                ctx.set_fill_style_str(&css(*c));
+                ctx.begin_path();
+                ctx.move_to(points[0].0, points[0].1);
+                ctx.line_to(points[1].0, points[1].1);
+                ctx.line_to(points[2].0, points[2].1);
+                ctx.close_path();
+                ctx.fill();
+            }
+            Cmd::Text {
+                x,
+                y,
+                text,
+                size,
+                colour,
+                align,
+                bold,
+            } => {
+                ctx.set_fill_style_str(&css(*colour));
+                let weight = if *bold { "bold " } else { "" };
+                ctx.set_font(&format!("{weight}{size}px system-ui, sans-serif"));
+                ctx.set_text_align(match align {
+                    Align::Left => "left",
+                    Align::Centre => "center",
+                    Align::Right => "right",
+                });
+                ctx.fill_text(text, *x, *y)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Frame timings, for the debug view and the benchmarks.
+#[derive(Default)]
+struct FrameStats {
+    frames: u64,
+    total_ms: f64,
+    max_ms: f64,
+    first_frame_ms: Option<f64>,
+    ready_ms: Option<f64>,
+}
+
+struct App {
+    game: Game<WebClock, WebStorage, WebNetwork>,
+    queue: Queue,
+    dom: Dom,
+    ctx: CanvasRenderingContext2d,
+    perf: Performance,
+    cmds: Vec<Cmd>,
+    last_ui: Option<Ui>,
+    stats: FrameStats,
+    dash: JsValue,
+    solid: JsValue,
+    pixel_ratio: f64,
+}
+
+impl App {
+    /// One animation frame: queued input in, fixed updates, paint, page.
+    fn frame(&mut self) -> Result<(), JsValue> {
+        let begin = self.perf.now();
+        let inputs: Vec<Input> = self.queue.borrow_mut().drain(..).collect();
+        for input in inputs {
+            self.game.push(input);
+        }
+        self.game.frame();
+        self.game.draw(&mut self.cmds);
+        let ratio = self.pixel_ratio;
+        self.ctx.set_transform(ratio, 0.0, 0.0, ratio, 0.0, 0.0)?;
+        paint(&self.ctx, &self.cmds, &self.dash, &self.solid)?;
+        let ui = self.game.ui();
+        if self.last_ui.as_ref() != Some(&ui) {
+            self.dom.apply(&ui, self.last_ui.as_ref())?;
+            self.last_ui = Some(ui);
+        }
+        let end = self.perf.now();
+        let stats = &mut self.stats;
+        stats.frames += 1;
+        stats.total_ms += end - begin;
+        stats.max_ms = stats.max_ms.max(end - begin);
+        stats.first_frame_ms.get_or_insert(end);
+        if stats.ready_ms.is_none() && self.game.stage() != Stage::Loading {
+            stats.ready_ms = Some(end);
+            let w = window();
+            js_sys::Reflect::set(
+                &w,
+                &"sophieFirstFrameMs".into(),
+                &JsValue::from_f64(stats.first_frame_ms.unwrap_or(end)),
+            )?;
+            js_sys::Reflect::set(&w, &"sophieReady".into(), &JsValue::TRUE)?;
+        }
+        Ok(())
+    }
+
+    /// Canvas coordinates (800x600) of a pointer event, whatever the
+    /// canvas's size on screen.
+    fn point(canvas: &HtmlCanvasElement, event: &PointerEvent) -> (f64, f64) {
+        let rect = canvas.get_bounding_client_rect();
+        let sx = if rect.width() > 0.0 {
+            scene::WIDTH / rect.width()
+        } else {
+            1.0
+        };
+        let sy = if rect.height() > 0.0 {
+            scene::HEIGHT / rect.height()
+        } else {
+            1.0
+        };
+        (
+            (f64::from(event.client_x()) - rect.left()) * sx,
+            (f64::from(event.client_y()) - rect.top()) * sy,
+        )
+    }
+}
+
+/// The handle JavaScript keeps: read-only views of the game for tests.
+#[wasm_bindgen]
+pub struct Client {
+    app: Rc<RefCell<App>>,
+}
+
+#[wasm_bindgen]
+impl Client {
+    /// The game's state as JSON (`window.sophie.state`).
+    pub fn debug_json(&self) -> String {
+        let app = self.app.borrow();
+        let mut value = app.game.debug();
+        let s = &app.stats;
+        value["perf"] = json!({
+            "frames": s.frames,
+            "mean_frame_ms": if s.frames > 0 { s.total_ms / s.frames as f64 } else { 0.0 },
+            "max_frame_ms": s.max_ms,
+            "first_frame_ms": s.first_frame_ms,
+            "ready_ms": s.ready_ms,
+        });
+        value.to_string()
+    }
+}
+
+fn listen<E: wasm_bindgen::convert::FromWasmAbi + 'static>(
+    target: &web_sys::EventTarget,
+    kind: &str,
+    handler: impl FnMut(E) + 'static,
+) -> Result<(), JsValue> {
+    let closure = Closure::<dyn FnMut(E)>::new(handler);
+    target.add_event_listener_with_callback(kind, closure.as_ref().unchecked_ref())?;
+    // The listeners live as long as the page.
+    closure.forget();
+    Ok(())
+}
+
+/// Starts the game inside `root` (the page's `#game`).
+#[wasm_bindgen]
+pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
+    let w = window();
+    let document = w.document().ok_or("no document")?;
+    let page = PageData::parse(
+        root.get_attribute("data-session-id"),
+        root.get_attribute("data-condition"),
+        root.get_attribute("data-variant"),
+        root.get_attribute("data-config"),
+    )
+    .map_err(|e| JsValue::from_str(&e.0))?;
+    let perf = w.performance().ok_or("no performance clock")?;
+    let queue: Queue = Rc::default();
+    let network = WebNetwork {
+        session_url: format!("/api/sessions/{}", js_sys::encode_uri_component(&page.session_id)),
+        queue: queue.clone(),
+    };
+    let storage = WebStorage(w.local_storage().ok().flatten());
+    let game = Game::new(page, WebClock(perf.clone()), storage, network);
+
+    let dom = Dom::build(document.clone(), root)?;
+    let pixel_ratio = w.device_pixel_ratio().clamp(1.0, 3.0);
+    dom.canvas.set_width((scene::WIDTH * pixel_ratio) as u32);
+    dom.canvas.set_height((scene::HEIGHT * pixel_ratio) as u32);
+    let ctx = dom
+        .canvas
+        .get_context("2d")?
+        .ok_or("no 2d canvas")?
+        .dyn_into::<CanvasRenderingContext2d>()?;
+    let dash = js_sys::Array::of2(&JsValue::from_f64(8.0), &JsValue::from_f64(6.0)).into();
+    let solid = js_sys::Array::new().into();
+
+    let canvas = dom.canvas.clone();
+    let start_button = dom.start.clone();
+    let ready_button = dom.ready.clone();
+    let app = Rc::new(RefCell::new(App {
+        game,
+        queue: queue.clone(),
+        dom,
+        ctx,
+        perf,
+        cmds: Vec::with_capacity(256),
+        last_ui: None,
+        stats: FrameStats::default(),
+        dash,
+        solid,
+        pixel_ratio,
+    }));
+
+    // DOM events only queue input; the next frame drains it.
+    {
+        let (q, c) = (queue.clone(), canvas.clone());
+        listen(&canvas, "pointerdown", move |e: PointerEvent| {
+            e.prevent_default();
+            let _ = c.set_pointer_capture(e.pointer_id());
+            let (x, y) = App::point(&c, &e);
+            q.borrow_mut().push_back(Input::PointerDown {
+                x,
+                y,
+                button: e.button(),
+                alt: e.alt_key(),
+            });
+        })?;
+        let (q, c) = (queue.clone(), canvas.clone());
+        listen(&canvas, "pointermove", move |e: PointerEvent| {
+            let (x, y) = App::point(&c, &e);
+            q.borrow_mut().push_back(Input::PointerMove { x, y });
+        })?;
+        let (q, c) = (queue.clone(), canvas.clone());
+        listen(&canvas, "pointerup", move |e: PointerEvent| {
+            let (x, y) = App::point(&c, &e);
+            q.borrow_mut().push_back(Input::PointerUp { x, y });
+        })?;
+        let q = queue.clone();
+        listen(&canvas, "pointercancel", move |_: PointerEvent| {
+            q.borrow_mut().push_back(Input::PointerCancel);
+        })?;
+        let q = queue.clone();
+        listen(&canvas, "pointerleave", move |_: PointerEvent| {
+            q.borrow_mut().push_back(Input::PointerLeave);
+        })?;
+        // Right-click is guidance, never the browser's menu.
+        listen(&canvas, "contextmenu", move |e: web_sys::Event| {
+            e.prevent_default()
+        })?;
+        let q = queue.clone();
+        listen(&start_button, "click", move |_: web_sys::Event| {
+            q.borrow_mut().push_back(Input::Start);
+        })?;
+        let q = queue.clone();
+        listen(&ready_button, "click", move |_: web_sys::Event| {
+            q.borrow_mut().push_back(Input::Ready);
+        })?;
+    }
+
+    // The page going away is handled at once: no frame will follow.
+    let hide = {
+        let app = app.clone();
+        Rc::new(move || {
+            if let Ok(mut app) = app.try_borrow_mut() {
+                app.queue.borrow_mut().push_back(Input::PageHidden);
+                let _ = app.frame();
+            }
+        })
+    };
+    {
+        let on_hide = hide.clone();
+        listen(&w, "pagehide", move |_: web_sys::Event| on_hide())?;
+        let doc = document.clone();
+        listen(&document, "visibilitychange", move |_: web_sys::Event| {
+            if doc.visibility_state() == web_sys::VisibilityState::Hidden {
+                hide();
+            }
+        })?;
+    }
+
+    // The requestAnimationFrame loop.
+    let tick: Rc<RefCell<Option<Closure<dyn FnMut(f64)>>>> = Rc::default();
+    let again = tick.clone();
+    let looped = app.clone();
+    *tick.borrow_mut() = Some(Closure::new(move |_: f64| {
+        if let Err(e) = looped.borrow_mut().frame() {
+            web_sys::console::error_2(&"sophie: frame failed".into(), &e);
+        }
+        if let Some(f) = again.borrow().as_ref() {
+            let _ = window().request_animation_frame(f.as_ref().unchecked_ref());
+        }
+    }));
+    // The first frame is drawn now, not a frame later.
+    app.borrow_mut().frame()?;
+    w.request_animation_frame(
+        tick.borrow()
+            .as_ref()
+            .expect("set above")
+            .as_ref()
+            .unchecked_ref(),
+    )?;
+    Ok(Client { app })
+}

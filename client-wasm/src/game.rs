@@ -1,0 +1,1061 @@
+//! The game: the participant's session from practice to the score, on a
+//! fixed timestep, driving `shared`'s [`Agent`] and logging every event.
+//!
+//! The browser calls [`Game::push`] from its DOM handlers (and with every
+//! network answer) and [`Game::frame`] once per animation frame; the frame
+//! drains the queued input, advances game time in fixed steps and lets the
+//! outbox send what is due. Nothing here touches the browser: the clock,
+//! the storage and the network come in through the traits of [`crate::ports`].
+//!
+//! One learning cycle, as `kitchen-spec.md` describes it: the agent chooses
+//! and the action is logged and executed at once (so feedback during the
+//! animation already belongs to it), the action animates for `action_ms`,
+//! then the reward window and the next pre-action phase run together (the
+//! guidance wait, or one gaze per object); the agent chooses again when both
+//! are over. After a goal or a disaster the outcome flashes for the reward
+//! window, the kitchen resets and a new trial begins.
+
+use std::collections::VecDeque;
+
+use serde::Deserialize;
+use serde_json::{Value, json};
+use shared::learner::score;
+use shared::replay::rebuild_agent;
+use shared::{
+    Action, Agent, Event, EventKind, HumanReward, Mode, Object, Outcome, PreActionPhase, Replay,
+    Stage as LogStage, State, TestOutcome, TestResult, World, parse_events,
+};
+
+use crate::outbox::{Outbox, Policy};
+use crate::ports::{Clock, Network, Reply, Request, RequestKind, Response, Storage};
+use crate::scene::{self, Cmd, Flash, View};
+use crate::session::PageData;
+use crate::teach::{self, Drag, Mark, PressKind, Sent};
+
+/// One update of the game logic: 60 per second of game time.
+pub const STEP_MS: f64 = 1000.0 / 60.0;
+/// A frame never catches up more than this (a hidden tab simply pauses).
+const MAX_CATCH_UP_MS: f64 = 1000.0;
+/// The pause before the first action of a trial.
+const NEW_TRIAL_MS: f64 = 600.0;
+/// The pause between "Sophie is Ready!" and the first test action.
+const TEST_PAUSE_MS: f64 = 1200.0;
+/// The pause between two test actions.
+const TEST_GAP_MS: f64 = 250.0;
+
+/// Whether game time `t` has come to `at` (game time is a sum of fixed
+/// steps, so it may fall short of a round number by a rounding error).
+fn reached(t: f64, at: f64) -> bool {
+    t + 1e-6 >= at
+}
+
+/// Something that happened outside the game: a DOM event or a network answer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// A pointer button went down at canvas coordinates (800x600).
+    PointerDown {
+        x: f64,
+        y: f64,
+        button: i16,
+        alt: bool,
+    },
+    PointerMove {
+        x: f64,
+        y: f64,
+    },
+    PointerUp {
+        x: f64,
+        y: f64,
+    },
+    PointerCancel,
+    PointerLeave,
+    /// The Start button.
+    Start,
+    /// The "Sophie is Ready!" button.
+    Ready,
+    /// The page is being hidden or unloaded.
+    PageHidden,
+    Response(Response),
+}
+
+/// Where the participant is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Waiting for the server's log of this session.
+    Loading,
+    /// Before Start: messages can be tried and reach no agent.
+    Practice,
+    Training,
+    /// After "Sophie is Ready!": the agent acts greedily, nobody teaches.
+    Testing,
+    /// The test is over; the score is shown.
+    Finished,
+    /// The log cannot be resumed (a bug); nothing more happens.
+    Broken,
+}
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Loading => "loading",
+            Stage::Practice => "practice",
+            Stage::Training => "training",
+            Stage::Testing => "testing",
+            Stage::Finished => "finished",
+            Stage::Broken => "broken",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Phase {
+    Idle,
+    /// The reward window and the pre-action phase.
+    Wait {
+        since: f64,
+        until: f64,
+        gaze: Vec<Object>,
+        gazed: usize,
+    },
+    /// An action animating.
+    Act {
+        since: f64,
+        until: f64,
+        action: Action,
+        from: State,
+        to: State,
+        outcome: Outcome,
+    },
+    /// "Goal!" or "Disaster" over the terminal state.
+    Flash {
+        since: f64,
+        until: f64,
+        flash: Flash,
+    },
+}
+
+impl Phase {
+    fn name(&self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::Wait { .. } => "wait",
+            Phase::Act { .. } => "act",
+            Phase::Flash { .. } => "flash",
+        }
+    }
+}
+
+/// A button's state on the page.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Button {
+    Hidden,
+    Disabled,
+    Enabled,
+}
+
+/// What the page around the canvas shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ui {
+    pub start: Button,
+    pub ready: Button,
+    /// The score line, once there is a score.
+    pub score: Option<String>,
+    /// The scene in words (the text alternative).
+    pub description: String,
+    /// Whether the link to the survey may appear: the whole log is acknowledged.
+    pub survey: bool,
+    /// A problem to show the participant, if any.
+    pub problem: Option<String>,
+}
+
+/// A message the participant sent, for the debug view.
+#[derive(Debug, Clone, PartialEq)]
+struct RewardNote {
+    value: f64,
+    object: Option<Object>,
+    step: u32,
+    practice: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct GuidanceNote {
+    object: Object,
+    seen: bool,
+    step: u32,
+    practice: bool,
+}
+
+/// `GET /api/sessions/{id}`, the parts the game needs.
+#[derive(Deserialize)]
+struct SessionView {
+    next_seq: u64,
+    events: Vec<Value>,
+}
+
+/// The participant's game.
+pub struct Game<C: Clock, S: Storage, N: Network> {
+    clock: C,
+    storage: S,
+    net: N,
+    page: PageData,
+    world: &'static World,
+    agent: Agent<'static>,
+    outbox: Outbox,
+    inputs: VecDeque<Input>,
+    stage: Stage,
+    phase: Phase,
+    /// Game time: milliseconds since the session began, on the log's clock.
+    t: f64,
+    last_frame: Option<f64>,
+    acc: f64,
+    /// The state on screen (the terminal state while an outcome flashes).
+    shown: State,
+    actions: u32,
+    trial: u32,
+    start_t: Option<u64>,
+    ready_t: Option<u64>,
+    result: Option<(TestResult, u32)>,
+    drag: Option<Drag>,
+    sent: Vec<Sent>,
+    marks: Vec<Mark>,
+    pointer: Option<(f64, f64)>,
+    boot_asked: bool,
+    boot_failures: u32,
+    boot_retry_at: f64,
+    rewards: Vec<RewardNote>,
+    guidance: Vec<GuidanceNote>,
+    problem: Option<String>,
+    updates: u64,
+}
+
+impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
+    /// A game for the page's session; it asks the server for the session's
+    /// log first and resumes from it.
+    pub fn new(page: PageData, clock: C, storage: S, mut net: N) -> Self {
+        let world = World::get(page.variant);
+        let policy = Policy {
+            batch_interval_ms: f64::from(page.config.batch_interval_ms),
+            ..Policy::default()
+        };
+        let key = format!("sophie-outbox-{}", page.session_id);
+        let outbox = Outbox::restore(key, &storage, policy, page.config.seed);
+        net.send(Request::GetSession);
+        Game {
+            clock,
+            storage,
+            net,
+            agent: Agent::new(world, page.condition, page.config.seed),
+            page,
+            world,
+            outbox,
+            inputs: VecDeque::new(),
+            stage: Stage::Loading,
+            phase: Phase::Idle,
+            t: 0.0,
+            last_frame: None,
+            acc: 0.0,
+            shown: State::INITIAL,
+            actions: 0,
+            trial: 0,
+            start_t: None,
+            ready_t: None,
+            result: None,
+            drag: None,
+            sent: Vec::new(),
+            marks: Vec::new(),
+            pointer: None,
+            boot_asked: true,
+            boot_failures: 0,
+            boot_retry_at: 0.0,
+            rewards: Vec::new(),
+            guidance: Vec::new(),
+            problem: None,
+            updates: 0,
+        }
+    }
+
+    /// Queues an input for the next frame.
+    pub fn push(&mut self, input: Input) {
+        self.inputs.push_back(input);
+    }
+
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
+    pub fn net(&mut self) -> &mut N {
+        &mut self.net
+    }
+
+    pub fn outbox(&self) -> &Outbox {
+        &self.outbox
+    }
+
+    pub fn agent(&self) -> &Agent<'static> {
+        &self.agent
+    }
+
+    /// Game time in milliseconds.
+    pub fn time_ms(&self) -> f64 {
+        self.t
+    }
+
+    /// One animation frame: drains the input queue, then advances the game
+    /// in fixed steps by the time elapsed on the clock.
+    pub fn frame(&mut self) {
+        let now = self.clock.now_ms();
+        let elapsed = self.last_frame.map_or(0.0, |last| (now - last).max(0.0));
+        self.last_frame = Some(now);
+        self.acc += elapsed.min(MAX_CATCH_UP_MS);
+        while let Some(input) = self.inputs.pop_front() {
+            self.handle(input);
+        }
+        while self.acc >= STEP_MS {
+            self.acc -= STEP_MS;
+            self.t += STEP_MS;
+            self.update();
+        }
+        self.outbox.persist(&mut self.storage);
+    }
+
+    fn t_ms(&self) -> u64 {
+        self.t.floor() as u64
+    }
+
+    fn log(&mut self, kind: EventKind) {
+        let event = Event::new(self.actions, self.t_ms(), kind);
+        self.outbox.push(event);
+    }
+
+    fn handle(&mut self, input: Input) {
+        match input {
+            Input::PointerDown { x, y, button, alt } => {
+                self.pointer = Some((x, y));
+                if !self.takes_messages() {
+                    return;
+                }
+                match teach::press_kind(button, alt) {
+                    Some(PressKind::Guidance) => {
+                        if self.page.condition.has_guidance()
+                            && let Some(object) = self.object_at(x, y)
+                        {
+                            self.guide(object);
+                        }
+                    }
+                    Some(PressKind::Feedback) => {
+                        let about = if self.page.config.object_rewards {
+                            self.object_at(x, y)
+                        } else {
+                            None
+                        };
+                        self.drag = Some(Drag {
+                            x0: x,
+                            y0: y,
+                            y,
+                            about,
+                        });
+                    }
+                    None => {}
+                }
+            }
+            Input::PointerMove { x, y } => {
+                self.pointer = Some((x, y));
+                if let Some(drag) = &mut self.drag {
+                    drag.y = y;
+                }
+            }
+            Input::PointerUp { x, y } => {
+                self.pointer = Some((x, y));
+                if let Some(mut drag) = self.drag.take() {
+                    drag.y = y;
+                    if self.takes_messages() && drag.value().abs() >= teach::MIN_VALUE {
+                        self.reward(drag);
+                    }
+                }
+            }
+            Input::PointerCancel => self.drag = None,
+            Input::PointerLeave => self.pointer = None,
+            Input::Start => {
+                if self.stage == Stage::Practice {
+                    self.start();
+                }
+            }
+            Input::Ready => {
+                if self.stage == Stage::Training {
+                    self.ready();
+                }
+            }
+            Input::PageHidden => {
+                if self.stage != Stage::Loading {
+                    self.outbox.beacon_all(self.t, &mut self.net);
+                }
+                self.outbox.persist(&mut self.storage);
+            }
+            Input::Response(response) => self.on_response(response),
+        }
+    }
+
+    fn takes_messages(&self) -> bool {
+        matches!(self.stage, Stage::Practice | Stage::Training)
+    }
+
+    fn reward(&mut self, drag: Drag) {
+        let value = drag.value();
+        let Ok(reward) = HumanReward::try_from(value) else {
+            return;
+        };
+        self.sent.push(Sent {
+            x: drag.x0,
+            y: drag.y0,
+            value,
+            about: drag.about,
+            at: self.t,
+        });
+        let practice = self.stage == Stage::Practice;
+        if !practice {
+            self.agent.reward_arrived(reward);
+            self.log(EventKind::Reward {
+                value: reward,
+                object: drag.about,
+            });
+        }
+        self.rewards.push(RewardNote {
+            value,
+            object: drag.about,
+            step: self.actions,
+            practice,
+        });
+    }
+
+    fn guide(&mut self, object: Object) {
+        self.marks.push(Mark { object, at: self.t });
+        let practice = self.stage == Stage::Practice;
+        let seen = if practice {
+            false
+        } else {
+            let seen = self.agent.guidance_arrived(object);
+            self.log(EventKind::Guidance { object });
+            seen
+        };
+        self.guidance.push(GuidanceNote {
+            object,
+            seen,
+            step: self.actions,
+            practice,
+        });
+    }
+
+    fn start(&mut self) {
+        self.log(EventKind::Start);
+        self.start_t = Some(self.t_ms());
+        self.stage = Stage::Training;
+        self.trial = 1;
+        self.drag = None;
+        self.marks.clear();
+        self.sent.clear();
+        self.outbox.flush();
+        self.start_wait(true);
+    }
+
+    fn ready(&mut self) {
+        self.log(EventKind::Ready);
+        self.ready_t = Some(self.t_ms());
+        self.agent.start_test();
+        self.stage = Stage::Testing;
+        self.shown = self.world.state(self.agent.state());
+        self.drag = None;
+        self.marks.clear();
+        self.phase = Phase::Wait {
+            since: self.t,
+            until: self.t + TEST_PAUSE_MS,
+            gaze: Vec::new(),
+            gazed: 0,
+        };
+        self.outbox.flush();
+    }
+
+    /// Starts the reward window and the pre-action phase together.
+    fn start_wait(&mut self, new_trial: bool) {
+        let config = self.page.config;
+        let (gaze, pre_ms) = match self.agent.begin_phase() {
+            PreActionPhase::None => (Vec::new(), 0.0),
+            PreActionPhase::AwaitGuidance => (Vec::new(), f64::from(config.guidance_wait_ms)),
+            PreActionPhase::Gaze(objects) => {
+                let ms = objects.len() as f64 * f64::from(config.gaze_ms_per_object);
+                (objects, ms)
+            }
+        };
+        let least = if new_trial {
+            NEW_TRIAL_MS
+        } else {
+            f64::from(config.reward_window_ms)
+        };
+        self.phase = Phase::Wait {
+            since: self.t,
+            until: self.t + least.max(pre_ms),
+            gaze,
+            gazed: 0,
+        };
+        self.log_due_gazes();
+    }
+
+    fn update(&mut self) {
+        self.updates += 1;
+        match self.stage {
+            Stage::Loading => {
+                if !self.boot_asked && self.t >= self.boot_retry_at {
+                    self.boot_asked = true;
+                    self.net.send(Request::GetSession);
+                }
+                return;
+            }
+            Stage::Training | Stage::Testing | Stage::Finished => self.update_phase(),
+            Stage::Practice | Stage::Broken => {}
+        }
+        let t = self.t;
+        self.sent.retain(|s| t - s.at < teach::AFTERGLOW_MS);
+        self.marks.retain(|m| t - m.at < teach::MARK_MS);
+        self.outbox.tick(self.t, &mut self.net);
+    }
+
+    /// Logs each gaze of the pre-action phase as it begins.
+    fn log_due_gazes(&mut self) {
+        let t = self.t;
+        let per = f64::from(self.page.config.gaze_ms_per_object);
+        let Phase::Wait {
+            since, gaze, gazed, ..
+        } = &mut self.phase
+        else {
+            return;
+        };
+        let mut due = Vec::new();
+        while *gazed < gaze.len() && reached(t, *since + *gazed as f64 * per) {
+            due.push(gaze[*gazed]);
+            *gazed += 1;
+        }
+        for object in due {
+            self.log(EventKind::Gaze {
+                object,
+                ms: self.page.config.gaze_ms_per_object,
+            });
+        }
+    }
+
+    fn update_phase(&mut self) {
+        let t = self.t;
+        match &mut self.phase {
+            Phase::Idle => {}
+            Phase::Wait { until, .. } => {
+                let done = reached(t, *until);
+                self.log_due_gazes();
+                if done {
+                    self.act();
+                }
+            }
+            Phase::Act {
+                until, to, outcome, ..
+            } => {
+                if reached(t, *until) {
+                    let (to, outcome) = (*to, *outcome);
+                    self.after_action(to, outcome);
+                }
+            }
+            Phase::Flash { until, .. } => {
+                if reached(t, *until) {
+                    self.after_flash();
+                }
+            }
+        }
+    }
+
+    /// "Choose now": the agent picks, the action is logged and executed,
+    /// and its animation starts.
+    fn act(&mut self) {
+        if self.stage == Stage::Testing
+            && let Mode::Tested(result) = self.agent.mode()
+        {
+            self.finish(result);
+            return;
+        }
+        let Some(choice) = self.agent.choose_now() else {
+            self.phase = Phase::Idle;
+            return;
+        };
+        let from = self.world.state(self.agent.state());
+        self.log(EventKind::action(choice));
+        let step = match self.agent.execute(choice) {
+            Ok(step) => step,
+            Err(e) => {
+                self.broken(format!("the agent chose an unavailable action: {e}"));
+                return;
+            }
+        };
+        self.actions += 1;
+        self.phase = Phase::Act {
+            since: self.t,
+            until: self.t + f64::from(self.page.config.action_ms),
+            action: choice.action,
+            from,
+            to: step.observation,
+            outcome: step.outcome,
+        };
+    }
+
+    fn after_action(&mut self, to: State, outcome: Outcome) {
+        self.shown = to;
+        let flash = match outcome {
+            Outcome::Continue => None,
+            Outcome::Goal => Some(Flash::Goal),
+            Outcome::Disaster => Some(Flash::Disaster),
+        };
+        if self.stage == Stage::Testing {
+            match self.agent.mode() {
+                Mode::Tested(result) => self.finish(result),
+                _ => {
+                    self.phase = Phase::Wait {
+                        since: self.t,
+                        until: self.t + TEST_GAP_MS,
+                        gaze: Vec::new(),
+                        gazed: 0,
+                    }
+                }
+            }
+            return;
+        }
+        match flash {
+            None => self.start_wait(false),
+            Some(flash) => {
+                // Optional claims the server checks against its replay.
+                self.log(if flash == Flash::Goal {
+                    EventKind::Goal
+                } else {
+                    EventKind::Disaster
+                });
+                self.outbox.flush();
+                self.phase = Phase::Flash {
+                    since: self.t,
+                    until: self.t + f64::from(self.page.config.reward_window_ms),
+                    flash,
+                };
+            }
+        }
+    }
+
+    fn after_flash(&mut self) {
+        if self.stage != Stage::Training {
+            self.phase = Phase::Idle;
+            return;
+        }
+        self.shown = self.world.state(self.world.initial());
+        self.trial += 1;
+        self.log(EventKind::TrialStart);
+        self.outbox.flush();
+        self.start_wait(true);
+    }
+
+    /// The test is over: log the result and the score.
+    fn finish(&mut self, result: TestResult) {
+        let minutes = match (self.start_t, self.ready_t) {
+            (Some(start), Some(ready)) => ready.saturating_sub(start) / 60_000,
+            _ => 0,
+        };
+        let points = score(self.world.shortest_solution(), result, minutes);
+        self.log(EventKind::TestEnd {
+            outcome: result.outcome,
+            steps: result.steps,
+            score: points,
+        });
+        self.outbox.flush();
+        self.finished(result, points);
+    }
+
+    fn finished(&mut self, result: TestResult, points: u32) {
+        self.result = Some((result, points));
+        self.stage = Stage::Finished;
+        self.phase = match result.outcome {
+            TestOutcome::Goal => Phase::Flash {
+                since: self.t,
+                until: self.t + 1500.0,
+                flash: Flash::Goal,
+            },
+            TestOutcome::Disaster => Phase::Flash {
+                since: self.t,
+                until: self.t + 1500.0,
+                flash: Flash::Disaster,
+            },
+            TestOutcome::Truncated => Phase::Idle,
+        };
+    }
+
+    fn broken(&mut self, why: String) {
+        self.problem = Some(why);
+        self.stage = Stage::Broken;
+        self.phase = Phase::Idle;
+    }
+
+    fn on_response(&mut self, response: Response) {
+        match response.to {
+            RequestKind::GetSession => {
+                let view = response
+                    .result
+                    .ok()
+                    .filter(|reply| reply.status == 200)
+                    .and_then(|reply| serde_json::from_str::<SessionView>(&reply.body).ok());
+                if self.stage == Stage::Loading {
+                    self.boot_asked = false;
+                    match view {
+                        Some(view) => self.resume(view),
+                        None => {
+                            self.boot_failures += 1;
+                            let wait = (500.0 * f64::from(1u32 << self.boot_failures.min(4))).min(8000.0);
+                            self.boot_retry_at = self.t + wait;
+                        }
+                    }
+                } else {
+                    self.outbox.on_session(view.map(|v| v.next_seq).ok_or(()), self.t);
+                }
+            }
+            RequestKind::PostEvents { seq } => {
+                let result: Result<&Reply, ()> = response.result.as_ref().map_err(|_| ());
+                self.outbox.on_posted(seq, result, self.t);
+            }
+        }
+    }
+
+    /// Resumes from the server's log and whatever this browser still holds
+    /// unacknowledged: the agent is rebuilt by replaying them all.
+    fn resume(&mut self, view: SessionView) {
+        let stored = match parse_events(&view.events) {
+            Ok(events) => events,
+            Err(e) => return self.broken(format!("the server's log does not parse: {e}")),
+        };
+        self.outbox.reconcile(view.next_seq);
+        let mut log = stored.clone();
+        log.extend(self.outbox.pending().cloned());
+        let replayed = match Replay::log(self.world, self.page.condition, &log) {
+            Ok(r) => r,
+            Err(_) => {
+                // What this browser kept does not follow the server's log
+                // (it cannot be sent either): carry on from the server's.
+                self.outbox.discard_pending();
+                log = stored;
+                match Replay::log(self.world, self.page.condition, &log) {
+                    Ok(r) => r,
+                    Err(e) => return self.broken(format!("the log does not replay: {e}")),
+                }
+            }
+        };
+        let agent = match rebuild_agent(self.world, self.page.condition, self.page.config.seed, &log) {
+            Ok(agent) => agent,
+            Err(e) => return self.broken(format!("the agent cannot be rebuilt: {e}")),
+        };
+        let (replay, steps) = replayed;
+        self.agent = agent;
+        self.actions = replay.next_step();
+        self.trial = 1 + steps
+            .iter()
+            .filter(|r| r.stage == LogStage::Training && r.outcome.is_some_and(|o| o != Outcome::Continue))
+            .count() as u32;
+        if let Some(last) = log.last() {
+            // Time never goes back: carry on from the last logged moment.
+            self.t = self.t.max(last.t_ms as f64);
+        }
+        let mut test_end = None;
+        for event in &log {
+            match event.kind {
+                EventKind::Start => self.start_t = Some(event.t_ms),
+                EventKind::Ready => self.ready_t = Some(event.t_ms),
+                EventKind::TestEnd {
+                    outcome,
+                    steps,
+                    score,
+                } => test_end = Some((TestResult { outcome, steps }, score)),
+                _ => {}
+            }
+        }
+        self.shown = self.world.state(self.agent.state());
+        match replay.stage() {
+            LogStage::Consented => self.stage = Stage::Practice,
+            LogStage::Training => {
+                self.stage = Stage::Training;
+                self.start_wait(true);
+            }
+            LogStage::Testing => {
+                self.stage = Stage::Testing;
+                match self.agent.mode() {
+                    Mode::Tested(result) => self.finish(result),
+                    _ => {
+                        self.phase = Phase::Wait {
+                            since: self.t,
+                            until: self.t + TEST_PAUSE_MS,
+                            gaze: Vec::new(),
+                            gazed: 0,
+                        }
+                    }
+                }
+            }
+            LogStage::Tested => {
+                let (result, points) = test_end.expect("a tested log ends with test_end");
+                self.finished(result, points);
+                self.phase = Phase::Idle;
+            }
+        }
+    }
+
+    fn view_parts(&self) -> (State, State, Option<Action>, f64) {
+        match &self.phase {
+            Phase::Act {
+                since,
+                until,
+                action,
+                from,
+                to,
+                ..
+            } => (
+                *from,
+                *to,
+                Some(*action),
+                ((self.t - since) / (until - since)).clamp(0.0, 1.0),
+            ),
+            _ => (self.shown, self.shown, None, 1.0),
+        }
+    }
+
+    fn gaze_now(&self) -> Option<Object> {
+        match &self.phase {
+            Phase::Wait { since, gaze, .. } if !gaze.is_empty() => {
+                let per = f64::from(self.page.config.gaze_ms_per_object);
+                let i = ((self.t - since) / per).floor();
+                (i >= 0.0 && (i as usize) < gaze.len()).then(|| gaze[i as usize])
+            }
+            _ => None,
+        }
+    }
+
+    fn view<'a>(&'a self, header_left: &'a str, header_right: &'a str, footer: &'a str) -> View<'a> {
+        let (from, to, action, progress) = self.view_parts();
+        let flash = match &self.phase {
+            Phase::Flash { since, until, flash } => {
+                let p = (self.t - since) / (until - since);
+                Some((*flash, (1.0 - (p - 0.7).max(0.0) / 0.3).clamp(0.0, 1.0)))
+            }
+            _ => None,
+        };
+        let mut view = View {
+            variant: self.page.variant,
+            from,
+            to,
+            action,
+            progress,
+            gaze: self.gaze_now(),
+            flash,
+            drag: self.drag,
+            sent: &self.sent,
+            marks: &self.marks,
+            hover: None,
+            now: self.t,
+            header_left,
+            header_right,
+            footer,
+            practice: self.stage == Stage::Practice,
+        };
+        if self.page.config.object_rewards && self.takes_messages() {
+            view.hover = self.pointer.and_then(|(x, y)| scene::object_at(&view, x, y));
+        }
+        view
+    }
+
+    fn object_at(&self, x: f64, y: f64) -> Option<Object> {
+        scene::object_at(&self.view("", "", ""), x, y)
+    }
+
+    fn texts(&self) -> (String, String, String) {
+        let guidance = self.page.condition.has_guidance();
+        match self.stage {
+            Stage::Loading => (
+                "Loading".into(),
+                String::new(),
+                "Getting the kitchen ready...".into(),
+            ),
+            Stage::Practice => (
+                "Practice".into(),
+                "Sophie is not learning yet".into(),
+                if guidance {
+                    "Try it: drag up or down to give feedback, right-click an object to guide. Then press Start.".into()
+                } else {
+                    "Try it: drag up or down on the kitchen to give feedback. Then press Start.".into()
+                },
+            ),
+            Stage::Training => {
+                let footer = match &self.phase {
+                    Phase::Act { action, .. } => format!("Sophie {}", scene::action_words(*action)),
+                    Phase::Flash {
+                        flash: Flash::Goal, ..
+                    } => "The cake is baked! A new round begins.".into(),
+                    Phase::Flash { .. } => "Oh no! A new round begins.".into(),
+                    _ => match self.gaze_now() {
+                        Some(o) => format!("Sophie looks at the {o}"),
+                        None if guidance => "Sophie is deciding what to do next (you may guide her)".into(),
+                        None => "Sophie is deciding what to do next".into(),
+                    },
+                };
+                (
+                    format!("Trial {} \u{b7} {} actions", self.trial, self.actions),
+                    "Sophie is learning".into(),
+                    footer,
+                )
+            }
+            Stage::Testing => {
+                let steps = match self.agent.mode() {
+                    Mode::Testing { steps } => steps,
+                    Mode::Tested(r) => r.steps,
+                    Mode::Training => 0,
+                };
+                let footer = match &self.phase {
+                    Phase::Act { action, .. } => format!("Test: Sophie {}", scene::action_words(*action)),
+                    _ => "Test: Sophie bakes on her own now".into(),
+                };
+                (
+                    format!("Test \u{b7} step {steps}"),
+                    "Sophie's test".into(),
+                    footer,
+                )
+            }
+            Stage::Finished => {
+                let (result, points) = self.result.expect("finished with a result");
+                let how = match result.outcome {
+                    TestOutcome::Goal => format!("Sophie baked the cake in {} steps.", result.steps),
+                    TestOutcome::Disaster => "Sophie's test ended in a disaster.".into(),
+                    TestOutcome::Truncated => "Sophie did not finish within the step limit.".into(),
+                };
+                (
+                    "Test over".into(),
+                    format!("Score: {points}"),
+                    format!("{how} Your score: {points}."),
+                )
+            }
+            Stage::Broken => (
+                "Sorry".into(),
+                String::new(),
+                "Something went wrong. Please reload the page.".into(),
+            ),
+        }
+    }
+
+    /// Paints the current frame into `out`.
+    pub fn draw(&self, out: &mut Vec<Cmd>) {
+        let (left, right, footer) = self.texts();
+        scene::draw(&self.view(&left, &right, &footer), out);
+    }
+
+    /// What the page around the canvas should show.
+    pub fn ui(&self) -> Ui {
+        let start = match self.stage {
+            Stage::Practice => Button::Enabled,
+            Stage::Loading => Button::Disabled,
+            _ => Button::Hidden,
+        };
+        let ready = match self.stage {
+            Stage::Training => Button::Enabled,
+            Stage::Loading | Stage::Practice => Button::Disabled,
+            _ => Button::Hidden,
+        };
+        let score = self.result.map(|(result, points)| match result.outcome {
+            TestOutcome::Goal => format!(
+                "Score: {points} (Sophie baked the cake in {} steps)",
+                result.steps
+            ),
+            _ => format!("Score: {points} (Sophie did not bake the cake)"),
+        });
+        let mut description = match self.stage {
+            Stage::Loading => "Loading the kitchen.".to_owned(),
+            Stage::Practice => "Practice, Sophie is not learning yet. ".to_owned(),
+            Stage::Training => format!("Trial {}. ", self.trial),
+            Stage::Testing => "Test. ".to_owned(),
+            Stage::Finished => "The test is over. ".to_owned(),
+            Stage::Broken => String::new(),
+        };
+        if self.stage != Stage::Loading {
+            description.push_str(&scene::describe(self.page.variant, &self.shown));
+        }
+        if let Phase::Flash { flash, .. } = self.phase {
+            description.push_str(if flash == Flash::Goal {
+                " Goal! The cake is baked."
+            } else {
+                " Disaster!"
+            });
+        }
+        if let Some(o) = self.gaze_now() {
+            description.push_str(&format!(" Sophie looks at the {o}."));
+        }
+        if let Some(s) = &score {
+            description.push(' ');
+            description.push_str(s);
+            description.push('.');
+        }
+        Ui {
+            start,
+            ready,
+            score,
+            description,
+            survey: self.stage == Stage::Finished && self.outbox.all_acknowledged(),
+            problem: self.problem.clone(),
+        }
+    }
+
+    /// A read-only snapshot for tests and debugging (`window.sophie`).
+    pub fn debug(&self) -> Value {
+        let view = self.view("", "", "");
+        let sees = self.world.state(self.agent.state());
+        let objects: Vec<Value> = scene::hit_boxes(&view)
+            .into_iter()
+            .map(|(o, r)| {
+                json!({"name": o.name(), "x": r.x, "y": r.y, "w": r.w, "h": r.h,
+                       "seen": sees.sees(o)})
+            })
+            .collect();
+        let phase_left = match &self.phase {
+            Phase::Wait { until, .. } | Phase::Act { until, .. } | Phase::Flash { until, .. } => {
+                (until - self.t).max(0.0)
+            }
+            Phase::Idle => 0.0,
+        };
+        let rewards: Vec<Value> = self
+            .rewards
+            .iter()
+            .map(|r| json!({"value": r.value, "object": r.object.map(Object::name), "step": r.step, "practice": r.practice}))
+            .collect();
+        let guidance: Vec<Value> = self
+            .guidance
+            .iter()
+            .map(|g| json!({"object": g.object.name(), "seen": g.seen, "step": g.step, "practice": g.practice}))
+            .collect();
+        json!({
+            "stage": self.stage.name(),
+            "phase": self.phase.name(),
+            "phase_left_ms": phase_left,
+            "condition": self.page.condition.name(),
+            "variant": self.page.variant.name(),
+            "step": self.actions,
+            "trial": self.trial,
+            "t_ms": self.t_ms(),
+            "agent": {"place": sees.agent.name(), "held": sees.held().map(Object::name)},
+            "objects": objects,
+            "rewards": rewards,
+            "guidance": guidance,
+            "marks": self.marks.len(),
+            "dragging": self.drag.is_some(),
+            "score": self.result.map(|r| r.1),
+            "test": self.result.map(|(r, _)| json!({"outcome": format!("{:?}", r.outcome).to_lowercase(), "steps": r.steps})),
+            "acked_seq": self.outbox.acknowledged_seq(),
+            "unacked_events": self.outbox.unacknowledged_events(),
+            "all_acknowledged": self.outbox.all_acknowledged(),
+            "in_flight": self.outbox.in_flight(),
+            "failures": self.outbox.failures(),
+            "attempts": self.outbox.attempts(),
+            "rejected": self.outbox.rejected(),
+            "problem": self.problem,
+            "updates": self.updates,
+        })
+    }
+}

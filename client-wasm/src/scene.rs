@@ -1,0 +1,1126 @@
+//! The kitchen as a picture: where everything is on the 800x600 canvas, what
+//! is under the cursor, and a display list of simple shapes that
+//! `browser.rs` paints with the canvas 2D API. Also the scene in words, for
+//! the page's text alternative.
+
+use shared::world::{BowlState, Location, TrayState};
+use shared::{Action, Object, Place, State, Variant};
+
+use crate::teach::{self, Drag, Mark, Sent};
+
+pub const WIDTH: f64 = 800.0;
+pub const HEIGHT: f64 = 600.0;
+
+/// A colour with alpha in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rgba(pub u8, pub u8, pub u8, pub f64);
+
+impl Rgba {
+    pub const fn rgb(r: u8, g: u8, b: u8) -> Rgba {
+        Rgba(r, g, b, 1.0)
+    }
+
+    pub fn alpha(self, a: f64) -> Rgba {
+        Rgba(self.0, self.1, self.2, self.3 * a.clamp(0.0, 1.0))
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    pub x: f64,
+    pub y: f64,
+    pub w: f64,
+    pub h: f64,
+}
+
+impl Rect {
+    pub fn centred(cx: f64, cy: f64, w: f64, h: f64) -> Rect {
+        Rect {
+            x: cx - w / 2.0,
+            y: cy - h / 2.0,
+            w,
+            h,
+        }
+    }
+
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= self.x && x <= self.x + self.w && y >= self.y && y <= self.y + self.h
+    }
+
+    pub fn centre(&self) -> (f64, f64) {
+        (self.x + self.w / 2.0, self.y + self.h / 2.0)
+    }
+
+    pub fn grow(&self, by: f64) -> Rect {
+        Rect {
+            x: self.x - by,
+            y: self.y - by,
+            w: self.w + 2.0 * by,
+            h: self.h + 2.0 * by,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Align {
+    Left,
+    Centre,
+    Right,
+}
+
+/// One shape of the display list.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Cmd {
+    Fill(Rect, Rgba),
+    Stroke(Rect, Rgba, f64),
+    Disc {
+        x: f64,
+        y: f64,
+        r: f64,
+        colour: Rgba,
+    },
+    Circle {
+        x: f64,
+        y: f64,
+        r: f64,
+        colour: Rgba,
+        width: f64,
+    },
+    Line {
+        from: (f64, f64),
+        to: (f64, f64),
+        colour: Rgba,
+        width: f64,
+        dashed: bool,
+    },
+    Triangle([(f64, f64); 3], Rgba),
+    Text {
+        x: f64,
+        y: f64,
+        text: String,
+        size: f64,
+        colour: Rgba,
+        align: Align,
+        bold: bool,
+    },
+}
+
+/// A message flashing over the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flash {
+    Goal,
+    Disaster,
+}
+
+/// Everything the picture of one frame depends on.
+#[derive(Debug, Clone)]
+pub struct View<'a> {
+    pub variant: Variant,
+    /// The state before the action being animated (or the state shown).
+    pub from: State,
+    /// The state after it.
+    pub to: State,
+    pub action: Option<Action>,
+    /// How far the animation is, 0 to 1.
+    pub progress: f64,
+    pub gaze: Option<Object>,
+    pub flash: Option<(Flash, f64)>,
+    pub drag: Option<Drag>,
+    pub sent: &'a [Sent],
+    pub marks: &'a [Mark],
+    pub hover: Option<Object>,
+    pub now: f64,
+    pub header_left: &'a str,
+    pub header_right: &'a str,
+    pub footer: &'a str,
+    pub practice: bool,
+}
+
+const SOPHIE: (f64, f64) = (400.0, 455.0);
+const SHELF: Rect = Rect {
+    x: 40.0,
+    y: 110.0,
+    w: 190.0,
+    h: 320.0,
+};
+const TABLE: Rect = Rect {
+    x: 255.0,
+    y: 250.0,
+    w: 290.0,
+    h: 18.0,
+};
+const OVEN: Rect = Rect {
+    x: 580.0,
+    y: 110.0,
+    w: 190.0,
+    h: 320.0,
+};
+const SHELF_BOARDS: [f64; 3] = [200.0, 300.0, 400.0];
+
+fn size(object: Object) -> (f64, f64) {
+    match object {
+        Object::Flour => (38.0, 48.0),
+        Object::Eggs => (52.0, 26.0),
+        Object::Tray => (74.0, 18.0),
+        Object::Spoon => (16.0, 46.0),
+        Object::Bowl => (52.0, 30.0),
+    }
+}
+
+/// Where an object stands at a place: its centre at the bottom, x and y.
+fn slot(variant: Variant, object: Object, place: Place) -> (f64, f64) {
+    let lab = variant == Variant::Lab;
+    match place {
+        Place::Shelf => {
+            let (board, x) = match (lab, object) {
+                (false, Object::Flour) => (0, 135.0),
+                (false, Object::Eggs) => (1, 135.0),
+                (false, _) => (2, 135.0),
+                (true, Object::Flour) => (0, 95.0),
+                (true, Object::Eggs) => (0, 175.0),
+                (true, Object::Spoon) => (1, 95.0),
+                (true, Object::Bowl) => (1, 170.0),
+                (true, Object::Tray) => (2, 135.0),
+            };
+            (x, SHELF_BOARDS[board])
+        }
+        Place::Table => {
+            let x = match object {
+                Object::Flour => 285.0,
+                Object::Eggs => 340.0,
+                Object::Tray => 412.0,
+                Object::Bowl => 482.0,
+                Object::Spoon => 528.0,
+            };
+            (x, TABLE.y)
+        }
+        Place::Oven => (675.0, 330.0),
+    }
+}
+
+/// Where Sophie looks when she faces a place.
+fn facing_point(place: Place) -> (f64, f64) {
+    match place {
+        Place::Shelf => (230.0, 330.0),
+        Place::Table => (400.0, 270.0),
+        Place::Oven => (580.0, 330.0),
+    }
+}
+
+fn heading(place: Place) -> f64 {
+    let (fx, fy) = facing_point(place);
+    (fy - SOPHIE.1).atan2(fx - SOPHIE.0)
+}
+
+/// The heading between two places, turning the short way round.
+fn lerp_angle(a: f64, b: f64, p: f64) -> f64 {
+    let mut d = b - a;
+    while d > std::f64::consts::PI {
+        d -= 2.0 * std::f64::consts::PI;
+    }
+    while d < -std::f64::consts::PI {
+        d += 2.0 * std::f64::consts::PI;
+    }
+    a + d * p
+}
+
+fn ease(p: f64) -> f64 {
+    let p = p.clamp(0.0, 1.0);
+    p * p * (3.0 - 2.0 * p)
+}
+
+fn hands(angle: f64) -> (f64, f64) {
+    (
+        SOPHIE.0 + 56.0 * angle.cos(),
+        SOPHIE.1 + 56.0 * angle.sin() - 10.0,
+    )
+}
+
+/// The box an object occupies in a state (its centre's bottom for placed
+/// objects, centred in the hands when held).
+fn object_rect(variant: Variant, state: &State, object: Object) -> Rect {
+    let (w, h) = size(object);
+    match state.location(object) {
+        Location::Held => {
+            let (hx, hy) = hands(heading(state.agent));
+            Rect::centred(hx, hy, w, h)
+        }
+        location => {
+            let place = match location {
+                Location::Shelf => Place::Shelf,
+                Location::Table => Place::Table,
+                _ => Place::Oven,
+            };
+            let (x, bottom) = slot(variant, object, place);
+            Rect {
+                x: x - w / 2.0,
+                y: bottom - h,
+                w,
+                h,
+            }
+        }
+    }
+}
+
+fn lerp(a: f64, b: f64, p: f64) -> f64 {
+    a + (b - a) * p
+}
+
+/// Where every object of the variant is drawn in this frame.
+pub fn object_boxes(view: &View) -> Vec<(Object, Rect)> {
+    let p = ease(view.progress);
+    view.variant
+        .objects()
+        .iter()
+        .map(|&o| {
+            let a = object_rect(view.variant, &view.from, o);
+            let mut b = object_rect(view.variant, &view.to, o);
+            // A held object follows Sophie's turning hands.
+            if view.to.location(o) == Location::Held && view.from.location(o) == Location::Held {
+                let (hx, hy) = hands(sophie_angle(view));
+                b = Rect::centred(hx, hy, b.w, b.h);
+                return (o, b);
+            }
+            let mut r = Rect {
+                x: lerp(a.x, b.x, p),
+                y: lerp(a.y, b.y, p),
+                w: b.w,
+                h: b.h,
+            };
+            if let Some(Action::Use(used, target)) = view.action
+                && used == o
+            {
+                // The tool reaches out to its target and comes back.
+                let (tx, ty) = object_rect(view.variant, &view.from, target).centre();
+                let (cx, cy) = r.centre();
+                let reach = (std::f64::consts::PI * view.progress.clamp(0.0, 1.0)).sin() * 0.7;
+                r.x += (tx - cx) * reach;
+                r.y += (ty - cy - 20.0) * reach;
+            }
+            (o, r)
+        })
+        .collect()
+}
+
+/// The box a press has to hit to mean an object: at least 44 pixels square.
+fn hit_box(r: &Rect) -> Rect {
+    let grow_w = ((44.0 - r.w) / 2.0).max(4.0);
+    let grow_h = ((44.0 - r.h) / 2.0).max(4.0);
+    Rect {
+        x: r.x - grow_w,
+        y: r.y - grow_h,
+        w: r.w + 2.0 * grow_w,
+        h: r.h + 2.0 * grow_h,
+    }
+}
+
+/// The object under a point, if any (places are not objects). The smaller
+/// box wins where boxes overlap.
+pub fn object_at(view: &View, x: f64, y: f64) -> Option<Object> {
+    object_boxes(view)
+        .into_iter()
+        .map(|(o, r)| (o, hit_box(&r)))
+        .filter(|(_, r)| r.contains(x, y))
+        .min_by(|a, b| (a.1.w * a.1.h).total_cmp(&(b.1.w * b.1.h)))
+        .map(|(o, _)| o)
+}
+
+/// The hit box of each object, for tests and the debug view.
+pub fn hit_boxes(view: &View) -> Vec<(Object, Rect)> {
+    object_boxes(view)
+        .into_iter()
+        .map(|(o, r)| (o, hit_box(&r)))
+        .collect()
+}
+
+fn sophie_angle(view: &View) -> f64 {
+    match view.action {
+        Some(Action::Go(_)) => lerp_angle(
+            heading(view.from.agent),
+            heading(view.to.agent),
+            ease(view.progress),
+        ),
+        _ => heading(view.to.agent),
+    }
+}
+
+const WALL: Rgba = Rgba::rgb(246, 238, 222);
+const FLOOR: Rgba = Rgba::rgb(222, 206, 180);
+const WOOD: Rgba = Rgba::rgb(150, 100, 60);
+const DARK_WOOD: Rgba = Rgba::rgb(110, 70, 40);
+const BRICK: Rgba = Rgba::rgb(176, 72, 50);
+const INK: Rgba = Rgba::rgb(40, 36, 32);
+const WHITE: Rgba = Rgba::rgb(255, 255, 255);
+const YELLOW: Rgba = Rgba::rgb(255, 205, 0);
+const GAZE: Rgba = Rgba::rgb(40, 110, 220);
+
+/// How a text is set.
+#[derive(Debug, Clone, Copy)]
+struct Style {
+    size: f64,
+    colour: Rgba,
+    align: Align,
+    bold: bool,
+}
+
+fn text(out: &mut Vec<Cmd>, x: f64, y: f64, s: &str, style: Style) {
+    out.push(Cmd::Text {
+        x,
+        y,
+        text: s.to_owned(),
+        size: style.size,
+        colour: style.colour,
+        align: style.align,
+        bold: style.bold,
+    });
+}
+
+/// Paints the frame into `out` (cleared first).
+pub fn draw(view: &View, out: &mut Vec<Cmd>) {
+    out.clear();
+    draw_room(out);
+    let boxes = object_boxes(view);
+    let shown = if view.progress >= 0.5 {
+        &view.to
+    } else {
+        &view.from
+    };
+    if let Some(h) = view.hover
+        && let Some((_, r)) = boxes.iter().find(|(o, _)| *o == h)
+    {
+        out.push(Cmd::Fill(r.grow(8.0), Rgba(120, 190, 255, 0.45)));
+    }
+    for &(o, r) in &boxes {
+        if shown.location(o) != Location::Held {
+            draw_object(out, o, r, shown);
+        }
+    }
+    if let Some(g) = view.gaze
+        && let Some((_, r)) = boxes.iter().find(|(o, _)| *o == g)
+    {
+        let (cx, cy) = r.centre();
+        let angle = sophie_angle(view);
+        let eye = (
+            SOPHIE.0 + 20.0 * angle.cos(),
+            SOPHIE.1 + 20.0 * angle.sin() - 16.0,
+        );
+        out.push(Cmd::Line {
+            from: eye,
+            to: (cx, cy),
+            colour: GAZE.alpha(0.8),
+            width: 3.0,
+            dashed: true,
+        });
+        out.push(Cmd::Circle {
+            x: cx,
+            y: cy,
+            r: r.w.max(r.h) / 2.0 + 12.0,
+            colour: GAZE,
+            width: 3.0,
+        });
+    }
+    draw_sophie(out, sophie_angle(view));
+    // Held objects sit in front of her.
+    for &(o, r) in &boxes {
+        if shown.location(o) == Location::Held {
+            draw_object(out, o, r, shown);
+        }
+    }
+    for mark in view.marks {
+        let age = view.now - mark.at;
+        if !(0.0..teach::MARK_MS).contains(&age) {
+            continue;
+        }
+        if let Some((_, r)) = boxes.iter().find(|(o, _)| *o == mark.object) {
+            let fade = 1.0 - (age / teach::MARK_MS - 0.7).max(0.0) / 0.3;
+            let side = r.w.max(r.h) + 18.0;
+            let (cx, cy) = r.centre();
+            out.push(Cmd::Stroke(
+                Rect::centred(cx, cy, side, side),
+                YELLOW.alpha(fade),
+                5.0,
+            ));
+        }
+    }
+    for sent in view.sent {
+        let age = view.now - sent.at;
+        if (0.0..teach::AFTERGLOW_MS).contains(&age) {
+            let fade = 1.0 - age / teach::AFTERGLOW_MS;
+            let label = if view.practice { "practice" } else { "sent" };
+            draw_feedback(
+                out,
+                sent.x,
+                sent.y - age * 0.05,
+                sent.value,
+                sent.about,
+                fade,
+                Some(label),
+            );
+        }
+    }
+    if let Some(drag) = view.drag {
+        draw_feedback(out, drag.x0, drag.y0, drag.value(), drag.about, 1.0, None);
+    }
+    if let Some((flash, alpha)) = view.flash {
+        let (label, colour) = match flash {
+            Flash::Goal => ("Goal!", Rgba::rgb(30, 140, 60)),
+            Flash::Disaster => ("Disaster", Rgba::rgb(190, 30, 30)),
+        };
+        out.push(Cmd::Fill(
+            Rect {
+                x: 0.0,
+                y: 300.0,
+                w: WIDTH,
+                h: 90.0,
+            },
+            colour.alpha(0.85 * alpha),
+        ));
+        text(
+            out,
+            WIDTH / 2.0,
+            362.0,
+            label,
+            Style {
+                size: 52.0,
+                colour: WHITE.alpha(alpha),
+                align: Align::Centre,
+                bold: true,
+            },
+        );
+    }
+    out.push(Cmd::Fill(
+        Rect {
+            x: 0.0,
+            y: 0.0,
+            w: WIDTH,
+            h: 44.0,
+        },
+        Rgba(40, 36, 32, 0.88),
+    ));
+    text(
+        out,
+        16.0,
+        29.0,
+        view.header_left,
+        Style {
+            size: 19.0,
+            colour: WHITE,
+            align: Align::Left,
+            bold: true,
+        },
+    );
+    text(
+        out,
+        WIDTH - 16.0,
+        29.0,
+        view.header_right,
+        Style {
+            size: 19.0,
+            colour: WHITE,
+            align: Align::Right,
+            bold: false,
+        },
+    );
+    out.push(Cmd::Fill(
+        Rect {
+            x: 0.0,
+            y: HEIGHT - 44.0,
+            w: WIDTH,
+            h: 44.0,
+        },
+        Rgba(255, 255, 255, 0.85),
+    ));
+    text(
+        out,
+        WIDTH / 2.0,
+        HEIGHT - 16.0,
+        view.footer,
+        Style {
+            size: 18.0,
+            colour: INK,
+            align: Align::Centre,
+            bold: false,
+        },
+    );
+}
+
+fn draw_room(out: &mut Vec<Cmd>) {
+    out.push(Cmd::Fill(
+        Rect {
+            x: 0.0,
+            y: 0.0,
+            w: WIDTH,
+            h: 380.0,
+        },
+        WALL,
+    ));
+    out.push(Cmd::Fill(
+        Rect {
+            x: 0.0,
+            y: 380.0,
+            w: WIDTH,
+            h: HEIGHT - 380.0,
+        },
+        FLOOR,
+    ));
+    for i in 0..10 {
+        let x = f64::from(i) * 80.0;
+        out.push(Cmd::Line {
+            from: (x, 380.0),
+            to: (x - 40.0, HEIGHT),
+            colour: Rgba(190, 170, 140, 0.7),
+            width: 1.0,
+            dashed: false,
+        });
+    }
+    // The shelf: two sides and three boards.
+    out.push(Cmd::Fill(SHELF, Rgba(190, 150, 105, 0.35)));
+    out.push(Cmd::Fill(
+        Rect {
+            x: SHELF.x,
+            y: SHELF.y,
+            w: 10.0,
+            h: SHELF.h,
+        },
+        DARK_WOOD,
+    ));
+    out.push(Cmd::Fill(
+        Rect {
+            x: SHELF.x + SHELF.w - 10.0,
+            y: SHELF.y,
+            w: 10.0,
+            h: SHELF.h,
+        },
+        DARK_WOOD,
+    ));
+    for y in SHELF_BOARDS {
+        out.push(Cmd::Fill(
+            Rect {
+                x: SHELF.x,
+                y,
+                w: SHELF.w,
+                h: 10.0,
+            },
+            WOOD,
+        ));
+    }
+    text(
+        out,
+        SHELF.x + SHELF.w / 2.0,
+        SHELF.y - 10.0,
+        "Shelf",
+        Style {
+            size: 18.0,
+            colour: INK,
+            align: Align::Centre,
+            bold: true,
+        },
+    );
+    // The table: a top and two legs.
+    out.push(Cmd::Fill(TABLE, WOOD));
+    for x in [TABLE.x + 16.0, TABLE.x + TABLE.w - 28.0] {
+        out.push(Cmd::Fill(
+            Rect {
+                x,
+                y: TABLE.y + TABLE.h,
+                w: 12.0,
+                h: 100.0,
+            },
+            DARK_WOOD,
+        ));
+    }
+    text(
+        out,
+        400.0,
+        TABLE.y + 60.0,
+        "Table",
+        Style {
+            size: 18.0,
+            colour: INK,
+            align: Align::Centre,
+            bold: true,
+        },
+    );
+    // The brick oven with its opening.
+    out.push(Cmd::Fill(OVEN, BRICK));
+    for row in 0..10 {
+        let y = OVEN.y + f64::from(row) * 32.0;
+        out.push(Cmd::Line {
+            from: (OVEN.x, y),
+            to: (OVEN.x + OVEN.w, y),
+            colour: Rgba(120, 45, 30, 0.8),
+            width: 2.0,
+            dashed: false,
+        });
+    }
+    out.push(Cmd::Fill(
+        Rect {
+            x: 615.0,
+            y: 250.0,
+            w: 120.0,
+            h: 90.0,
+        },
+        Rgba(40, 20, 15, 1.0),
+    ));
+    out.push(Cmd::Fill(
+        Rect {
+            x: 625.0,
+            y: 325.0,
+            w: 100.0,
+            h: 8.0,
+        },
+        Rgba(255, 120, 30, 0.8),
+    ));
+    text(
+        out,
+        OVEN.x + OVEN.w / 2.0,
+        OVEN.y - 10.0,
+        "Oven",
+        Style {
+            size: 18.0,
+            colour: INK,
+            align: Align::Centre,
+            bold: true,
+        },
+    );
+}
+
+fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
+    let (x, y) = SOPHIE;
+    let body = Rgba::rgb(120, 80, 170);
+    out.push(Cmd::Disc {
+        x,
+        y: y + 6.0,
+        r: 40.0,
+        colour: Rgba(0, 0, 0, 0.15),
+    });
+    out.push(Cmd::Disc {
+        x,
+        y,
+        r: 38.0,
+        colour: body,
+    });
+    let (c, s) = (angle.cos(), angle.sin());
+    // Arms reach towards the place she faces.
+    for side in [-1.0, 1.0] {
+        let ax = x + 40.0 * c - side * 22.0 * s;
+        let ay = y + 40.0 * s + side * 22.0 * c - 8.0;
+        out.push(Cmd::Disc {
+            x: ax,
+            y: ay,
+            r: 9.0,
+            colour: Rgba::rgb(150, 110, 200),
+        });
+    }
+    out.push(Cmd::Disc {
+        x: x + 8.0 * c,
+        y: y - 16.0 + 8.0 * s,
+        r: 24.0,
+        colour: Rgba::rgb(240, 220, 200),
+    });
+    for side in [-1.0, 1.0] {
+        let ex = x + 18.0 * c - side * 9.0 * s;
+        let ey = y - 16.0 + 18.0 * s + side * 9.0 * c;
+        out.push(Cmd::Disc {
+            x: ex,
+            y: ey,
+            r: 4.0,
+            colour: INK,
+        });
+    }
+    // A pointer shows her heading even in a small window.
+    let tip = (x + 66.0 * c, y + 66.0 * s);
+    let left = (x + 46.0 * c - 9.0 * s, y + 46.0 * s + 9.0 * c);
+    let right = (x + 46.0 * c + 9.0 * s, y + 46.0 * s - 9.0 * c);
+    out.push(Cmd::Triangle([tip, left, right], body.alpha(0.7)));
+    text(
+        out,
+        x,
+        y + 62.0,
+        "Sophie",
+        Style {
+            size: 16.0,
+            colour: INK,
+            align: Align::Centre,
+            bold: true,
+        },
+    );
+}
+
+fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
+    let (cx, cy) = r.centre();
+    match object {
+        Object::Flour => {
+            out.push(Cmd::Fill(r, Rgba::rgb(236, 226, 200)));
+            out.push(Cmd::Stroke(r, Rgba::rgb(160, 140, 100), 1.5));
+            text(
+                out,
+                cx,
+                cy + 5.0,
+                "FLOUR",
+                Style {
+                    size: 10.0,
+                    colour: INK,
+                    align: Align::Centre,
+                    bold: true,
+                },
+            );
+        }
+        Object::Eggs => {
+            out.push(Cmd::Fill(r, Rgba::rgb(170, 160, 140)));
+            for i in 0..3 {
+                out.push(Cmd::Disc {
+                    x: r.x + r.w * (0.2 + 0.3 * f64::from(i)),
+                    y: r.y + 4.0,
+                    r: 8.0,
+                    colour: Rgba::rgb(252, 248, 236),
+                });
+            }
+        }
+        Object::Tray => {
+            let contents = match state.tray {
+                TrayState::Empty => None,
+                TrayState::Flour => Some((Rgba::rgb(250, 250, 245), 8.0)),
+                TrayState::Eggs => Some((Rgba::rgb(245, 185, 60), 8.0)),
+                TrayState::Batter => Some((Rgba::rgb(240, 215, 130), 10.0)),
+                TrayState::Baked => Some((Rgba::rgb(150, 90, 40), 18.0)),
+            };
+            if let Some((colour, h)) = contents {
+                out.push(Cmd::Fill(
+                    Rect {
+                        x: r.x + 6.0,
+                        y: r.y - h + 4.0,
+                        w: r.w - 12.0,
+                        h,
+                    },
+                    colour,
+                ));
+            }
+            out.push(Cmd::Fill(r, Rgba::rgb(90, 92, 104)));
+        }
+        Object::Spoon => {
+            out.push(Cmd::Fill(
+                Rect {
+                    x: cx - 3.0,
+                    y: r.y + 12.0,
+                    w: 6.0,
+                    h: r.h - 12.0,
+                },
+                Rgba::rgb(150, 150, 160),
+            ));
+            out.push(Cmd::Disc {
+                x: cx,
+                y: r.y + 9.0,
+                r: 8.0,
+                colour: Rgba::rgb(170, 170, 180),
+            });
+        }
+        Object::Bowl => {
+            let (a, b) = match state.bowl {
+                BowlState::Empty => (None, None),
+                BowlState::Flour => (Some(Rgba::rgb(250, 250, 245)), None),
+                BowlState::Eggs => (Some(Rgba::rgb(245, 185, 60)), None),
+                BowlState::Both => (Some(Rgba::rgb(250, 250, 245)), Some(Rgba::rgb(245, 185, 60))),
+                BowlState::Mixed => (Some(Rgba::rgb(240, 215, 130)), None),
+            };
+            if let Some(a) = a {
+                let w = if b.is_some() { r.w / 2.0 - 4.0 } else { r.w - 8.0 };
+                out.push(Cmd::Fill(
+                    Rect {
+                        x: r.x + 4.0,
+                        y: r.y - 4.0,
+                        w,
+                        h: 10.0,
+                    },
+                    a,
+                ));
+                if let Some(b) = b {
+                    out.push(Cmd::Fill(
+                        Rect {
+                            x: cx,
+                            y: r.y - 4.0,
+                            w,
+                            h: 10.0,
+                        },
+                        b,
+                    ));
+                }
+            }
+            out.push(Cmd::Fill(r, Rgba::rgb(70, 130, 170)));
+            out.push(Cmd::Fill(
+                Rect {
+                    x: r.x,
+                    y: r.y,
+                    w: r.w,
+                    h: 5.0,
+                },
+                Rgba::rgb(100, 160, 200),
+            ));
+        }
+    }
+}
+
+fn draw_feedback(
+    out: &mut Vec<Cmd>,
+    x: f64,
+    y: f64,
+    value: f64,
+    about: Option<Object>,
+    alpha: f64,
+    label: Option<&str>,
+) {
+    let side = teach::box_size(value);
+    let (r, g, b) = teach::box_colour(value);
+    let rect = Rect::centred(x, y, side, side);
+    out.push(Cmd::Fill(rect, Rgba(r, g, b, alpha)));
+    out.push(Cmd::Stroke(rect, WHITE.alpha(alpha), 2.0));
+    // The value as a vertical bar beside the box: up from the middle is positive.
+    let half = teach::FULL_SCALE_PX / 2.0;
+    let bar_x = x + side / 2.0 + 14.0;
+    out.push(Cmd::Fill(
+        Rect {
+            x: bar_x,
+            y: y - half,
+            w: 10.0,
+            h: 2.0 * half,
+        },
+        Rgba(60, 60, 60, 0.35 * alpha),
+    ));
+    let filled = value * half;
+    out.push(Cmd::Fill(
+        Rect {
+            x: bar_x,
+            y: y - filled.max(0.0),
+            w: 10.0,
+            h: filled.abs(),
+        },
+        Rgba(r, g, b, alpha),
+    ));
+    out.push(Cmd::Line {
+        from: (bar_x - 3.0, y),
+        to: (bar_x + 13.0, y),
+        colour: INK.alpha(alpha),
+        width: 1.5,
+        dashed: false,
+    });
+    let mut caption = format!("{value:+.2}");
+    if let Some(o) = about {
+        caption.push_str(" about the ");
+        caption.push_str(o.name());
+    }
+    if let Some(l) = label {
+        caption.push_str(" (");
+        caption.push_str(l);
+        caption.push(')');
+    }
+    text(
+        out,
+        x,
+        y - side / 2.0 - 8.0,
+        &caption,
+        Style {
+            size: 14.0,
+            colour: INK.alpha(alpha),
+            align: Align::Centre,
+            bold: true,
+        },
+    );
+}
+
+fn contents_phrase(object: Object, state: &State) -> &'static str {
+    match object {
+        Object::Tray => match state.tray {
+            TrayState::Empty => " (empty)",
+            TrayState::Flour => " (with flour)",
+            TrayState::Eggs => " (with eggs)",
+            TrayState::Batter => " (with batter)",
+            TrayState::Baked => " (with a baked cake)",
+        },
+        Object::Bowl => match state.bowl {
+            BowlState::Empty => " (empty)",
+            BowlState::Flour => " (with flour)",
+            BowlState::Eggs => " (with eggs)",
+            BowlState::Both => " (with flour and eggs)",
+            BowlState::Mixed => " (with mixed batter)",
+        },
+        _ => "",
+    }
+}
+
+/// The state in words, for the page's text alternative.
+pub fn describe(variant: Variant, state: &State) -> String {
+    let mut out = format!("Sophie faces the {}", state.agent.name());
+    match state.held() {
+        Some(o) => {
+            out.push_str(" and holds the ");
+            out.push_str(o.name());
+            out.push_str(contents_phrase(o, state));
+            out.push('.');
+        }
+        None => out.push_str(" with empty hands."),
+    }
+    for (place, location) in [
+        (Place::Shelf, Location::Shelf),
+        (Place::Table, Location::Table),
+        (Place::Oven, Location::Oven),
+    ] {
+        let here: Vec<String> = variant
+            .objects()
+            .iter()
+            .filter(|&&o| state.location(o) == location)
+            .map(|&o| format!("the {}{}", o.name(), contents_phrase(o, state)))
+            .collect();
+        if here.is_empty() && place == Place::Oven {
+            continue;
+        }
+        out.push_str(if place == Place::Oven {
+            " In the "
+        } else {
+            " On the "
+        });
+        out.push_str(place.name());
+        out.push_str(": ");
+        if here.is_empty() {
+            out.push_str("nothing");
+        } else {
+            out.push_str(&here.join(", "));
+        }
+        out.push('.');
+    }
+    out
+}
+
+/// An action in words, for the status line.
+pub fn action_words(action: Action) -> String {
+    match action {
+        Action::Go(dir) => format!(
+            "walks {}",
+            if dir == shared::Dir::Left { "left" } else { "right" }
+        ),
+        Action::PickUp(o) => format!("picks up the {o}"),
+        Action::PutDown(o) => format!("puts down the {o}"),
+        Action::Use(o, t) => format!("uses the {o} on the {t}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::{Dir, Kitchen, World};
+
+    fn view(state: State) -> View<'static> {
+        View {
+            variant: Variant::Online,
+            from: state,
+            to: state,
+            action: None,
+            progress: 1.0,
+            gaze: None,
+            flash: None,
+            drag: None,
+            sent: &[],
+            marks: &[],
+            hover: None,
+            now: 0.0,
+            header_left: "",
+            header_right: "",
+            footer: "",
+            practice: false,
+        }
+    }
+
+    #[test]
+    fn every_object_can_be_hit_where_it_is_drawn() {
+        for variant in Variant::ALL {
+            let mut v = view(State::INITIAL);
+            v.variant = variant;
+            for (o, r) in object_boxes(&v) {
+                let (x, y) = r.centre();
+                assert_eq!(object_at(&v, x, y), Some(o), "{variant} {o}");
+            }
+        }
+    }
+
+    #[test]
+    fn places_and_empty_floor_are_not_objects() {
+        let v = view(State::INITIAL);
+        assert_eq!(object_at(&v, 400.0, 255.0), None, "the empty table");
+        assert_eq!(object_at(&v, 675.0, 300.0), None, "the empty oven");
+        assert_eq!(object_at(&v, 400.0, 560.0), None);
+    }
+
+    #[test]
+    fn a_held_object_is_drawn_in_sophies_hands_towards_her_heading() {
+        let world = World::get(Variant::Online);
+        let mut kitchen = Kitchen::new(world);
+        kitchen.step(Action::PickUp(Object::Tray)).unwrap();
+        let at_shelf = object_rect(Variant::Online, &kitchen.state(), Object::Tray).centre();
+        kitchen.step(Action::Go(Dir::Right)).unwrap();
+        let at_table = object_rect(Variant::Online, &kitchen.state(), Object::Tray).centre();
+        assert!(at_shelf.0 < SOPHIE.0, "facing the shelf on the left");
+        assert!(
+            at_table.1 < SOPHIE.1 && (at_table.0 - SOPHIE.0).abs() < 5.0,
+            "facing the table"
+        );
+    }
+
+    #[test]
+    fn objects_move_smoothly_during_an_action() {
+        let world = World::get(Variant::Online);
+        let mut kitchen = Kitchen::new(world);
+        let from = kitchen.state();
+        let to = kitchen.step(Action::PickUp(Object::Flour)).unwrap().observation;
+        let mut v = view(from);
+        v.to = to;
+        v.action = Some(Action::PickUp(Object::Flour));
+        let at = |p: f64, v: &mut View| {
+            v.progress = p;
+            object_boxes(v)
+                .into_iter()
+                .find(|(o, _)| *o == Object::Flour)
+                .unwrap()
+                .1
+        };
+        let (a, m, b) = (at(0.0, &mut v), at(0.5, &mut v), at(1.0, &mut v));
+        assert!(m.x > a.x.min(b.x) - 1.0 && m.x < a.x.max(b.x) + 1.0);
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn the_display_list_shows_messages_only_while_they_last() {
+        let mut out = Vec::new();
+        let marks = [Mark {
+            object: Object::Eggs,
+            at: 0.0,
+        }];
+        let mut v = view(State::INITIAL);
+        v.marks = &marks;
+        v.now = 100.0;
+        draw(&v, &mut out);
+        let yellow = |out: &Vec<Cmd>| {
+            out.iter()
+                .any(|c| matches!(c, Cmd::Stroke(_, Rgba(255, 205, 0, _), _)))
+        };
+        assert!(yellow(&out));
+        v.now = teach::MARK_MS + 1.0;
+        draw(&v, &mut out);
+        assert!(!yellow(&out));
+    }
+
+    #[test]
+    fn the_scene_in_words_names_where_everything_is() {
+        let world = World::get(Variant::Online);
+        let mut kitchen = Kitchen::new(world);
+        assert_eq!(
+            describe(Variant::Online, &kitchen.state()),
+            "Sophie faces the shelf with empty hands. On the shelf: the flour, the eggs, the tray (empty). On the table: nothing."
+        );
+        kitchen.step(Action::PickUp(Object::Tray)).unwrap();
+        kitchen.step(Action::Go(Dir::Right)).unwrap();
+        let text = describe(Variant::Online, &kitchen.state());
+        assert!(
+            text.starts_with("Sophie faces the table and holds the tray (empty)."),
+            "{text}"
+        );
+    }
+}

@@ -1,0 +1,119 @@
+//! What the `/play` page tells the game: the session, its condition and
+//! variant, and the timing configuration (`data-*` attributes of `#game`).
+
+use serde::Deserialize;
+use shared::{Condition, Variant};
+
+/// The game's timing and switches, the JSON of `data-config`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct GameConfig {
+    /// The agent's random seed (an integer below 2^53, so JSON keeps it exact).
+    pub seed: u64,
+    /// How long one action's animation lasts.
+    pub action_ms: u32,
+    /// How long feedback on an action is waited for after it.
+    pub reward_window_ms: u32,
+    /// How long the guidance learner waits for guidance before it acts.
+    pub guidance_wait_ms: u32,
+    /// How long the gaze-guide learner looks at each object it considers.
+    pub gaze_ms_per_object: u32,
+    /// Whether a feedback message may be about an object.
+    pub object_rewards: bool,
+    /// How often events are sent in a batch.
+    pub batch_interval_ms: u32,
+}
+
+impl Default for GameConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            action_ms: 800,
+            reward_window_ms: 1000,
+            guidance_wait_ms: 1500,
+            gaze_ms_per_object: 1000,
+            object_rewards: false,
+            batch_interval_ms: 1000,
+        }
+    }
+}
+
+/// Everything the page says about the session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PageData {
+    pub session_id: String,
+    pub condition: Condition,
+    pub variant: Variant,
+    pub config: GameConfig,
+}
+
+/// A `data-*` attribute that is missing or not of its format.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PageDataError(pub String);
+
+impl std::fmt::Display for PageDataError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl PageData {
+    /// Parses the attributes of `#game`, as strings as the DOM gives them.
+    pub fn parse(
+        session_id: Option<String>,
+        condition: Option<String>,
+        variant: Option<String>,
+        config: Option<String>,
+    ) -> Result<PageData, PageDataError> {
+        let missing = |name: &str| PageDataError(format!("#game has no data-{name}"));
+        let session_id = session_id
+            .filter(|s| !s.is_empty())
+            .ok_or_else(|| missing("session-id"))?;
+        let condition = condition
+            .ok_or_else(|| missing("condition"))?
+            .parse::<Condition>()
+            .map_err(|e| PageDataError(e.to_string()))?;
+        let variant = variant
+            .ok_or_else(|| missing("variant"))?
+            .parse::<Variant>()
+            .map_err(|e| PageDataError(e.to_string()))?;
+        let config = serde_json::from_str(&config.ok_or_else(|| missing("config"))?)
+            .map_err(|e| PageDataError(format!("data-config: {e}")))?;
+        Ok(PageData {
+            session_id,
+            condition,
+            variant,
+            config,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn some(s: &str) -> Option<String> {
+        Some(s.to_owned())
+    }
+
+    #[test]
+    fn the_page_attributes_parse_into_page_data() {
+        let config = r#"{"seed": 9007199254740991, "action_ms": 800, "reward_window_ms": 1000,
+            "guidance_wait_ms": 1500, "gaze_ms_per_object": 1000, "object_rewards": true,
+            "batch_interval_ms": 1000}"#;
+        let page = PageData::parse(some("s1"), some("gaze-guide"), some("lab"), some(config)).unwrap();
+        assert_eq!(page.condition, Condition::GazeGuide);
+        assert_eq!(page.variant, Variant::Lab);
+        assert_eq!(page.config.seed, (1u64 << 53) - 1);
+        assert!(page.config.object_rewards);
+    }
+
+    #[test]
+    fn a_missing_or_unknown_attribute_is_named() {
+        let err = PageData::parse(None, some("baseline"), some("online"), some("{}")).unwrap_err();
+        assert!(err.0.contains("session-id"), "{err}");
+        let err = PageData::parse(some("s"), some("dance"), some("online"), some("{}")).unwrap_err();
+        assert!(err.0.contains("dance"), "{err}");
+        let err = PageData::parse(some("s"), some("undo"), some("online"), some("{}")).unwrap_err();
+        assert!(err.0.contains("data-config"), "{err}");
+    }
+}

@@ -1,0 +1,830 @@
+//! The whole game, natively: a manual clock, an in-memory store and a fake
+//! server that checks every batch as the real one does (numbering,
+//! duplicates, replay). Each test plays part of a session by pushing the
+//! inputs the browser would push.
+
+use serde_json::{Value, json};
+use shared::replay::Replay;
+use shared::{Condition, Event, EventKind, Object, Variant, World, parse_events};
+use sophie_client::game::{Button, Game, Input, Stage};
+use sophie_client::ports::{
+    ManualClock, MemoryStorage, NetError, RecordingNetwork, Reply, Request, Response, Storage,
+};
+use sophie_client::session::{GameConfig, PageData};
+
+/// The server's side of the events API, as `api.md` describes it.
+struct FakeServer {
+    condition: Condition,
+    world: &'static World,
+    bodies: Vec<String>,
+    events: Vec<Event>,
+    seen: Vec<Option<bool>>,
+    replay: Replay<'static>,
+    online: bool,
+    duplicates: usize,
+}
+
+impl FakeServer {
+    fn new(condition: Condition, variant: Variant) -> Self {
+        let world = World::get(variant);
+        Self {
+            condition,
+            world,
+            bodies: Vec::new(),
+            events: Vec::new(),
+            seen: Vec::new(),
+            replay: Replay::new(world, condition),
+            online: true,
+            duplicates: 0,
+        }
+    }
+
+    fn handle(&mut self, request: &Request) -> Result<Reply, NetError> {
+        if !self.online {
+            return Err(NetError("offline".into()));
+        }
+        let reply = |status, body: Value| {
+            Ok(Reply {
+                status,
+                body: body.to_string(),
+            })
+        };
+        match request {
+            Request::GetSession => {
+                // The server adds fields of its own to every event.
+                let events: Vec<Value> = self
+                    .events
+                    .iter()
+                    .map(|e| {
+                        let mut v = serde_json::to_value(e).unwrap();
+                        v["received_at"] = json!("2026-12-15T00:00:00Z");
+                        v["state"] = json!("agent=shelf");
+                        v
+                    })
+                    .collect();
+                reply(
+                    200,
+                    json!({"session_id": "s1", "condition": self.condition.name(), "variant": "online",
+                           "stage": self.replay.stage().name(), "next_seq": self.bodies.len(), "events": events}),
+                )
+            }
+            Request::PostEvents { seq, body } => self.post(*seq, body),
+        }
+    }
+
+    fn post(&mut self, seq: u64, body: &str) -> Result<Reply, NetError> {
+        let parsed: Value = serde_json::from_str(body).unwrap();
+        assert_eq!(parsed["seq"], json!(seq), "the body carries its own number");
+        let seq = seq as usize;
+        let ok = |duplicate| {
+            Ok(Reply {
+                status: 200,
+                body: json!({"accepted": 1, "duplicate": duplicate}).to_string(),
+            })
+        };
+        if seq < self.bodies.len() {
+            if self.bodies[seq] == body {
+                self.duplicates += 1;
+                return ok(true);
+            }
+            return Ok(Reply {
+                status: 409,
+                body: "conflict".into(),
+            });
+        }
+        if seq > self.bodies.len() {
+            return Ok(Reply {
+                status: 409,
+                body: "gap".into(),
+            });
+        }
+        let events = parse_events(parsed["events"].as_array().unwrap()).expect("well-formed events");
+        match self.replay.check_batch(&events) {
+            Ok(replayed) => {
+                self.seen.extend(replayed.iter().map(|r| r.seen));
+                self.events.extend(events);
+                self.bodies.push(body.to_owned());
+                ok(false)
+            }
+            Err(e) => Ok(Reply {
+                status: 422,
+                body: e.to_string(),
+            }),
+        }
+    }
+}
+
+struct Harness {
+    game: Game<ManualClock, MemoryStorage, RecordingNetwork>,
+    clock: ManualClock,
+    net: RecordingNetwork,
+    storage: MemoryStorage,
+    server: FakeServer,
+    page: PageData,
+}
+
+fn page(condition: Condition, object_rewards: bool) -> PageData {
+    PageData {
+        session_id: "s1".into(),
+        condition,
+        variant: Variant::Online,
+        config: GameConfig {
+            seed: 42,
+            object_rewards,
+            ..GameConfig::default()
+        },
+    }
+}
+
+impl Harness {
+    fn new(condition: Condition) -> Self {
+        Self::with_page(page(condition, false))
+    }
+
+    fn with_page(page: PageData) -> Self {
+        let server = FakeServer::new(page.condition, page.variant);
+        let storage = MemoryStorage::new();
+        Self::boot(page, storage, server)
+    }
+
+    fn boot(page: PageData, storage: MemoryStorage, server: FakeServer) -> Self {
+        let clock = ManualClock::new();
+        let net = RecordingNetwork::new();
+        let game = Game::new(page.clone(), clock.clone(), storage.clone(), net.clone());
+        let mut h = Harness {
+            game,
+            clock,
+            net,
+            storage,
+            server,
+            page,
+        };
+        h.run_until(|g| g.stage() != Stage::Loading, 5_000);
+        h
+    }
+
+    /// The page is reloaded: a new game on the same storage and server.
+    fn reload(self) -> Self {
+        Self::boot(self.page, self.storage, self.server)
+    }
+
+    /// One animation frame of 1/60 s, answering the requests of the last one.
+    fn frame(&mut self) {
+        for request in self.net.take() {
+            let result = self.server.handle(&request);
+            self.game.push(Input::Response(Response {
+                to: request.kind(),
+                result,
+            }));
+        }
+        self.clock.advance(1000.0 / 60.0);
+        self.game.frame();
+    }
+
+    fn run(&mut self, ms: f64) {
+        let end = self.game.time_ms() + ms;
+        while self.game.time_ms() < end {
+            self.frame();
+        }
+    }
+
+    fn run_until(
+        &mut self,
+        mut done: impl FnMut(&Game<ManualClock, MemoryStorage, RecordingNetwork>) -> bool,
+        max_ms: u32,
+    ) {
+        let max_ms = f64::from(max_ms);
+        let end = self.clock_ms() + max_ms;
+        while !done(&self.game) {
+            assert!(
+                self.clock_ms() < end,
+                "not reached within {max_ms} ms: {}",
+                self.game.debug()
+            );
+            self.frame();
+        }
+    }
+
+    fn clock_ms(&self) -> f64 {
+        use sophie_client::ports::Clock;
+        self.clock.now_ms()
+    }
+
+    fn push(&mut self, input: Input) {
+        self.game.push(input);
+    }
+
+    fn drag(&mut self, x: f64, y: f64, dy: f64) {
+        self.push(Input::PointerDown {
+            x,
+            y,
+            button: 0,
+            alt: false,
+        });
+        self.frame();
+        self.push(Input::PointerMove { x, y: y + dy / 2.0 });
+        self.frame();
+        self.push(Input::PointerUp { x, y: y + dy });
+        self.frame();
+    }
+
+    fn right_click(&mut self, object: Object) {
+        let (x, y) = self.centre_of(object);
+        self.push(Input::PointerDown {
+            x,
+            y,
+            button: 2,
+            alt: false,
+        });
+        self.push(Input::PointerUp { x, y });
+        self.frame();
+    }
+
+    fn debug(&self) -> Value {
+        self.game.debug()
+    }
+
+    fn centre_of(&self, object: Object) -> (f64, f64) {
+        let debug = self.debug();
+        let o = debug["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|o| o["name"] == object.name())
+            .unwrap()
+            .clone();
+        (
+            o["x"].as_f64().unwrap() + o["w"].as_f64().unwrap() / 2.0,
+            o["y"].as_f64().unwrap() + o["h"].as_f64().unwrap() / 2.0,
+        )
+    }
+
+    fn start(&mut self) {
+        self.push(Input::Start);
+        self.frame();
+        assert_eq!(self.game.stage(), Stage::Training);
+    }
+
+    fn finish(&mut self) {
+        self.push(Input::Ready);
+        self.frame();
+        self.run_until(|g| g.stage() == Stage::Finished && g.ui().survey, 200_000);
+    }
+
+    fn actions(&self) -> usize {
+        self.server
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Action { .. }))
+            .count()
+    }
+}
+
+/// The log checks of the issue: steps contiguous, time never back, no
+/// event twice, and the whole log replays.
+fn assert_complete(server: &FakeServer) {
+    let (replay, _) = Replay::log(server.world, server.condition, &server.events).expect("the log replays");
+    let mut actions = 0;
+    let mut last_t = 0;
+    for e in &server.events {
+        assert_eq!(e.step, actions, "steps are contiguous: {e:?}");
+        assert!(e.t_ms >= last_t, "time never goes back: {e:?}");
+        last_t = e.t_ms;
+        if matches!(e.kind, EventKind::Action { .. }) {
+            actions += 1;
+        }
+    }
+    let starts = server
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::Start)
+        .count();
+    assert_eq!(starts, 1, "one start");
+    assert_eq!(replay.next_step(), actions);
+}
+
+#[test]
+fn practice_messages_reach_no_agent_and_are_not_logged() {
+    let mut h = Harness::new(Condition::Guidance);
+    assert_eq!(h.game.stage(), Stage::Practice);
+    assert_eq!(h.game.ui().start, Button::Enabled);
+    assert_eq!(h.game.ui().ready, Button::Disabled);
+    h.drag(400.0, 400.0, -60.0);
+    h.right_click(Object::Eggs);
+    h.run(3000.0);
+    let debug = h.debug();
+    assert_eq!(debug["rewards"][0]["practice"], json!(true));
+    assert_eq!(debug["guidance"][0]["practice"], json!(true));
+    assert_eq!(debug["step"], json!(0), "Sophie does not act in practice");
+    assert!(h.server.events.is_empty(), "nothing of the practice is logged");
+    assert!(h.net.take().is_empty(), "nothing is sent");
+}
+
+#[test]
+fn a_session_runs_from_start_to_the_score_and_its_log_replays() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run(20_000.0);
+    h.finish();
+    assert_complete(&h.server);
+    let replay = Replay::log(h.server.world, h.server.condition, &h.server.events)
+        .unwrap()
+        .0;
+    assert_eq!(replay.stage(), shared::Stage::Tested);
+    let last = h.server.events.last().unwrap();
+    let EventKind::TestEnd { score, .. } = last.kind else {
+        panic!("the log ends with test_end: {last:?}")
+    };
+    assert_eq!(h.debug()["score"], json!(score));
+    assert!(h.game.ui().score.unwrap().contains(&score.to_string()));
+    assert_eq!(h.game.ui().ready, Button::Hidden);
+    let greedy = h
+        .server
+        .events
+        .iter()
+        .skip_while(|e| e.kind != EventKind::Ready)
+        .filter(|e| matches!(e.kind, EventKind::Action { .. }))
+        .all(|e| {
+            matches!(
+                e.kind,
+                EventKind::Action {
+                    chosen_by: shared::ChosenBy::Greedy,
+                    ..
+                }
+            )
+        });
+    assert!(greedy, "test actions are greedy");
+}
+
+#[test]
+fn feedback_drags_are_logged_with_their_sign_and_size() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run_until(|g| g.debug()["step"].as_u64().unwrap() >= 1, 10_000);
+    h.drag(400.0, 420.0, -60.0);
+    h.drag(400.0, 420.0, 200.0);
+    h.run(2000.0);
+    let rewards: Vec<(f64, u32)> = h
+        .server
+        .events
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::Reward { value, object } => {
+                assert_eq!(object, None, "object rewards are off");
+                Some((value.value(), e.step))
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(rewards.iter().map(|r| r.0).collect::<Vec<_>>(), vec![0.5, -1.0]);
+    assert!(
+        rewards.iter().all(|r| r.1 >= 1),
+        "they belong to an action's cycle"
+    );
+}
+
+#[test]
+fn a_click_without_a_drag_sends_nothing() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.drag(400.0, 420.0, 0.0);
+    h.run(1500.0);
+    assert!(
+        !h.server
+            .events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Reward { .. }))
+    );
+}
+
+#[test]
+fn guidance_is_seen_only_on_objects_sophie_faces_or_holds() {
+    let mut h = Harness::new(Condition::Guidance);
+    h.start();
+    // At the start everything is on the shelf she faces.
+    h.right_click(Object::Tray);
+    // Wait until she stands somewhere else, with something left on the shelf.
+    h.run_until(
+        |g| {
+            let d = g.debug();
+            d["phase"] == "wait"
+                && d["phase_left_ms"].as_f64().unwrap() > 200.0
+                && d["objects"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|o| o["seen"] == json!(false))
+        },
+        60_000,
+    );
+    let unseen = h.debug()["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|o| o["seen"] == json!(false))
+        .unwrap()["name"]
+        .as_str()
+        .unwrap()
+        .parse::<Object>()
+        .unwrap();
+    h.right_click(unseen);
+    h.run(2500.0);
+    let client: Vec<(String, bool)> = h.debug()["guidance"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            (
+                g["object"].as_str().unwrap().to_owned(),
+                g["seen"].as_bool().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        client,
+        vec![("tray".to_owned(), true), (unseen.name().to_owned(), false)]
+    );
+    let server: Vec<(Object, bool)> = h
+        .server
+        .events
+        .iter()
+        .zip(&h.server.seen)
+        .filter_map(|(e, seen)| match e.kind {
+            EventKind::Guidance { object } => Some((object, seen.unwrap())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        server,
+        vec![(Object::Tray, true), (unseen, false)],
+        "replay agrees on what was seen"
+    );
+    assert_complete(&h.server);
+}
+
+#[test]
+fn baseline_and_undo_have_no_guidance() {
+    for condition in [Condition::Baseline, Condition::Undo] {
+        let mut h = Harness::new(condition);
+        h.right_click(Object::Flour);
+        assert_eq!(h.debug()["marks"], json!(0), "{condition}: no square in practice");
+        h.start();
+        h.right_click(Object::Flour);
+        // Alt-click is the same as a right click.
+        let (x, y) = h.centre_of(Object::Eggs);
+        h.push(Input::PointerDown {
+            x,
+            y,
+            button: 0,
+            alt: true,
+        });
+        h.push(Input::PointerUp { x, y: y - 80.0 });
+        h.frame();
+        assert_eq!(h.debug()["marks"], json!(0), "{condition}");
+        h.run(2000.0);
+        assert!(
+            !h.server
+                .events
+                .iter()
+                .any(|e| matches!(e.kind, EventKind::Guidance { .. } | EventKind::Reward { .. })),
+            "{condition}"
+        );
+    }
+}
+
+#[test]
+fn alt_click_guides_like_the_right_button() {
+    let mut h = Harness::new(Condition::GazeGuide);
+    h.start();
+    let (x, y) = h.centre_of(Object::Flour);
+    h.push(Input::PointerDown {
+        x,
+        y,
+        button: 0,
+        alt: true,
+    });
+    h.push(Input::PointerUp { x, y });
+    h.frame();
+    assert_eq!(h.debug()["marks"], json!(1));
+    h.run(2000.0);
+    assert!(h.server.events.iter().any(|e| e.kind
+        == EventKind::Guidance {
+            object: Object::Flour
+        }));
+}
+
+#[test]
+fn guidance_on_a_place_is_not_a_message() {
+    let mut h = Harness::new(Condition::Guidance);
+    h.start();
+    h.push(Input::PointerDown {
+        x: 400.0,
+        y: 259.0,
+        button: 2,
+        alt: false,
+    });
+    h.frame();
+    assert_eq!(h.debug()["marks"], json!(0));
+}
+
+#[test]
+fn object_rewards_name_the_object_pressed_on() {
+    let mut h = Harness::with_page(page(Condition::Baseline, true));
+    h.start();
+    let (x, y) = h.centre_of(Object::Eggs);
+    h.drag(x, y, -120.0);
+    h.drag(400.0, 520.0, 30.0);
+    h.run(2000.0);
+    let rewards: Vec<(f64, Option<Object>)> = h
+        .server
+        .events
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::Reward { value, object } => Some((value.value(), object)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(rewards, vec![(1.0, Some(Object::Eggs)), (-0.25, None)]);
+}
+
+#[test]
+fn gaze_guide_gazes_at_each_object_it_considers_before_acting() {
+    let mut h = Harness::new(Condition::GazeGuide);
+    h.start();
+    h.run_until(|g| g.debug()["step"].as_u64().unwrap() >= 6, 120_000);
+    // Before each action: one gaze per object of attention of A*, a second apart.
+    let world = World::get(Variant::Online);
+    let mut agent = shared::Agent::new(world, Condition::GazeGuide, 42);
+    let mut gazes: Vec<(Object, u64)> = Vec::new();
+    for e in &h.server.events {
+        match &e.kind {
+            EventKind::Gaze { object, ms } => {
+                assert_eq!(*ms, 1000);
+                gazes.push((*object, e.t_ms));
+            }
+            EventKind::Action { .. } => {
+                let expected = match agent.begin_phase() {
+                    shared::PreActionPhase::Gaze(objects) => objects,
+                    other => panic!("{other:?}"),
+                };
+                assert_eq!(gazes.iter().map(|g| g.0).collect::<Vec<_>>(), expected);
+                for pair in gazes.windows(2) {
+                    assert!(pair[1].1 - pair[0].1 >= 999, "{pair:?}");
+                }
+                if let Some(last) = gazes.last() {
+                    assert!(e.t_ms - last.1 >= 999, "the last gaze lasts its second");
+                }
+                gazes.clear();
+                agent.choose_now();
+                agent.execute(e.choice().unwrap()).unwrap();
+            }
+            _ => {}
+        }
+    }
+}
+
+#[test]
+fn the_agent_waits_for_the_reward_window_and_the_guidance_wait() {
+    for (condition, least) in [(Condition::Baseline, 1800), (Condition::Guidance, 2300)] {
+        let mut h = Harness::new(condition);
+        h.start();
+        h.run(30_000.0);
+        let times: Vec<(u64, bool)> = {
+            let mut v = Vec::new();
+            let mut after_reset = false;
+            for e in &h.server.events {
+                match e.kind {
+                    EventKind::TrialStart => after_reset = true,
+                    EventKind::Action { .. } => {
+                        v.push((e.t_ms, after_reset));
+                        after_reset = false;
+                    }
+                    _ => {}
+                }
+            }
+            v
+        };
+        assert!(times.len() > 5, "{condition}: {}", times.len());
+        for pair in times.windows(2) {
+            if !pair[1].1 {
+                let gap = pair[1].0 - pair[0].0;
+                assert!(gap + 17 >= least, "{condition}: actions {gap} ms apart");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_network_cut_loses_nothing_and_duplicates_nothing() {
+    let mut h = Harness::new(Condition::Guidance);
+    h.start();
+    h.run(5000.0);
+    h.right_click(Object::Flour);
+    h.drag(400.0, 420.0, -100.0);
+    h.server.online = false;
+    h.run(15_000.0);
+    h.drag(400.0, 420.0, 100.0);
+    assert!(h.debug()["failures"].as_u64().unwrap() >= 3, "{}", h.debug());
+    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    h.server.online = true;
+    h.run_until(|g| g.outbox().all_acknowledged(), 20_000);
+    h.finish();
+    assert_complete(&h.server);
+    let rewards = h
+        .server
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Reward { .. }))
+        .count();
+    assert_eq!(rewards, 2);
+}
+
+#[test]
+fn an_answer_lost_on_the_way_back_is_resent_and_stored_once() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run(4000.0);
+    // The server stores the next batch but the answer never arrives.
+    h.run_until(|g| g.outbox().in_flight(), 5000);
+    let requests = h.net.take();
+    for r in &requests {
+        let _ = h.server.handle(r);
+    }
+    h.run_until(|g| g.outbox().all_acknowledged(), 30_000);
+    assert!(h.server.duplicates >= 1);
+    h.finish();
+    assert_complete(&h.server);
+}
+
+#[test]
+fn a_reload_mid_training_resumes_from_the_log() {
+    let mut h = Harness::new(Condition::Undo);
+    h.start();
+    h.run(6000.0);
+    h.drag(400.0, 420.0, 120.0);
+    // The last events have not reached the server when the page goes.
+    h.server.online = false;
+    h.run(3000.0);
+    h.push(Input::PageHidden);
+    h.frame();
+    let step_before = h.debug()["step"].as_u64().unwrap();
+    let local = h
+        .storage
+        .get("sophie-outbox-s1")
+        .expect("unacknowledged events are stored");
+    assert!(local.contains("\"reward\""), "{local}");
+    h.server.online = true;
+    let agent_before = h.game.agent().clone();
+    let mut h = h.reload();
+    assert_eq!(h.game.stage(), Stage::Training);
+    assert_eq!(h.debug()["step"].as_u64().unwrap(), step_before);
+    let last_logged = h.server.events.last().unwrap().t_ms;
+    assert!(
+        h.game.time_ms() >= last_logged as f64,
+        "time goes on from the last event"
+    );
+    // The rebuilt agent is the one that was lost.
+    let world = World::get(Variant::Online);
+    for s in world.state_ids() {
+        for e in world.edges(s) {
+            assert_eq!(h.game.agent().q(s, e.action), agent_before.q(s, e.action));
+        }
+    }
+    h.run(8000.0);
+    h.finish();
+    assert_complete(&h.server);
+    assert!(h.actions() as u64 > step_before);
+}
+
+#[test]
+fn a_reload_after_the_test_shows_the_score_again() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run(3000.0);
+    h.finish();
+    let score = h.debug()["score"].clone();
+    let h = h.reload();
+    assert_eq!(h.game.stage(), Stage::Finished);
+    assert_eq!(h.debug()["score"], score);
+    assert!(h.game.ui().survey);
+    let ends = h
+        .server
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::TestEnd { .. }))
+        .count();
+    assert_eq!(ends, 1);
+}
+
+#[test]
+fn a_reload_during_the_test_finishes_it() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run(3000.0);
+    h.push(Input::Ready);
+    h.run(2500.0);
+    let mut h = h.reload();
+    assert_eq!(h.game.stage(), Stage::Testing);
+    h.run_until(|g| g.ui().survey, 200_000);
+    assert_complete(&h.server);
+}
+
+#[test]
+fn the_survey_link_waits_until_the_whole_log_is_acknowledged() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.run(3000.0);
+    h.server.online = false;
+    h.push(Input::Ready);
+    h.run_until(|g| g.stage() == Stage::Finished, 200_000);
+    h.run(5000.0);
+    assert!(!h.game.ui().survey, "not before the server has it all");
+    h.server.online = true;
+    h.run_until(|g| g.ui().survey, 30_000);
+    assert!(matches!(
+        h.server.events.last().unwrap().kind,
+        EventKind::TestEnd { .. }
+    ));
+}
+
+#[test]
+fn page_hide_hands_everything_unacknowledged_to_the_beacon() {
+    let mut h = Harness::new(Condition::Baseline);
+    h.start();
+    h.server.online = false;
+    h.run(3000.0);
+    h.push(Input::PageHidden);
+    h.frame();
+    let beacons = h.net.beacons.borrow().clone();
+    assert!(!beacons.is_empty());
+    // The server takes a beacon like any batch.
+    h.server.online = true;
+    for (i, body) in beacons.iter().enumerate() {
+        let seq = serde_json::from_str::<Value>(body).unwrap()["seq"]
+            .as_u64()
+            .unwrap();
+        assert_eq!(seq, i as u64);
+        assert_eq!(h.server.post(seq, body).unwrap().status, 200);
+    }
+    assert!(h.server.events.iter().any(|e| e.kind == EventKind::Start));
+}
+
+#[test]
+fn ready_ends_training_even_mid_action() {
+    let mut h = Harness::new(Condition::Guidance);
+    h.start();
+    h.run_until(|g| g.debug()["phase"] == "act", 10_000);
+    h.push(Input::Ready);
+    h.frame();
+    assert_eq!(h.game.stage(), Stage::Testing);
+    // Messages are not taken in the test.
+    h.drag(400.0, 420.0, -60.0);
+    h.right_click(Object::Flour);
+    h.run_until(|g| g.ui().survey, 200_000);
+    assert_complete(&h.server);
+    let after_ready: Vec<&Event> = h
+        .server
+        .events
+        .iter()
+        .skip_while(|e| e.kind != EventKind::Ready)
+        .collect();
+    assert!(
+        !after_ready
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Reward { .. } | EventKind::Guidance { .. }))
+    );
+}
+
+#[test]
+fn the_text_alternative_follows_the_scene() {
+    let mut h = Harness::new(Condition::Baseline);
+    let text = h.game.ui().description;
+    assert!(text.starts_with("Practice"), "{text}");
+    assert!(
+        text.contains("On the shelf: the flour, the eggs, the tray (empty)"),
+        "{text}"
+    );
+    h.start();
+    h.run_until(|g| g.debug()["step"].as_u64().unwrap() >= 3, 20_000);
+    assert!(h.game.ui().description.starts_with("Trial"));
+}
+
+#[test]
+fn the_display_list_has_the_kitchen_in_it() {
+    let mut h = Harness::new(Condition::GazeGuide);
+    let mut out = Vec::new();
+    h.game.draw(&mut out);
+    assert!(out.len() > 40, "{}", out.len());
+    h.start();
+    h.run(5000.0);
+    h.game.draw(&mut out);
+    let texts: Vec<String> = out
+        .iter()
+        .filter_map(|c| match c {
+            sophie_client::scene::Cmd::Text { text, .. } => Some(text.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(texts.iter().any(|t| t.starts_with("Trial 1")), "{texts:?}");
+    assert!(texts.iter().any(|t| t == "Oven"));
+}

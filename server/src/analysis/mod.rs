@@ -1,0 +1,151 @@
+//! The researcher's analysis (issue 5): the source's tables and figures
+//! computed from this study's data. The numbers come from
+//! `shared::analysis::report`; this module loads the data, renders the
+//! report as text, CSV, JSON or HTML, and draws the figures.
+
+pub mod plots;
+pub mod render;
+
+use std::collections::HashSet;
+
+use serde::Serialize;
+use shared::analysis::{Report, SessionInput};
+use shared::stats::Summary;
+use shared::{Condition, Measure};
+
+/// One figure of the analysis.
+#[derive(Debug, Clone, Serialize)]
+pub struct Figure {
+    /// File name without `.svg`: `measure-<column>`, `participants-<column>`,
+    /// `first-quarter-rewards`.
+    pub name: String,
+    pub title: String,
+    #[serde(skip)]
+    pub svg: String,
+}
+
+/// Measures shown one mark per participant (the first study's findings).
+pub const PARTICIPANT_MEASURES: [Measure; 4] = [
+    Measure::PctObjectRewardsLastObject,
+    Measure::RewardsEmptyContainerShelf,
+    Measure::RewardsPerAction,
+    Measure::PctPositiveRewards,
+];
+
+/// The sessions of the report's comparisons.
+pub fn included<'a>(report: &Report, sessions: &'a [SessionInput]) -> Vec<&'a SessionInput> {
+    let left_out: HashSet<&str> = report.left_out.iter().map(|l| l.session_id.as_str()).collect();
+    sessions
+        .iter()
+        .filter(|s| !left_out.contains(s.session_id.as_str()))
+        .collect()
+}
+
+/// Every figure of a report.
+pub fn figures(report: &Report, sessions: &[SessionInput]) -> Vec<Figure> {
+    let included = included(report, sessions);
+    let conditions = &report.request.conditions;
+    let mut measures: Vec<Measure> = Vec::new();
+    for table in &report.tables {
+        for row in &table.rows {
+            if !measures.contains(&row.measure) {
+                measures.push(row.measure);
+            }
+        }
+    }
+    let values = |condition: Condition, measure: Measure| -> Vec<f64> {
+        included
+            .iter()
+            .filter(|s| s.condition == condition)
+            .filter_map(|s| measure.of(&s.measures))
+            .collect()
+    };
+    let mut out = Vec::new();
+    for measure in measures {
+        let groups: Vec<(Condition, Summary)> = conditions
+            .iter()
+            .filter_map(|&c| Summary::of(&values(c, measure)).map(|s| (c, s)))
+            .collect();
+        let title = format!("{} by condition", measure.label());
+        out.push(Figure {
+            name: format!("measure-{}", measure.column()),
+            svg: plots::bar_chart(&title, &groups),
+            title,
+        });
+    }
+    for measure in PARTICIPANT_MEASURES {
+        let points: Vec<(Condition, f64)> = included
+            .iter()
+            .filter_map(|s| measure.of(&s.measures).map(|v| (s.condition, v)))
+            .collect();
+        let title = format!("{}, one mark per participant", measure.label());
+        out.push(Figure {
+            name: format!("participants-{}", measure.column()),
+            svg: plots::participant_marks(&title, conditions, &points),
+            title,
+        });
+    }
+    let title = "Rewards in the first quarter of training, by value".to_owned();
+    out.push(Figure {
+        name: "first-quarter-rewards".to_owned(),
+        svg: plots::reward_histogram(&title, &report.findings.overall.first_quarter_histogram),
+        title,
+    });
+    out
+}
+
+/// Loads every session (with its measures, by replay of its stored log) and
+/// every survey of a study.
+pub async fn load(
+    store: &crate::store::Store,
+) -> anyhow::Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>)> {
+    use anyhow::Context;
+    use futures_util::StreamExt;
+
+    let mut sessions = Vec::new();
+    let mut rows = store.stream_session_rows();
+    while let Some(row) = rows.next().await {
+        let row = row?;
+        let condition = row.condition()?;
+        let world = shared::World::get(row.variant()?);
+        let bodies = store.event_bodies(&row.id).await?;
+        let events = crate::log::parse_stored(&bodies).with_context(|| format!("session {}", row.id))?;
+        let measures = shared::measures(world, condition, &events)
+            .with_context(|| format!("replaying session {}", row.id))?;
+        let finished_training = matches!(measures.stage, shared::Stage::Testing | shared::Stage::Tested);
+        sessions.push(SessionInput {
+            session_id: row.id.clone(),
+            condition,
+            finished_training,
+            exclusion: row.excluded.then(|| {
+                row.exclusion_reason
+                    .clone()
+                    .unwrap_or_else(|| "no reason given".to_owned())
+            }),
+            measures,
+        });
+    }
+    drop(rows);
+    let mut surveys = Vec::new();
+    let mut rows = store.stream_surveys();
+    while let Some(row) = rows.next().await {
+        let row = row?;
+        surveys.push(shared::analysis::SurveyInput {
+            condition: row
+                .condition
+                .parse()
+                .map_err(|e: shared::world::ParseError| anyhow::anyhow!(e))?,
+            session_id: row.session_id,
+            answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
+        });
+    }
+    Ok((sessions, surveys))
+}
+
+/// The conditions that have sessions, in the study's order.
+pub fn conditions_present(sessions: &[SessionInput]) -> Vec<Condition> {
+    Condition::ALL
+        .into_iter()
+        .filter(|c| sessions.iter().any(|s| s.condition == *c))
+        .collect()
+}

@@ -1,0 +1,207 @@
+//! The analysis' figures as SVG, drawn with `plotters`: bar charts with
+//! error bars (mean ± 1 standard error) per condition, one mark per
+//! participant, and reward histograms. Bars and marks have fixed colours so
+//! a reader (and the tests) can tell them from the axes.
+
+use plotters::prelude::*;
+use shared::Condition;
+use shared::analysis::Histogram;
+use shared::stats::Summary;
+
+/// Fill of the bars of a bar chart.
+pub const BAR: RGBColor = RGBColor(70, 110, 170);
+/// Fill of a participant's mark.
+pub const MARK: RGBColor = RGBColor(200, 90, 40);
+pub const POSITIVE: RGBColor = RGBColor(60, 150, 60);
+pub const NEGATIVE: RGBColor = RGBColor(190, 50, 50);
+
+const SIZE: (u32, u32) = (640, 400);
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+fn finish(svg: String, result: PlotResult) -> String {
+    match result {
+        Ok(()) => svg,
+        // Drawing into a string only fails on a bug of ours; show it in the figure's place.
+        Err(e) => format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"40\"><text x=\"10\" y=\"25\">plot failed: {}</text></svg>",
+            e.to_string().replace('<', "&lt;")
+        ),
+    }
+}
+
+fn y_range(top: f64) -> std::ops::Range<f64> {
+    0.0..if top > 0.0 { top * 1.15 } else { 1.0 }
+}
+
+/// Mean ± 1 SE of a measure per condition: one bar per condition.
+pub fn bar_chart(title: &str, groups: &[(Condition, Summary)]) -> String {
+    let mut svg = String::new();
+    let result = (|| -> PlotResult {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let top = groups
+            .iter()
+            .map(|(_, s)| s.mean + s.se().unwrap_or(0.0))
+            .fold(0.0, f64::max);
+        let n = groups.len().max(1);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..n as f64, y_range(top))?;
+        let names: Vec<&str> = groups.iter().map(|(c, _)| c.name()).collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = (x - 0.5).round();
+                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+                    names.get(i as usize).map_or(String::new(), |s| s.to_string())
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc("mean ± 1 SE")
+            .draw()?;
+        chart.draw_series(groups.iter().enumerate().map(|(i, (_, s))| {
+            let x = i as f64;
+            Rectangle::new([(x + 0.2, 0.0), (x + 0.8, s.mean)], BAR.filled())
+        }))?;
+        chart.draw_series(groups.iter().enumerate().filter_map(|(i, (_, s))| {
+            let se = s.se()?;
+            let x = i as f64 + 0.5;
+            Some(ErrorBar::new_vertical(
+                x,
+                s.mean - se,
+                s.mean,
+                s.mean + se,
+                BLACK.stroke_width(2),
+                12,
+            ))
+        }))?;
+        root.present()?;
+        Ok(())
+    })();
+    finish(svg, result)
+}
+
+/// One mark per participant, in columns by condition (spread sideways so
+/// equal values stay visible).
+pub fn participant_marks(title: &str, conditions: &[Condition], points: &[(Condition, f64)]) -> String {
+    let mut svg = String::new();
+    let result = (|| -> PlotResult {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let top = points.iter().map(|(_, v)| *v).fold(0.0, f64::max);
+        let n = conditions.len().max(1);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..n as f64, y_range(top))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = (x - 0.5).round();
+                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+                    conditions
+                        .get(i as usize)
+                        .map_or(String::new(), |c| c.name().to_owned())
+                } else {
+                    String::new()
+                }
+            })
+            .draw()?;
+        let mut seen_in_column = vec![0usize; n];
+        let marks: Vec<_> = points
+            .iter()
+            .filter_map(|(c, v)| {
+                let column = conditions.iter().position(|x| x == c)?;
+                let k = seen_in_column[column];
+                seen_in_column[column] += 1;
+                // A fixed, repeating sideways offset: deterministic figures.
+                let offset = ((k * 7) % 11) as f64 / 11.0 * 0.5 - 0.25;
+                Some(Circle::new((column as f64 + 0.5 + offset, *v), 4, MARK.filled()))
+            })
+            .collect();
+        chart.draw_series(marks)?;
+        root.present()?;
+        Ok(())
+    })();
+    finish(svg, result)
+}
+
+/// Positive and negative rewards of the first quarter of training by size.
+pub fn reward_histogram(title: &str, histogram: &Histogram) -> String {
+    let mut svg = String::new();
+    let result = (|| -> PlotResult {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE)?;
+        let top = histogram
+            .positive
+            .iter()
+            .chain(&histogram.negative)
+            .copied()
+            .max()
+            .unwrap_or(0);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(-1.0..1.0, y_range(f64::from(top)))?;
+        chart
+            .configure_mesh()
+            .x_desc("reward value")
+            .y_desc("rewards")
+            .draw()?;
+        let bins = histogram.edges.windows(2).enumerate();
+        chart.draw_series(bins.clone().map(|(i, w)| {
+            Rectangle::new(
+                [(w[0], 0.0), (w[1], f64::from(histogram.positive[i]))],
+                POSITIVE.filled(),
+            )
+        }))?;
+        chart.draw_series(bins.map(|(i, w)| {
+            Rectangle::new(
+                [(-w[1], 0.0), (-w[0], f64::from(histogram.negative[i]))],
+                NEGATIVE.filled(),
+            )
+        }))?;
+        root.present()?;
+        Ok(())
+    })();
+    finish(svg, result)
+}
+
+/// The SVG colour text plotters writes for a fill, to find marks in a figure.
+pub fn fill_of(color: RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", color.0, color.1, color.2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bar_chart_has_one_bar_per_condition() {
+        let s = |mean| Summary {
+            n: 5,
+            mean,
+            sd: Some(1.0),
+        };
+        let svg = bar_chart(
+            "trials",
+            &[(Condition::Baseline, s(4.0)), (Condition::Guidance, s(2.5))],
+        );
+        assert!(svg.starts_with("<svg"), "{svg}");
+        assert_eq!(svg.matches(&fill_of(BAR)).count(), 2, "{svg}");
+        assert!(svg.contains("baseline") && svg.contains("guidance"));
+    }
+}

@@ -1,0 +1,74 @@
+//! `sophie analyze`: the researcher's analysis of a study database, for
+//! scripted pipelines (the same numbers as `GET /admin/analysis`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use shared::Condition;
+use shared::analysis::{Request, report};
+
+use crate::analysis::{self, render};
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Table,
+    Csv,
+    Json,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The study's SQLite file.
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Condition A of one comparison on every measure (with --b).
+    #[arg(long, requires = "b")]
+    pub a: Option<Condition>,
+    /// Condition B (compared against A).
+    #[arg(long, requires = "a")]
+    pub b: Option<Condition>,
+    /// Count sessions that never finished training too.
+    #[arg(long)]
+    pub include_unfinished: bool,
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Also write every figure as an SVG file into this folder.
+    #[arg(long)]
+    pub figures: Option<PathBuf>,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if !args.db.is_file() {
+        bail!("no study database at {}", args.db.display());
+    }
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let (sessions, surveys) = runtime.block_on(async {
+        let store = crate::store::Store::open(&args.db)
+            .await
+            .with_context(|| format!("opening {}", args.db.display()))?;
+        let loaded = analysis::load(&store).await;
+        store.close().await;
+        loaded
+    })?;
+    let request = Request {
+        pair: args.a.zip(args.b),
+        include_unfinished: args.include_unfinished,
+        conditions: analysis::conditions_present(&sessions),
+    };
+    let report = report(&sessions, &surveys, &request);
+    match args.format {
+        Format::Table => print!("{}", render::report_text(&report)),
+        Format::Csv => print!("{}", render::report_csv(&report)?),
+        Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
+    }
+    if let Some(folder) = &args.figures {
+        std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
+        for figure in analysis::figures(&report, &sessions) {
+            let path = folder.join(format!("{}.svg", figure.name));
+            std::fs::write(&path, figure.svg).with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,154 @@
+//! `sophie simulate --into URL` (or `--db FILE`): simulated participants
+//! play whole sessions through the real JSON API, so a researcher can
+//! rehearse the pipeline (assignment, logging, exports, analysis) before
+//! going live. The server assigns each bot's condition and seed, as for a
+//! person.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use serde_json::json;
+use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
+use shared::{Condition, Variant, World};
+
+/// Events per batch: a few seconds of play, as the browser sends them.
+const BATCH: usize = 64;
+
+#[derive(Debug, Deserialize)]
+struct Created {
+    session_id: String,
+    token: String,
+    condition: Condition,
+    variant: Variant,
+    config: CreatedConfig,
+}
+
+#[derive(Debug, Deserialize)]
+struct CreatedConfig {
+    seed: u64,
+}
+
+/// What one simulated participant did.
+#[derive(Debug, Clone)]
+pub struct Participant {
+    pub session_id: String,
+    pub condition: Condition,
+    pub events: usize,
+}
+
+/// Plays one participant through the API of the study at `base`.
+pub async fn participant(
+    client: &reqwest::Client,
+    base: &str,
+    teacher: Teacher,
+    survey_seed: u64,
+) -> anyhow::Result<Participant> {
+    let response = client
+        .post(format!("{base}/api/sessions"))
+        .json(&json!({"consent": true}))
+        .send()
+        .await
+        .with_context(|| format!("consenting at {base}"))?;
+    if !response.status().is_success() {
+        bail!(
+            "consent refused: {} {}",
+            response.status(),
+            response.text().await.unwrap_or_default()
+        );
+    }
+    let created: Created = response.json().await?;
+    let world = World::get(created.variant);
+    let plan = Plan {
+        condition: created.condition,
+        teacher,
+        seed: created.config.seed,
+        timing: SimTiming::default(),
+        stop: StopRule::default(),
+    };
+    let log = play(world, &plan);
+    let auth = format!("Bearer {}", created.token);
+    let session = format!("{base}/api/sessions/{}", created.session_id);
+    for (seq, batch) in log.chunks(BATCH).enumerate() {
+        let response = client
+            .post(format!("{session}/events"))
+            .header("Authorization", &auth)
+            .json(&json!({"seq": seq, "events": batch}))
+            .send()
+            .await?;
+        if !response.status().is_success() {
+            bail!(
+                "batch {seq} refused: {} {}",
+                response.status(),
+                response.text().await.unwrap_or_default()
+            );
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(survey_seed);
+    let answers: Vec<u8> = (0..crate::config::SURVEY_ITEMS)
+        .map(|_| rng.random_range(1..=7))
+        .collect();
+    let response = client
+        .post(format!("{session}/survey"))
+        .header("Authorization", &auth)
+        .json(&json!({"answers": answers, "comment": "simulated participant"}))
+        .send()
+        .await?;
+    if !response.status().is_success() {
+        bail!(
+            "survey refused: {} {}",
+            response.status(),
+            response.text().await.unwrap_or_default()
+        );
+    }
+    Ok(Participant {
+        session_id: created.session_id,
+        condition: created.condition,
+        events: log.len(),
+    })
+}
+
+/// Fills the study at `base` with `count` participants, one after another.
+pub async fn fill(base: &str, teacher: Teacher, count: u64, seed: u64) -> anyhow::Result<Vec<Participant>> {
+    let base = base.trim_end_matches('/');
+    let client = reqwest::Client::new();
+    let mut out = Vec::new();
+    for i in 0..count {
+        out.push(
+            participant(&client, base, teacher, seed.wrapping_add(i))
+                .await
+                .with_context(|| format!("simulated participant {}", i + 1))?,
+        );
+    }
+    Ok(out)
+}
+
+/// Fills the study database at `db` by starting the real server on a free
+/// loopback port for the time of the fill.
+pub async fn fill_database(
+    db: &Path,
+    teacher: Teacher,
+    count: u64,
+    seed: u64,
+) -> anyhow::Result<Vec<Participant>> {
+    let overrides = crate::config::Overrides {
+        study: None,
+        addr: Some(([127, 0, 0, 1], 0).into()),
+        db: Some(db.to_owned()),
+        static_dir: None,
+        admin_token: None,
+    };
+    let settings = crate::config::Settings::load(overrides, std::env::vars())?;
+    let app = crate::Application::build(settings).await?;
+    let url = app.url();
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(app.run_until(async {
+        let _ = stopped.await;
+    }));
+    let result = fill(&url, teacher, count, seed).await;
+    let _ = stop.send(());
+    server.await??;
+    result
+}

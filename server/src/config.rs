@@ -1,0 +1,591 @@
+//! The study's configuration: one typed struct, layered defaults -> TOML
+//! study file (`--study FILE`) -> `SOPHIE_` environment variables -> flags.
+//!
+//! Everything a researcher may change about a study lives here (texts,
+//! conditions, assignment, timing, raffle); the kitchen's own numbers live in
+//! `shared::KitchenConfig`. Secrets are wrapped so that a `{:?}` never prints them.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use secrecy::SecretString;
+use serde::{Deserialize, Serialize};
+use shared::{Condition, Variant};
+
+/// Everything the server needs to start.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub server: ServerSettings,
+    pub study: StudyConfig,
+}
+
+/// Where and how the server runs (not part of the study's design).
+#[derive(Debug, Clone)]
+pub struct ServerSettings {
+    pub addr: SocketAddr,
+    /// The SQLite file; its folder is created at start.
+    pub db: PathBuf,
+    /// Served at `/static/*`.
+    pub static_dir: PathBuf,
+    /// `None`: a random token is generated at first start and stored.
+    pub admin_token: Option<SecretString>,
+}
+
+impl Default for ServerSettings {
+    fn default() -> Self {
+        Self {
+            addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            db: PathBuf::from("data/study.db"),
+            static_dir: PathBuf::from("static"),
+            admin_token: None,
+        }
+    }
+}
+
+/// How participants are spread over the conditions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AssignmentPolicy {
+    /// To a condition with the fewest finished or active sessions, ties at random.
+    #[default]
+    Balanced,
+    /// Uniformly at random.
+    Random,
+}
+
+impl AssignmentPolicy {
+    pub fn name(self) -> &'static str {
+        match self {
+            AssignmentPolicy::Balanced => "balanced",
+            AssignmentPolicy::Random => "random",
+        }
+    }
+}
+
+/// The client's timing, in milliseconds (all timing lives in the client).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Timing {
+    /// The animation of one action.
+    pub action_ms: u32,
+    /// The wait for feedback after an action.
+    pub reward_window_ms: u32,
+    /// The guidance learners' wait for guidance before they act.
+    pub guidance_wait_ms: u32,
+    /// The gaze-guide learner's gaze per object.
+    pub gaze_ms_per_object: u32,
+    /// How often the client sends its log.
+    pub batch_interval_ms: u32,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Self {
+            action_ms: 800,
+            reward_window_ms: 1000,
+            guidance_wait_ms: 1500,
+            gaze_ms_per_object: 1000,
+            batch_interval_ms: 1000,
+        }
+    }
+}
+
+/// The optional raffle that compensates participants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RaffleConfig {
+    pub enabled: bool,
+    pub tickets_per_entry: u32,
+}
+
+impl Default for RaffleConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            tickets_per_entry: 3,
+        }
+    }
+}
+
+/// One section of the consent form.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConsentSection {
+    pub heading: String,
+    /// Paragraphs are separated by blank lines.
+    pub body: String,
+}
+
+/// One seven-point statement of the questionnaire.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurveyItem {
+    /// A short machine name of what the item asks about (for the codebook).
+    pub topic: String,
+    pub text: String,
+}
+
+/// The number of questionnaire items; the exports have `q1`..`q18`.
+pub const SURVEY_ITEMS: usize = 18;
+
+/// The design of one study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StudyConfig {
+    pub title: String,
+    pub description: String,
+    pub variant: Variant,
+    /// The enabled conditions.
+    pub conditions: Vec<Condition>,
+    pub assignment: AssignmentPolicy,
+    /// Seeds the assignment draws (reproducible assignment sequences, e.g.
+    /// for a pilot or a test); `None` draws from the operating system.
+    pub assignment_seed: Option<u64>,
+    /// Completed participants (surveyed) needed.
+    pub target: u32,
+    /// Refuse new consents once `target` participants completed.
+    pub close_at_target: bool,
+    pub timing: Timing,
+    /// Whether a reward may name an object.
+    pub object_rewards: bool,
+    pub raffle: RaffleConfig,
+    /// Who to contact about the study (shown in the consent form).
+    pub contact: String,
+    pub consent: Vec<ConsentSection>,
+    /// Exactly [`SURVEY_ITEMS`] statements.
+    pub survey: Vec<SurveyItem>,
+    /// A session not seen for this long, and not finished, is abandoned: it
+    /// stops counting for the balance.
+    pub abandoned_after_minutes: u32,
+    /// A session seen within this many minutes is shown as active now.
+    pub active_within_minutes: u32,
+}
+
+impl Default for StudyConfig {
+    fn default() -> Self {
+        Self {
+            title: "Sophie's Kitchen".to_owned(),
+            description: "Teach Sophie, a small robot, to bake a cake in a virtual kitchen. \
+                          She learns from your feedback by trial and error."
+                .to_owned(),
+            variant: Variant::Online,
+            conditions: Condition::ALL.to_vec(),
+            assignment: AssignmentPolicy::Balanced,
+            assignment_seed: None,
+            target: 80,
+            close_at_target: true,
+            timing: Timing::default(),
+            object_rewards: false,
+            raffle: RaffleConfig::default(),
+            contact: "the study team, at the address given where you found this study".to_owned(),
+            consent: default_consent(),
+            survey: default_survey(),
+            abandoned_after_minutes: 30,
+            active_within_minutes: 5,
+        }
+    }
+}
+
+/// A configuration that cannot run a study.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read the study file {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("the study file {path} is not valid: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("environment variable {name}: {message}")]
+    Env { name: String, message: String },
+    #[error("invalid study configuration: {0}")]
+    Invalid(String),
+}
+
+/// The `[server]` table of a study file.
+#[derive(Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct ServerFile {
+    addr: Option<SocketAddr>,
+    db: Option<PathBuf>,
+    static_dir: Option<PathBuf>,
+    admin_token: Option<String>,
+}
+
+/// What the command line gives (all optional: the layers below fill in).
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    pub study: Option<PathBuf>,
+    pub addr: Option<SocketAddr>,
+    pub db: Option<PathBuf>,
+    pub static_dir: Option<PathBuf>,
+    pub admin_token: Option<SecretString>,
+}
+
+impl Settings {
+    /// Layers the defaults, the study file, the environment and the flags.
+    pub fn load(
+        flags: Overrides,
+        env: impl IntoIterator<Item = (String, String)>,
+    ) -> Result<Settings, ConfigError> {
+        let env: Vec<(String, String)> = env
+            .into_iter()
+            .filter(|(k, _)| k.starts_with("SOPHIE_"))
+            .collect();
+        let env_study = env
+            .iter()
+            .find(|(k, _)| k == "SOPHIE_STUDY")
+            .map(|(_, v)| PathBuf::from(v));
+        let mut settings = match flags.study.clone().or(env_study) {
+            Some(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read {
+                    path: path.clone(),
+                    source,
+                })?;
+                Settings::from_toml(&text).map_err(|message| ConfigError::Parse { path, message })?
+            }
+            None => Settings {
+                server: ServerSettings::default(),
+                study: StudyConfig::default(),
+            },
+        };
+        for (name, value) in &env {
+            settings
+                .apply_env(name, value)
+                .map_err(|message| ConfigError::Env {
+                    name: name.clone(),
+                    message,
+                })?;
+        }
+        let server = &mut settings.server;
+        if let Some(addr) = flags.addr {
+            server.addr = addr;
+        }
+        if let Some(db) = flags.db {
+            server.db = db;
+        }
+        if let Some(dir) = flags.static_dir {
+            server.static_dir = dir;
+        }
+        if let Some(token) = flags.admin_token {
+            server.admin_token = Some(token);
+        }
+        settings.study.validate()?;
+        Ok(settings)
+    }
+
+    /// A study file: the study's fields at the top level, and a `[server]` table.
+    pub fn from_toml(text: &str) -> Result<Settings, String> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let server_file: ServerFile = match table.remove("server") {
+            Some(value) => value
+                .try_into()
+                .map_err(|e: toml::de::Error| format!("[server]: {e}"))?,
+            None => ServerFile::default(),
+        };
+        let study: StudyConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        let defaults = ServerSettings::default();
+        Ok(Settings {
+            server: ServerSettings {
+                addr: server_file.addr.unwrap_or(defaults.addr),
+                db: server_file.db.unwrap_or(defaults.db),
+                static_dir: server_file.static_dir.unwrap_or(defaults.static_dir),
+                admin_token: server_file.admin_token.map(SecretString::from),
+            },
+            study,
+        })
+    }
+
+    fn apply_env(&mut self, name: &str, value: &str) -> Result<(), String> {
+        fn parse<T: std::str::FromStr>(value: &str) -> Result<T, String>
+        where
+            T::Err: std::fmt::Display,
+        {
+            value.trim().parse().map_err(|e: T::Err| e.to_string())
+        }
+        fn boolean(value: &str) -> Result<bool, String> {
+            match value.trim().to_ascii_lowercase().as_str() {
+                "1" | "true" | "yes" | "on" => Ok(true),
+                "0" | "false" | "no" | "off" => Ok(false),
+                other => Err(format!("`{other}` is not true or false")),
+            }
+        }
+        let study = &mut self.study;
+        match name {
+            "SOPHIE_STUDY" => {}
+            "SOPHIE_ADDR" => self.server.addr = parse(value)?,
+            "SOPHIE_DB" => self.server.db = PathBuf::from(value),
+            "SOPHIE_STATIC_DIR" => self.server.static_dir = PathBuf::from(value),
+            "SOPHIE_ADMIN_TOKEN" => self.server.admin_token = Some(SecretString::from(value)),
+            "SOPHIE_TITLE" => study.title = value.to_owned(),
+            "SOPHIE_DESCRIPTION" => study.description = value.to_owned(),
+            "SOPHIE_VARIANT" => study.variant = parse(value)?,
+            "SOPHIE_CONDITIONS" => {
+                study.conditions = value
+                    .split(',')
+                    .map(|c| c.trim().parse::<Condition>().map_err(|e| e.to_string()))
+                    .collect::<Result<_, _>>()?
+            }
+            "SOPHIE_ASSIGNMENT" => {
+                study.assignment = match value.trim() {
+                    "balanced" => AssignmentPolicy::Balanced,
+                    "random" => AssignmentPolicy::Random,
+                    other => return Err(format!("`{other}` is not balanced or random")),
+                }
+            }
+            "SOPHIE_ASSIGNMENT_SEED" => study.assignment_seed = Some(parse(value)?),
+            "SOPHIE_TARGET" => study.target = parse(value)?,
+            "SOPHIE_OBJECT_REWARDS" => study.object_rewards = boolean(value)?,
+            "SOPHIE_RAFFLE" => study.raffle.enabled = boolean(value)?,
+            "SOPHIE_TICKETS_PER_ENTRY" => study.raffle.tickets_per_entry = parse(value)?,
+            "SOPHIE_ABANDONED_AFTER_MINUTES" => study.abandoned_after_minutes = parse(value)?,
+            // Other tools of the project may use their own SOPHIE_ variables.
+            other => tracing::debug!("ignoring environment variable {other}"),
+        }
+        Ok(())
+    }
+}
+
+impl StudyConfig {
+    /// Refuses a configuration that cannot run a study.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |m: String| Err(ConfigError::Invalid(m));
+        if self.conditions.is_empty() {
+            return invalid("at least one condition must be enabled".into());
+        }
+        for (i, c) in self.conditions.iter().enumerate() {
+            if self.conditions[..i].contains(c) {
+                return invalid(format!("condition `{c}` is listed twice"));
+            }
+        }
+        if self.target == 0 {
+            return invalid("target must be at least 1".into());
+        }
+        if self.survey.len() != SURVEY_ITEMS {
+            return invalid(format!(
+                "the survey has {} items; it must have exactly {SURVEY_ITEMS}",
+                self.survey.len()
+            ));
+        }
+        if self.raffle.enabled && self.raffle.tickets_per_entry == 0 {
+            return invalid("raffle.tickets_per_entry must be at least 1".into());
+        }
+        let t = self.timing;
+        if [t.action_ms, t.reward_window_ms, t.batch_interval_ms].contains(&0) {
+            return invalid(
+                "timing.action_ms, reward_window_ms and batch_interval_ms must be positive".into(),
+            );
+        }
+        if self.abandoned_after_minutes == 0 {
+            return invalid("abandoned_after_minutes must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+fn section(heading: &str, body: &str) -> ConsentSection {
+    ConsentSection {
+        heading: heading.to_owned(),
+        body: body.to_owned(),
+    }
+}
+
+/// Our plain-language consent form, with the source's sections.
+pub fn default_consent() -> Vec<ConsentSection> {
+    vec![
+        section(
+            "Taking part and stopping",
+            "Taking part is voluntary. You may stop at any moment, for any reason, simply by closing the page.\n\n\
+             After you agree, every page has a link \"Withdraw\": it deletes everything this study stored about \
+             your session, at once and for good.",
+        ),
+        section(
+            "Why we do this study",
+            "We study how people teach a computer character that learns from them, and which ways of \
+             teaching help it learn faster.",
+        ),
+        section(
+            "What you will do",
+            "You read short instructions, then teach Sophie, a small robot in a virtual kitchen, to bake a cake \
+             by giving her feedback. When you think she has learned, she tries on her own. Then you answer 18 short \
+             statements about the experience. It takes about 15 to 25 minutes.\n\n\
+             We record what happens in the game (Sophie's actions, your feedback and when they happened) and your \
+             answers. We do not record your IP address, your browser or your name.",
+        ),
+        section(
+            "Risks and discomforts",
+            "There are no risks beyond those of ordinary computer use. If you feel tired or bored, take a break \
+             or stop.",
+        ),
+        section(
+            "Benefits",
+            "There is no direct benefit to you. You help us understand how people teach machines.",
+        ),
+        section(
+            "Compensation",
+            "After the questionnaire you may enter a raffle by giving an email address. The address is stored \
+             on its own, with no link to your session or answers, is used only to contact the winners, and is \
+             deleted after the draw.",
+        ),
+        section(
+            "Confidentiality",
+            "Your data is stored under a random code, never with your name or email address. Results are \
+             published only as summaries over many participants. The anonymous game and questionnaire data may be \
+             shared with other researchers.",
+        ),
+        section(
+            "Contact",
+            "If you have a question about this study, please write to the contact named below.",
+        ),
+        section(
+            "Your rights",
+            "You may decline, stop at any time, withdraw your data while the study runs, and ask questions. \
+             By choosing \"I agree\" you confirm that you are at least 18 years old, that you have read this \
+             page, and that you want to take part.",
+        ),
+    ]
+}
+
+fn item(topic: &str, text: &str) -> SurveyItem {
+    SurveyItem {
+        topic: topic.to_owned(),
+        text: text.to_owned(),
+    }
+}
+
+/// Our wording of the source questionnaire's 18 topics, in its order.
+pub fn default_survey() -> Vec<SurveyItem> {
+    vec![
+        item("enjoyment", "I enjoyed teaching Sophie."),
+        item("play_again", "I would like to teach Sophie again."),
+        item(
+            "interface_clarity",
+            "The screen and its controls were easy to understand.",
+        ),
+        item(
+            "interface_responsiveness",
+            "The game reacted promptly to what I did.",
+        ),
+        item("character_responsiveness", "Sophie responded to my feedback."),
+        item(
+            "understood_intentions",
+            "I could tell what Sophie was about to do.",
+        ),
+        item("improvement", "Sophie got better at the task over time."),
+        item(
+            "useless_actions",
+            "Sophie spent a lot of her time on pointless actions.",
+        ),
+        item("understood_doing", "I understood what Sophie was doing."),
+        item(
+            "understood_goals",
+            "I understood what Sophie was trying to achieve.",
+        ),
+        item("understood_errors", "I understood why Sophie made her mistakes."),
+        item(
+            "told_undecided",
+            "I could tell when Sophie was unsure what to do next.",
+        ),
+        item(
+            "teacher_effect",
+            "My teaching made a positive difference to how Sophie learned.",
+        ),
+        item(
+            "understood_direction",
+            "I could tell where Sophie's attention was directed.",
+        ),
+        item(
+            "investment_paid_off",
+            "The effort I put into teaching Sophie paid off.",
+        ),
+        item(
+            "reward_aboutness",
+            "When I gave feedback, I knew which of Sophie's actions it was about.",
+        ),
+        item("needed_less", "Over time Sophie needed less help from me."),
+        item("ml_experience", "I have experience with machine learning."),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use secrecy::ExposeSecret;
+
+    fn env(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn the_defaults_are_a_valid_study() {
+        let s = Settings::load(Overrides::default(), Vec::new()).unwrap();
+        assert_eq!(s.server.addr.to_string(), "127.0.0.1:8080");
+        assert_eq!(s.study.conditions.len(), 4);
+        assert_eq!(s.study.survey.len(), SURVEY_ITEMS);
+        assert_eq!(s.study.raffle.tickets_per_entry, 3);
+        assert!(s.server.admin_token.is_none(), "no built-in admin token");
+    }
+
+    #[test]
+    fn a_study_file_sets_only_what_it_names() {
+        let s = Settings::from_toml(
+            "title = \"Pilot\"\nassignment = \"random\"\n[timing]\naction_ms = 500\n[server]\naddr = \"127.0.0.1:9000\"\n",
+        )
+        .unwrap();
+        assert_eq!(s.study.title, "Pilot");
+        assert_eq!(s.study.assignment, AssignmentPolicy::Random);
+        assert_eq!(s.study.timing.action_ms, 500);
+        assert_eq!(s.study.timing.guidance_wait_ms, 1500);
+        assert_eq!(s.server.addr.port(), 9000);
+        assert!(Settings::from_toml("titel = \"typo\"").is_err());
+    }
+
+    #[test]
+    fn flags_win_over_the_environment_which_wins_over_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("study.toml");
+        std::fs::write(&file, "target = 10\n[server]\ndb = \"file.db\"\n").unwrap();
+        let flags = Overrides {
+            study: Some(file),
+            db: Some("flag.db".into()),
+            ..Default::default()
+        };
+        let s = Settings::load(
+            flags,
+            env(&[
+                ("SOPHIE_DB", "env.db"),
+                ("SOPHIE_TARGET", "20"),
+                ("SOPHIE_ADMIN_TOKEN", "s3cret"),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(s.server.db, PathBuf::from("flag.db"));
+        assert_eq!(s.study.target, 20);
+        assert_eq!(s.server.admin_token.as_ref().unwrap().expose_secret(), "s3cret");
+    }
+
+    #[test]
+    fn the_admin_token_never_prints() {
+        let s = Settings::load(Overrides::default(), env(&[("SOPHIE_ADMIN_TOKEN", "s3cret")])).unwrap();
+        assert!(!format!("{s:?}").contains("s3cret"));
+    }
+
+    #[test]
+    fn a_survey_without_eighteen_items_is_refused() {
+        let mut study = StudyConfig::default();
+        study.survey.pop();
+        assert!(study.validate().is_err());
+    }
+
+    #[test]
+    fn an_unknown_condition_in_the_environment_is_refused() {
+        let err = Settings::load(
+            Overrides::default(),
+            env(&[("SOPHIE_CONDITIONS", "baseline,dance")]),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("dance"), "{err}");
+    }
+}

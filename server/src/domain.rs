@@ -1,0 +1,341 @@
+//! The server's own values, parsed at the edge: a value of these types is
+//! valid by construction ("parse, don't validate").
+
+use rand::TryRngCore;
+use rand::rngs::OsRng;
+use sha2::{Digest, Sha256};
+use subtle::ConstantTimeEq;
+
+use crate::config::SURVEY_ITEMS;
+
+/// Random bytes from the operating system.
+fn os_bytes<const N: usize>() -> [u8; N] {
+    let mut bytes = [0u8; N];
+    OsRng
+        .try_fill_bytes(&mut bytes)
+        .expect("the operating system's random numbers");
+    bytes
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256, hex-encoded.
+pub fn sha256_hex(data: &[u8]) -> String {
+    hex(&Sha256::digest(data))
+}
+
+/// A session's secret: 128 random bits, hex-encoded, held by the
+/// participant's cookie or a bot. The server stores only its hash.
+#[derive(Clone, PartialEq, Eq)]
+pub struct SessionToken(String);
+
+impl SessionToken {
+    pub fn generate() -> Self {
+        SessionToken(hex(&os_bytes::<16>()))
+    }
+
+    /// What a caller sent, if it can be a token at all.
+    pub fn parse(text: &str) -> Option<Self> {
+        let text = text.trim();
+        (text.len() == 32 && text.bytes().all(|b| b.is_ascii_hexdigit()))
+            .then(|| SessionToken(text.to_ascii_lowercase()))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The form kept in the database.
+    pub fn hash(&self) -> String {
+        sha256_hex(self.0.as_bytes())
+    }
+}
+
+impl std::fmt::Debug for SessionToken {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SessionToken([REDACTED])")
+    }
+}
+
+/// A public session id (appears in exports and URLs): 64 random bits, hex.
+pub fn new_session_id() -> String {
+    hex(&os_bytes::<8>())
+}
+
+/// A random id for a raffle entry or draw.
+pub fn new_random_id() -> String {
+    hex(&os_bytes::<12>())
+}
+
+/// The largest seed a client gets: 2^53, so JavaScript numbers hold it exactly.
+pub const SEED_LIMIT: u64 = 1 << 53;
+
+/// A session's agent seed, in [0, 2^53).
+pub fn new_seed() -> u64 {
+    u64::from_le_bytes(os_bytes::<8>()) % SEED_LIMIT
+}
+
+/// A new admin token (printed at first start).
+pub fn new_admin_token() -> String {
+    hex(&os_bytes::<24>())
+}
+
+/// Compares two secrets in time that does not depend on where they differ
+/// (both are hashed first, so not on their lengths either).
+pub fn secrets_equal(a: &str, b: &str) -> bool {
+    let (a, b) = (Sha256::digest(a.as_bytes()), Sha256::digest(b.as_bytes()));
+    a.as_slice().ct_eq(b.as_slice()).into()
+}
+
+/// An email address for the raffle: trimmed and lower-cased, so one address
+/// is one entry however it is typed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Email(String);
+
+impl Email {
+    pub fn parse(text: &str) -> Result<Email, String> {
+        let text = text.trim().to_lowercase();
+        if text.is_empty() {
+            return Err("please enter an email address".into());
+        }
+        if text.len() > 254 {
+            return Err("this email address is too long".into());
+        }
+        let Some((local, domain)) = text.split_once('@') else {
+            return Err("an email address has an @ in it".into());
+        };
+        let valid = !local.is_empty()
+            && !domain.contains('@')
+            && domain.contains('.')
+            && !domain.starts_with('.')
+            && !domain.ends_with('.')
+            && !text
+                .chars()
+                .any(|c| c.is_whitespace() || c.is_control() || matches!(c, '<' | '>' | ',' | ';'));
+        if valid {
+            Ok(Email(text))
+        } else {
+            Err(format!("`{text}` does not look like an email address"))
+        }
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+/// The 18 answers of the questionnaire, each 1 to 7.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SurveyAnswers([u8; SURVEY_ITEMS]);
+
+/// What is wrong with a questionnaire, item by item (1-based).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SurveyProblems {
+    pub missing: Vec<usize>,
+    pub out_of_range: Vec<usize>,
+    pub wrong_count: Option<usize>,
+}
+
+impl SurveyProblems {
+    pub fn message(&self) -> String {
+        if let Some(n) = self.wrong_count {
+            return format!("there must be exactly {SURVEY_ITEMS} answers, not {n}");
+        }
+        let list = |v: &[usize]| v.iter().map(|i| format!("q{i}")).collect::<Vec<_>>().join(", ");
+        let mut parts = Vec::new();
+        if !self.missing.is_empty() {
+            parts.push(format!("please answer {}", list(&self.missing)));
+        }
+        if !self.out_of_range.is_empty() {
+            parts.push(format!(
+                "answers must be whole numbers from 1 to 7 ({})",
+                list(&self.out_of_range)
+            ));
+        }
+        parts.join("; ")
+    }
+}
+
+impl SurveyAnswers {
+    /// From possibly missing answers (a form) or numbers of any kind (JSON).
+    pub fn parse(answers: &[Option<f64>]) -> Result<SurveyAnswers, SurveyProblems> {
+        let mut problems = SurveyProblems {
+            missing: Vec::new(),
+            out_of_range: Vec::new(),
+            wrong_count: (answers.len() != SURVEY_ITEMS).then_some(answers.len()),
+        };
+        if problems.wrong_count.is_some() {
+            return Err(problems);
+        }
+        let mut out = [0u8; SURVEY_ITEMS];
+        for (i, answer) in answers.iter().enumerate() {
+            match answer {
+                None => problems.missing.push(i + 1),
+                Some(v) if v.fract() == 0.0 && (1.0..=7.0).contains(v) => out[i] = *v as u8,
+                Some(_) => problems.out_of_range.push(i + 1),
+            }
+        }
+        if problems.missing.is_empty() && problems.out_of_range.is_empty() {
+            Ok(SurveyAnswers(out))
+        } else {
+            Err(problems)
+        }
+    }
+
+    pub fn values(&self) -> &[u8; SURVEY_ITEMS] {
+        &self.0
+    }
+}
+
+/// Where a session is: the log's stage (`shared::Stage`), then `surveyed`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionStage {
+    Consented,
+    Training,
+    Testing,
+    Tested,
+    Surveyed,
+}
+
+impl SessionStage {
+    pub const ALL: [SessionStage; 5] = [
+        SessionStage::Consented,
+        SessionStage::Training,
+        SessionStage::Testing,
+        SessionStage::Tested,
+        SessionStage::Surveyed,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionStage::Consented => "consented",
+            SessionStage::Training => "training",
+            SessionStage::Testing => "testing",
+            SessionStage::Tested => "tested",
+            SessionStage::Surveyed => "surveyed",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<SessionStage> {
+        SessionStage::ALL.into_iter().find(|s| s.name() == text)
+    }
+
+    /// The game is over: the server holds the whole log.
+    pub fn finished(self) -> bool {
+        self >= SessionStage::Tested
+    }
+}
+
+impl From<shared::Stage> for SessionStage {
+    fn from(stage: shared::Stage) -> Self {
+        match stage {
+            shared::Stage::Consented => SessionStage::Consented,
+            shared::Stage::Training => SessionStage::Training,
+            shared::Stage::Testing => SessionStage::Testing,
+            shared::Stage::Tested => SessionStage::Tested,
+        }
+    }
+}
+
+/// The longest comment kept.
+pub const COMMENT_LIMIT: usize = 5000;
+
+/// Why a session is excluded from analyses: a non-empty sentence.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExclusionReason(String);
+
+impl ExclusionReason {
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let text = text.trim();
+        if text.is_empty() {
+            Err("an exclusion needs a reason".into())
+        } else if text.chars().count() > 1000 {
+            Err("the reason is longer than 1000 characters".into())
+        } else {
+            Ok(ExclusionReason(text.to_owned()))
+        }
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tokens_are_128_random_bits() {
+        let a = SessionToken::generate();
+        assert_eq!(a.as_str().len(), 32);
+        assert_ne!(a, SessionToken::generate());
+        assert_eq!(SessionToken::parse(a.as_str()), Some(a.clone()));
+        assert_eq!(SessionToken::parse("not a token"), None);
+        assert!(!format!("{a:?}").contains(a.as_str()));
+    }
+
+    #[test]
+    fn an_email_is_trimmed_and_lower_cased() {
+        assert_eq!(
+            Email::parse("  Ada@Example.ORG ").unwrap().as_str(),
+            "ada@example.org"
+        );
+    }
+
+    #[test]
+    fn an_email_without_a_domain_is_rejected() {
+        for bad in [
+            "",
+            "ada",
+            "ada@",
+            "@example.org",
+            "ada@example",
+            "a b@example.org",
+            "a@b@c.org",
+        ] {
+            assert!(Email::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_survey_with_a_missing_answer_names_it() {
+        let mut answers = vec![Some(4.0); SURVEY_ITEMS];
+        answers[2] = None;
+        answers[5] = Some(8.0);
+        let problems = SurveyAnswers::parse(&answers).unwrap_err();
+        assert_eq!(problems.missing, vec![3]);
+        assert_eq!(problems.out_of_range, vec![6]);
+        assert!(problems.message().contains("q3"));
+    }
+
+    #[test]
+    fn a_survey_answer_must_be_a_whole_number() {
+        let mut answers = vec![Some(4.0); SURVEY_ITEMS];
+        answers[0] = Some(2.5);
+        assert!(SurveyAnswers::parse(&answers).is_err());
+        assert!(SurveyAnswers::parse(&[Some(1.0); 17]).is_err());
+        assert!(SurveyAnswers::parse(&[Some(7.0); SURVEY_ITEMS]).is_ok());
+    }
+
+    #[test]
+    fn secrets_compare_equal_only_when_equal() {
+        assert!(secrets_equal("abc", "abc"));
+        assert!(!secrets_equal("abc", "abd"));
+        assert!(!secrets_equal("abc", "abcd"));
+    }
+
+    #[test]
+    fn seeds_fit_in_a_javascript_number() {
+        assert!((0..100).all(|_| new_seed() < SEED_LIMIT));
+    }
+
+    #[test]
+    fn an_empty_exclusion_reason_is_rejected() {
+        assert!(ExclusionReason::parse("  ").is_err());
+        assert_eq!(ExclusionReason::parse(" bot ").unwrap().as_str(), "bot");
+    }
+}

@@ -1,0 +1,191 @@
+//! The two faces of an error: JSON for the API ([`ApiError`]) and a readable
+//! page for people ([`PageError`]). Each becomes an HTTP response in one place;
+//! internal errors are logged with their context and shown as a plain message.
+
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{Html, IntoResponse, Response};
+use serde::Serialize;
+
+use crate::store::StoreError;
+
+/// The body of every API error: `{"error": "<machine code>", "message": "..."}`.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ErrorBody {
+    /// A stable machine-readable code, e.g. `seq_conflict`.
+    pub error: &'static str,
+    /// What is wrong, for a person.
+    pub message: String,
+    /// For a refused batch: the position in the batch of the first bad event.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub event_index: Option<usize>,
+    /// For a refused batch: that event's type.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub event_type: Option<String>,
+}
+
+/// An error of the JSON API.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// 400: the body is not JSON.
+    #[error("{message}")]
+    BadRequest { code: &'static str, message: String },
+    /// 401: no valid credential.
+    #[error("{0}")]
+    Unauthorized(String),
+    /// 404.
+    #[error("{0}")]
+    NotFound(String),
+    /// 409: the request conflicts with what is stored.
+    #[error("{message}")]
+    Conflict { code: &'static str, message: String },
+    /// 413.
+    #[error("the request body is too large")]
+    TooLarge,
+    /// 422: well-formed, but not acceptable.
+    #[error("{message}")]
+    Unprocessable { code: &'static str, message: String },
+    /// 422 for a batch: names the first bad event.
+    #[error("{message}")]
+    BadEvent {
+        code: &'static str,
+        message: String,
+        index: usize,
+        event_type: Option<String>,
+    },
+    /// 500: logged, never shown.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl ApiError {
+    pub fn conflict(code: &'static str, message: impl Into<String>) -> Self {
+        ApiError::Conflict {
+            code,
+            message: message.into(),
+        }
+    }
+
+    pub fn unprocessable(code: &'static str, message: impl Into<String>) -> Self {
+        ApiError::Unprocessable {
+            code,
+            message: message.into(),
+        }
+    }
+
+    pub fn unauthorized() -> Self {
+        ApiError::Unauthorized(
+            "a valid token is needed: `Authorization: Bearer <token>` or the session cookie".into(),
+        )
+    }
+
+    pub fn internal(context: &str, error: impl std::fmt::Display) -> Self {
+        tracing::error!("{context}: {error}");
+        ApiError::Internal(format!("{context}: {error}"))
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        ApiError::internal("store", e)
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let (status, code, index, event_type) = match &self {
+            ApiError::BadRequest { code, .. } => (StatusCode::BAD_REQUEST, *code, None, None),
+            ApiError::Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", None, None),
+            ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
+            ApiError::Conflict { code, .. } => (StatusCode::CONFLICT, *code, None, None),
+            ApiError::TooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", None, None),
+            ApiError::Unprocessable { code, .. } => (StatusCode::UNPROCESSABLE_ENTITY, *code, None, None),
+            ApiError::BadEvent {
+                code,
+                index,
+                event_type,
+                ..
+            } => (
+                StatusCode::UNPROCESSABLE_ENTITY,
+                *code,
+                Some(*index),
+                event_type.clone(),
+            ),
+            ApiError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal", None, None),
+        };
+        let message = match &self {
+            ApiError::Internal(_) => {
+                "something went wrong on the server; the request was not stored".to_owned()
+            }
+            other => other.to_string(),
+        };
+        let body = ErrorBody {
+            error: code,
+            message,
+            event_index: index,
+            event_type,
+        };
+        (status, Json(body)).into_response()
+    }
+}
+
+/// An error shown to a person as a page.
+#[derive(Debug)]
+pub struct PageError {
+    pub status: StatusCode,
+    pub title: String,
+    pub message: String,
+    /// A link onwards: (href, label).
+    pub link: Option<(String, String)>,
+}
+
+impl PageError {
+    pub fn new(status: StatusCode, title: impl Into<String>, message: impl Into<String>) -> Self {
+        PageError {
+            status,
+            title: title.into(),
+            message: message.into(),
+            link: None,
+        }
+    }
+
+    pub fn with_link(mut self, href: &str, label: &str) -> Self {
+        self.link = Some((href.to_owned(), label.to_owned()));
+        self
+    }
+
+    pub fn internal(context: &str, error: impl std::fmt::Display) -> Self {
+        tracing::error!("{context}: {error}");
+        PageError::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "Something went wrong",
+            "Something went wrong on our side. Please try again in a moment.",
+        )
+    }
+}
+
+impl From<StoreError> for PageError {
+    fn from(e: StoreError) -> Self {
+        PageError::internal("store", e)
+    }
+}
+
+impl IntoResponse for PageError {
+    fn into_response(self) -> Response {
+        let html = crate::templates::render(
+            "message.html",
+            minijinja::context! {
+                title => &self.title,
+                message => &self.message,
+                link => self.link.as_ref().map(|(href, label)| minijinja::context! { href, label }),
+            },
+        );
+        match html {
+            Ok(html) => (self.status, Html(html)).into_response(),
+            Err(e) => {
+                tracing::error!("rendering an error page: {e}");
+                (self.status, self.message).into_response()
+            }
+        }
+    }
+}

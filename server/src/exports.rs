@@ -1,0 +1,758 @@
+//! The exports: fixed column orders, the codebook that describes every
+//! column, the row formatting (tidy, UTC ISO-8601 times, undefined values
+//! as empty cells), and a CSV body streamed in chunks so that memory stays
+//! flat however large the study.
+
+use std::io;
+use std::sync::{Arc, Mutex};
+
+use axum::body::{Body, Bytes};
+use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
+use axum::http::{HeaderName, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use futures_util::stream;
+use shared::{Event, EventKind, Measure, Measures};
+use tokio::sync::mpsc;
+
+use crate::config::StudyConfig;
+use crate::store::{EventExport, RaffleEntryRow, SessionExport, SurveyExport};
+
+/// The version of the exports' layout; it changes whenever a column's
+/// meaning, order or type changes. Every export carries it in the
+/// `X-Schema-Version` header, and the codebook in a column.
+pub const SCHEMA_VERSION: &str = "1";
+
+/// One column of an export, as the codebook describes it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Column {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    pub unit: &'static str,
+    pub meaning: String,
+}
+
+fn col(name: &str, kind: &'static str, unit: &'static str, meaning: &str) -> Column {
+    Column {
+        name: name.to_owned(),
+        kind,
+        unit,
+        meaning: meaning.to_owned(),
+    }
+}
+
+const TIME: &str = "UTC ISO 8601";
+
+pub fn sessions_columns() -> Vec<Column> {
+    vec![
+        col("session_id", "string", "", "The session's random id."),
+        col(
+            "condition",
+            "string",
+            "",
+            "The learner: baseline, guidance, gaze-guide or undo.",
+        ),
+        col("variant", "string", "", "The kitchen: online or lab."),
+        col(
+            "stage",
+            "string",
+            "",
+            "consented, training, testing, tested or surveyed.",
+        ),
+        col(
+            "seed",
+            "integer",
+            "",
+            "The agent's random seed, drawn at consent.",
+        ),
+        col(
+            "created_at",
+            "datetime",
+            TIME,
+            "Consent (session created), server time.",
+        ),
+        col(
+            "last_seen_at",
+            "datetime",
+            TIME,
+            "The last request of the session, server time.",
+        ),
+        col(
+            "started_at",
+            "datetime",
+            TIME,
+            "Receipt of the batch with `start`; empty before.",
+        ),
+        col(
+            "ready_at",
+            "datetime",
+            TIME,
+            "Receipt of the batch with `ready`; empty before.",
+        ),
+        col(
+            "tested_at",
+            "datetime",
+            TIME,
+            "Receipt of the batch with `test_end`; empty before.",
+        ),
+        col(
+            "surveyed_at",
+            "datetime",
+            TIME,
+            "Receipt of the questionnaire; empty before.",
+        ),
+        col("events", "integer", "events", "Events stored."),
+        col("batches", "integer", "batches", "Batches stored."),
+        col(
+            "abandoned",
+            "boolean",
+            "",
+            "Not finished and not seen within the abandonment timeout at export time.",
+        ),
+        col(
+            "raffle_entered",
+            "boolean",
+            "",
+            "Whether the participant entered the raffle (the entry itself is unlinkable).",
+        ),
+        col(
+            "excluded",
+            "boolean",
+            "",
+            "Excluded from analyses by the researcher.",
+        ),
+        col(
+            "exclusion_reason",
+            "string",
+            "",
+            "The researcher's reason; empty if not excluded.",
+        ),
+        col(
+            "excluded_at",
+            "datetime",
+            TIME,
+            "When the exclusion was set; empty if not excluded.",
+        ),
+        col("assignment_policy", "string", "", "balanced or random."),
+        col(
+            "assignment_counts",
+            "json",
+            "sessions",
+            "The counting sessions per condition the assignment saw.",
+        ),
+        col(
+            "assignment_candidates",
+            "json",
+            "",
+            "The conditions the assignment drew from.",
+        ),
+        col(
+            "assignment_draw",
+            "integer",
+            "",
+            "The random draw: an index into assignment_candidates (0-based).",
+        ),
+    ]
+}
+
+pub fn events_columns() -> Vec<Column> {
+    vec![
+        col("session_id", "string", "", "The session's random id."),
+        col("condition", "string", "", "The session's condition."),
+        col(
+            "index",
+            "integer",
+            "",
+            "Position of the event in the session's log (0-based).",
+        ),
+        col("seq", "integer", "", "The batch that brought the event."),
+        col(
+            "type",
+            "string",
+            "",
+            "start, action, reward, guidance, gaze, ready, test_end, goal, disaster or trial_start.",
+        ),
+        col(
+            "step",
+            "integer",
+            "actions",
+            "Actions taken in the session before the event.",
+        ),
+        col("t_ms", "integer", "ms", "Client time since the session began."),
+        col(
+            "received_at",
+            "datetime",
+            TIME,
+            "Server receive time of the event's batch.",
+        ),
+        col(
+            "action",
+            "string",
+            "",
+            "action: go:left, go:right, pick_up:<o>, put_down:<o>, use:<o>:<t>.",
+        ),
+        col(
+            "a_star",
+            "integer",
+            "actions",
+            "action: the size of A* when chosen.",
+        ),
+        col(
+            "chosen_by",
+            "string",
+            "",
+            "action: default, guidance, undo or greedy.",
+        ),
+        col("value", "number", "", "reward: the human reward, -1 to 1."),
+        col(
+            "object",
+            "string",
+            "",
+            "reward (optional), guidance, gaze: the object named.",
+        ),
+        col("ms", "integer", "ms", "gaze: the gaze's duration."),
+        col(
+            "test_outcome",
+            "string",
+            "",
+            "test_end: goal, disaster or truncated (checked by replay).",
+        ),
+        col(
+            "test_steps",
+            "integer",
+            "actions",
+            "test_end: the test's actions (checked by replay).",
+        ),
+        col(
+            "test_score",
+            "integer",
+            "points",
+            "test_end: the score (checked by replay).",
+        ),
+        col(
+            "trial",
+            "integer",
+            "",
+            "Replay: the training trial the event belongs to (1-based; 0 before start).",
+        ),
+        col(
+            "transition",
+            "string",
+            "",
+            "Replay, action: continue, goal or disaster.",
+        ),
+        col(
+            "seen",
+            "boolean",
+            "",
+            "Replay, guidance: whether the agent could see the object.",
+        ),
+        col(
+            "state",
+            "string",
+            "",
+            "Replay: the world's state after the event (State::describe).",
+        ),
+        col("stage", "string", "", "Replay: the log's stage after the event."),
+    ]
+}
+
+/// The measures of `shared`, in `api.md`'s order.
+fn measure_columns() -> Vec<(Option<Measure>, Column)> {
+    let m = |measure: Measure, kind: &'static str, unit: &'static str, meaning: &str| {
+        (Some(measure), col(measure.column(), kind, unit, meaning))
+    };
+    use Measure::*;
+    vec![
+        m(
+            Trials,
+            "integer",
+            "trials",
+            "Training trials with at least one action.",
+        ),
+        m(Actions, "integer", "actions", "Training actions."),
+        m(Failures, "integer", "trials", "F: trials ended by a disaster."),
+        m(
+            FailuresBeforeGoal,
+            "integer",
+            "trials",
+            "Disasters before the first goal (all of F without a goal).",
+        ),
+        m(
+            ActionsToGoal,
+            "integer",
+            "actions",
+            "Actions up to and including the first goal; empty without a goal.",
+        ),
+        m(
+            States,
+            "integer",
+            "states",
+            "Distinct states occupied (s0 and every state after an action).",
+        ),
+        m(
+            PctGoodStates,
+            "number",
+            "%",
+            "Share of actions whose resulting state is Good; empty without actions.",
+        ),
+        m(
+            PctGuidanceLow,
+            "number",
+            "%",
+            "Share of pre-action phases with |A*| <= 3 with seen guidance; empty outside guidance conditions.",
+        ),
+        m(
+            PctGuidanceHigh,
+            "number",
+            "%",
+            "Share of pre-action phases with |A*| >= 3 with seen guidance; empty outside guidance conditions.",
+        ),
+        m(
+            RewardsPerAction,
+            "number",
+            "rewards/action",
+            "Human rewards per training action; empty without actions.",
+        ),
+        m(
+            PctPositiveRewards,
+            "number",
+            "%",
+            "Share of human rewards above 0; empty without rewards.",
+        ),
+        m(
+            ObjectRewards,
+            "integer",
+            "rewards",
+            "Rewards that named an object.",
+        ),
+        m(
+            PctObjectRewardsLastObject,
+            "number",
+            "%",
+            "Share of object rewards about an object the last action involved; empty without any.",
+        ),
+        m(
+            RewardsEmptyContainerShelf,
+            "integer",
+            "rewards",
+            "Object rewards to an empty bowl or tray on the shelf while the agent is at the shelf.",
+        ),
+        (
+            None,
+            col(
+                "test_outcome",
+                "string",
+                "",
+                "goal, disaster or truncated; empty before the test ended.",
+            ),
+        ),
+        m(
+            TestSteps,
+            "integer",
+            "actions",
+            "Actions of the test; empty before it ended.",
+        ),
+        m(
+            Score,
+            "integer",
+            "points",
+            "The test's score; empty before it ended.",
+        ),
+        m(
+            TrainingSeconds,
+            "number",
+            "s",
+            "Client time from Start to Ready; empty before Ready.",
+        ),
+    ]
+}
+
+pub fn measures_columns() -> Vec<Column> {
+    let mut cols = vec![
+        col("session_id", "string", "", "The session's random id."),
+        col("condition", "string", "", "The session's condition."),
+        col("variant", "string", "", "The kitchen: online or lab."),
+        col("stage", "string", "", "The session's stage at export time."),
+        col(
+            "excluded",
+            "boolean",
+            "",
+            "Excluded from analyses by the researcher (see sessions.csv for the reason).",
+        ),
+    ];
+    cols.extend(measure_columns().into_iter().map(|(_, c)| c));
+    for q in 1..=4 {
+        cols.push(col(
+            &format!("rewards_per_action_q{q}"),
+            "number",
+            "rewards/action",
+            &format!("Human rewards per action in quarter {q} of training (by action count); empty without actions there."),
+        ));
+    }
+    cols.push(col(
+        "object_rewards_first_quarter",
+        "integer",
+        "rewards",
+        "Object rewards in the first quarter of training.",
+    ));
+    cols.push(col(
+        "object_rewards_last_quarter",
+        "integer",
+        "rewards",
+        "Object rewards in the last quarter of training.",
+    ));
+    cols
+}
+
+pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
+    let mut cols = vec![
+        col("session_id", "string", "", "The session's random id."),
+        col("condition", "string", "", "The session's condition."),
+        col("submitted_at", "datetime", TIME, "Receipt of the questionnaire."),
+    ];
+    for (i, item) in study.survey.iter().enumerate() {
+        cols.push(col(
+            &format!("q{}", i + 1),
+            "integer",
+            "1-7",
+            &format!(
+                "[{}] \"{}\" 1 = strongly disagree, 7 = strongly agree.",
+                item.topic, item.text
+            ),
+        ));
+    }
+    cols.push(col("comment", "string", "", "The optional free comment."));
+    cols
+}
+
+pub fn raffle_columns() -> Vec<Column> {
+    vec![
+        col(
+            "id",
+            "string",
+            "",
+            "The entry's random id (no relation to any session).",
+        ),
+        col("email", "string", "", "The address, trimmed and lower-cased."),
+        col("tickets", "integer", "tickets", "The entry's weight in the draw."),
+        col(
+            "entered_on",
+            "date",
+            "UTC date",
+            "The day of entry (no finer time is kept).",
+        ),
+    ]
+}
+
+/// Every export with its columns.
+pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
+    vec![
+        ("sessions.csv", sessions_columns()),
+        ("events.csv", events_columns()),
+        ("measures.csv", measures_columns()),
+        ("surveys.csv", surveys_columns(study)),
+        ("raffle/export.csv", raffle_columns()),
+    ]
+}
+
+pub fn header(columns: &[Column]) -> Vec<String> {
+    columns.iter().map(|c| c.name.clone()).collect()
+}
+
+fn opt<T: ToString>(v: Option<T>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
+}
+
+fn boolean(b: bool) -> String {
+    if b { "true" } else { "false" }.to_owned()
+}
+
+pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
+    let s = &row.session;
+    vec![
+        s.id.clone(),
+        s.condition.clone(),
+        s.variant.clone(),
+        s.stage.clone(),
+        s.seed.to_string(),
+        s.created_at.clone(),
+        s.last_seen_at.clone(),
+        opt(s.started_at.as_ref()),
+        opt(s.ready_at.as_ref()),
+        opt(s.tested_at.as_ref()),
+        opt(s.surveyed_at.as_ref()),
+        s.event_count.to_string(),
+        row.batches.to_string(),
+        boolean(abandoned),
+        boolean(s.raffle_entered),
+        boolean(s.excluded),
+        opt(s.exclusion_reason.as_ref()),
+        opt(s.excluded_at.as_ref()),
+        opt(row.policy.as_ref()),
+        opt(row.counts.as_ref()),
+        opt(row.candidates.as_ref()),
+        opt(row.draw),
+    ]
+}
+
+pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
+    let event: Event =
+        serde_json::from_str(&row.body).map_err(|e| format!("event {}/{}: {e}", row.session_id, row.idx))?;
+    let mut fields: [String; 9] = Default::default();
+    let [
+        action,
+        a_star,
+        chosen_by,
+        value,
+        object,
+        ms,
+        outcome,
+        steps,
+        score,
+    ] = &mut fields;
+    match &event.kind {
+        EventKind::Action {
+            action: a,
+            a_star: n,
+            chosen_by: by,
+        } => {
+            *action = a.to_string();
+            *a_star = n.to_string();
+            *chosen_by = serde_json::to_value(by)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default();
+        }
+        EventKind::Reward { value: v, object: o } => {
+            *value = v.value().to_string();
+            *object = opt(o.map(|o| o.name()));
+        }
+        EventKind::Guidance { object: o } => *object = o.name().to_owned(),
+        EventKind::Gaze { object: o, ms: m } => {
+            *object = o.name().to_owned();
+            *ms = m.to_string();
+        }
+        EventKind::TestEnd {
+            outcome: o,
+            steps: n,
+            score: s,
+        } => {
+            *outcome = serde_json::to_value(o)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default();
+            *steps = n.to_string();
+            *score = s.to_string();
+        }
+        _ => {}
+    }
+    let mut out = vec![
+        row.session_id.clone(),
+        row.condition.clone(),
+        row.idx.to_string(),
+        row.seq.to_string(),
+        event.kind.name().to_owned(),
+        event.step.to_string(),
+        event.t_ms.to_string(),
+        row.received_at.clone(),
+    ];
+    out.extend(fields);
+    out.extend([
+        row.trial.to_string(),
+        opt(row.transition.as_ref()),
+        opt(row.seen.map(boolean)),
+        row.state.clone(),
+        row.stage.clone(),
+    ]);
+    Ok(out)
+}
+
+/// A number as the exports write it: Rust's shortest round-trip form.
+pub fn number(v: Option<f64>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
+}
+
+/// The measure cells (after the five identifying columns).
+pub fn measure_cells(m: Option<&Measures>) -> Vec<String> {
+    let mut out: Vec<String> = measure_columns()
+        .into_iter()
+        .map(|(measure, _)| match (measure, m) {
+            (_, None) => String::new(),
+            (Some(measure), Some(m)) => number(measure.of(m)),
+            (None, Some(m)) => opt(m
+                .test_outcome
+                .and_then(|o| serde_json::to_value(o).ok())
+                .and_then(|v| v.as_str().map(str::to_owned))),
+        })
+        .collect();
+    match m {
+        Some(m) => {
+            out.extend(m.rewards_per_action_by_quarter.iter().map(|v| number(*v)));
+            out.push(m.object_rewards_first_quarter.to_string());
+            out.push(m.object_rewards_last_quarter.to_string());
+        }
+        None => out.extend(std::iter::repeat_n(String::new(), 6)),
+    }
+    out
+}
+
+pub fn survey_row(row: &SurveyExport) -> Vec<String> {
+    let mut out = vec![
+        row.session_id.clone(),
+        row.condition.clone(),
+        row.submitted_at.clone(),
+    ];
+    out.extend(row.answers.iter().map(|a| a.to_string()));
+    out.push(row.comment.clone());
+    out
+}
+
+pub fn raffle_row(row: &RaffleEntryRow) -> Vec<String> {
+    vec![
+        row.id.clone(),
+        row.email.clone(),
+        row.tickets.to_string(),
+        row.entered_on.clone(),
+    ]
+}
+
+/// A buffer the CSV writer fills and the stream empties.
+#[derive(Clone, Default)]
+struct Chunk(Arc<Mutex<Vec<u8>>>);
+
+impl io::Write for Chunk {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.0.lock().expect("chunk lock").extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Chunk {
+    fn len(&self) -> usize {
+        self.0.lock().expect("chunk lock").len()
+    }
+
+    fn take(&self) -> Vec<u8> {
+        std::mem::take(&mut *self.0.lock().expect("chunk lock"))
+    }
+}
+
+/// The client went away: stop producing.
+#[derive(Debug)]
+pub struct Disconnected;
+
+/// Where an export writes its rows; they leave in chunks of about 32 KiB.
+pub struct CsvSink {
+    tx: mpsc::Sender<Result<Bytes, io::Error>>,
+    writer: csv::Writer<Chunk>,
+    chunk: Chunk,
+}
+
+const CHUNK: usize = 32 * 1024;
+
+impl CsvSink {
+    fn new(tx: mpsc::Sender<Result<Bytes, io::Error>>) -> Self {
+        let chunk = Chunk::default();
+        CsvSink {
+            tx,
+            writer: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(chunk.clone()),
+            chunk,
+        }
+    }
+
+    pub async fn row(&mut self, record: Vec<String>) -> Result<(), Disconnected> {
+        self.writer.write_record(&record).map_err(|_| Disconnected)?;
+        if self.chunk.len() >= CHUNK {
+            self.send().await?;
+        }
+        Ok(())
+    }
+
+    async fn send(&mut self) -> Result<(), Disconnected> {
+        let bytes = self.chunk.take();
+        self.tx
+            .send(Ok(Bytes::from(bytes)))
+            .await
+            .map_err(|_| Disconnected)
+    }
+
+    /// Sends what is left.
+    pub async fn finish(mut self) -> Result<(), Disconnected> {
+        self.writer.flush().map_err(|_| Disconnected)?;
+        if self.chunk.len() > 0 {
+            self.send().await?;
+        }
+        Ok(())
+    }
+
+    /// Ends the body with an error, so that a broken export is never
+    /// mistaken for a complete one.
+    pub async fn fail(self, message: String) {
+        tracing::error!("export failed: {message}");
+        let _ = self.tx.send(Err(io::Error::other(message))).await;
+    }
+}
+
+/// A streamed CSV response: the header row, then whatever `produce` writes.
+pub fn csv_response<F, Fut>(filename: &str, header: Vec<String>, produce: F) -> Response
+where
+    F: FnOnce(CsvSink) -> Fut + Send + 'static,
+    Fut: Future<Output = ()> + Send + 'static,
+{
+    let (tx, rx) = mpsc::channel::<Result<Bytes, io::Error>>(4);
+    tokio::spawn(async move {
+        let mut sink = CsvSink::new(tx);
+        if sink.row(header).await.is_ok() {
+            produce(sink).await;
+        }
+    });
+    let body = Body::from_stream(stream::unfold(rx, |mut rx| async move {
+        rx.recv().await.map(|item| (item, rx))
+    }));
+    let disposition = format!("attachment; filename=\"{}\"", filename.replace('/', "-"));
+    (
+        [
+            (CONTENT_TYPE, HeaderValue::from_static("text/csv; charset=utf-8")),
+            (
+                CONTENT_DISPOSITION,
+                HeaderValue::from_str(&disposition).expect("an ASCII file name"),
+            ),
+            (
+                HeaderName::from_static("x-schema-version"),
+                HeaderValue::from_static(SCHEMA_VERSION),
+            ),
+        ],
+        body,
+    )
+        .into_response()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn measures_csv_has_the_columns_of_the_api_in_order() {
+        let names = header(&measures_columns());
+        let listed = "session_id, condition, variant, stage, excluded, trials, actions, failures, \
+            failures_before_goal, actions_to_goal, states, pct_good_states, pct_guidance_low, pct_guidance_high, \
+            rewards_per_action, pct_positive_rewards, object_rewards, pct_object_rewards_last_object, \
+            rewards_empty_container_shelf, test_outcome, test_steps, score, training_seconds";
+        let listed: Vec<&str> = listed.split(',').map(str::trim).collect();
+        assert_eq!(&names[..listed.len()], &listed[..]);
+        assert_eq!(names.len(), 5 + measure_cells(None).len());
+    }
+
+    #[test]
+    fn an_undefined_measure_is_an_empty_cell_never_zero() {
+        assert_eq!(number(None), "");
+        assert_eq!(number(Some(0.0)), "0");
+        assert_eq!(number(Some(12.5)), "12.5");
+    }
+}

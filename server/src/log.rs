@@ -1,0 +1,125 @@
+//! The event log's rules, as the server applies them to a batch: parse
+//! event by event, replay through `shared` on top of the stored log, and
+//! derive what is stored beside each event (state, trial, transition, seen).
+//! Pure: the store calls [`check`] inside the transaction that appends.
+
+use shared::replay::Replayed;
+use shared::{Condition, Event, Outcome, Replay, ReplayError, World};
+
+use crate::domain::{SessionStage, sha256_hex};
+use crate::store::{CheckedBatch, NewEvent};
+
+/// Why a batch does not follow from the log.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error(transparent)]
+    Rejected(#[from] ReplayError),
+    #[error("the stored log cannot be read: {0}")]
+    Corrupt(String),
+}
+
+/// A parsed batch with its canonical JSON and content hash.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    pub events: Vec<Event>,
+    pub bodies: Vec<String>,
+    /// Same events, same hash: how a re-sent batch is recognised.
+    pub hash: String,
+}
+
+impl Batch {
+    pub fn new(events: Vec<Event>) -> Batch {
+        let bodies: Vec<String> = events
+            .iter()
+            .map(|e| serde_json::to_string(e).expect("events serialise"))
+            .collect();
+        let hash = sha256_hex(format!("[{}]", bodies.join(",")).as_bytes());
+        Batch { events, bodies, hash }
+    }
+}
+
+/// Parses a stored log.
+pub fn parse_stored(bodies: &[String]) -> Result<Vec<Event>, LogError> {
+    bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| serde_json::from_str(b).map_err(|e| LogError::Corrupt(format!("event {i}: {e}"))))
+        .collect()
+}
+
+fn transition(outcome: Outcome) -> &'static str {
+    match outcome {
+        Outcome::Continue => "continue",
+        Outcome::Goal => "goal",
+        Outcome::Disaster => "disaster",
+    }
+}
+
+/// Replays `batch` on top of the stored log; on success, the rows to store.
+pub fn check(
+    world: &World,
+    condition: Condition,
+    stored: &[String],
+    batch: &Batch,
+) -> Result<CheckedBatch, LogError> {
+    let log = parse_stored(stored)?;
+    let (mut replay, _) = Replay::log(world, condition, &log)
+        .map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
+    let replayed = replay.check_batch(&batch.events)?;
+    let variant = world.variant();
+    let events = batch
+        .events
+        .iter()
+        .zip(&batch.bodies)
+        .zip(&replayed)
+        .map(|((event, body), r): ((&Event, &String), &Replayed)| NewEvent {
+            kind: event.kind.name(),
+            step: i64::from(event.step),
+            t_ms: event.t_ms as i64,
+            body: body.clone(),
+            state: world.state(r.state).describe(variant),
+            trial: i64::from(r.trial),
+            transition: r.outcome.map(transition),
+            seen: r.seen,
+            stage: r.stage.name(),
+        })
+        .collect();
+    Ok(CheckedBatch {
+        events,
+        stage: SessionStage::from(replay.stage()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::{EventKind, Variant};
+
+    #[test]
+    fn the_same_events_have_the_same_hash() {
+        let e = vec![Event::new(0, 0, EventKind::Start)];
+        assert_eq!(Batch::new(e.clone()).hash, Batch::new(e).hash);
+        assert_ne!(
+            Batch::new(vec![Event::new(0, 0, EventKind::Start)]).hash,
+            Batch::new(vec![Event::new(0, 1, EventKind::Start)]).hash
+        );
+    }
+
+    #[test]
+    fn a_batch_is_replayed_on_top_of_the_stored_log() {
+        let world = World::get(Variant::Online);
+        let start = Batch::new(vec![Event::new(0, 0, EventKind::Start)]);
+        let checked = check(world, Condition::Baseline, &[], &start).unwrap();
+        assert_eq!(checked.stage, SessionStage::Training);
+        assert_eq!(
+            checked.events[0].state,
+            world.state(world.initial()).describe(Variant::Online)
+        );
+        // A second start does not follow from a log that has one.
+        let err = check(world, Condition::Baseline, &start.bodies, &start).unwrap_err();
+        assert!(
+            matches!(err, LogError::Rejected(ReplayError { index: 0, .. })),
+            "{err}"
+        );
+    }
+}

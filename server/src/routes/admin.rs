@@ -1,0 +1,654 @@
+//! The researcher's side: overview, login, exclusions, exports, raffle.
+//! Every route needs the admin token (bearer or login cookie); without it
+//! the answer is 401 and nothing else.
+
+use std::collections::HashMap;
+
+use axum::Form;
+use axum::Json;
+use axum::extract::rejection::FormRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::header::SET_COOKIE;
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
+use futures_util::StreamExt;
+use minijinja::context;
+use rand::TryRngCore;
+use serde::{Deserialize, Serialize};
+use shared::{Condition, Variant, World};
+use utoipa::ToSchema;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use crate::auth::{self, Admin};
+use crate::domain::{ExclusionReason, SEED_LIMIT, SessionStage, new_random_id, secrets_equal};
+use crate::error::{ApiError, ErrorBody};
+use crate::exports::{self, CsvSink};
+use crate::raffle;
+use crate::routes::json::JsonBody;
+use crate::startup::AppState;
+use crate::store::{AssignmentRow, DrawRecord, StageCount};
+use crate::templates;
+use secrecy::ExposeSecret;
+
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(overview_page))
+        .routes(routes!(login_page, login))
+        .routes(routes!(logout))
+        .routes(routes!(overview_json))
+        .routes(routes!(exclude, include))
+        .routes(routes!(export_sessions))
+        .routes(routes!(export_events))
+        .routes(routes!(export_measures))
+        .routes(routes!(export_surveys))
+        .routes(routes!(export_codebook))
+        .routes(routes!(raffle_export))
+        .routes(routes!(raffle_draw))
+}
+
+#[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
+pub struct Funnel {
+    /// All sessions (consent given).
+    pub consented: i64,
+    /// Reached training (pressed Start).
+    pub started: i64,
+    /// Finished the test: the server holds the whole log.
+    pub tested: i64,
+    /// Answered the questionnaire.
+    pub surveyed: i64,
+}
+
+/// Unfinished sessions not seen within the abandonment timeout, by the stage where they stopped.
+#[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
+pub struct DropOff {
+    pub consented: i64,
+    pub training: i64,
+    pub testing: i64,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ConditionOverview {
+    pub condition: String,
+    /// Sessions per stage, in the order consented, training, testing, tested, surveyed.
+    pub by_stage: Vec<i64>,
+    pub total: i64,
+    pub funnel: Funnel,
+    /// Unfinished sessions seen within the "active now" window.
+    pub active: i64,
+    pub abandoned: DropOff,
+    /// Surveyed / consented, as a percentage.
+    pub completion: String,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct AssignmentView {
+    pub session_id: String,
+    pub assigned_at: String,
+    pub policy: String,
+    pub counts: String,
+    pub candidates: String,
+    pub draw: i64,
+    pub condition: String,
+}
+
+impl From<AssignmentRow> for AssignmentView {
+    fn from(a: AssignmentRow) -> Self {
+        AssignmentView {
+            session_id: a.session_id,
+            assigned_at: a.assigned_at,
+            policy: a.policy,
+            counts: a.counts,
+            candidates: a.candidates,
+            draw: a.draw,
+            condition: a.condition,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Overview {
+    pub now: String,
+    pub completed: i64,
+    pub target: u32,
+    pub active_now: i64,
+    pub stages: Vec<SessionStage>,
+    pub conditions: Vec<ConditionOverview>,
+    pub recent_assignments: Vec<AssignmentView>,
+}
+
+/// Folds the per-(condition, stage) counts into the overview's rows.
+pub fn condition_rows(enabled: &[Condition], counts: &[StageCount]) -> Vec<ConditionOverview> {
+    let mut names: Vec<String> = enabled.iter().map(|c| c.name().to_owned()).collect();
+    for c in counts {
+        if !names.contains(&c.condition) {
+            names.push(c.condition.clone());
+        }
+    }
+    names
+        .into_iter()
+        .map(|condition| {
+            let mut row = ConditionOverview {
+                by_stage: vec![0; SessionStage::ALL.len()],
+                total: 0,
+                funnel: Funnel::default(),
+                active: 0,
+                abandoned: DropOff::default(),
+                completion: String::new(),
+                condition,
+            };
+            for c in counts.iter().filter(|c| c.condition == row.condition) {
+                let Some(stage) = SessionStage::parse(&c.stage) else {
+                    continue;
+                };
+                row.by_stage[stage as usize] += c.sessions;
+                row.total += c.sessions;
+                if stage >= SessionStage::Training {
+                    row.funnel.started += c.sessions;
+                }
+                if stage >= SessionStage::Tested {
+                    row.funnel.tested += c.sessions;
+                }
+                if stage == SessionStage::Surveyed {
+                    row.funnel.surveyed += c.sessions;
+                }
+                if !stage.finished() {
+                    row.active += c.active;
+                    let gone = c.sessions - c.recent;
+                    match stage {
+                        SessionStage::Consented => row.abandoned.consented += gone,
+                        SessionStage::Training => row.abandoned.training += gone,
+                        _ => row.abandoned.testing += gone,
+                    }
+                }
+            }
+            row.funnel.consented = row.total;
+            row.completion = if row.total > 0 {
+                format!("{:.0}%", 100.0 * row.funnel.surveyed as f64 / row.total as f64)
+            } else {
+                "–".to_owned()
+            };
+            row
+        })
+        .collect()
+}
+
+async fn overview(state: &AppState) -> Result<Overview, ApiError> {
+    let study = &state.study;
+    let counts = state
+        .store
+        .stage_counts(
+            &state.clock.minutes_ago(study.active_within_minutes),
+            &state.clock.minutes_ago(study.abandoned_after_minutes),
+        )
+        .await?;
+    let conditions = condition_rows(&study.conditions, &counts);
+    Ok(Overview {
+        now: state.clock.timestamp(),
+        completed: state.store.completed().await?,
+        target: study.target,
+        active_now: conditions.iter().map(|c| c.active).sum(),
+        stages: SessionStage::ALL.to_vec(),
+        conditions,
+        recent_assignments: state
+            .store
+            .recent_assignments(20)
+            .await?
+            .into_iter()
+            .map(AssignmentView::from)
+            .collect(),
+    })
+}
+
+fn login_form(state: &AppState, status: StatusCode, error: Option<&str>) -> Response {
+    match templates::render(
+        "admin_login.html",
+        context! { title => "Researchers", study_title => &state.study.title, error },
+    ) {
+        Ok(html) => (status, Html(html)).into_response(),
+        Err(e) => ApiError::internal("rendering the login page", e).into_response(),
+    }
+}
+
+/// The study at a glance: sessions by condition and stage, the funnel and
+/// drop-off per condition, live activity (polling `/admin/api/overview`).
+#[utoipa::path(get, path = "/admin", tag = "admin",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses(
+        (status = 200, description = "The overview page", content_type = "text/html"),
+        (status = 401, description = "No admin token: a sign-in form, nothing else", content_type = "text/html"),
+    ))]
+async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, ApiError> {
+    if !auth::is_admin(&state, &headers) {
+        return Ok(login_form(&state, StatusCode::UNAUTHORIZED, None));
+    }
+    let overview = overview(&state).await?;
+    let study = &state.study;
+    let html = templates::render(
+        "admin.html",
+        context! {
+            title => "Overview",
+            study_title => &study.title,
+            variant => study.variant.name(),
+            policy => study.assignment.name(),
+            target => study.target,
+            abandoned_after => study.abandoned_after_minutes,
+            now => &overview.now,
+            stages => SessionStage::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
+            overview => minijinja::value::Serde(&overview),
+        },
+    )
+    .map_err(|e| ApiError::internal("rendering the overview", e))?;
+    Ok(Html(html).into_response())
+}
+
+/// The sign-in form.
+#[utoipa::path(get, path = "/admin/login", tag = "admin",
+    responses((status = 200, description = "The sign-in form", content_type = "text/html")))]
+async fn login_page(State(state): State<AppState>) -> Response {
+    login_form(&state, StatusCode::OK, None)
+}
+
+/// Signs in with the admin token: sets an HttpOnly cookie for `/admin`.
+#[utoipa::path(post, path = "/admin/login", tag = "admin",
+    request_body(content_type = "application/x-www-form-urlencoded", description = "`token`"),
+    responses(
+        (status = 303, description = "Signed in: on to /admin"),
+        (status = 401, description = "Wrong token", content_type = "text/html"),
+    ))]
+async fn login(
+    State(state): State<AppState>,
+    form: Result<Form<HashMap<String, String>>, FormRejection>,
+) -> Response {
+    let token = form
+        .ok()
+        .and_then(|Form(mut f)| f.remove("token"))
+        .unwrap_or_default();
+    let expected = state.admin_token.expose_secret();
+    if !token.is_empty() && secrets_equal(token.trim(), expected) {
+        (
+            AppendHeaders([(SET_COOKIE, auth::admin_cookie(expected))]),
+            Redirect::to("/admin"),
+        )
+            .into_response()
+    } else {
+        login_form(
+            &state,
+            StatusCode::UNAUTHORIZED,
+            Some("That is not the admin token."),
+        )
+    }
+}
+
+/// Signs out.
+#[utoipa::path(post, path = "/admin/logout", tag = "admin",
+    responses((status = 303, description = "Signed out: on to the sign-in form")))]
+async fn logout() -> Response {
+    (
+        AppendHeaders([(SET_COOKIE, auth::clear_admin_cookie())]),
+        Redirect::to("/admin/login"),
+    )
+        .into_response()
+}
+
+/// The overview as JSON (the overview page polls it).
+#[utoipa::path(get, path = "/admin/api/overview", tag = "admin",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, body = Overview), (status = 401, body = ErrorBody)))]
+async fn overview_json(_: Admin, State(state): State<AppState>) -> Result<Json<Overview>, ApiError> {
+    Ok(Json(overview(&state).await?))
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct Exclusion {
+    /// Why the session is excluded from analyses.
+    pub reason: String,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ExclusionState {
+    pub session_id: String,
+    pub excluded: bool,
+    pub reason: Option<String>,
+}
+
+/// Excludes a session from analyses; it stays in the exports with the flag.
+#[utoipa::path(post, path = "/admin/sessions/{id}/exclude", tag = "admin",
+    params(("id" = String, Path, description = "The session id")),
+    request_body = Exclusion,
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses(
+        (status = 200, body = ExclusionState),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+        (status = 422, description = "No reason", body = ErrorBody),
+    ))]
+async fn exclude(
+    _: Admin,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<Exclusion>,
+) -> Result<Json<ExclusionState>, ApiError> {
+    let reason =
+        ExclusionReason::parse(&body.reason).map_err(|m| ApiError::unprocessable("reason_required", m))?;
+    if !state
+        .store
+        .set_exclusion(&id, Some(reason.as_str()), &state.clock.timestamp())
+        .await?
+    {
+        return Err(ApiError::NotFound(format!("no session `{id}`")));
+    }
+    Ok(Json(ExclusionState {
+        session_id: id,
+        excluded: true,
+        reason: Some(reason.as_str().to_owned()),
+    }))
+}
+
+/// Undoes an exclusion.
+#[utoipa::path(delete, path = "/admin/sessions/{id}/exclude", tag = "admin",
+    params(("id" = String, Path, description = "The session id")),
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, body = ExclusionState), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn include(
+    _: Admin,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<ExclusionState>, ApiError> {
+    if !state
+        .store
+        .set_exclusion(&id, None, &state.clock.timestamp())
+        .await?
+    {
+        return Err(ApiError::NotFound(format!("no session `{id}`")));
+    }
+    Ok(Json(ExclusionState {
+        session_id: id,
+        excluded: false,
+        reason: None,
+    }))
+}
+
+/// Runs an export's producer, ending the body with an error if it fails.
+async fn produce<S, T>(mut sink: CsvSink, mut rows: S, format: impl Fn(T) -> Result<Vec<String>, String>)
+where
+    S: futures_util::Stream<Item = Result<T, crate::store::StoreError>> + Unpin,
+{
+    while let Some(row) = rows.next().await {
+        let record = match row.map_err(|e| e.to_string()).and_then(&format) {
+            Ok(r) => r,
+            Err(e) => return sink.fail(e).await,
+        };
+        if sink.row(record).await.is_err() {
+            return;
+        }
+    }
+    let _ = sink.finish().await;
+}
+
+/// One row per session.
+#[utoipa::path(get, path = "/admin/export/sessions.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::sessions_columns());
+    let cutoff = state.clock.minutes_ago(state.study.abandoned_after_minutes);
+    exports::csv_response("sessions.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_sessions(), |row| {
+            let stage = SessionStage::parse(&row.session.stage);
+            let abandoned = !stage.is_some_and(SessionStage::finished) && row.session.last_seen_at < cutoff;
+            Ok(exports::session_row(&row, abandoned))
+        })
+        .await
+    })
+}
+
+/// One row per event (long format), with receive time and replayed state.
+#[utoipa::path(get, path = "/admin/export/events.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::events_columns());
+    exports::csv_response("events.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_events(), |row| exports::event_row(&row)).await
+    })
+}
+
+/// One row per session: every measure of the spec, computed by replay.
+#[utoipa::path(get, path = "/admin/export/measures.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed; undefined values are empty cells", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+async fn export_measures(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::measures_columns());
+    exports::csv_response("measures.csv", header, move |mut sink| async move {
+        let store = state.store.clone();
+        let mut sessions = store.stream_session_rows();
+        while let Some(session) = sessions.next().await {
+            let record = async {
+                let session = session.map_err(|e| e.to_string())?;
+                let bodies = store.event_bodies(&session.id).await.map_err(|e| e.to_string())?;
+                let events = crate::log::parse_stored(&bodies).map_err(|e| e.to_string())?;
+                let world = World::get(session.variant.parse::<Variant>().map_err(|e| e.to_string())?);
+                let condition: Condition = session
+                    .condition
+                    .parse()
+                    .map_err(|e: shared::world::ParseError| e.to_string())?;
+                let measures = shared::measures(world, condition, &events).map_err(|e| e.to_string())?;
+                let mut record = vec![
+                    session.id.clone(),
+                    session.condition.clone(),
+                    session.variant.clone(),
+                    session.stage.clone(),
+                    session.excluded.to_string(),
+                ];
+                record.extend(exports::measure_cells(Some(&measures)));
+                Ok::<_, String>(record)
+            }
+            .await;
+            let record = match record {
+                Ok(r) => r,
+                Err(e) => return sink.fail(format!("measures: {e}")).await,
+            };
+            if sink.row(record).await.is_err() {
+                return;
+            }
+        }
+        let _ = sink.finish().await;
+    })
+}
+
+/// One row per questionnaire, items `q1`..`q18`.
+#[utoipa::path(get, path = "/admin/export/surveys.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+async fn export_surveys(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::surveys_columns(&state.study));
+    exports::csv_response("surveys.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_surveys(), |row| Ok(exports::survey_row(&row))).await
+    })
+}
+
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+pub struct CodebookQuery {
+    /// `csv` (default) or `json`.
+    pub format: Option<String>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct CodebookEntry {
+    pub schema_version: &'static str,
+    pub file: &'static str,
+    pub column: String,
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    pub unit: &'static str,
+    pub meaning: String,
+}
+
+/// Every column of every export: meaning, type, unit; with the schema version.
+#[utoipa::path(get, path = "/admin/export/codebook", tag = "exports",
+    params(CodebookQuery),
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses(
+        (status = 200, description = "CSV (or JSON with `?format=json`)", body = Vec<CodebookEntry>),
+        (status = 401, body = ErrorBody),
+        (status = 422, body = ErrorBody),
+    ))]
+async fn export_codebook(
+    _: Admin,
+    State(state): State<AppState>,
+    Query(query): Query<CodebookQuery>,
+) -> Result<Response, ApiError> {
+    let entries: Vec<CodebookEntry> = exports::codebook(&state.study)
+        .into_iter()
+        .flat_map(|(file, columns)| {
+            columns.into_iter().map(move |c| CodebookEntry {
+                schema_version: exports::SCHEMA_VERSION,
+                file,
+                column: c.name,
+                kind: c.kind,
+                unit: c.unit,
+                meaning: c.meaning,
+            })
+        })
+        .collect();
+    match query.format.as_deref() {
+        Some("json") => Ok(Json(entries).into_response()),
+        None | Some("csv") => {
+            let header = ["schema_version", "file", "column", "type", "unit", "meaning"]
+                .map(str::to_owned)
+                .to_vec();
+            Ok(exports::csv_response(
+                "codebook.csv",
+                header,
+                move |mut sink| async move {
+                    for e in entries {
+                        let row = vec![
+                            e.schema_version.to_owned(),
+                            e.file.to_owned(),
+                            e.column,
+                            e.kind.to_owned(),
+                            e.unit.to_owned(),
+                            e.meaning,
+                        ];
+                        if sink.row(row).await.is_err() {
+                            return;
+                        }
+                    }
+                    let _ = sink.finish().await;
+                },
+            ))
+        }
+        Some(other) => Err(ApiError::unprocessable(
+            "invalid_format",
+            format!("format must be csv or json, not `{other}`"),
+        )),
+    }
+}
+
+/// The raffle entries, never joined to anything (ordered by their random id).
+#[utoipa::path(get, path = "/admin/raffle/export.csv", tag = "raffle",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::raffle_columns());
+    exports::csv_response("raffle.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_raffle_entries(), |row| {
+            Ok(exports::raffle_row(&row))
+        })
+        .await
+    })
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct DrawRequest {
+    /// How many winners (at most the number of entries are drawn).
+    pub winners: u32,
+    /// Repeat a draw with its seed; without one a seed is drawn and shown.
+    pub seed: Option<u64>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Winner {
+    pub id: String,
+    pub email: String,
+    pub tickets: i64,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct DrawResult {
+    /// The seed used: the same entries and seed give the same winners.
+    pub seed: u64,
+    pub winners: Vec<Winner>,
+    pub entries: usize,
+    pub tickets: i64,
+    /// The stored draw's id.
+    pub draw_id: String,
+}
+
+/// Draws winners weighted by tickets from a seed that is stored and shown.
+#[utoipa::path(post, path = "/admin/raffle/draw", tag = "raffle",
+    request_body = DrawRequest,
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, body = DrawResult), (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
+async fn raffle_draw(
+    _: Admin,
+    State(state): State<AppState>,
+    JsonBody(body): JsonBody<DrawRequest>,
+) -> Result<Json<DrawResult>, ApiError> {
+    if body.winners == 0 {
+        return Err(ApiError::unprocessable(
+            "invalid_winners",
+            "winners must be at least 1",
+        ));
+    }
+    let seed = match body.seed {
+        Some(seed) => seed,
+        None => {
+            let mut bytes = [0u8; 8];
+            rand::rngs::OsRng
+                .try_fill_bytes(&mut bytes)
+                .map_err(|e| ApiError::internal("random seed", e))?;
+            u64::from_le_bytes(bytes) % SEED_LIMIT
+        }
+    };
+    let rows = state.store.raffle_entries().await?;
+    let entries: Vec<raffle::Entry> = rows
+        .iter()
+        .map(|r| raffle::Entry {
+            id: r.id.clone(),
+            tickets: u32::try_from(r.tickets).unwrap_or(0),
+        })
+        .collect();
+    let drawn = raffle::draw(&entries, body.winners as usize, seed);
+    let winners: Vec<Winner> = drawn
+        .iter()
+        .filter_map(|d| rows.iter().find(|r| r.id == d.id))
+        .map(|r| Winner {
+            id: r.id.clone(),
+            email: r.email.clone(),
+            tickets: r.tickets,
+        })
+        .collect();
+    let record = DrawRecord {
+        id: new_random_id(),
+        drawn_at: state.clock.timestamp(),
+        seed,
+        requested: i64::from(body.winners),
+        entries: rows.len() as i64,
+        tickets: rows.iter().map(|r| r.tickets).sum(),
+        winners: winners.iter().map(|w| w.id.clone()).collect(),
+    };
+    state.store.record_draw(&record).await?;
+    Ok(Json(DrawResult {
+        seed,
+        entries: rows.len(),
+        tickets: record.tickets,
+        draw_id: record.id,
+        winners,
+    }))
+}

@@ -1,0 +1,455 @@
+//! The JSON API of `api.md`: sessions, event batches, survey, withdrawal,
+//! raffle, study. Used by the WASM client (cookie) and by bots (bearer).
+
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::http::header::SET_COOKIE;
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::{AppendHeaders, IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use shared::{World, parse_events};
+use utoipa::ToSchema;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use crate::auth::{self, authorize_session};
+use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
+use crate::error::{ApiError, ErrorBody};
+use crate::log::{self, Batch, LogError};
+use crate::routes::json::JsonBody;
+use crate::service::{self, ClientConfig};
+use crate::startup::AppState;
+use crate::store::{AppendError, CreateError, RaffleError, SurveyError};
+
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(create_session))
+        .routes(routes!(get_session, delete_session))
+        .routes(routes!(post_events))
+        .routes(routes!(post_survey))
+        .routes(routes!(post_raffle))
+        .routes(routes!(get_study))
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct CreateSession {
+    /// Must be `true`: the participant agreed to the consent form.
+    pub consent: Option<bool>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SessionCreated {
+    pub session_id: String,
+    /// The session's secret; send it as `Authorization: Bearer <token>`.
+    pub token: String,
+    pub condition: String,
+    pub variant: String,
+    pub config: ClientConfig,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SessionView {
+    pub session_id: String,
+    pub condition: String,
+    pub variant: String,
+    pub stage: SessionStage,
+    /// The `seq` the next batch must carry.
+    pub next_seq: i64,
+    /// The stored log, in order, as sent (in `shared`'s canonical form).
+    #[schema(value_type = Vec<Object>)]
+    pub events: Vec<serde_json::Value>,
+    pub config: ClientConfig,
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct EventBatch {
+    /// 0, 1, 2, ...: the batch's number in the session.
+    pub seq: u64,
+    /// Events as in `api.md` (`type`, `step`, `t_ms`, ...).
+    #[schema(value_type = Vec<Object>)]
+    pub events: Vec<serde_json::Value>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct BatchAccepted {
+    /// Events of the batch stored (for a duplicate: stored the first time).
+    pub accepted: usize,
+    /// The batch had already been stored; nothing was added.
+    pub duplicate: bool,
+    pub next_seq: i64,
+    pub stage: SessionStage,
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct SurveySubmission {
+    /// 18 integers, 1 (strongly disagree) to 7 (strongly agree).
+    #[schema(value_type = Vec<i32>)]
+    pub answers: Vec<serde_json::Value>,
+    #[serde(default)]
+    pub comment: Option<String>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SurveyStored {
+    pub session_id: String,
+    pub stage: SessionStage,
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct RaffleEntry {
+    pub email: String,
+    /// The token of a surveyed session.
+    pub token: String,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RaffleEntered {
+    pub entered: bool,
+    pub tickets: u32,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct StudyInfo {
+    pub title: String,
+    /// Participants who completed the study (answered the questionnaire).
+    pub completed: i64,
+    pub target: u32,
+    pub conditions: Vec<String>,
+    pub variant: String,
+    pub raffle: bool,
+}
+
+pub(crate) fn create_error(e: CreateError) -> ApiError {
+    match e {
+        CreateError::Store(e) => e.into(),
+        CreateError::StudyComplete => ApiError::conflict(
+            "study_complete",
+            "the study has all the participants it needs; thank you for your interest",
+        ),
+    }
+}
+
+/// Creates a session after consent and assigns its condition.
+#[utoipa::path(post, path = "/api/sessions", tag = "sessions", request_body = CreateSession,
+    responses(
+        (status = 201, description = "Session created; the session cookie is set too", body = SessionCreated),
+        (status = 409, description = "This browser already played, or the study is complete", body = ErrorBody),
+        (status = 422, description = "No consent", body = ErrorBody),
+    ))]
+async fn create_session(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    JsonBody(body): JsonBody<CreateSession>,
+) -> Result<Response, ApiError> {
+    if body.consent != Some(true) {
+        return Err(ApiError::unprocessable(
+            "consent_required",
+            "a session is created only with consent: send {\"consent\": true}",
+        ));
+    }
+    if auth::has_finished(&state, &headers).await? {
+        return Err(ApiError::conflict(
+            "already_played",
+            "this browser has already played: each person plays once",
+        ));
+    }
+    if let Some(s) = auth::cookie_session(&state, &headers).await? {
+        return Err(ApiError::conflict(
+            "session_exists",
+            format!(
+                "this browser already has session {}: resume it with GET /api/sessions/{}",
+                s.id, s.id
+            ),
+        ));
+    }
+    let created = service::create_session(&state).await.map_err(create_error)?;
+    let body = SessionCreated {
+        session_id: created.id,
+        token: created.token.as_str().to_owned(),
+        condition: created.condition.name().to_owned(),
+        variant: created.variant.name().to_owned(),
+        config: created.config,
+    };
+    Ok((
+        StatusCode::CREATED,
+        AppendHeaders([(SET_COOKIE, auth::session_cookie(&created.token))]),
+        Json(body),
+    )
+        .into_response())
+}
+
+/// The session and its stored log (to resume).
+#[utoipa::path(get, path = "/api/sessions/{id}", tag = "sessions",
+    params(("id" = String, Path, description = "The session id")),
+    security(("bearer" = []), ("session_cookie" = [])),
+    responses(
+        (status = 200, body = SessionView),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+    ))]
+async fn get_session(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<Json<SessionView>, ApiError> {
+    let session = authorize_session(&state, &headers, &id).await?;
+    let events = state
+        .store
+        .event_bodies(&id)
+        .await?
+        .iter()
+        .map(|b| serde_json::from_str(b))
+        .collect::<Result<Vec<serde_json::Value>, _>>()
+        .map_err(|e| ApiError::internal("stored event", e))?;
+    state.store.touch(&id, &state.clock.timestamp()).await?;
+    Ok(Json(SessionView {
+        condition: session.condition.clone(),
+        variant: session.variant.clone(),
+        stage: session.stage()?,
+        next_seq: session.next_seq,
+        config: ClientConfig::new(&state.study, session.seed()),
+        session_id: session.id,
+        events,
+    }))
+}
+
+/// Withdrawal: deletes the session and everything of it.
+#[utoipa::path(delete, path = "/api/sessions/{id}", tag = "sessions",
+    params(("id" = String, Path, description = "The session id")),
+    security(("bearer" = []), ("session_cookie" = [])),
+    responses(
+        (status = 204, description = "Deleted; nothing of the session is left"),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+    ))]
+async fn delete_session(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    authorize_session(&state, &headers, &id).await?;
+    state.store.delete_session(&id).await?;
+    tracing::info!(session = %id, "session withdrawn");
+    Ok((
+        StatusCode::NO_CONTENT,
+        AppendHeaders([(SET_COOKIE, auth::clear_session_cookie())]),
+    )
+        .into_response())
+}
+
+/// Appends a batch of events: idempotent per (session, seq), stored whole or
+/// not at all, replayed against the stored log first. Any content type is
+/// accepted (for `navigator.sendBeacon`).
+#[utoipa::path(post, path = "/api/sessions/{id}/events", tag = "sessions",
+    params(("id" = String, Path, description = "The session id")),
+    request_body = EventBatch,
+    security(("bearer" = []), ("session_cookie" = [])),
+    responses(
+        (status = 200, description = "Stored, or recognised as stored (`duplicate: true`)", body = BatchAccepted),
+        (status = 400, body = ErrorBody),
+        (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody),
+        (status = 409, description = "`seq_conflict`: same seq, other content; `seq_gap`: a batch is missing; `log_complete`", body = ErrorBody),
+        (status = 422, description = "The first event that does not follow from the world (`event_index`, `event_type`)", body = ErrorBody),
+    ))]
+async fn post_events(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<EventBatch>,
+) -> Result<Response, ApiError> {
+    let session = authorize_session(&state, &headers, &id).await?;
+    let seq =
+        i64::try_from(body.seq).map_err(|_| ApiError::unprocessable("invalid_body", "seq is too large"))?;
+    let events = parse_events(&body.events).map_err(|e| {
+        let event_type = body.events[e.index]
+            .get("type")
+            .and_then(|t| t.as_str())
+            .map(str::to_owned);
+        ApiError::BadEvent {
+            code: "invalid_event",
+            message: format!(
+                "event {} of the batch is not a valid event: {}",
+                e.index, e.message
+            ),
+            index: e.index,
+            event_type,
+        }
+    })?;
+    let batch = Batch::new(events);
+    let condition = session.condition()?;
+    let world = World::get(session.variant()?);
+    let now = state.clock.timestamp();
+    let appended = state
+        .store
+        .append_batch(&id, seq, &batch.hash, &now, |stored| {
+            log::check(world, condition, &stored, &batch)
+        })
+        .await
+        .map_err(|e| match e {
+            AppendError::Store(e) => e.into(),
+            AppendError::NoSession => ApiError::NotFound(format!("no session `{id}`")),
+            AppendError::Conflict { seq } => ApiError::conflict(
+                "seq_conflict",
+                format!("batch {seq} was already stored with other content"),
+            ),
+            AppendError::Gap { expected, got } => ApiError::conflict(
+                "seq_gap",
+                format!("the next batch must have seq {expected}, not {got}: send the missing batches first"),
+            ),
+            AppendError::Closed => ApiError::conflict(
+                "log_complete",
+                "the session's log is complete: the test has ended",
+            ),
+            AppendError::Rejected(LogError::Rejected(e)) => ApiError::BadEvent {
+                code: "invalid_event",
+                message: format!(
+                    "event {} of the batch does not follow from the log: {}",
+                    e.index, e.reason
+                ),
+                index: e.index,
+                event_type: Some(e.event_type.to_owned()),
+            },
+            AppendError::Rejected(LogError::Corrupt(e)) => ApiError::internal("stored log", e),
+        })?;
+    let answer = Json(BatchAccepted {
+        accepted: appended.accepted,
+        duplicate: appended.duplicate,
+        next_seq: appended.next_seq,
+        stage: appended.stage,
+    });
+    if appended.stage.finished() {
+        Ok((AppendHeaders([(SET_COOKIE, auth::finished_cookie())]), answer).into_response())
+    } else {
+        Ok(answer.into_response())
+    }
+}
+
+/// Parses the survey's answers (numbers 1..7, exactly 18).
+pub(crate) fn survey_answers(values: &[serde_json::Value]) -> Result<SurveyAnswers, ApiError> {
+    let answers: Vec<Option<f64>> = values
+        .iter()
+        .map(|v| match v {
+            serde_json::Value::Null => None,
+            serde_json::Value::Number(n) => n.as_f64(),
+            _ => Some(f64::NAN),
+        })
+        .collect();
+    SurveyAnswers::parse(&answers).map_err(|p| ApiError::unprocessable("invalid_answers", p.message()))
+}
+
+pub(crate) fn survey_error(e: SurveyError) -> ApiError {
+    match e {
+        SurveyError::Store(e) => e.into(),
+        SurveyError::NoSession => ApiError::NotFound("no such session".into()),
+        SurveyError::NotTested => ApiError::conflict(
+            "not_tested",
+            "the questionnaire opens once the game is over and its log is complete",
+        ),
+        SurveyError::AlreadyAnswered => {
+            ApiError::conflict("survey_exists", "the questionnaire was already answered")
+        }
+    }
+}
+
+/// The questionnaire: 18 seven-point answers and an optional comment.
+#[utoipa::path(post, path = "/api/sessions/{id}/survey", tag = "sessions",
+    params(("id" = String, Path, description = "The session id")),
+    request_body = SurveySubmission,
+    security(("bearer" = []), ("session_cookie" = [])),
+    responses(
+        (status = 201, body = SurveyStored),
+        (status = 401, body = ErrorBody),
+        (status = 409, description = "Already answered, or the game is not over", body = ErrorBody),
+        (status = 422, body = ErrorBody),
+    ))]
+async fn post_survey(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<SurveySubmission>,
+) -> Result<Response, ApiError> {
+    let session = authorize_session(&state, &headers, &id).await?;
+    let answers = survey_answers(&body.answers)?;
+    let comment = body.comment.unwrap_or_default();
+    if comment.chars().count() > COMMENT_LIMIT {
+        return Err(ApiError::unprocessable(
+            "comment_too_long",
+            format!("the comment is longer than {COMMENT_LIMIT} characters"),
+        ));
+    }
+    service::submit_survey(&state, &session.id, &answers, &comment)
+        .await
+        .map_err(survey_error)?;
+    Ok((
+        StatusCode::CREATED,
+        AppendHeaders([(SET_COOKIE, auth::finished_cookie())]),
+        Json(SurveyStored {
+            session_id: session.id,
+            stage: SessionStage::Surveyed,
+        }),
+    )
+        .into_response())
+}
+
+pub(crate) fn raffle_error(e: RaffleError) -> ApiError {
+    match e {
+        RaffleError::Store(e) => e.into(),
+        RaffleError::NoSession => ApiError::unauthorized(),
+        RaffleError::NotSurveyed => ApiError::conflict(
+            "not_surveyed",
+            "the raffle opens once the questionnaire is answered",
+        ),
+        RaffleError::SessionEntered => {
+            ApiError::conflict("already_entered", "this session has already entered the raffle")
+        }
+        RaffleError::EmailEntered => {
+            ApiError::conflict("email_entered", "this address has already entered the raffle")
+        }
+    }
+}
+
+/// Enters the raffle; stored apart from everything else.
+#[utoipa::path(post, path = "/api/raffle", tag = "raffle", request_body = RaffleEntry,
+    responses(
+        (status = 201, body = RaffleEntered),
+        (status = 401, description = "Not the token of a session", body = ErrorBody),
+        (status = 409, description = "Same address or session again, not surveyed, or no raffle", body = ErrorBody),
+        (status = 422, body = ErrorBody),
+    ))]
+async fn post_raffle(
+    State(state): State<AppState>,
+    JsonBody(body): JsonBody<RaffleEntry>,
+) -> Result<(StatusCode, Json<RaffleEntered>), ApiError> {
+    if !state.study.raffle.enabled {
+        return Err(ApiError::conflict("raffle_disabled", "this study has no raffle"));
+    }
+    let email = Email::parse(&body.email).map_err(|m| ApiError::unprocessable("invalid_email", m))?;
+    let session = auth::session_of_token(&state, &body.token)
+        .await?
+        .ok_or_else(ApiError::unauthorized)?;
+    service::enter_raffle(&state, &session.id, &email)
+        .await
+        .map_err(raffle_error)?;
+    Ok((
+        StatusCode::CREATED,
+        Json(RaffleEntered {
+            entered: true,
+            tickets: state.study.raffle.tickets_per_entry,
+        }),
+    ))
+}
+
+/// The study at a glance, for participants and bots.
+#[utoipa::path(get, path = "/api/study", tag = "study", responses((status = 200, body = StudyInfo)))]
+async fn get_study(State(state): State<AppState>) -> Result<Json<StudyInfo>, ApiError> {
+    let study = &state.study;
+    Ok(Json(StudyInfo {
+        title: study.title.clone(),
+        completed: state.store.completed().await?,
+        target: study.target,
+        conditions: study.conditions.iter().map(|c| c.name().to_owned()).collect(),
+        variant: study.variant.name().to_owned(),
+        raffle: study.raffle.enabled,
+    }))
+}

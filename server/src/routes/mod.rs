@@ -1,0 +1,130 @@
+//! The HTTP surface: each area has its own `router()`, merged here into one,
+//! with the OpenAPI document collected from the same handlers (so a route
+//! cannot be served without being documented), the static files, and the
+//! JSON or HTML fallbacks.
+
+pub mod admin;
+pub mod analysis;
+pub mod api;
+pub mod json;
+pub mod participant;
+
+use std::path::Path;
+use std::sync::LazyLock;
+
+use axum::Json;
+use axum::extract::DefaultBodyLimit;
+use axum::http::{StatusCode, Uri};
+use axum::response::{IntoResponse, Response};
+use tower_http::services::ServeDir;
+use tower_http::trace::TraceLayer;
+use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
+use utoipa::{Modify, OpenApi};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use crate::error::{ApiError, PageError};
+use crate::startup::AppState;
+
+/// The largest request body (a batch of events is far smaller).
+const BODY_LIMIT: usize = 1024 * 1024;
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "Sophie's Kitchen study server",
+        description = "The participant pages, the JSON API of the WASM client and of researchers' bots, \
+                       and the admin side. Errors are `{\"error\": \"<code>\", \"message\": \"...\"}` with a 4xx status; \
+                       nothing of a refused request is stored."
+    ),
+    modifiers(&Security),
+    tags(
+        (name = "participant", description = "Server-rendered pages of the participant flow"),
+        (name = "sessions", description = "A participant's session: cookie or bearer token"),
+        (name = "raffle", description = "Raffle entries, stored apart from everything else"),
+        (name = "study", description = "The study's public facts"),
+        (name = "admin", description = "The researcher's side: admin token or login cookie"),
+        (name = "exports", description = "Streamed CSV exports and their codebook"),
+    )
+)]
+struct ApiDoc;
+
+struct Security;
+
+impl Modify for Security {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let components = openapi.components.get_or_insert_with(Default::default);
+        let bearer = || SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build());
+        components.add_security_scheme("bearer", bearer());
+        components.add_security_scheme(
+            "session_cookie",
+            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::SESSION_COOKIE))),
+        );
+        components.add_security_scheme("admin_bearer", bearer());
+        components.add_security_scheme(
+            "admin_cookie",
+            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::ADMIN_COOKIE))),
+        );
+    }
+}
+
+fn areas() -> OpenApiRouter<AppState> {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .merge(participant::router())
+        .merge(api::router())
+        .merge(admin::router())
+        .merge(analysis::router())
+        .routes(routes!(openapi_json))
+}
+
+/// The OpenAPI 3 document of every route.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    areas().into_openapi()
+}
+
+static OPENAPI: LazyLock<serde_json::Value> =
+    LazyLock::new(|| serde_json::to_value(openapi()).expect("the OpenAPI document serialises"));
+
+/// This document.
+#[utoipa::path(get, path = "/api/openapi.json", tag = "study",
+    responses((status = 200, description = "The OpenAPI 3 document", content_type = "application/json")))]
+async fn openapi_json() -> Json<serde_json::Value> {
+    Json(OPENAPI.clone())
+}
+
+/// Unknown paths: JSON under the API and admin prefixes, a page elsewhere.
+async fn fallback(uri: Uri) -> Response {
+    let path = uri.path();
+    if path.starts_with("/api/") || path.starts_with("/admin/") {
+        ApiError::NotFound(format!("no route {path}")).into_response()
+    } else {
+        PageError::new(StatusCode::NOT_FOUND, "Page not found", "There is no such page.")
+            .with_link("/", "To the study's start page")
+            .into_response()
+    }
+}
+
+async fn method_not_allowed() -> Response {
+    (
+        StatusCode::METHOD_NOT_ALLOWED,
+        Json(crate::error::ErrorBody {
+            error: "method_not_allowed",
+            message: "this path does not take this method".into(),
+            event_index: None,
+            event_type: None,
+        }),
+    )
+        .into_response()
+}
+
+/// The whole application's router.
+pub fn router(state: AppState, static_dir: &Path) -> axum::Router {
+    let (router, _) = areas().split_for_parts();
+    router
+        .nest_service("/static", ServeDir::new(static_dir))
+        .fallback(fallback)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}

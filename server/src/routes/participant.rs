@@ -1,0 +1,545 @@
+//! The participant's pages: intro, consent, play, survey, raffle, thanks,
+//! withdraw. Every page works without JavaScript except the game itself.
+
+use std::collections::HashMap;
+
+use axum::Form;
+use axum::extract::State;
+use axum::extract::rejection::FormRejection;
+use axum::http::header::SET_COOKIE;
+use axum::http::{HeaderMap, HeaderValue, StatusCode};
+use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
+use minijinja::context;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use crate::auth;
+use crate::config::SURVEY_ITEMS;
+use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
+use crate::error::PageError;
+use crate::service::{self, ClientConfig};
+use crate::startup::AppState;
+use crate::store::{CreateError, RaffleError, SessionRow, SurveyError};
+use crate::templates::{self, json_attribute};
+
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(intro))
+        .routes(routes!(consent_page, consent_submit))
+        .routes(routes!(play))
+        .routes(routes!(survey_page, survey_submit))
+        .routes(routes!(raffle_page, raffle_submit))
+        .routes(routes!(thanks))
+        .routes(routes!(withdraw_page, withdraw_submit))
+}
+
+fn page(name: &str, ctx: minijinja::Value) -> Result<Html<String>, PageError> {
+    templates::render(name, ctx)
+        .map(Html)
+        .map_err(|e| PageError::internal(&format!("rendering {name}"), e))
+}
+
+fn page_with_status(status: StatusCode, name: &str, ctx: minijinja::Value) -> Result<Response, PageError> {
+    Ok((status, page(name, ctx)?).into_response())
+}
+
+fn already_played() -> PageError {
+    PageError::new(
+        StatusCode::CONFLICT,
+        "You have already taken part",
+        "Thank you! This browser has already played Sophie's Kitchen. Each person plays only once, so that we \
+         learn from first encounters with Sophie.",
+    )
+}
+
+/// Where a session belongs once its game is over.
+fn after_game(state: &AppState, session: &SessionRow, stage: SessionStage) -> &'static str {
+    match stage {
+        SessionStage::Tested => "/survey",
+        _ if state.study.raffle.enabled && !session.raffle_entered => "/raffle",
+        _ => "/thanks",
+    }
+}
+
+async fn current(
+    state: &AppState,
+    headers: &HeaderMap,
+) -> Result<Option<(SessionRow, SessionStage)>, PageError> {
+    match auth::cookie_session(state, headers).await? {
+        Some(s) => {
+            let stage = s.stage()?;
+            Ok(Some((s, stage)))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The introduction: the study, its steps, "please play only once", the raffle.
+#[utoipa::path(get, path = "/", tag = "participant",
+    responses((status = 200, description = "The introduction page", content_type = "text/html")))]
+async fn intro(State(state): State<AppState>, headers: HeaderMap) -> Result<Html<String>, PageError> {
+    let study = &state.study;
+    let in_session = current(&state, &headers).await?.is_some();
+    page(
+        "intro.html",
+        context! {
+            title => "Welcome",
+            study_title => &study.title,
+            description => &study.description,
+            raffle => study.raffle.enabled,
+            tickets => study.raffle.tickets_per_entry,
+            completed => state.store.completed().await?,
+            target => study.target,
+            in_session,
+        },
+    )
+}
+
+fn consent_context(state: &AppState, error: Option<&str>) -> minijinja::Value {
+    let sections: Vec<minijinja::Value> = state
+        .study
+        .consent
+        .iter()
+        .map(|s| {
+            let paragraphs: Vec<String> = s
+                .body
+                .split("\n\n")
+                .map(str::trim)
+                .filter(|p| !p.is_empty())
+                .map(str::to_owned)
+                .collect();
+            context! { heading => &s.heading, paragraphs }
+        })
+        .collect();
+    context! {
+        title => "Consent",
+        study_title => &state.study.title,
+        sections,
+        contact => &state.study.contact,
+        error,
+    }
+}
+
+/// The consent form.
+#[utoipa::path(get, path = "/consent", tag = "participant",
+    responses(
+        (status = 200, description = "The consent form", content_type = "text/html"),
+        (status = 303, description = "This browser has a session: on to /play"),
+        (status = 409, description = "This browser already played", content_type = "text/html"),
+    ))]
+async fn consent_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    if auth::has_finished(&state, &headers).await? {
+        return Err(already_played());
+    }
+    if current(&state, &headers).await?.is_some() {
+        return Ok(Redirect::to("/play").into_response());
+    }
+    Ok(page("consent.html", consent_context(&state, None))?.into_response())
+}
+
+/// "I agree" creates the session, sets the cookie and goes to /play; "No thanks" leads to a polite exit.
+#[utoipa::path(post, path = "/consent", tag = "participant",
+    request_body(content_type = "application/x-www-form-urlencoded", description = "`choice=agree` or `choice=decline`"),
+    responses(
+        (status = 303, description = "Session created: on to /play"),
+        (status = 200, description = "Declined: a polite exit", content_type = "text/html"),
+        (status = 409, description = "This browser already played, or the study is complete", content_type = "text/html"),
+        (status = 422, description = "No choice made", content_type = "text/html"),
+    ))]
+async fn consent_submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    form: Result<Form<HashMap<String, String>>, FormRejection>,
+) -> Result<Response, PageError> {
+    let form = form.ok();
+    let choice = form
+        .as_ref()
+        .and_then(|Form(f)| f.get("choice"))
+        .map(String::as_str);
+    match choice {
+        Some("agree") => {}
+        Some("decline") => {
+            return Ok(page(
+                "message.html",
+                context! {
+                    title => "No problem",
+                    study_title => &state.study.title,
+                    message => "Thank you for considering the study. Nothing about you was stored. You can close this page.",
+                },
+            )?
+            .into_response());
+        }
+        _ => {
+            return page_with_status(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "consent.html",
+                consent_context(&state, Some("Please choose \"I agree\" or \"No thanks\".")),
+            );
+        }
+    }
+    if auth::has_finished(&state, &headers).await? {
+        return Err(already_played());
+    }
+    if current(&state, &headers).await?.is_some() {
+        return Ok(Redirect::to("/play").into_response());
+    }
+    let created = service::create_session(&state).await.map_err(|e| match e {
+        CreateError::Store(e) => e.into(),
+        CreateError::StudyComplete => PageError::new(
+            StatusCode::CONFLICT,
+            "The study is complete",
+            "Thank you for your interest: the study already has all the participants it needs.",
+        ),
+    })?;
+    Ok((
+        AppendHeaders([(SET_COOKIE, auth::session_cookie(&created.token))]),
+        Redirect::to("/play"),
+    )
+        .into_response())
+}
+
+fn no_session() -> Response {
+    Redirect::to("/consent").into_response()
+}
+
+/// The condition's instructions, then the game's mount point.
+#[utoipa::path(get, path = "/play", tag = "participant",
+    responses(
+        (status = 200, description = "Instructions and `<div id=\"game\" data-session-id data-condition data-variant data-config>`", content_type = "text/html"),
+        (status = 303, description = "No session: to /consent; game over: onwards"),
+    ))]
+async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    let Some((session, stage)) = current(&state, &headers).await? else {
+        return Ok(no_session());
+    };
+    if stage.finished() {
+        return Ok(Redirect::to(after_game(&state, &session, stage)).into_response());
+    }
+    state.store.touch(&session.id, &state.clock.timestamp()).await?;
+    let condition = session.condition()?;
+    let config = ClientConfig::new(&state.study, session.seed());
+    Ok(page(
+        "play.html",
+        context! {
+            title => "Teach Sophie",
+            study_title => &state.study.title,
+            in_session => true,
+            session_id => session.id,
+            condition => condition.name(),
+            variant => session.variant,
+            config_json => json_attribute(&config.json()),
+            guidance => condition.has_guidance(),
+            gaze => condition == shared::Condition::GazeGuide,
+            object_rewards => state.study.object_rewards,
+        },
+    )?
+    .into_response())
+}
+
+#[derive(serde::Serialize)]
+struct ItemView {
+    name: String,
+    text: String,
+    value: Option<u8>,
+    missing: bool,
+}
+
+fn survey_view(
+    state: &AppState,
+    values: &[Option<u8>],
+    missing: &[usize],
+    comment: &str,
+    error: Option<String>,
+) -> minijinja::Value {
+    let items: Vec<ItemView> = state
+        .study
+        .survey
+        .iter()
+        .enumerate()
+        .map(|(i, item)| ItemView {
+            name: format!("q{}", i + 1),
+            text: item.text.clone(),
+            value: values.get(i).copied().flatten(),
+            missing: missing.contains(&(i + 1)),
+        })
+        .collect();
+    context! {
+        title => "Questionnaire",
+        study_title => &state.study.title,
+        in_session => true,
+        items => minijinja::value::Serde(&items),
+        comment,
+        error,
+    }
+}
+
+async fn session_for_survey(
+    state: &AppState,
+    headers: &HeaderMap,
+) -> Result<Result<SessionRow, Response>, PageError> {
+    let Some((session, stage)) = current(state, headers).await? else {
+        return Ok(Err(no_session()));
+    };
+    match stage {
+        SessionStage::Tested => Ok(Ok(session)),
+        SessionStage::Surveyed => Ok(Err(
+            Redirect::to(after_game(state, &session, stage)).into_response()
+        )),
+        _ => Err(PageError::new(
+            StatusCode::CONFLICT,
+            "Not yet",
+            "The questionnaire opens once Sophie's test is over and the server holds the whole game.",
+        )
+        .with_link("/play", "Back to the game")),
+    }
+}
+
+/// The 18 seven-point statements and an optional comment (only once tested).
+#[utoipa::path(get, path = "/survey", tag = "participant",
+    responses(
+        (status = 200, description = "The questionnaire", content_type = "text/html"),
+        (status = 303, description = "No session, or already answered"),
+        (status = 409, description = "The game is not over", content_type = "text/html"),
+    ))]
+async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    match session_for_survey(&state, &headers).await? {
+        Ok(_) => Ok(page("survey.html", survey_view(&state, &[], &[], "", None))?.into_response()),
+        Err(response) => Ok(response),
+    }
+}
+
+/// Stores the questionnaire; missing answers are named and the form kept.
+#[utoipa::path(post, path = "/survey", tag = "participant",
+    request_body(content_type = "application/x-www-form-urlencoded", description = "`q1`..`q18` (1..7) and `comment`"),
+    responses(
+        (status = 303, description = "Stored: on to the raffle or the thanks"),
+        (status = 422, description = "Missing or invalid answers, named on the page", content_type = "text/html"),
+    ))]
+async fn survey_submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    form: Result<Form<HashMap<String, String>>, FormRejection>,
+) -> Result<Response, PageError> {
+    let session = match session_for_survey(&state, &headers).await? {
+        Ok(s) => s,
+        Err(response) => return Ok(response),
+    };
+    let form = form.map(|Form(f)| f).unwrap_or_default();
+    let values: Vec<Option<u8>> = (1..=SURVEY_ITEMS)
+        .map(|i| {
+            form.get(&format!("q{i}"))
+                .and_then(|v| v.trim().parse::<u8>().ok())
+        })
+        .collect();
+    let comment = form.get("comment").cloned().unwrap_or_default();
+    let answers: Vec<Option<f64>> = values.iter().map(|v| v.map(f64::from)).collect();
+    let answers = match SurveyAnswers::parse(&answers) {
+        Ok(a) => a,
+        Err(problems) => {
+            let mut bad = problems.missing.clone();
+            bad.extend(&problems.out_of_range);
+            let view = survey_view(&state, &values, &bad, &comment, Some(problems.message()));
+            return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
+        }
+    };
+    if comment.chars().count() > COMMENT_LIMIT {
+        let view = survey_view(
+            &state,
+            &values,
+            &[],
+            &comment,
+            Some(format!("The comment is longer than {COMMENT_LIMIT} characters.")),
+        );
+        return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
+    }
+    match service::submit_survey(&state, &session.id, &answers, &comment).await {
+        Ok(()) | Err(SurveyError::AlreadyAnswered) => {}
+        Err(SurveyError::Store(e)) => return Err(e.into()),
+        Err(SurveyError::NoSession) => return Ok(no_session()),
+        Err(SurveyError::NotTested) => {
+            return Err(PageError::new(
+                StatusCode::CONFLICT,
+                "Not yet",
+                "The game is not over yet.",
+            ));
+        }
+    }
+    let next = if state.study.raffle.enabled {
+        "/raffle"
+    } else {
+        "/thanks"
+    };
+    Ok((
+        AppendHeaders([(SET_COOKIE, auth::finished_cookie())]),
+        Redirect::to(next),
+    )
+        .into_response())
+}
+
+fn raffle_view(state: &AppState, email: &str, error: Option<String>) -> minijinja::Value {
+    context! {
+        title => "Raffle",
+        study_title => &state.study.title,
+        in_session => true,
+        tickets => state.study.raffle.tickets_per_entry,
+        email,
+        error,
+    }
+}
+
+async fn session_for_raffle(
+    state: &AppState,
+    headers: &HeaderMap,
+) -> Result<Result<SessionRow, Response>, PageError> {
+    let Some((session, stage)) = current(state, headers).await? else {
+        return Ok(Err(no_session()));
+    };
+    if !state.study.raffle.enabled || session.raffle_entered {
+        return Ok(Err(Redirect::to("/thanks").into_response()));
+    }
+    match stage {
+        SessionStage::Surveyed => Ok(Ok(session)),
+        SessionStage::Tested => Ok(Err(Redirect::to("/survey").into_response())),
+        _ => Err(PageError::new(
+            StatusCode::CONFLICT,
+            "Not yet",
+            "The raffle opens once the game is over and the questionnaire is answered.",
+        )
+        .with_link("/play", "Back to the game")),
+    }
+}
+
+/// An email address for the raffle (only once surveyed).
+#[utoipa::path(get, path = "/raffle", tag = "participant",
+    responses(
+        (status = 200, description = "The raffle form", content_type = "text/html"),
+        (status = 303, description = "Not yet surveyed, already entered, or no raffle"),
+    ))]
+async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    match session_for_raffle(&state, &headers).await? {
+        Ok(_) => Ok(page("raffle.html", raffle_view(&state, "", None))?.into_response()),
+        Err(response) => Ok(response),
+    }
+}
+
+/// Enters the raffle, then /thanks.
+#[utoipa::path(post, path = "/raffle", tag = "participant",
+    request_body(content_type = "application/x-www-form-urlencoded", description = "`email`"),
+    responses(
+        (status = 303, description = "Entered: on to /thanks"),
+        (status = 409, description = "This address has already entered", content_type = "text/html"),
+        (status = 422, description = "Not an email address", content_type = "text/html"),
+    ))]
+async fn raffle_submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    form: Result<Form<HashMap<String, String>>, FormRejection>,
+) -> Result<Response, PageError> {
+    let session = match session_for_raffle(&state, &headers).await? {
+        Ok(s) => s,
+        Err(response) => return Ok(response),
+    };
+    let form = form.ok();
+    let typed = form
+        .as_ref()
+        .and_then(|Form(f)| f.get("email"))
+        .cloned()
+        .unwrap_or_default();
+    let email = match Email::parse(&typed) {
+        Ok(e) => e,
+        Err(message) => {
+            let view = raffle_view(&state, &typed, Some(capitalise(&message)));
+            return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "raffle.html", view);
+        }
+    };
+    match service::enter_raffle(&state, &session.id, &email).await {
+        Ok(()) | Err(RaffleError::SessionEntered) => Ok(Redirect::to("/thanks").into_response()),
+        Err(RaffleError::EmailEntered) => {
+            let view = raffle_view(
+                &state,
+                &typed,
+                Some("This address has already entered the raffle.".into()),
+            );
+            page_with_status(StatusCode::CONFLICT, "raffle.html", view)
+        }
+        Err(RaffleError::NotSurveyed) => Ok(Redirect::to("/survey").into_response()),
+        Err(RaffleError::NoSession) => Ok(no_session()),
+        Err(RaffleError::Store(e)) => Err(e.into()),
+    }
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(first) => format!("{}{}.", first.to_uppercase(), c.as_str()),
+        None => String::new(),
+    }
+}
+
+/// The end.
+#[utoipa::path(get, path = "/thanks", tag = "participant",
+    responses(
+        (status = 200, description = "Thanks", content_type = "text/html"),
+        (status = 303, description = "The game is not over: back to /play"),
+    ))]
+async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    let session = current(&state, &headers).await?;
+    if let Some((_, stage)) = &session
+        && !stage.finished()
+    {
+        return Ok(Redirect::to("/play").into_response());
+    }
+    if let Some((_, SessionStage::Tested)) = &session {
+        return Ok(Redirect::to("/survey").into_response());
+    }
+    Ok(page(
+        "thanks.html",
+        context! {
+            title => "Thank you",
+            study_title => &state.study.title,
+            in_session => session.is_some(),
+            finished => session.is_some(),
+            entered => session.as_ref().is_some_and(|(s, _)| s.raffle_entered),
+        },
+    )?
+    .into_response())
+}
+
+/// Withdrawal: what it deletes, and a button.
+#[utoipa::path(get, path = "/withdraw", tag = "participant",
+    responses((status = 200, description = "The withdrawal page", content_type = "text/html")))]
+async fn withdraw_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Html<String>, PageError> {
+    let in_session = current(&state, &headers).await?.is_some();
+    page(
+        "withdraw.html",
+        context! { title => "Withdraw", study_title => &state.study.title, in_session },
+    )
+}
+
+/// Deletes everything of this browser's session.
+#[utoipa::path(post, path = "/withdraw", tag = "participant",
+    responses((status = 200, description = "Deleted", content_type = "text/html")))]
+async fn withdraw_submit(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+    let Some((session, _)) = current(&state, &headers).await? else {
+        return Ok(page(
+            "withdraw.html",
+            context! { title => "Withdraw", study_title => &state.study.title, in_session => false },
+        )?
+        .into_response());
+    };
+    state.store.delete_session(&session.id).await?;
+    tracing::info!(session = %session.id, "session withdrawn");
+    let cleared: HeaderValue = auth::clear_session_cookie();
+    Ok((
+        AppendHeaders([(SET_COOKIE, cleared)]),
+        page(
+            "message.html",
+            context! {
+                title => "Your data was deleted",
+                study_title => &state.study.title,
+                message => "Everything this study stored about your session has been deleted. Thank you for your time.",
+            },
+        )?,
+    )
+        .into_response())
+}

@@ -1,0 +1,67 @@
+//! `sophie serve`: the study server.
+
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use secrecy::SecretString;
+
+use crate::config::{Overrides, Settings};
+use crate::startup::Application;
+
+/// Runs the study server (participant pages, JSON API, admin).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeArgs {
+    /// Address to listen on [default: 127.0.0.1:8080; env SOPHIE_ADDR]. Port 0 picks a free port.
+    #[arg(long)]
+    pub addr: Option<SocketAddr>,
+    /// The SQLite database file, created with its folder [default: data/study.db; env SOPHIE_DB].
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// A TOML study file (title, conditions, assignment, texts, ...) [env SOPHIE_STUDY].
+    #[arg(long)]
+    pub study: Option<PathBuf>,
+    /// The admin token [env SOPHIE_ADMIN_TOKEN]; without one, a random token is generated at first start and stored.
+    #[arg(long)]
+    pub admin_token: Option<String>,
+    /// The folder served at /static [default: static; env SOPHIE_STATIC_DIR].
+    #[arg(long)]
+    pub static_dir: Option<PathBuf>,
+}
+
+/// Starts the server and serves until Ctrl-C or SIGTERM. Prints exactly
+/// two lines to stdout: `listening on http://<addr>` and the admin URL with
+/// its token; logs go to stderr.
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    init_logging();
+    let overrides = Overrides {
+        study: args.study,
+        addr: args.addr,
+        db: args.db,
+        static_dir: args.static_dir,
+        admin_token: args.admin_token.map(SecretString::from),
+    };
+    let settings = Settings::load(overrides, std::env::vars())?;
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(async move {
+        let app = Application::build(settings).await?;
+        let url = app.url();
+        {
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "listening on {url}")?;
+            writeln!(out, "admin: {url}/admin  token: {}", app.admin_token())?;
+            out.flush()?;
+        }
+        app.run_until_stopped().await?;
+        Ok(())
+    })
+}
+
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_env("SOPHIE_LOG").unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}

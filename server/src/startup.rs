@@ -1,0 +1,151 @@
+//! Building the application: open the store (migrations run here), settle
+//! the admin token, bind the listener (port 0 works: the bound port is
+//! reported), and assemble the router.
+
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use secrecy::{ExposeSecret, SecretString};
+use shared::World;
+use tokio::net::TcpListener;
+
+use crate::clock::Clock;
+use crate::config::{Settings, StudyConfig};
+use crate::domain::new_admin_token;
+use crate::store::{Store, StoreError};
+
+/// What every handler can reach.
+#[derive(Clone)]
+pub struct AppState {
+    pub store: Store,
+    pub study: Arc<StudyConfig>,
+    pub world: &'static World,
+    pub clock: Clock,
+    pub admin_token: Arc<SecretString>,
+    /// The assignment draws (seeded by `assignment_seed`, else by the OS).
+    pub assign_rng: Arc<Mutex<StdRng>>,
+}
+
+/// Why the server did not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        addr: SocketAddr,
+        source: std::io::Error,
+    },
+}
+
+/// A built, bound, not yet running server.
+pub struct Application {
+    listener: TcpListener,
+    addr: SocketAddr,
+    router: axum::Router,
+    state: AppState,
+}
+
+impl Application {
+    pub async fn build(settings: Settings) -> Result<Application, StartError> {
+        Application::build_with_clock(settings, Clock::System).await
+    }
+
+    /// As [`Application::build`], with a clock that tests can move.
+    pub async fn build_with_clock(settings: Settings, clock: Clock) -> Result<Application, StartError> {
+        let Settings { server, study } = settings;
+        let store = Store::open(&server.db).await?;
+        let admin_token = match server.admin_token {
+            Some(token) => token,
+            None => SecretString::from(store.setting_or_insert("admin_token", new_admin_token).await?),
+        };
+        let assign_rng = match study.assignment_seed {
+            Some(seed) => StdRng::seed_from_u64(seed),
+            None => StdRng::from_os_rng(),
+        };
+        let state = AppState {
+            store,
+            world: World::get(study.variant),
+            study: Arc::new(study),
+            clock,
+            admin_token: Arc::new(admin_token),
+            assign_rng: Arc::new(Mutex::new(assign_rng)),
+        };
+        let listener = TcpListener::bind(server.addr)
+            .await
+            .map_err(|source| StartError::Bind {
+                addr: server.addr,
+                source,
+            })?;
+        let addr = listener.local_addr().map_err(|source| StartError::Bind {
+            addr: server.addr,
+            source,
+        })?;
+        let router = crate::routes::router(state.clone(), &server.static_dir);
+        Ok(Application {
+            listener,
+            addr,
+            router,
+            state,
+        })
+    }
+
+    /// The address actually bound.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    pub fn url(&self) -> String {
+        format!("http://{}", self.addr)
+    }
+
+    pub fn admin_token(&self) -> &str {
+        self.state.admin_token.expose_secret()
+    }
+
+    pub fn store(&self) -> Store {
+        self.state.store.clone()
+    }
+
+    pub fn clock(&self) -> Clock {
+        self.state.clock.clone()
+    }
+
+    /// Serves until `shutdown` resolves, then finishes the open requests.
+    pub async fn run_until(self, shutdown: impl Future<Output = ()> + Send + 'static) -> std::io::Result<()> {
+        let store = self.state.store.clone();
+        let result = axum::serve(self.listener, self.router)
+            .with_graceful_shutdown(shutdown)
+            .await;
+        store.close().await;
+        result
+    }
+
+    /// Serves until the process is stopped (Ctrl-C or SIGTERM).
+    pub async fn run_until_stopped(self) -> std::io::Result<()> {
+        self.run_until(shutdown_signal()).await
+    }
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = terminate => {},
+    }
+}

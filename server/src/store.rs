@@ -1,0 +1,892 @@
+//! The store: all of the server's SQL, and nothing else.
+//!
+//! Every write that must be atomic is one transaction here, begun with
+//! `BEGIN IMMEDIATE` so that SQLite takes the write lock before the first
+//! read (parallel consents then see each other's sessions, and a batch is
+//! checked against the log it is appended to). The decisions inside those
+//! transactions (which condition, whether a batch follows from the log) are
+//! pure functions passed in by the caller. The SQL is plain enough for a
+//! PostgreSQL backend to share, except where a comment says otherwise.
+
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use futures_util::stream::{BoxStream, StreamExt};
+use shared::{Condition, Variant};
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{AssertSqlSafe, SqlitePool};
+
+use crate::assign::Assignment;
+use crate::domain::{Email, SessionStage, SurveyAnswers};
+
+/// A failure of the database itself (never the caller's fault).
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database: {0}")]
+    Sqlx(#[from] sqlx::Error),
+    #[error("database migration: {0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+    #[error("cannot create the database folder {path}: {source}")]
+    Folder { path: String, source: std::io::Error },
+    #[error("the database holds a value it cannot read: {0}")]
+    Corrupt(String),
+}
+
+/// A handle on the study's database; cheap to clone.
+#[derive(Debug, Clone)]
+pub struct Store {
+    pool: SqlitePool,
+}
+
+/// A session as stored.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SessionRow {
+    pub id: String,
+    pub token_hash: String,
+    pub condition: String,
+    pub variant: String,
+    pub seed: i64,
+    pub stage: String,
+    pub next_seq: i64,
+    pub event_count: i64,
+    pub created_at: String,
+    pub last_seen_at: String,
+    pub started_at: Option<String>,
+    pub ready_at: Option<String>,
+    pub tested_at: Option<String>,
+    pub surveyed_at: Option<String>,
+    pub raffle_entered: bool,
+    pub excluded: bool,
+    pub exclusion_reason: Option<String>,
+    pub excluded_at: Option<String>,
+}
+
+impl SessionRow {
+    pub fn condition(&self) -> Result<Condition, StoreError> {
+        Condition::from_str(&self.condition).map_err(|e| StoreError::Corrupt(e.to_string()))
+    }
+
+    pub fn variant(&self) -> Result<Variant, StoreError> {
+        Variant::from_str(&self.variant).map_err(|e| StoreError::Corrupt(e.to_string()))
+    }
+
+    pub fn stage(&self) -> Result<SessionStage, StoreError> {
+        SessionStage::parse(&self.stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{}`", self.stage)))
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed as u64
+    }
+}
+
+const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
+     created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
+     exclusion_reason, excluded_at";
+
+/// What a new session starts with (the condition comes from the assignment).
+#[derive(Debug, Clone)]
+pub struct NewSession {
+    pub id: String,
+    pub token_hash: String,
+    pub variant: Variant,
+    pub seed: u64,
+    pub now: String,
+}
+
+/// Why a session was not created.
+#[derive(Debug, thiserror::Error)]
+pub enum CreateError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("the study has all the participants it needs")]
+    StudyComplete,
+}
+
+/// One event to append, with what replay derived for it.
+#[derive(Debug, Clone)]
+pub struct NewEvent {
+    pub kind: &'static str,
+    pub step: i64,
+    pub t_ms: i64,
+    /// The event as JSON, in `shared`'s canonical form.
+    pub body: String,
+    /// `State::describe` of the replayed state.
+    pub state: String,
+    pub trial: i64,
+    /// For actions: `continue`, `goal` or `disaster`.
+    pub transition: Option<&'static str>,
+    /// For guidance: whether the agent saw it.
+    pub seen: Option<bool>,
+    /// The log's stage after the event.
+    pub stage: &'static str,
+}
+
+/// A batch that follows from the stored log.
+#[derive(Debug, Clone)]
+pub struct CheckedBatch {
+    pub events: Vec<NewEvent>,
+    /// The session's stage after the batch.
+    pub stage: SessionStage,
+}
+
+/// A batch the store accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Appended {
+    pub accepted: usize,
+    pub duplicate: bool,
+    pub next_seq: i64,
+    pub stage: SessionStage,
+}
+
+/// Why a batch was not appended; nothing of it was stored.
+#[derive(Debug, thiserror::Error)]
+pub enum AppendError<E> {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("no such session")]
+    NoSession,
+    #[error("batch {seq} was already stored with other content")]
+    Conflict { seq: i64 },
+    #[error("the next batch is {expected}, not {got}")]
+    Gap { expected: i64, got: i64 },
+    #[error("the session's log is complete")]
+    Closed,
+    #[error("the batch does not follow from the log")]
+    Rejected(E),
+}
+
+/// Why a survey was not stored.
+#[derive(Debug, thiserror::Error)]
+pub enum SurveyError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("no such session")]
+    NoSession,
+    #[error("the game is not finished")]
+    NotTested,
+    #[error("the questionnaire was already answered")]
+    AlreadyAnswered,
+}
+
+/// Why a raffle entry was not stored.
+#[derive(Debug, thiserror::Error)]
+pub enum RaffleError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("no such session")]
+    NoSession,
+    #[error("the questionnaire is not answered yet")]
+    NotSurveyed,
+    #[error("this session has already entered the raffle")]
+    SessionEntered,
+    #[error("this address has already entered the raffle")]
+    EmailEntered,
+}
+
+/// Sessions of one condition and stage, for the overview.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StageCount {
+    pub condition: String,
+    pub stage: String,
+    pub sessions: i64,
+    /// Seen within the "active now" window.
+    pub active: i64,
+    /// Seen within the abandonment timeout.
+    pub recent: i64,
+}
+
+/// One assignment's audit record.
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize)]
+pub struct AssignmentRow {
+    pub session_id: String,
+    pub assigned_at: String,
+    pub policy: String,
+    pub counts: String,
+    pub candidates: String,
+    pub draw: i64,
+    pub condition: String,
+}
+
+/// A row of `sessions.csv`.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SessionExport {
+    #[sqlx(flatten)]
+    pub session: SessionRow,
+    pub batches: i64,
+    pub policy: Option<String>,
+    pub counts: Option<String>,
+    pub candidates: Option<String>,
+    pub draw: Option<i64>,
+}
+
+/// A row of `events.csv`.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct EventExport {
+    pub session_id: String,
+    pub condition: String,
+    pub idx: i64,
+    pub seq: i64,
+    pub body: String,
+    pub received_at: String,
+    pub state: String,
+    pub trial: i64,
+    pub transition: Option<String>,
+    pub seen: Option<bool>,
+    pub stage: String,
+}
+
+/// A row of `surveys.csv`: the answers in item order.
+#[derive(Debug, Clone)]
+pub struct SurveyExport {
+    pub session_id: String,
+    pub condition: String,
+    pub submitted_at: String,
+    pub answers: Vec<i64>,
+    pub comment: String,
+}
+
+/// A raffle entry.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct RaffleEntryRow {
+    pub id: String,
+    pub email: String,
+    pub tickets: i64,
+    pub entered_on: String,
+}
+
+/// A draw to keep.
+#[derive(Debug, Clone)]
+pub struct DrawRecord {
+    pub id: String,
+    pub drawn_at: String,
+    pub seed: u64,
+    pub requested: i64,
+    pub entries: i64,
+    pub tickets: i64,
+    pub winners: Vec<String>,
+}
+
+fn survey_columns() -> String {
+    (1..=crate::config::SURVEY_ITEMS)
+        .map(|i| format!("q{i}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl Store {
+    /// Opens (creating it and its folder if needed) the SQLite file and runs
+    /// the migrations.
+    pub async fn open(path: &Path) -> Result<Store, StoreError> {
+        if let Some(folder) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(folder).map_err(|source| StoreError::Folder {
+                path: folder.display().to_string(),
+                source,
+            })?;
+        }
+        let options = SqliteConnectOptions::new()
+            .filename(path)
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(30));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(8)
+            .connect_with(options)
+            .await?;
+        sqlx::migrate!("../migrations").run(&pool).await?;
+        Ok(Store { pool })
+    }
+
+    /// Closes the pool (checkpointing the WAL).
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+
+    // ---- settings ----
+
+    /// The stored value of `key`, storing `make()` first if there is none.
+    pub async fn setting_or_insert(
+        &self,
+        key: &str,
+        make: impl FnOnce() -> String,
+    ) -> Result<String, StoreError> {
+        let value = make();
+        sqlx::query("INSERT INTO settings (key, value) VALUES (?, ?) ON CONFLICT (key) DO NOTHING")
+            .bind(key)
+            .bind(&value)
+            .execute(&self.pool)
+            .await?;
+        Ok(sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
+            .bind(key)
+            .fetch_one(&self.pool)
+            .await?)
+    }
+
+    // ---- sessions ----
+
+    /// Creates a session in one transaction with its assignment: `choose`
+    /// gets the counting sessions per enabled condition (finished, or seen
+    /// since `counting_since`) as this transaction sees them.
+    pub async fn create_session(
+        &self,
+        new: NewSession,
+        conditions: &[Condition],
+        counting_since: &str,
+        close_at: Option<u32>,
+        choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
+    ) -> Result<Assignment, CreateError> {
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(StoreError::from)?;
+        if let Some(target) = close_at {
+            let completed: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'")
+                .fetch_one(&mut *tx)
+                .await
+                .map_err(StoreError::from)?;
+            if completed >= i64::from(target) {
+                return Err(CreateError::StudyComplete);
+            }
+        }
+        let rows: Vec<(String, i64)> = sqlx::query_as(
+            "SELECT condition, COUNT(*) FROM sessions \
+             WHERE stage IN ('tested', 'surveyed') OR last_seen_at >= ? GROUP BY condition",
+        )
+        .bind(counting_since)
+        .fetch_all(&mut *tx)
+        .await
+        .map_err(StoreError::from)?;
+        let counts = conditions
+            .iter()
+            .map(|c| {
+                let n = rows
+                    .iter()
+                    .find(|(name, _)| name == c.name())
+                    .map_or(0, |(_, n)| *n);
+                (*c, n as u64)
+            })
+            .collect();
+        let assignment = choose(counts);
+        sqlx::query(
+            "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at) \
+             VALUES (?, ?, ?, ?, ?, 'consented', ?, ?)",
+        )
+        .bind(&new.id)
+        .bind(&new.token_hash)
+        .bind(assignment.condition.name())
+        .bind(new.variant.name())
+        .bind(new.seed as i64)
+        .bind(&new.now)
+        .bind(&new.now)
+        .execute(&mut *tx)
+        .await
+        .map_err(StoreError::from)?;
+        sqlx::query(
+            "INSERT INTO assignments (session_id, assigned_at, policy, counts, candidates, draw, condition) \
+             VALUES (?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&new.id)
+        .bind(&new.now)
+        .bind(assignment.policy.name())
+        .bind(assignment.counts_json())
+        .bind(assignment.candidates_json())
+        .bind(i64::from(assignment.draw))
+        .bind(assignment.condition.name())
+        .execute(&mut *tx)
+        .await
+        .map_err(StoreError::from)?;
+        tx.commit().await.map_err(StoreError::from)?;
+        Ok(assignment)
+    }
+
+    pub async fn session(&self, id: &str) -> Result<Option<SessionRow>, StoreError> {
+        let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?");
+        Ok(sqlx::query_as(AssertSqlSafe(sql))
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    pub async fn session_by_token_hash(&self, hash: &str) -> Result<Option<SessionRow>, StoreError> {
+        let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE token_hash = ?");
+        Ok(sqlx::query_as(AssertSqlSafe(sql))
+            .bind(hash)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
+
+    /// Notes that the session was seen (it keeps counting for the balance).
+    pub async fn touch(&self, id: &str, now: &str) -> Result<(), StoreError> {
+        sqlx::query("UPDATE sessions SET last_seen_at = ? WHERE id = ?")
+            .bind(now)
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    /// The stored events of a session, in order, as JSON.
+    pub async fn event_bodies(&self, id: &str) -> Result<Vec<String>, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT body FROM events WHERE session_id = ? ORDER BY idx")
+                .bind(id)
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+
+    /// Appends batch `seq` in one transaction, or recognises it as already
+    /// stored. `check` gets the stored log (JSON bodies, in order) and
+    /// decides whether the batch follows from it.
+    pub async fn append_batch<E>(
+        &self,
+        session_id: &str,
+        seq: i64,
+        content_hash: &str,
+        now: &str,
+        check: impl FnOnce(Vec<String>) -> Result<CheckedBatch, E>,
+    ) -> Result<Appended, AppendError<E>> {
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(StoreError::from)?;
+        let row: Option<(i64, String)> = sqlx::query_as("SELECT next_seq, stage FROM sessions WHERE id = ?")
+            .bind(session_id)
+            .fetch_optional(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        let Some((next_seq, stage)) = row else {
+            return Err(AppendError::NoSession);
+        };
+        let stage =
+            SessionStage::parse(&stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
+        let existing: Option<(String, i64)> =
+            sqlx::query_as("SELECT content_hash, event_count FROM batches WHERE session_id = ? AND seq = ?")
+                .bind(session_id)
+                .bind(seq)
+                .fetch_optional(&mut *tx)
+                .await
+                .map_err(StoreError::from)?;
+        if let Some((hash, count)) = existing {
+            return if hash == content_hash {
+                Ok(Appended {
+                    accepted: count as usize,
+                    duplicate: true,
+                    next_seq,
+                    stage,
+                })
+            } else {
+                Err(AppendError::Conflict { seq })
+            };
+        }
+        if stage.finished() {
+            return Err(AppendError::Closed);
+        }
+        if seq != next_seq {
+            return Err(AppendError::Gap {
+                expected: next_seq,
+                got: seq,
+            });
+        }
+        let stored: Vec<String> =
+            sqlx::query_scalar("SELECT body FROM events WHERE session_id = ? ORDER BY idx")
+                .bind(session_id)
+                .fetch_all(&mut *tx)
+                .await
+                .map_err(StoreError::from)?;
+        let first_idx = stored.len() as i64;
+        let checked = check(stored).map_err(AppendError::Rejected)?;
+        for (i, e) in checked.events.iter().enumerate() {
+            sqlx::query(
+                "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
+                 transition, seen, stage) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            )
+            .bind(session_id)
+            .bind(first_idx + i as i64)
+            .bind(seq)
+            .bind(e.kind)
+            .bind(e.step)
+            .bind(e.t_ms)
+            .bind(&e.body)
+            .bind(now)
+            .bind(&e.state)
+            .bind(e.trial)
+            .bind(e.transition)
+            .bind(e.seen)
+            .bind(e.stage)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        }
+        let accepted = checked.events.len();
+        sqlx::query(
+            "INSERT INTO batches (session_id, seq, content_hash, event_count, received_at) VALUES (?, ?, ?, ?, ?)",
+        )
+        .bind(session_id)
+        .bind(seq)
+        .bind(content_hash)
+        .bind(accepted as i64)
+        .bind(now)
+        .execute(&mut *tx)
+        .await
+        .map_err(StoreError::from)?;
+        let reached = |s: SessionStage| (checked.stage >= s).then_some(now);
+        sqlx::query(
+            "UPDATE sessions SET next_seq = next_seq + 1, event_count = event_count + ?, stage = ?, \
+             last_seen_at = ?, started_at = COALESCE(started_at, ?), ready_at = COALESCE(ready_at, ?), \
+             tested_at = COALESCE(tested_at, ?) WHERE id = ?",
+        )
+        .bind(accepted as i64)
+        .bind(checked.stage.name())
+        .bind(now)
+        .bind(reached(SessionStage::Training))
+        .bind(reached(SessionStage::Testing))
+        .bind(reached(SessionStage::Tested))
+        .bind(session_id)
+        .execute(&mut *tx)
+        .await
+        .map_err(StoreError::from)?;
+        tx.commit().await.map_err(StoreError::from)?;
+        Ok(Appended {
+            accepted,
+            duplicate: false,
+            next_seq: next_seq + 1,
+            stage: checked.stage,
+        })
+    }
+
+    /// Stores the questionnaire of a tested session, once.
+    pub async fn submit_survey(
+        &self,
+        session_id: &str,
+        answers: &SurveyAnswers,
+        comment: &str,
+        now: &str,
+    ) -> Result<(), SurveyError> {
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(StoreError::from)?;
+        let stage: Option<String> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = ?")
+            .bind(session_id)
+            .fetch_optional(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        match stage.as_deref().and_then(SessionStage::parse) {
+            None => return Err(SurveyError::NoSession),
+            Some(SessionStage::Surveyed) => return Err(SurveyError::AlreadyAnswered),
+            Some(SessionStage::Tested) => {}
+            Some(_) => return Err(SurveyError::NotTested),
+        }
+        let columns = survey_columns();
+        let marks = vec!["?"; crate::config::SURVEY_ITEMS].join(", ");
+        let sql = format!(
+            "INSERT INTO surveys (session_id, submitted_at, {columns}, comment) VALUES (?, ?, {marks}, ?)"
+        );
+        let mut query = sqlx::query(AssertSqlSafe(sql)).bind(session_id).bind(now);
+        for v in answers.values() {
+            query = query.bind(i64::from(*v));
+        }
+        query
+            .bind(comment)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        sqlx::query("UPDATE sessions SET stage = 'surveyed', surveyed_at = ?, last_seen_at = ? WHERE id = ?")
+            .bind(now)
+            .bind(now)
+            .bind(session_id)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        tx.commit().await.map_err(StoreError::from)?;
+        Ok(())
+    }
+
+    /// Withdrawal: deletes the session and every row of it. Returns whether
+    /// there was such a session.
+    pub async fn delete_session(&self, session_id: &str) -> Result<bool, StoreError> {
+        let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
+        for sql in [
+            "DELETE FROM events WHERE session_id = ?",
+            "DELETE FROM batches WHERE session_id = ?",
+            "DELETE FROM surveys WHERE session_id = ?",
+            "DELETE FROM assignments WHERE session_id = ?",
+        ] {
+            sqlx::query(sql).bind(session_id).execute(&mut *tx).await?;
+        }
+        let deleted = sqlx::query("DELETE FROM sessions WHERE id = ?")
+            .bind(session_id)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        tx.commit().await?;
+        Ok(deleted > 0)
+    }
+
+    /// Sets or clears a session's exclusion; returns whether the session exists.
+    pub async fn set_exclusion(
+        &self,
+        session_id: &str,
+        reason: Option<&str>,
+        now: &str,
+    ) -> Result<bool, StoreError> {
+        let done = sqlx::query(
+            "UPDATE sessions SET excluded = ?, exclusion_reason = ?, excluded_at = ? WHERE id = ?",
+        )
+        .bind(reason.is_some())
+        .bind(reason)
+        .bind(reason.map(|_| now))
+        .bind(session_id)
+        .execute(&self.pool)
+        .await?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    // ---- raffle ----
+
+    /// Enters a surveyed session's participant into the raffle: the entry
+    /// gets its own random id and the day only; the session only a flag.
+    pub async fn enter_raffle(
+        &self,
+        session_id: &str,
+        email: &Email,
+        entry_id: &str,
+        tickets: u32,
+        today: &str,
+    ) -> Result<(), RaffleError> {
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(StoreError::from)?;
+        let row: Option<(String, bool)> =
+            sqlx::query_as("SELECT stage, raffle_entered FROM sessions WHERE id = ?")
+                .bind(session_id)
+                .fetch_optional(&mut *tx)
+                .await
+                .map_err(StoreError::from)?;
+        match row {
+            None => return Err(RaffleError::NoSession),
+            Some((_, true)) => return Err(RaffleError::SessionEntered),
+            Some((stage, false)) if stage != SessionStage::Surveyed.name() => {
+                return Err(RaffleError::NotSurveyed);
+            }
+            Some(_) => {}
+        }
+        let taken: Option<i64> = sqlx::query_scalar("SELECT 1 FROM raffle_entries WHERE email = ?")
+            .bind(email.as_str())
+            .fetch_optional(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        if taken.is_some() {
+            return Err(RaffleError::EmailEntered);
+        }
+        sqlx::query("INSERT INTO raffle_entries (id, email, tickets, entered_on) VALUES (?, ?, ?, ?)")
+            .bind(entry_id)
+            .bind(email.as_str())
+            .bind(i64::from(tickets))
+            .bind(today)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        sqlx::query("UPDATE sessions SET raffle_entered = TRUE WHERE id = ?")
+            .bind(session_id)
+            .execute(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        tx.commit().await.map_err(StoreError::from)?;
+        Ok(())
+    }
+
+    pub async fn raffle_entries(&self) -> Result<Vec<RaffleEntryRow>, StoreError> {
+        Ok(
+            sqlx::query_as("SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id")
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+
+    pub fn stream_raffle_entries(&self) -> BoxStream<'_, Result<RaffleEntryRow, StoreError>> {
+        sqlx::query_as("SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id")
+            .fetch(&self.pool)
+            .map(|r| r.map_err(StoreError::from))
+            .boxed()
+    }
+
+    pub async fn record_draw(&self, draw: &DrawRecord) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO raffle_draws (id, drawn_at, seed, requested, entries, tickets, winners) \
+             VALUES (?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(&draw.id)
+        .bind(&draw.drawn_at)
+        .bind(draw.seed.to_string())
+        .bind(draw.requested)
+        .bind(draw.entries)
+        .bind(draw.tickets)
+        .bind(serde_json::to_string(&draw.winners).expect("ids serialise"))
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
+    // ---- overview ----
+
+    /// Completed participants: sessions that answered the questionnaire.
+    pub async fn completed(&self) -> Result<i64, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'")
+                .fetch_one(&self.pool)
+                .await?,
+        )
+    }
+
+    /// Sessions by condition and stage, with how many were seen recently.
+    pub async fn stage_counts(
+        &self,
+        active_since: &str,
+        recent_since: &str,
+    ) -> Result<Vec<StageCount>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT condition, stage, COUNT(*) AS sessions, \
+             SUM(CASE WHEN last_seen_at >= ? THEN 1 ELSE 0 END) AS active, \
+             SUM(CASE WHEN last_seen_at >= ? THEN 1 ELSE 0 END) AS recent \
+             FROM sessions GROUP BY condition, stage ORDER BY condition, stage",
+        )
+        .bind(active_since)
+        .bind(recent_since)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    pub async fn recent_assignments(&self, limit: i64) -> Result<Vec<AssignmentRow>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT session_id, assigned_at, policy, counts, candidates, draw, condition FROM assignments \
+             ORDER BY assigned_at DESC, session_id LIMIT ?",
+        )
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    // ---- exports (streamed: memory stays flat) ----
+
+    pub fn stream_sessions(&self) -> BoxStream<'_, Result<SessionExport, StoreError>> {
+        let columns = SESSION_COLUMNS
+            .split(", ")
+            .map(|c| format!("s.{}", c.trim()))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let sql = format!(
+            "SELECT {columns}, (SELECT COUNT(*) FROM batches b WHERE b.session_id = s.id) AS batches, \
+             a.policy, a.counts, a.candidates, a.draw \
+             FROM sessions s LEFT JOIN assignments a ON a.session_id = s.id ORDER BY s.id"
+        );
+        sqlx::query_as(AssertSqlSafe(sql))
+            .fetch(&self.pool)
+            .map(|r| r.map_err(StoreError::from))
+            .boxed()
+    }
+
+    pub fn stream_events(&self) -> BoxStream<'_, Result<EventExport, StoreError>> {
+        sqlx::query_as(
+            "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, e.trial, \
+             e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+             ORDER BY e.session_id, e.idx",
+        )
+        .fetch(&self.pool)
+        .map(|r| r.map_err(StoreError::from))
+        .boxed()
+    }
+
+    pub fn stream_surveys(&self) -> BoxStream<'_, Result<SurveyExport, StoreError>> {
+        use sqlx::Row;
+        let sql = format!(
+            "SELECT v.session_id, s.condition, v.submitted_at, {}, v.comment FROM surveys v \
+             JOIN sessions s ON s.id = v.session_id ORDER BY v.session_id",
+            (1..=crate::config::SURVEY_ITEMS)
+                .map(|i| format!("v.q{i}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        sqlx::query(AssertSqlSafe(sql))
+            .fetch(&self.pool)
+            .map(|r| {
+                let row = r?;
+                Ok(SurveyExport {
+                    session_id: row.try_get("session_id")?,
+                    condition: row.try_get("condition")?,
+                    submitted_at: row.try_get("submitted_at")?,
+                    answers: (1..=crate::config::SURVEY_ITEMS)
+                        .map(|i| row.try_get::<i64, _>(format!("q{i}").as_str()))
+                        .collect::<Result<_, _>>()?,
+                    comment: row.try_get("comment")?,
+                })
+            })
+            .boxed()
+    }
+
+    /// Every session (for `measures.csv`), in id order.
+    pub fn stream_session_rows(&self) -> BoxStream<'_, Result<SessionRow, StoreError>> {
+        let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions ORDER BY id");
+        sqlx::query_as(AssertSqlSafe(sql))
+            .fetch(&self.pool)
+            .map(|r| r.map_err(StoreError::from))
+            .boxed()
+    }
+
+    // ---- inspection (tests and audits) ----
+
+    /// A textual dump of the whole database (schema and every row, sorted):
+    /// two dumps are equal exactly when the databases hold the same data.
+    pub async fn dump(&self) -> Result<String, StoreError> {
+        let tables: Vec<(String, String)> =
+            sqlx::query_as("SELECT name, sql FROM sqlite_master WHERE type = 'table' ORDER BY name")
+                .fetch_all(&self.pool)
+                .await?;
+        let mut out = String::new();
+        for (table, schema) in tables {
+            out.push_str(&schema);
+            out.push_str(";\n");
+            let columns = self.table_columns(&table).await?;
+            let expr = columns
+                .iter()
+                .map(|c| format!("quote(\"{c}\")"))
+                .collect::<Vec<_>>()
+                .join(" || ',' || ");
+            let sql = format!("SELECT {expr} FROM \"{table}\" ORDER BY 1");
+            let rows: Vec<String> = sqlx::query_scalar(AssertSqlSafe(sql))
+                .fetch_all(&self.pool)
+                .await?;
+            for row in rows {
+                out.push_str(&format!("{table}: {row}\n"));
+            }
+        }
+        Ok(out)
+    }
+
+    /// The columns of a table, in order.
+    pub async fn table_columns(&self, table: &str) -> Result<Vec<String>, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT name FROM pragma_table_info(?) ORDER BY cid")
+                .bind(table)
+                .fetch_all(&self.pool)
+                .await?,
+        )
+    }
+
+    /// Whether a table keeps SQLite's hidden rowid (an insertion order).
+    pub async fn has_rowid(&self, table: &str) -> Result<bool, StoreError> {
+        let sql = format!("SELECT rowid FROM \"{}\" LIMIT 1", table.replace('"', ""));
+        Ok(sqlx::query(AssertSqlSafe(sql))
+            .fetch_optional(&self.pool)
+            .await
+            .is_ok())
+    }
+}

@@ -1,0 +1,300 @@
+//! The test application: the real router on 127.0.0.1 port 0 with a fresh
+//! temporary SQLite file, and typed helpers for the calls the tests make.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+
+use reqwest::header::{AUTHORIZATION, CONTENT_TYPE, COOKIE, SET_COOKIE};
+use reqwest::{Method, StatusCode};
+use serde_json::{Value, json};
+use shared::simulate::{Plan, SimTiming, StopRule, Teacher};
+use shared::{Condition, Event, Variant, World};
+use sophie_server::Application;
+use sophie_server::clock::Clock;
+use sophie_server::config::{ServerSettings, Settings, StudyConfig};
+use sophie_server::store::Store;
+
+pub struct TestApp {
+    pub url: String,
+    pub admin_token: String,
+    pub client: reqwest::Client,
+    pub store: Store,
+    pub clock: Clock,
+    pub static_dir: std::path::PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// A session as the consent answer gives it.
+#[derive(Debug, Clone)]
+pub struct Session {
+    pub id: String,
+    pub token: String,
+    pub condition: Condition,
+    pub variant: Variant,
+    pub config: Value,
+}
+
+impl Session {
+    pub fn seed(&self) -> u64 {
+        self.config["seed"].as_u64().expect("a seed")
+    }
+
+    pub fn world(&self) -> &'static World {
+        World::get(self.variant)
+    }
+}
+
+/// A parsed CSV export: header and rows.
+#[derive(Debug)]
+pub struct Csv {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Csv {
+    pub fn parse(text: &str) -> Csv {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(true)
+            .from_reader(text.as_bytes());
+        let header = reader
+            .headers()
+            .expect("a header")
+            .iter()
+            .map(str::to_owned)
+            .collect();
+        let rows = reader
+            .records()
+            .map(|r| r.expect("a record").iter().map(str::to_owned).collect())
+            .collect();
+        Csv { header, rows }
+    }
+
+    pub fn column(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header))
+    }
+
+    /// The rows whose `column` is `value`, as maps.
+    pub fn rows_where(&self, column: &str, value: &str) -> Vec<HashMap<String, String>> {
+        let i = self.column(column);
+        self.rows
+            .iter()
+            .filter(|r| r[i] == value)
+            .map(|r| self.header.iter().cloned().zip(r.iter().cloned()).collect())
+            .collect()
+    }
+}
+
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with(|_| {}).await
+}
+
+pub async fn spawn_app_with(configure: impl FnOnce(&mut StudyConfig)) -> TestApp {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let static_dir = dir.path().join("static");
+    std::fs::create_dir_all(&static_dir).unwrap();
+    let mut study = StudyConfig::default();
+    configure(&mut study);
+    let settings = Settings {
+        server: ServerSettings {
+            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            db: dir.path().join("db").join("study.db"),
+            static_dir: static_dir.clone(),
+            admin_token: None,
+        },
+        study,
+    };
+    let clock = Clock::manual(time::macros::datetime!(2026-12-15 09:00:00 UTC));
+    let app = Application::build_with_clock(settings, clock.clone())
+        .await
+        .expect("the app builds");
+    let url = app.url();
+    let admin_token = app.admin_token().to_owned();
+    let store = app.store();
+    tokio::spawn(app.run_until(std::future::pending()));
+    let client = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    TestApp {
+        url,
+        admin_token,
+        client,
+        store,
+        clock,
+        static_dir,
+        _dir: dir,
+    }
+}
+
+/// The default bot: the expert teacher, the study's timing.
+pub fn expert_plan(session: &Session) -> Plan {
+    Plan {
+        condition: session.condition,
+        teacher: Teacher::Expert,
+        seed: session.seed(),
+        timing: SimTiming::default(),
+        stop: StopRule::default(),
+    }
+}
+
+/// A short session: a few training actions, then the test.
+pub fn short_plan(session: &Session) -> Plan {
+    Plan {
+        stop: StopRule {
+            max_actions: 12,
+            perfect_checks: 3,
+        },
+        ..expert_plan(session)
+    }
+}
+
+pub fn events_json(events: &[Event]) -> Value {
+    serde_json::to_value(events).unwrap()
+}
+
+pub fn answers(v: i64) -> Vec<i64> {
+    (0..18).map(|i| (v + i) % 7 + 1).collect()
+}
+
+impl TestApp {
+    pub fn request(&self, method: Method, path: &str) -> reqwest::RequestBuilder {
+        self.client.request(method, format!("{}{path}", self.url))
+    }
+
+    pub fn admin(&self, method: Method, path: &str) -> reqwest::RequestBuilder {
+        self.request(method, path)
+            .header(AUTHORIZATION, format!("Bearer {}", self.admin_token))
+    }
+
+    pub async fn dump(&self) -> String {
+        self.store.dump().await.expect("a dump")
+    }
+
+    pub async fn consent(&self) -> Session {
+        let response = self
+            .request(Method::POST, "/api/sessions")
+            .json(&json!({"consent": true}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::CREATED);
+        let body: Value = response.json().await.unwrap();
+        Session {
+            id: body["session_id"].as_str().unwrap().to_owned(),
+            token: body["token"].as_str().unwrap().to_owned(),
+            condition: body["condition"].as_str().unwrap().parse().unwrap(),
+            variant: body["variant"].as_str().unwrap().parse().unwrap(),
+            config: body["config"].clone(),
+        }
+    }
+
+    /// Posts a batch with the session's bearer token.
+    pub async fn post_events(&self, session: &Session, seq: u64, events: &[Event]) -> reqwest::Response {
+        self.post_events_json(session, json!({"seq": seq, "events": events_json(events)}))
+            .await
+    }
+
+    pub async fn post_events_json(&self, session: &Session, body: Value) -> reqwest::Response {
+        self.request(Method::POST, &format!("/api/sessions/{}/events", session.id))
+            .bearer_auth(&session.token)
+            .json(&body)
+            .send()
+            .await
+            .unwrap()
+    }
+
+    /// Sends a whole log in batches of `size`; returns the number of batches.
+    pub async fn send_log(&self, session: &Session, log: &[Event], size: usize) -> u64 {
+        let mut seq = 0;
+        for chunk in log.chunks(size) {
+            let response = self.post_events(session, seq, chunk).await;
+            let status = response.status();
+            let body: Value = response.json().await.unwrap();
+            assert_eq!(status, StatusCode::OK, "batch {seq}: {body}");
+            assert_eq!(body["accepted"], chunk.len(), "{body}");
+            assert_eq!(body["duplicate"], false);
+            seq += 1;
+        }
+        seq
+    }
+
+    pub async fn get_session(&self, session: &Session) -> Value {
+        let response = self
+            .request(Method::GET, &format!("/api/sessions/{}", session.id))
+            .bearer_auth(&session.token)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::OK);
+        response.json().await.unwrap()
+    }
+
+    pub async fn survey(&self, session: &Session, answers: &[i64]) -> reqwest::Response {
+        self.request(Method::POST, &format!("/api/sessions/{}/survey", session.id))
+            .bearer_auth(&session.token)
+            .json(&json!({"answers": answers, "comment": "a bot was here"}))
+            .send()
+            .await
+            .unwrap()
+    }
+
+    pub async fn raffle(&self, token: &str, email: &str) -> reqwest::Response {
+        self.request(Method::POST, "/api/raffle")
+            .json(&json!({"email": email, "token": token}))
+            .send()
+            .await
+            .unwrap()
+    }
+
+    /// Plays a whole session through the API: log, survey and raffle.
+    pub async fn play_through(&self, session: &Session, plan: &Plan, email: Option<&str>) -> Vec<Event> {
+        let log = shared::simulate::play(session.world(), plan);
+        self.send_log(session, &log, 64).await;
+        let response = self.survey(session, &answers(session.seed() as i64 % 7)).await;
+        assert_eq!(response.status(), StatusCode::CREATED);
+        if let Some(email) = email {
+            assert_eq!(
+                self.raffle(&session.token, email).await.status(),
+                StatusCode::CREATED
+            );
+        }
+        log
+    }
+
+    pub async fn export(&self, path: &str) -> Csv {
+        let response = self.admin(Method::GET, path).send().await.unwrap();
+        assert_eq!(response.status(), StatusCode::OK, "{path}");
+        assert!(
+            response.headers()[CONTENT_TYPE]
+                .to_str()
+                .unwrap()
+                .starts_with("text/csv"),
+            "{path}"
+        );
+        Csv::parse(&response.text().await.unwrap())
+    }
+
+    /// Starts a browser session through the consent form; returns its cookie.
+    pub async fn browser_consent(&self, cookies: &str) -> reqwest::Response {
+        let mut request = self
+            .request(Method::POST, "/consent")
+            .form(&[("choice", "agree")]);
+        if !cookies.is_empty() {
+            request = request.header(COOKIE, cookies);
+        }
+        request.send().await.unwrap()
+    }
+}
+
+/// The `name=value` pairs of a response's Set-Cookie headers.
+pub fn set_cookies(response: &reqwest::Response) -> Vec<String> {
+    response
+        .headers()
+        .get_all(SET_COOKIE)
+        .iter()
+        .map(|v| v.to_str().unwrap().split(';').next().unwrap().to_owned())
+        .collect()
+}

@@ -1,0 +1,12 @@
+//! Black-box tests of the study server over real HTTP: the real router on
+//! 127.0.0.1 port 0 with a fresh temporary SQLite file per test.
+
+mod assignment;
+mod bad_inputs;
+mod bot;
+mod cli;
+mod events;
+mod helpers;
+mod openapi;
+mod pages;
+mod privacy;

@@ -1,0 +1,299 @@
+//! The participant pages: the contracts with the client (`/play`'s mount
+//! point, the static files) and the flow's guards.
+
+use reqwest::header::{CONTENT_TYPE, COOKIE, LOCATION};
+use reqwest::{Method, StatusCode};
+use serde_json::Value;
+use shared::Condition;
+
+use crate::helpers::{TestApp, set_cookies, spawn_app, spawn_app_with};
+
+/// A browser session through the consent form: (cookie, /play's HTML).
+async fn browser_play(app: &TestApp) -> (String, String) {
+    let response = app.browser_consent("").await;
+    assert_eq!(response.status(), StatusCode::SEE_OTHER);
+    let cookie = set_cookies(&response).join("; ");
+    let page = app
+        .request(Method::GET, "/play")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(page.status(), StatusCode::OK);
+    (cookie, page.text().await.unwrap())
+}
+
+fn attribute<'a>(html: &'a str, name: &str, quote: char) -> &'a str {
+    let start = format!("{name}={quote}");
+    html.split(&start).nth(1).unwrap().split(quote).next().unwrap()
+}
+
+#[tokio::test]
+async fn play_renders_the_conditions_instructions_and_the_mount_point() {
+    for object_rewards in [false, true] {
+        let app = spawn_app_with(|s| s.object_rewards = object_rewards).await;
+        let mut seen = Vec::new();
+        for _ in 0..4 {
+            let (_, html) = browser_play(&app).await;
+            let id = attribute(&html, "data-session-id", '"');
+            let condition: Condition = attribute(&html, "data-condition", '"').parse().unwrap();
+            let config_text = attribute(&html, "data-config", '\'');
+            let config: Value = serde_json::from_str(config_text).unwrap();
+            let expected = format!(
+                "<div id=\"game\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
+                condition.name()
+            );
+            assert!(html.contains(&expected), "{html}");
+            assert!(html.contains("<link rel=\"icon\" href=\"data:,\">"));
+            let mut keys: Vec<&str> = config.as_object().unwrap().keys().map(String::as_str).collect();
+            keys.sort();
+            assert_eq!(
+                keys,
+                [
+                    "action_ms",
+                    "batch_interval_ms",
+                    "gaze_ms_per_object",
+                    "guidance_wait_ms",
+                    "object_rewards",
+                    "reward_window_ms",
+                    "seed"
+                ]
+            );
+            assert_eq!(config["action_ms"], 800);
+            assert_eq!(config["reward_window_ms"], 1000);
+            assert_eq!(config["guidance_wait_ms"], 1500);
+            assert_eq!(config["gaze_ms_per_object"], 1000);
+            assert_eq!(config["batch_interval_ms"], 1000);
+            assert_eq!(config["object_rewards"], object_rewards);
+            assert!(config["seed"].as_u64().unwrap() < 1 << 53);
+            assert!(html.contains("id=\"instructions-game\""));
+            assert!(html.contains("id=\"instructions-feedback\""));
+            assert_eq!(
+                html.contains("id=\"instructions-guidance\""),
+                condition.has_guidance(),
+                "{condition}"
+            );
+            assert_eq!(
+                html.contains("id=\"instructions-object-rewards\""),
+                object_rewards
+            );
+            assert!(
+                html.contains("href=\"/withdraw\""),
+                "withdrawal is linked after consent"
+            );
+            seen.push(condition);
+        }
+        seen.sort();
+        assert_eq!(seen, Condition::ALL.to_vec());
+    }
+}
+
+#[tokio::test]
+async fn a_reload_of_play_resumes_the_same_session() {
+    let app = spawn_app().await;
+    let (cookie, first) = browser_play(&app).await;
+    let again = app
+        .request(Method::GET, "/play")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    let again = again.text().await.unwrap();
+    assert_eq!(
+        attribute(&first, "data-session-id", '"'),
+        attribute(&again, "data-session-id", '"')
+    );
+    assert_eq!(
+        attribute(&first, "data-config", '\''),
+        attribute(&again, "data-config", '\'')
+    );
+    // Going back to the consent form resumes too.
+    let consent = app
+        .request(Method::GET, "/consent")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(consent.headers()[LOCATION], "/play");
+}
+
+#[tokio::test]
+async fn pages_guard_the_flow_and_explain_refusals() {
+    let app = spawn_app().await;
+    let intro = app
+        .request(Method::GET, "/")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(intro.contains("Please play only once"));
+    assert!(intro.contains("0 of 80 participants"));
+    let play = app.request(Method::GET, "/play").send().await.unwrap();
+    assert_eq!(play.status(), StatusCode::SEE_OTHER);
+    assert_eq!(play.headers()[LOCATION], "/consent");
+
+    // Declining stores nothing.
+    let before = app.dump().await;
+    let decline = app
+        .request(Method::POST, "/consent")
+        .form(&[("choice", "decline")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(decline.status(), StatusCode::OK);
+    assert!(set_cookies(&decline).is_empty());
+    let nothing = app
+        .request(Method::POST, "/consent")
+        .form(&[("x", "y")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(nothing.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(app.dump().await, before);
+
+    let (cookie, _) = browser_play(&app).await;
+    for path in ["/survey", "/raffle"] {
+        let early = app
+            .request(Method::GET, path)
+            .header(COOKIE, &cookie)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(early.status(), StatusCode::CONFLICT, "{path} before the test");
+    }
+    let thanks = app
+        .request(Method::GET, "/thanks")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(thanks.headers()[LOCATION], "/play");
+    let unknown = app.request(Method::GET, "/nowhere").send().await.unwrap();
+    assert_eq!(unknown.status(), StatusCode::NOT_FOUND);
+    assert!(
+        unknown.headers()[CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .starts_with("text/html")
+    );
+}
+
+#[tokio::test]
+async fn the_survey_form_names_missing_answers_and_keeps_the_others() {
+    let app = spawn_app().await;
+    let (cookie, html) = browser_play(&app).await;
+    let id = attribute(&html, "data-session-id", '"').to_owned();
+    let view: Value = app
+        .request(Method::GET, &format!("/api/sessions/{id}"))
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let session = crate::helpers::Session {
+        id: id.clone(),
+        token: String::new(),
+        condition: view["condition"].as_str().unwrap().parse().unwrap(),
+        variant: shared::Variant::Online,
+        config: view["config"].clone(),
+    };
+    let log = shared::simulate::play(session.world(), &crate::helpers::short_plan(&session));
+    let response = app
+        .request(Method::POST, &format!("/api/sessions/{id}/events"))
+        .header(COOKIE, &cookie)
+        .json(&serde_json::json!({"seq": 0, "events": log}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let page = app
+        .request(Method::GET, "/survey")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    let page = page.text().await.unwrap();
+    assert_eq!(page.matches("type=\"radio\"").count(), 18 * 7);
+
+    let mut form: Vec<(String, String)> = (1..=18)
+        .filter(|q| *q != 3)
+        .map(|q| (format!("q{q}"), "5".to_owned()))
+        .collect();
+    form.push(("comment".into(), "fun".into()));
+    let before = app.dump().await;
+    let missing = app
+        .request(Method::POST, "/survey")
+        .header(COOKIE, &cookie)
+        .form(&form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(missing.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let text = missing.text().await.unwrap();
+    assert!(text.contains("please answer q3"), "{text}");
+    assert!(text.contains("class=\"item missing\" id=\"item-q3\""));
+    assert!(text.contains("value=\"5\" checked"), "given answers are kept");
+    assert_eq!(app.dump().await, before);
+
+    form.push(("q3".into(), "2".into()));
+    let done = app
+        .request(Method::POST, "/survey")
+        .header(COOKIE, &cookie)
+        .form(&form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(done.status(), StatusCode::SEE_OTHER);
+    assert_eq!(done.headers()[LOCATION], "/raffle");
+    let raffle = app
+        .request(Method::POST, "/raffle")
+        .header(COOKIE, &cookie)
+        .form(&[("email", "not an address")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(raffle.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let raffle = app
+        .request(Method::POST, "/raffle")
+        .header(COOKIE, &cookie)
+        .form(&[("email", "me@example.org")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(raffle.headers()[LOCATION], "/thanks");
+    let surveys = app.export("/admin/export/surveys.csv").await;
+    let row = &surveys.rows_where("session_id", &id)[0];
+    assert_eq!(row["q3"], "2");
+    assert_eq!(row["q1"], "5");
+    assert_eq!(row["comment"], "fun");
+}
+
+#[tokio::test]
+async fn static_files_are_served_with_the_wasm_type() {
+    let app = spawn_app().await;
+    std::fs::create_dir_all(app.static_dir.join("pkg")).unwrap();
+    std::fs::write(
+        app.static_dir.join("pkg").join("client_bg.wasm"),
+        b"\0asm\x01\0\0\0",
+    )
+    .unwrap();
+    std::fs::write(app.static_dir.join("game.js"), b"export {};").unwrap();
+    let wasm = app
+        .request(Method::GET, "/static/pkg/client_bg.wasm")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(wasm.status(), StatusCode::OK);
+    assert_eq!(wasm.headers()[CONTENT_TYPE], "application/wasm");
+    let js = app.request(Method::GET, "/static/game.js").send().await.unwrap();
+    assert!(
+        js.headers()[CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .contains("javascript")
+    );
+}

@@ -1,0 +1,314 @@
+//! Withdrawal, the unlinkable raffle, the admin guard, one play per browser,
+//! exclusions, and no IP address or user agent anywhere.
+
+use reqwest::header::{CONTENT_TYPE, COOKIE, LOCATION};
+use reqwest::{Method, StatusCode};
+use serde_json::{Value, json};
+
+use crate::helpers::{set_cookies, short_plan, spawn_app};
+
+#[tokio::test]
+async fn withdrawal_leaves_no_row_of_the_session_anywhere() {
+    let app = spawn_app().await;
+    let keep = app.consent().await;
+    let gone = app.consent().await;
+    app.play_through(&keep, &short_plan(&keep), Some("keep@example.org"))
+        .await;
+    app.play_through(&gone, &short_plan(&gone), None).await;
+    let token_hash = sophie_server::domain::SessionToken::parse(&gone.token)
+        .unwrap()
+        .hash();
+    assert!(app.dump().await.contains(&gone.id));
+
+    let response = app
+        .request(Method::DELETE, &format!("/api/sessions/{}", gone.id))
+        .bearer_auth(&gone.token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::NO_CONTENT);
+    let dump = app.dump().await;
+    assert!(!dump.contains(&gone.id), "a row of the withdrawn session is left");
+    assert!(!dump.contains(&token_hash));
+    assert!(dump.contains(&keep.id), "other sessions stay");
+    // The token is worthless now.
+    let response = app
+        .request(Method::GET, &format!("/api/sessions/{}", gone.id))
+        .bearer_auth(&gone.token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::UNAUTHORIZED);
+}
+
+#[tokio::test]
+async fn the_raffle_table_has_no_column_or_order_relating_an_entry_to_a_session() {
+    let app = spawn_app().await;
+    let mut ids = Vec::new();
+    for i in 0..6 {
+        let s = app.consent().await;
+        app.play_through(&s, &short_plan(&s), Some(&format!("p{i}@example.org")))
+            .await;
+        ids.push((s.id, s.token));
+    }
+    let columns = app.store.table_columns("raffle_entries").await.unwrap();
+    assert_eq!(columns, ["id", "email", "tickets", "entered_on"]);
+    assert!(
+        !app.store.has_rowid("raffle_entries").await.unwrap(),
+        "a rowid keeps the insertion order"
+    );
+    let raffle = app.export("/admin/raffle/export.csv").await;
+    assert_eq!(raffle.header, ["id", "email", "tickets", "entered_on"]);
+    let entry_ids: Vec<&String> = raffle.rows.iter().map(|r| &r[0]).collect();
+    let mut sorted = entry_ids.clone();
+    sorted.sort();
+    assert_eq!(
+        entry_ids, sorted,
+        "entries are exported in the order of their random ids"
+    );
+    // The day only: no time of day.
+    assert!(raffle.rows.iter().all(|r| r[3].len() == "2026-12-15".len()));
+    let dump = app.dump().await;
+    for line in dump.lines().filter(|l| l.starts_with("raffle_entries: ")) {
+        for (id, token) in &ids {
+            assert!(!line.contains(id) && !line.contains(token));
+        }
+    }
+    // A draw is weighted, seeded, stored, shown and repeatable.
+    let draw = |seed: Option<u64>| {
+        app.admin(Method::POST, "/admin/raffle/draw")
+            .json(&json!({"winners": 2, "seed": seed}))
+            .send()
+    };
+    let first: Value = draw(None).await.unwrap().json().await.unwrap();
+    let seed = first["seed"].as_u64().expect("the seed is shown");
+    let again: Value = draw(Some(seed)).await.unwrap().json().await.unwrap();
+    assert_eq!(first["winners"], again["winners"]);
+    assert_eq!(first["winners"].as_array().unwrap().len(), 2);
+    assert!(
+        app.dump().await.contains(&format!("'{seed}'")),
+        "the draw's seed is stored"
+    );
+}
+
+#[tokio::test]
+async fn admin_routes_without_the_token_are_401() {
+    let app = spawn_app().await;
+    let session = app.consent().await;
+    let routes = [
+        (Method::GET, "/admin".to_owned()),
+        (Method::GET, "/admin/api/overview".to_owned()),
+        (Method::GET, "/admin/export/sessions.csv".to_owned()),
+        (Method::GET, "/admin/export/events.csv".to_owned()),
+        (Method::GET, "/admin/export/measures.csv".to_owned()),
+        (Method::GET, "/admin/export/surveys.csv".to_owned()),
+        (Method::GET, "/admin/export/codebook".to_owned()),
+        (Method::GET, "/admin/raffle/export.csv".to_owned()),
+        (Method::POST, "/admin/raffle/draw".to_owned()),
+        (Method::POST, format!("/admin/sessions/{}/exclude", session.id)),
+        (Method::DELETE, format!("/admin/sessions/{}/exclude", session.id)),
+    ];
+    for (method, path) in &routes {
+        for auth in [None, Some("wrong-token".to_owned()), Some(session.token.clone())] {
+            let mut request = app
+                .request(method.clone(), path)
+                .json(&json!({"reason": "x", "winners": 1}));
+            if let Some(token) = &auth {
+                request = request.bearer_auth(token);
+            }
+            let response = request.send().await.unwrap();
+            assert_eq!(
+                response.status(),
+                StatusCode::UNAUTHORIZED,
+                "{method} {path} with {auth:?}"
+            );
+            let text = response.text().await.unwrap();
+            assert!(!text.contains(&session.id), "{path} leaks data without the token");
+        }
+        let response = app
+            .admin(method.clone(), path)
+            .json(&json!({"reason": "x", "winners": 1}))
+            .send()
+            .await
+            .unwrap();
+        assert!(
+            response.status().is_success(),
+            "{method} {path}: {}",
+            response.status()
+        );
+    }
+    // The login form sets a cookie that works instead of the bearer token.
+    let response = app
+        .request(Method::POST, "/admin/login")
+        .form(&[("token", app.admin_token.as_str())])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::SEE_OTHER);
+    let cookie = set_cookies(&response).join("; ");
+    let overview = app
+        .request(Method::GET, "/admin")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(overview.status(), StatusCode::OK);
+    let wrong = app
+        .request(Method::POST, "/admin/login")
+        .form(&[("token", "guess")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(wrong.status(), StatusCode::UNAUTHORIZED);
+    assert!(set_cookies(&wrong).is_empty());
+}
+
+#[tokio::test]
+async fn a_second_play_from_the_same_browser_is_refused() {
+    let app = spawn_app().await;
+    let response = app.browser_consent("").await;
+    assert_eq!(response.status(), StatusCode::SEE_OTHER);
+    assert_eq!(response.headers()[LOCATION], "/play");
+    let mut cookie = set_cookies(&response).join("; ");
+    assert!(cookie.starts_with("sophie_session="));
+    // The game talks to the API with the cookie alone.
+    let page = app
+        .request(Method::GET, "/play")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    let html = page.text().await.unwrap();
+    let id = html
+        .split("data-session-id=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .to_owned();
+    let view: Value = app
+        .request(Method::GET, &format!("/api/sessions/{id}"))
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let session = crate::helpers::Session {
+        id: id.clone(),
+        token: String::new(),
+        condition: view["condition"].as_str().unwrap().parse().unwrap(),
+        variant: view["variant"].as_str().unwrap().parse().unwrap(),
+        config: view["config"].clone(),
+    };
+    let log = shared::simulate::play(session.world(), &short_plan(&session));
+    let mut finished_cookie = None;
+    for (seq, chunk) in log.chunks(40).enumerate() {
+        let response = app
+            .request(Method::POST, &format!("/api/sessions/{id}/events"))
+            .header(COOKIE, &cookie)
+            .json(&json!({"seq": seq, "events": chunk}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::OK);
+        finished_cookie = set_cookies(&response)
+            .into_iter()
+            .find(|c| c.starts_with("sophie_finished="));
+    }
+    let finished_cookie = finished_cookie.expect("the end of the game marks the browser");
+    cookie = format!("{cookie}; {finished_cookie}");
+    // The game is over: /play moves on, and a new consent is refused.
+    let play = app
+        .request(Method::GET, "/play")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(play.headers()[LOCATION], "/survey");
+    let again = app.browser_consent(&cookie).await;
+    assert_eq!(again.status(), StatusCode::CONFLICT);
+    assert!(again.text().await.unwrap().contains("plays only once"));
+    let api = app
+        .request(Method::POST, "/api/sessions")
+        .header(COOKIE, &cookie)
+        .json(&json!({"consent": true}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(api.status(), StatusCode::CONFLICT);
+    assert_eq!(api.json::<Value>().await.unwrap()["error"], "already_played");
+    // Withdrawal deletes the session, but the browser still played once.
+    let withdraw = app
+        .request(Method::POST, "/withdraw")
+        .header(COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(withdraw.status(), StatusCode::OK);
+    assert!(!app.dump().await.contains(&id));
+    let after = app.browser_consent(&finished_cookie).await;
+    assert_eq!(after.status(), StatusCode::CONFLICT);
+}
+
+#[tokio::test]
+async fn no_ip_address_or_user_agent_is_stored() {
+    let app = spawn_app().await;
+    let response = app
+        .request(Method::POST, "/api/sessions")
+        .header("user-agent", "Mozilla/5.0 (TellTale Browser 99)")
+        .header("x-forwarded-for", "203.0.113.77")
+        .json(&json!({"consent": true}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::CREATED);
+    let dump = app.dump().await;
+    for needle in ["TellTale", "203.0.113.77", "127.0.0.1"] {
+        assert!(!dump.contains(needle), "{needle} is stored");
+    }
+}
+
+#[tokio::test]
+async fn an_exclusion_shows_in_measures_and_can_be_undone() {
+    let app = spawn_app().await;
+    let session = app.consent().await;
+    let path = format!("/admin/sessions/{}/exclude", session.id);
+    let response = app
+        .admin(Method::POST, &path)
+        .json(&json!({"reason": "played with a script"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let measures = app.export("/admin/export/measures.csv").await;
+    let row = &measures.rows_where("session_id", &session.id)[0];
+    assert_eq!(row["excluded"], "true");
+    // A session without events: undefined measures are empty cells, never 0.
+    assert_eq!(row["trials"], "0");
+    for undefined in [
+        "actions_to_goal",
+        "pct_good_states",
+        "rewards_per_action",
+        "test_steps",
+        "score",
+        "training_seconds",
+    ] {
+        assert_eq!(row[undefined], "", "{undefined}");
+    }
+    let sessions = app.export("/admin/export/sessions.csv").await;
+    assert_eq!(
+        sessions.rows_where("session_id", &session.id)[0]["exclusion_reason"],
+        "played with a script"
+    );
+    let response = app.admin(Method::DELETE, &path).send().await.unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    assert_eq!(response.headers()[CONTENT_TYPE], "application/json");
+    let measures = app.export("/admin/export/measures.csv").await;
+    assert_eq!(
+        measures.rows_where("session_id", &session.id)[0]["excluded"],
+        "false"
+    );
+}
