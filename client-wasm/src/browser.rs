@@ -24,6 +24,9 @@ use crate::session::PageData;
 
 type Queue = Rc<RefCell<VecDeque<Input>>>;
 
+/// The animation-frame callback, which schedules itself again.
+type FrameCallback = Rc<RefCell<Option<Closure<dyn FnMut(f64)>>>>;
+
 fn window() -> Window {
     web_sys::window().expect("a browser window")
 }
@@ -571,7 +574,7 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
     }
 
     // The requestAnimationFrame loop.
-    let tick: Rc<RefCell<Option<Closure<dyn FnMut(f64)>>>> = Rc::default();
+    let tick: FrameCallback = Rc::default();
     let again = tick.clone();
     let looped = app.clone();
     *tick.borrow_mut() = Some(Closure::new(move |_: f64| {

@@ -567,6 +567,14 @@ mod tests {
     }
 
     #[test]
+    fn the_example_study_file_is_the_defaults() {
+        let s = Settings::from_toml(include_str!("../study.example.toml")).unwrap();
+        assert_eq!(s.study, StudyConfig::default());
+        assert_eq!(s.server.addr, ServerSettings::default().addr);
+        assert_eq!(s.server.db, ServerSettings::default().db);
+    }
+
+    #[test]
     fn the_admin_token_never_prints() {
         let s = Settings::load(Overrides::default(), env(&[("SOPHIE_ADMIN_TOKEN", "s3cret")])).unwrap();
         assert!(!format!("{s:?}").contains("s3cret"));

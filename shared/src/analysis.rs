@@ -276,7 +276,11 @@ pub struct Report {
 /// The survey item on useless actions is the one where the helped
 /// condition should score lower; every other item asks for more.
 pub fn survey_hypothesis(item: usize) -> Hypothesis {
-    if item == 8 { Hypothesis::Less } else { Hypothesis::Greater }
+    if item == 8 {
+        Hypothesis::Less
+    } else {
+        Hypothesis::Greater
+    }
 }
 
 /// The views a request asks for: one pair on every measure, or the source's
@@ -348,7 +352,8 @@ pub fn report(sessions: &[SessionInput], surveys: &[SurveyInput], request: &Requ
             rows: table(&pairs, view),
         })
         .collect();
-    let included_ids: std::collections::HashSet<&str> = included.iter().map(|s| s.session_id.as_str()).collect();
+    let included_ids: std::collections::HashSet<&str> =
+        included.iter().map(|s| s.session_id.as_str()).collect();
     let surveys: Vec<&SurveyInput> = surveys
         .iter()
         .filter(|s| included_ids.contains(s.session_id.as_str()))
@@ -417,7 +422,12 @@ fn findings(included: &[&SessionInput]) -> Findings {
                 .iter()
                 .flat_map(|s| s.measures.first_quarter_rewards.iter().copied()),
         ),
-        pct_positive_rewards: summary(participants.iter().filter_map(|p| p.pct_positive_rewards).collect()),
+        pct_positive_rewards: summary(
+            participants
+                .iter()
+                .filter_map(|p| p.pct_positive_rewards)
+                .collect(),
+        ),
     };
     Findings {
         participants,

@@ -8,6 +8,7 @@
 //! cargo xtask run         setup, build-wasm, then the release server on 127.0.0.1:8080
 //! cargo xtask test        setup, fmt, clippy, unit and API tests, wasm builds, browser tests
 //! cargo xtask ci          the same as test
+//! cargo xtask browser-tests  setup, build-wasm and only the browser tests
 //! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
 //! ```
 
@@ -32,9 +33,10 @@ fn main() -> ExitCode {
         Some("build-wasm") => build_wasm(),
         Some("run") => run(),
         Some("test") | Some("ci") => test(),
+        Some("browser-tests") => setup().and_then(|()| build_wasm()).and_then(|()| browser_tests()),
         Some("measure") => measure(),
         _ => {
-            eprintln!("usage: cargo xtask <setup | build-wasm | run | test | ci | measure>");
+            eprintln!("usage: cargo xtask <setup | build-wasm | run | test | ci | browser-tests | measure>");
             return ExitCode::from(2);
         }
     };

@@ -45,9 +45,9 @@ fn unprocessable(code: &'static str, message: String) -> ApiError {
 impl AnalysisQuery {
     fn request(&self, enabled: &[Condition]) -> Result<Request, ApiError> {
         let parse = |name: &str, value: &str| -> Result<Condition, ApiError> {
-            let condition: Condition = value
-                .parse()
-                .map_err(|e: shared::world::ParseError| unprocessable("unknown_condition", format!("{name}: {e}")))?;
+            let condition: Condition = value.parse().map_err(|e: shared::world::ParseError| {
+                unprocessable("unknown_condition", format!("{name}: {e}"))
+            })?;
             if !enabled.contains(&condition) {
                 return Err(unprocessable(
                     "condition_not_enabled",
@@ -130,7 +130,8 @@ async fn analysis_page(
     match format {
         "json" => Ok(axum::Json(report).into_response()),
         "csv" => {
-            let body = render::report_csv(&report).map_err(|e| ApiError::internal("writing the analysis CSV", e))?;
+            let body =
+                render::report_csv(&report).map_err(|e| ApiError::internal("writing the analysis CSV", e))?;
             Ok((
                 [
                     (CONTENT_TYPE, "text/csv; charset=utf-8"),
@@ -183,7 +184,10 @@ async fn figure(
         .ok_or_else(|| ApiError::NotFound(format!("no figure `{name}` in this analysis")))?;
     let disposition = format!("inline; filename=\"{}.svg\"", figure.name);
     Ok((
-        [(CONTENT_TYPE, "image/svg+xml".to_owned()), (CONTENT_DISPOSITION, disposition)],
+        [
+            (CONTENT_TYPE, "image/svg+xml".to_owned()),
+            (CONTENT_DISPOSITION, disposition),
+        ],
         figure.svg,
     )
         .into_response())

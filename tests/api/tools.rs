@@ -1,4 +1,4 @@
-//! The `sophie` tools that need no server, run as a researcher runs them.
+//! `sophie world-stats` and `sophie simulate`, run as a researcher runs them.
 
 use std::process::Command;
 
@@ -172,4 +172,59 @@ fn seeds_make_simulations_repeatable() {
         "csv",
     ];
     assert_eq!(sophie(&args), sophie(&args));
+}
+
+#[test]
+fn a_rehearsal_fills_a_study_file_that_analyze_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("rehearsal.db");
+    let db = db.to_str().unwrap();
+    let filled = sophie(&[
+        "simulate",
+        "--db",
+        db,
+        "--sessions",
+        "8",
+        "--teacher",
+        "noisy",
+        "--seed",
+        "3",
+    ]);
+    assert!(filled.contains("8 simulated participants"), "{filled}");
+    let report: Value = serde_json::from_str(&sophie(&["analyze", "--db", db, "--format", "json"])).unwrap();
+    let n: u64 = report["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["sessions"].as_u64().unwrap())
+        .sum();
+    assert_eq!(n, 8);
+    assert!(!report["tables"].as_array().unwrap().is_empty());
+    assert_eq!(report["survey"]["items"].as_array().unwrap().len(), 18);
+    let csv = sophie(&[
+        "analyze", "--db", db, "--a", "baseline", "--b", "undo", "--format", "csv",
+    ]);
+    assert!(
+        csv.starts_with(
+            "kind,a,b,measure,hypothesis,n_a,n_b,mean_a,mean_b,pct_change,t,df,p,welch_p,cohens_d"
+        )
+    );
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("measure,baseline,undo,actions,"))
+    );
+    let figures = dir.path().join("figures");
+    sophie(&["analyze", "--db", db, "--figures", figures.to_str().unwrap()]);
+    let svg = std::fs::read_to_string(figures.join("first-quarter-rewards.svg")).unwrap();
+    assert!(svg.starts_with("<svg"));
+}
+
+#[test]
+fn analyze_refuses_a_missing_database() {
+    let out = Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args(["analyze", "--db", "/nonexistent/study.db"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no study database"));
 }

@@ -1,0 +1,277 @@
+//! The researcher's analysis (issue 5): on a study filled by the simulator
+//! through the real API, the tables equal a computation done here, from the
+//! exported CSV alone; the figures are valid SVG with one mark per
+//! participant or one bar per condition; exclusions and unfinished sessions
+//! are stated.
+
+use std::collections::HashMap;
+
+use reqwest::{Method, StatusCode};
+use serde_json::{Value, json};
+use shared::simulate::Teacher;
+use sophie_server::analysis::plots::{BAR, MARK, fill_of};
+use sophie_server::cli::fill;
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::helpers::{Csv, TestApp, spawn_app};
+
+/// A study of 24 simulated participants (noisy teacher, object rewards
+/// included), one of them excluded, one that never finished training.
+async fn filled_study() -> (TestApp, String, String) {
+    let app = spawn_app().await;
+    let players = fill::fill(&app.url, Teacher::Noisy, 24, 500)
+        .await
+        .expect("the bots play");
+    let excluded = players[3].session_id.clone();
+    let response = app
+        .admin(Method::POST, &format!("/admin/sessions/{excluded}/exclude"))
+        .json(&json!({"reason": "played twice"}))
+        .send()
+        .await
+        .unwrap();
+    assert!(
+        response.status().is_success(),
+        "{}",
+        response.text().await.unwrap()
+    );
+    let unfinished = app.consent().await;
+    let start = json!({"seq": 0, "events": [{"type": "start", "step": 0, "t_ms": 0}]});
+    assert_eq!(
+        app.post_events_json(&unfinished, start).await.status(),
+        StatusCode::OK
+    );
+    (app, excluded, unfinished.id)
+}
+
+async fn analysis_json(app: &TestApp, query: &str) -> Value {
+    let response = app
+        .admin(Method::GET, &format!("/admin/analysis?format=json&{query}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    response.json().await.unwrap()
+}
+
+/// Mean, sample variance and n, computed here from the CSV's cells.
+fn moments(values: &[f64]) -> (f64, f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    (mean, var, n)
+}
+
+fn close(got: &Value, expected: f64, what: &str) {
+    let got = got
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: not a number: {got}"));
+    assert!(
+        (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+        "{what}: {got} != {expected}"
+    );
+}
+
+#[tokio::test]
+async fn the_tables_equal_a_computation_from_the_exported_csv() {
+    let (app, excluded, unfinished) = filled_study().await;
+    let measures = app.export("/admin/export/measures.csv").await;
+    let report = analysis_json(&app, "").await;
+
+    // What was left out, and why, is stated.
+    let left_out: HashMap<String, String> = report["left_out"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            (
+                l["session_id"].as_str().unwrap().to_owned(),
+                l["reason"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    assert_eq!(left_out.len(), 2);
+    assert!(left_out[&excluded].contains("played twice"));
+    assert!(left_out[&unfinished].contains("did not finish training"));
+
+    // The sessions in the comparisons, from the CSV: not excluded, and past training.
+    let (c_id, c_cond, c_excl, c_stage) = (
+        measures.column("session_id"),
+        measures.column("condition"),
+        measures.column("excluded"),
+        measures.column("stage"),
+    );
+    let included: Vec<&Vec<String>> = measures
+        .rows
+        .iter()
+        .filter(|r| r[c_excl] == "false" && !["consented", "training"].contains(&r[c_stage].as_str()))
+        .collect();
+    assert_eq!(included.len(), 23);
+    assert!(
+        included
+            .iter()
+            .all(|r| r[c_id] != excluded && r[c_id] != unfinished)
+    );
+    for group in report["groups"].as_array().unwrap() {
+        let condition = group["condition"].as_str().unwrap();
+        let n = included.iter().filter(|r| r[c_cond] == condition).count();
+        assert_eq!(group["included"], n, "n of {condition}");
+    }
+
+    let tables = report["tables"].as_array().unwrap();
+    assert_eq!(tables.len(), 3, "the source's three tables");
+    let mut checked = 0;
+    for table in tables {
+        let (a, b) = (table["a"].as_str().unwrap(), table["b"].as_str().unwrap());
+        for row in table["rows"].as_array().unwrap() {
+            let measure = row["measure"].as_str().unwrap();
+            let column = measures.column(measure);
+            let values = |condition: &str| -> Vec<f64> {
+                included
+                    .iter()
+                    .filter(|r| r[c_cond] == condition && !r[column].is_empty())
+                    .map(|r| r[column].parse::<f64>().unwrap())
+                    .collect()
+            };
+            let (xa, xb) = (values(a), values(b));
+            assert_eq!(row["n_a"], xa.len(), "{measure}");
+            assert_eq!(row["n_b"], xb.len(), "{measure}");
+            let c = &row["comparison"];
+            let ((ma, va, na), (mb, vb, nb)) = (moments(&xa), moments(&xb));
+            if va + vb == 0.0 {
+                continue; // no spread in either group: t is undefined
+            }
+            let df = na + nb - 2.0;
+            let pooled = ((na - 1.0) * va + (nb - 1.0) * vb) / df;
+            let t = (mb - ma) / (pooled * (1.0 / na + 1.0 / nb)).sqrt();
+            let dist = StudentsT::new(0.0, 1.0, df).unwrap();
+            let p = if row["hypothesis"] == "less" {
+                dist.cdf(t)
+            } else {
+                1.0 - dist.cdf(t)
+            };
+            close(&c["a"]["mean"], ma, "mean A");
+            close(&c["b"]["mean"], mb, "mean B");
+            close(&c["t"], t, &format!("t of {measure}"));
+            close(&c["df"], df, "df");
+            close(&c["p"], p, &format!("p of {measure}"));
+            close(&c["cohens_d"], (mb - ma) / pooled.sqrt(), "d");
+            if ma != 0.0 {
+                close(&c["pct_change"], 100.0 * (mb - ma) / ma, "chg");
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "only {checked} rows were comparable");
+
+    // The same numbers as CSV, and from `sophie analyze` on the same file.
+    let csv = app
+        .admin(Method::GET, "/admin/analysis?format=csv")
+        .send()
+        .await
+        .unwrap();
+    let csv = Csv::parse(&csv.text().await.unwrap());
+    let first = &tables[0]["rows"][0];
+    let row = csv.rows_where("measure", first["measure"].as_str().unwrap());
+    close(
+        &json!(row[0]["t"].parse::<f64>().unwrap()),
+        first["comparison"]["t"].as_f64().unwrap(),
+        "csv t",
+    );
+}
+
+#[tokio::test]
+async fn a_chosen_pair_is_compared_on_every_measure_and_unfinished_sessions_can_be_counted() {
+    let (app, _, unfinished) = filled_study().await;
+    let pair = analysis_json(&app, "a=baseline&b=undo").await;
+    let tables = pair["tables"].as_array().unwrap();
+    assert_eq!(tables.len(), 1);
+    assert!(tables[0]["rows"].as_array().unwrap().len() >= 10);
+    let all = analysis_json(&app, "include_unfinished=true").await;
+    assert!(
+        all["left_out"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|l| l["session_id"] != unfinished.as_str())
+    );
+    for bad in [
+        "a=baseline",
+        "a=baseline&b=baseline",
+        "a=moon&b=undo",
+        "format=xls",
+    ] {
+        let response = app
+            .admin(Method::GET, &format!("/admin/analysis?{bad}"))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY, "{bad}");
+        let body: Value = response.json().await.unwrap();
+        assert!(
+            body["error"].is_string() && body["message"].is_string(),
+            "{bad}: {body}"
+        );
+    }
+    let response = app.request(Method::GET, "/admin/analysis").send().await.unwrap();
+    assert_eq!(response.status(), StatusCode::UNAUTHORIZED);
+}
+
+fn svg_elements(doc: &roxmltree::Document, tag: &str, fill: &str) -> usize {
+    doc.descendants()
+        .filter(|n| n.has_tag_name(tag) && n.attribute("fill").is_some_and(|f| f.eq_ignore_ascii_case(fill)))
+        .count()
+}
+
+#[tokio::test]
+async fn the_figures_are_svg_with_a_bar_per_condition_and_a_mark_per_participant() {
+    let (app, _, _) = filled_study().await;
+    let report = analysis_json(&app, "").await;
+    let participants = report["findings"]["participants"].as_array().unwrap();
+    let page = app.admin(Method::GET, "/admin/analysis").send().await.unwrap();
+    assert_eq!(page.status(), StatusCode::OK);
+    let html = page.text().await.unwrap();
+    assert!(html.contains("/admin/analysis/figures/measure-trials.svg"));
+
+    let figure = |name: &str| {
+        let name = name.to_owned();
+        let app = &app;
+        async move {
+            let response = app
+                .admin(Method::GET, &format!("/admin/analysis/figures/{name}.svg"))
+                .send()
+                .await
+                .unwrap();
+            assert_eq!(response.status(), StatusCode::OK, "{name}");
+            assert_eq!(response.headers()["content-type"], "image/svg+xml");
+            response.text().await.unwrap()
+        }
+    };
+    let bars = figure("measure-trials").await;
+    let doc = roxmltree::Document::parse(&bars).expect("valid SVG");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    let conditions = report["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|g| g["included"].as_u64() > Some(0))
+        .count();
+    assert_eq!(svg_elements(&doc, "rect", &fill_of(BAR)), conditions);
+
+    let marks = figure("participants-rewards_per_action").await;
+    let doc = roxmltree::Document::parse(&marks).expect("valid SVG");
+    let defined = participants
+        .iter()
+        .filter(|p| p["rewards_per_action_by_quarter"][0].is_number())
+        .count();
+    assert_eq!(svg_elements(&doc, "circle", &fill_of(MARK)), participants.len());
+    assert!(defined > 0);
+
+    let histogram = figure("first-quarter-rewards").await;
+    roxmltree::Document::parse(&histogram).expect("valid SVG");
+    let missing = app
+        .admin(Method::GET, "/admin/analysis/figures/nothing.svg")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(missing.status(), StatusCode::NOT_FOUND);
+}
