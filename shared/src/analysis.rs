@@ -134,6 +134,10 @@ pub struct Request {
     pub include_unfinished: bool,
     /// The study's enabled conditions.
     pub conditions: Vec<Condition>,
+    /// Directions chosen by the researcher for a pair's measures, in place
+    /// of [`default_hypothesis`].
+    #[serde(default)]
+    pub directions: Vec<(Measure, Hypothesis)>,
 }
 
 /// Sizes of one condition's group.
@@ -296,7 +300,10 @@ pub fn views(request: &Request) -> Vec<View> {
                     !matches!(m, Measure::PctGuidanceLow | Measure::PctGuidanceHigh)
                         || (a.has_guidance() && b.has_guidance())
                 })
-                .map(|m| (m, default_hypothesis(m)))
+                .map(|m| {
+                    let chosen = request.directions.iter().find(|(d, _)| *d == m).map(|(_, h)| *h);
+                    (m, chosen.unwrap_or_else(|| default_hypothesis(m)))
+                })
                 .collect(),
         }],
         None => default_views()
@@ -497,9 +504,12 @@ mod tests {
             pair: Some((Condition::Baseline, Condition::Undo)),
             include_unfinished: false,
             conditions: Condition::ALL.to_vec(),
+            directions: vec![(Measure::Actions, Hypothesis::Greater)],
         };
         let view = &views(&request)[0];
         assert!(view.rows.iter().all(|(m, _)| *m != Measure::PctGuidanceLow));
         assert!(view.rows.iter().any(|(m, _)| *m == Measure::ActionsToGoal));
+        assert!(view.rows.contains(&(Measure::Actions, Hypothesis::Greater)));
+        assert!(view.rows.contains(&(Measure::Trials, Hypothesis::Less)));
     }
 }

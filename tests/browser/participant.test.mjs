@@ -104,7 +104,7 @@ test("a participant teaches Sophie, sees the score and reaches the raffle; the s
   s = await waitForState(page, (s) => s.stage === "finished", "the end of the test", 180_000);
   await waitFor(async () => /Score: \d+/.test(await page.locator("#score").textContent()), "the score");
   await page.locator("#to-survey").waitFor({ state: "visible", timeout: 30_000 });
-  assert.equal(s.all_acknowledged, true);
+  assert.equal((await state(page)).all_acknowledged, true, "the link comes after the acknowledgement");
 
   // The stored log: the rewards, the guidance with its seen flags, the test.
   log = await sessionLog(page, sessionId);

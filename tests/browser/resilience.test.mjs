@@ -40,7 +40,11 @@ test("a network cut and a reload mid-training lose nothing and duplicate nothing
   await page.route(API, (route) => route.abort("internetdisconnected"));
   await drag(page, 400, 440, 80);
   given++;
-  const beforeReload = await waitForState(page, (s) => s.unacked_events > 0, "unacknowledged events");
+  const beforeReload = await waitForState(
+    page,
+    (s) => s.rewards.length === given && s.unacked_events > 0,
+    "the reward taken but not acknowledged",
+  );
   const stepBefore = beforeReload.step;
   const stored = await page.evaluate((id) => localStorage.getItem(`sophie-outbox-${id}`), sessionId);
   assert.ok(stored && stored.includes('"reward"'), "unacknowledged events are in localStorage");

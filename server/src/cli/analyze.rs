@@ -30,6 +30,10 @@ pub struct Args {
     /// Count sessions that never finished training too.
     #[arg(long)]
     pub include_unfinished: bool,
+    /// Directions of the pair's hypotheses per measure, in place of the
+    /// defaults: `trials:greater,score:less`.
+    #[arg(long)]
+    pub directions: Option<String>,
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
     /// Also write every figure as an SVG file into this folder.
@@ -56,6 +60,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         pair: args.a.zip(args.b),
         include_unfinished: args.include_unfinished,
         conditions: analysis::conditions_present(&sessions),
+        directions: match &args.directions {
+            Some(text) => analysis::parse_directions(text).map_err(anyhow::Error::msg)?,
+            None => Vec::new(),
+        },
     };
     let report = report(&sessions, &surveys, &request);
     match args.format {

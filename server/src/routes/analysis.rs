@@ -36,6 +36,9 @@ pub struct AnalysisQuery {
     pub format: Option<String>,
     /// Count sessions that never finished training too (`true`/`false`).
     pub include_unfinished: Option<bool>,
+    /// Directions of the hypotheses for a pair, per measure, in place of the
+    /// defaults: `trials:greater,score:less`.
+    pub directions: Option<String>,
 }
 
 fn unprocessable(code: &'static str, message: String) -> ApiError {
@@ -75,10 +78,16 @@ impl AnalysisQuery {
                 ));
             }
         };
+        let directions = match &self.directions {
+            Some(text) => crate::analysis::parse_directions(text)
+                .map_err(|message| unprocessable("bad_directions", message))?,
+            None => Vec::new(),
+        };
         Ok(Request {
             pair,
             include_unfinished: self.include_unfinished.unwrap_or(false),
             conditions: enabled.to_vec(),
+            directions,
         })
     }
 }
@@ -99,6 +108,9 @@ fn query_string(query: &AnalysisQuery) -> String {
     }
     if query.include_unfinished == Some(true) {
         parts.push("include_unfinished=true".to_owned());
+    }
+    if let Some(directions) = &query.directions {
+        parts.push(format!("directions={directions}"));
     }
     if parts.is_empty() {
         String::new()
