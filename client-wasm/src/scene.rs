@@ -231,8 +231,8 @@ fn ease(p: f64) -> f64 {
 
 fn hands(angle: f64) -> (f64, f64) {
     (
-        SOPHIE.0 + 56.0 * angle.cos(),
-        SOPHIE.1 + 56.0 * angle.sin() - 10.0,
+        SOPHIE.0 + 82.0 * angle.cos(),
+        SOPHIE.1 + 82.0 * angle.sin(),
     )
 }
 
@@ -400,10 +400,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
     {
         let (cx, cy) = r.centre();
         let angle = sophie_angle(view);
-        let eye = (
-            SOPHIE.0 + 20.0 * angle.cos(),
-            SOPHIE.1 + 20.0 * angle.sin() - 16.0,
-        );
+        let eye = (SOPHIE.0 + 14.0 * angle.cos(), SOPHIE.1 + 14.0 * angle.sin());
         out.push(Cmd::Line {
             from: eye,
             to: (cx, cy),
@@ -688,51 +685,48 @@ fn draw_room(out: &mut Vec<Cmd>) {
 fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
     let (x, y) = SOPHIE;
     let body = Rgba::rgb(120, 80, 170);
+    let (c, s) = (angle.cos(), angle.sin());
     out.push(Cmd::Disc {
         x,
         y: y + 6.0,
         r: 40.0,
         colour: Rgba(0, 0, 0, 0.15),
     });
+    // A pointer shows her heading even in a small window.
+    let tip = (x + 66.0 * c, y + 66.0 * s);
+    let left = (x + 28.0 * c - 16.0 * s, y + 28.0 * s + 16.0 * c);
+    let right = (x + 28.0 * c + 16.0 * s, y + 28.0 * s - 16.0 * c);
+    out.push(Cmd::Triangle([tip, left, right], Rgba::rgb(90, 55, 135)));
     out.push(Cmd::Disc {
         x,
         y,
-        r: 38.0,
+        r: 36.0,
         colour: body,
     });
-    let (c, s) = (angle.cos(), angle.sin());
-    // Arms reach towards the place she faces.
+    // Hands reach towards the place she faces.
     for side in [-1.0, 1.0] {
-        let ax = x + 40.0 * c - side * 22.0 * s;
-        let ay = y + 40.0 * s + side * 22.0 * c - 8.0;
         out.push(Cmd::Disc {
-            x: ax,
-            y: ay,
+            x: x + 34.0 * c - side * 24.0 * s,
+            y: y + 34.0 * s + side * 24.0 * c,
             r: 9.0,
-            colour: Rgba::rgb(150, 110, 200),
+            colour: Rgba::rgb(160, 120, 210),
         });
     }
     out.push(Cmd::Disc {
-        x: x + 8.0 * c,
-        y: y - 16.0 + 8.0 * s,
-        r: 24.0,
+        x,
+        y,
+        r: 22.0,
         colour: Rgba::rgb(240, 220, 200),
     });
+    // Her eyes look where she faces.
     for side in [-1.0, 1.0] {
-        let ex = x + 18.0 * c - side * 9.0 * s;
-        let ey = y - 16.0 + 18.0 * s + side * 9.0 * c;
         out.push(Cmd::Disc {
-            x: ex,
-            y: ey,
+            x: x + 12.0 * c - side * 8.0 * s,
+            y: y + 12.0 * s + side * 8.0 * c,
             r: 4.0,
             colour: INK,
         });
     }
-    // A pointer shows her heading even in a small window.
-    let tip = (x + 66.0 * c, y + 66.0 * s);
-    let left = (x + 46.0 * c - 9.0 * s, y + 46.0 * s + 9.0 * c);
-    let right = (x + 46.0 * c + 9.0 * s, y + 46.0 * s - 9.0 * c);
-    out.push(Cmd::Triangle([tip, left, right], body.alpha(0.7)));
     text(
         out,
         x,

@@ -3,6 +3,9 @@
 //! participant, and reward histograms. Bars and marks have fixed colours so
 //! a reader (and the tests) can tell them from the axes.
 
+use std::ops::Range;
+
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use shared::Condition;
 use shared::analysis::Histogram;
@@ -30,42 +33,74 @@ fn finish(svg: String, result: PlotResult) -> String {
     }
 }
 
-fn y_range(top: f64) -> std::ops::Range<f64> {
+fn y_range(top: f64) -> Range<f64> {
     0.0..if top > 0.0 { top * 1.15 } else { 1.0 }
 }
 
-/// Mean ± 1 SE of a measure per condition: one bar per condition.
-pub fn bar_chart(title: &str, groups: &[(Condition, Summary)]) -> String {
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The axes of a figure.
+struct Axes<'a> {
+    x: Range<f64>,
+    /// The largest value to show; the y axis starts at 0.
+    top: f64,
+    /// Names of unit-wide columns along x (conditions), or none for a numeric x axis.
+    columns: &'a [&'a str],
+    x_desc: &'a str,
+    y_desc: &'a str,
+}
+
+/// Draws one figure into an SVG string: a white background, the caption,
+/// the axes, then what `draw` adds.
+fn figure(title: &str, axes: Axes, draw: impl FnOnce(&mut Chart) -> PlotResult) -> String {
     let mut svg = String::new();
     let result = (|| -> PlotResult {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE)?;
-        let top = groups
-            .iter()
-            .map(|(_, s)| s.mean + s.se().unwrap_or(0.0))
-            .fold(0.0, f64::max);
-        let n = groups.len().max(1);
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(56)
-            .build_cartesian_2d(0.0..n as f64, y_range(top))?;
-        let names: Vec<&str> = groups.iter().map(|(c, _)| c.name()).collect();
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n * 2 + 1)
-            .x_label_formatter(&|x| {
-                let i = (x - 0.5).round();
-                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
-                    names.get(i as usize).map_or(String::new(), |s| s.to_string())
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc("mean ± 1 SE")
-            .draw()?;
+            .build_cartesian_2d(axes.x, y_range(axes.top))?;
+        // A column's name sits under its middle, at x = i + 0.5.
+        let column_name = |x: &f64| {
+            let i = (x - 0.5).round();
+            match axes.columns.get(i as usize) {
+                Some(name) if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 => (*name).to_owned(),
+                _ => String::new(),
+            }
+        };
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(axes.x_desc).y_desc(axes.y_desc);
+        if !axes.columns.is_empty() {
+            mesh.disable_x_mesh()
+                .x_labels(axes.columns.len() * 2 + 1)
+                .x_label_formatter(&column_name);
+        }
+        mesh.draw()?;
+        draw(&mut chart)?;
+        root.present()?;
+        Ok(())
+    })();
+    finish(svg, result)
+}
+
+/// Mean ± 1 SE of a measure per condition: one bar per condition.
+pub fn bar_chart(title: &str, groups: &[(Condition, Summary)]) -> String {
+    let names: Vec<&str> = groups.iter().map(|(c, _)| c.name()).collect();
+    let top = groups
+        .iter()
+        .map(|(_, s)| s.mean + s.se().unwrap_or(0.0))
+        .fold(0.0, f64::max);
+    let axes = Axes {
+        x: 0.0..names.len().max(1) as f64,
+        top,
+        columns: &names,
+        x_desc: "",
+        y_desc: "mean ± 1 SE",
+    };
+    figure(title, axes, |chart| {
         chart.draw_series(groups.iter().enumerate().map(|(i, (_, s))| {
             let x = i as f64;
             Rectangle::new([(x + 0.2, 0.0), (x + 0.8, s.mean)], BAR.filled())
@@ -82,43 +117,23 @@ pub fn bar_chart(title: &str, groups: &[(Condition, Summary)]) -> String {
                 12,
             ))
         }))?;
-        root.present()?;
         Ok(())
-    })();
-    finish(svg, result)
+    })
 }
 
 /// One mark per participant, in columns by condition (spread sideways so
 /// equal values stay visible).
 pub fn participant_marks(title: &str, conditions: &[Condition], points: &[(Condition, f64)]) -> String {
-    let mut svg = String::new();
-    let result = (|| -> PlotResult {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let top = points.iter().map(|(_, v)| *v).fold(0.0, f64::max);
-        let n = conditions.len().max(1);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..n as f64, y_range(top))?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n * 2 + 1)
-            .x_label_formatter(&|x| {
-                let i = (x - 0.5).round();
-                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
-                    conditions
-                        .get(i as usize)
-                        .map_or(String::new(), |c| c.name().to_owned())
-                } else {
-                    String::new()
-                }
-            })
-            .draw()?;
-        let mut seen_in_column = vec![0usize; n];
+    let names: Vec<&str> = conditions.iter().map(|c| c.name()).collect();
+    let axes = Axes {
+        x: 0.0..names.len().max(1) as f64,
+        top: points.iter().map(|(_, v)| *v).fold(0.0, f64::max),
+        columns: &names,
+        x_desc: "",
+        y_desc: "",
+    };
+    figure(title, axes, |chart| {
+        let mut seen_in_column = vec![0usize; conditions.len()];
         let marks: Vec<_> = points
             .iter()
             .filter_map(|(c, v)| {
@@ -131,36 +146,27 @@ pub fn participant_marks(title: &str, conditions: &[Condition], points: &[(Condi
             })
             .collect();
         chart.draw_series(marks)?;
-        root.present()?;
         Ok(())
-    })();
-    finish(svg, result)
+    })
 }
 
 /// Positive and negative rewards of the first quarter of training by size.
 pub fn reward_histogram(title: &str, histogram: &Histogram) -> String {
-    let mut svg = String::new();
-    let result = (|| -> PlotResult {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE)?;
-        let top = histogram
-            .positive
-            .iter()
-            .chain(&histogram.negative)
-            .copied()
-            .max()
-            .unwrap_or(0);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(-1.0..1.0, y_range(f64::from(top)))?;
-        chart
-            .configure_mesh()
-            .x_desc("reward value")
-            .y_desc("rewards")
-            .draw()?;
+    let top = histogram
+        .positive
+        .iter()
+        .chain(&histogram.negative)
+        .copied()
+        .max()
+        .unwrap_or(0);
+    let axes = Axes {
+        x: -1.0..1.0,
+        top: f64::from(top),
+        columns: &[],
+        x_desc: "reward value",
+        y_desc: "rewards",
+    };
+    figure(title, axes, |chart| {
         let bins = histogram.edges.windows(2).enumerate();
         chart.draw_series(bins.clone().map(|(i, w)| {
             Rectangle::new(
@@ -174,10 +180,8 @@ pub fn reward_histogram(title: &str, histogram: &Histogram) -> String {
                 NEGATIVE.filled(),
             )
         }))?;
-        root.present()?;
         Ok(())
-    })();
-    finish(svg, result)
+    })
 }
 
 /// The SVG colour text plotters writes for a fill, to find marks in a figure.
