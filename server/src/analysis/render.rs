@@ -3,7 +3,9 @@
 
 use std::fmt::Write;
 
-use shared::analysis::{Row, View};
+use shared::Condition;
+use shared::analysis::Row;
+use shared::stats::{Comparison, Hypothesis};
 
 fn num(value: f64, decimals: usize) -> String {
     if value.is_finite() {
@@ -34,46 +36,60 @@ pub const CSV_HEADER: [&str; 17] = [
     "welch_df",
 ];
 
-/// One row as CSV cells (empty where undefined).
-pub fn csv_cells(view: &View, row: &Row) -> Vec<String> {
-    let mut cells = vec![
-        view.a.to_string(),
-        view.b.to_string(),
-        row.measure.column().to_owned(),
-        format!("b {} a", row.hypothesis.symbol()),
-        row.n_a.to_string(),
-        row.n_b.to_string(),
-    ];
-    let defined = |v: f64| {
-        if v.is_finite() {
-            v.to_string()
-        } else {
-            String::new()
+/// One comparison row of the CSV: a measure or a survey item.
+pub struct CsvRow<'a> {
+    pub a: Condition,
+    pub b: Condition,
+    /// The measure column or `q<i>`.
+    pub name: &'a str,
+    pub hypothesis: Hypothesis,
+    pub n_a: usize,
+    pub n_b: usize,
+    pub comparison: Option<&'a Comparison>,
+}
+
+impl CsvRow<'_> {
+    /// The cells of [`CSV_HEADER`] (empty where undefined).
+    pub fn cells(&self) -> Vec<String> {
+        let mut cells = vec![
+            self.a.to_string(),
+            self.b.to_string(),
+            self.name.to_owned(),
+            format!("b {} a", self.hypothesis.symbol()),
+            self.n_a.to_string(),
+            self.n_b.to_string(),
+        ];
+        let defined = |v: f64| {
+            if v.is_finite() {
+                v.to_string()
+            } else {
+                String::new()
+            }
+        };
+        match self.comparison {
+            Some(c) => cells.extend([
+                defined(c.a.mean),
+                defined(c.b.mean),
+                c.pct_change.map(defined).unwrap_or_default(),
+                defined(c.t),
+                defined(c.df),
+                defined(c.p),
+                defined(c.welch_p),
+                defined(c.cohens_d),
+                defined(c.ci_low),
+                defined(c.ci_high),
+                defined(c.welch_df),
+            ]),
+            None => cells.extend(std::iter::repeat_n(String::new(), 11)),
         }
-    };
-    match &row.comparison {
-        Some(c) => cells.extend([
-            defined(c.a.mean),
-            defined(c.b.mean),
-            c.pct_change.map(defined).unwrap_or_default(),
-            defined(c.t),
-            defined(c.df),
-            defined(c.p),
-            defined(c.welch_p),
-            defined(c.cohens_d),
-            defined(c.ci_low),
-            defined(c.ci_high),
-            defined(c.welch_df),
-        ]),
-        None => cells.extend(std::iter::repeat_n(String::new(), 11)),
+        cells
     }
-    cells
 }
 
 /// A table as aligned text.
-pub fn render(view: &View, rows: &[Row]) -> String {
+pub fn render(a: Condition, b: Condition, rows: &[Row]) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "{} (B) vs {} (A), one-tailed", view.b, view.a);
+    let _ = writeln!(out, "{b} (B) vs {a} (A), one-tailed");
     let _ = writeln!(
         out,
         "{:<40} {:>9} {:>9} {:>8} {:>14} {:>8} {:>8} {:>7} {:>20} {:>9}",
@@ -118,31 +134,33 @@ pub fn report_csv(report: &shared::analysis::Report) -> anyhow::Result<String> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     writer.write_record(std::iter::once("kind").chain(CSV_HEADER))?;
     for table in &report.tables {
-        let view = View {
-            a: table.a,
-            b: table.b,
-            rows: Vec::new(),
-        };
         for row in &table.rows {
-            writer.write_record(std::iter::once("measure".to_owned()).chain(csv_cells(&view, row)))?;
+            let cells = CsvRow {
+                a: table.a,
+                b: table.b,
+                name: row.measure.column(),
+                hypothesis: row.hypothesis,
+                n_a: row.n_a,
+                n_b: row.n_b,
+                comparison: row.comparison.as_ref(),
+            }
+            .cells();
+            writer.write_record(std::iter::once("measure".to_owned()).chain(cells))?;
         }
     }
     for table in &report.survey.tables {
-        let view = View {
-            a: table.a,
-            b: table.b,
-            rows: Vec::new(),
-        };
         for item in &table.rows {
-            let row = Row {
-                measure: shared::Measure::Trials,
+            let name = format!("q{}", item.item);
+            let cells = CsvRow {
+                a: table.a,
+                b: table.b,
+                name: &name,
                 hypothesis: item.hypothesis,
                 n_a: item.n_a,
                 n_b: item.n_b,
-                comparison: item.comparison,
-            };
-            let mut cells = csv_cells(&view, &row);
-            cells[2] = format!("q{}", item.item);
+                comparison: item.comparison.as_ref(),
+            }
+            .cells();
             writer.write_record(std::iter::once("survey".to_owned()).chain(cells))?;
         }
     }
@@ -185,12 +203,7 @@ pub fn report_text(report: &shared::analysis::Report) -> String {
         }
     }
     for table in &report.tables {
-        let view = View {
-            a: table.a,
-            b: table.b,
-            rows: Vec::new(),
-        };
-        let _ = writeln!(out, "\n{}", render(&view, &table.rows));
+        let _ = writeln!(out, "\n{}", render(table.a, table.b, &table.rows));
     }
     let o = &report.findings.overall;
     let _ = writeln!(out, "First study's findings ({} participants):", o.participants);

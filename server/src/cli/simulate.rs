@@ -166,7 +166,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 writeln!(out, " {:>9} {:>6}", cells[14], cells[16])?;
             }
             for (view, rows) in &tables {
-                writeln!(out, "\n{}", render(view, rows))?;
+                writeln!(out, "\n{}", render(view.a, view.b, rows))?;
             }
             if tables.is_empty() {
                 writeln!(
