@@ -127,6 +127,10 @@ pub fn is_admin(state: &AppState, headers: &HeaderMap) -> bool {
         .any(|token| secrets_equal(token, expected))
 }
 
+/// What a 401 of the admin side says.
+pub const ADMIN_NEEDED: &str =
+    "the admin token is needed: `Authorization: Bearer <admin token>` or sign in at /admin/login";
+
 /// An extractor that lets only the researcher through (401 otherwise).
 #[derive(Debug, Clone, Copy)]
 pub struct Admin;
@@ -138,10 +142,7 @@ impl FromRequestParts<AppState> for Admin {
         if is_admin(state, &parts.headers) {
             Ok(Admin)
         } else {
-            Err(ApiError::Unauthorized(
-                "the admin token is needed: `Authorization: Bearer <admin token>` or sign in at /admin/login"
-                    .into(),
-            ))
+            Err(ApiError::Unauthorized(ADMIN_NEEDED.into()))
         }
     }
 }

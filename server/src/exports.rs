@@ -445,6 +445,86 @@ pub fn raffle_columns() -> Vec<Column> {
     ]
 }
 
+/// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
+/// row per comparison of B against A.
+pub fn analysis_columns() -> Vec<Column> {
+    vec![
+        col(
+            "kind",
+            "string",
+            "",
+            "measure (a measure of measures.csv) or survey (an item of surveys.csv).",
+        ),
+        col("a", "string", "", "Condition A, the reference."),
+        col("b", "string", "", "Condition B, compared against A."),
+        col(
+            "measure",
+            "string",
+            "",
+            "The measure's column in measures.csv, or the item (q1..q18).",
+        ),
+        col(
+            "hypothesis",
+            "string",
+            "",
+            "The one-tailed hypothesis: `b < a` or `b > a`.",
+        ),
+        col("n_a", "integer", "sessions", "Sessions of A in the comparison."),
+        col("n_b", "integer", "sessions", "Sessions of B in the comparison."),
+        col(
+            "mean_a",
+            "number",
+            "the measure's",
+            "Mean of A; empty without two values.",
+        ),
+        col(
+            "mean_b",
+            "number",
+            "the measure's",
+            "Mean of B; empty without two values.",
+        ),
+        col(
+            "pct_change",
+            "number",
+            "%",
+            "(mean B - mean A) / mean A; empty when mean A is 0.",
+        ),
+        col("t", "number", "", "Pooled-variance t of B - A."),
+        col(
+            "df",
+            "number",
+            "",
+            "Degrees of freedom of the pooled test: n_a + n_b - 2.",
+        ),
+        col(
+            "p",
+            "number",
+            "",
+            "One-tailed p of the pooled test, in the hypothesis' direction.",
+        ),
+        col("welch_p", "number", "", "One-tailed p of Welch's test."),
+        col(
+            "cohens_d",
+            "number",
+            "",
+            "Cohen's d of B - A (pooled standard deviation).",
+        ),
+        col(
+            "ci_low",
+            "number",
+            "the measure's",
+            "Lower end of the 95% confidence interval of mean B - mean A.",
+        ),
+        col(
+            "ci_high",
+            "number",
+            "the measure's",
+            "Upper end of the 95% confidence interval of mean B - mean A.",
+        ),
+        col("welch_df", "number", "", "Degrees of freedom of Welch's test."),
+    ]
+}
+
 /// Every export with its columns.
 pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
     vec![
@@ -453,6 +533,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("measures.csv", measures_columns()),
         ("surveys.csv", surveys_columns(study)),
         ("raffle/export.csv", raffle_columns()),
+        ("analysis.csv", analysis_columns()),
     ]
 }
 
@@ -747,6 +828,15 @@ mod tests {
         let listed: Vec<&str> = listed.split(',').map(str::trim).collect();
         assert_eq!(&names[..listed.len()], &listed[..]);
         assert_eq!(names.len(), 5 + measure_cells(None).len());
+    }
+
+    #[test]
+    fn the_codebook_describes_the_analysis_csv_in_order() {
+        let names = header(&analysis_columns());
+        let written: Vec<&str> = std::iter::once("kind")
+            .chain(crate::analysis::render::CSV_HEADER)
+            .collect();
+        assert_eq!(names, written);
     }
 
     #[test]

@@ -359,6 +359,19 @@ impl<'w> Agent<'w> {
         uniform(&mut self.rng, n)
     }
 
+    /// |A*| at the next choice: learns from the last cycle (as the choice
+    /// would), without choosing. Replay uses it to recompute what a client
+    /// reported; no random number is drawn.
+    pub fn a_star_size_at_choice(&mut self) -> u32 {
+        if self.mode == Mode::Training {
+            self.learn();
+        }
+        if self.world.is_terminal(self.state) {
+            return 0;
+        }
+        self.a_star(self.state).len() as u32
+    }
+
     /// "Choose now": learns from the last cycle, then chooses the next action.
     /// Returns `None` once the test is over.
     pub fn choose_now(&mut self) -> Option<Choice> {

@@ -7,7 +7,7 @@ use std::collections::HashSet;
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
-use crate::learner::{Condition, TestOutcome};
+use crate::learner::{Agent, Condition, TestOutcome};
 use crate::replay::{Replay, ReplayError, Stage};
 use crate::world::{BowlState, Location, Object, Outcome, Place, TrayState, World};
 
@@ -120,23 +120,32 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
         quarter_actions[quarter(i, training_actions)] += 1;
     }
 
+    // The learner's Q-table replayed along the log gives |A*| at each choice,
+    // so the uncertainty classes need no trust in the client's `a_star`
+    // (choices come from the log; no random number is involved).
+    let mut learner = Agent::new(world, condition, 0);
     for (event, r) in events.iter().zip(&replayed) {
         match &event.kind {
             EventKind::Start => {
                 visited.insert(world.initial());
             }
-            EventKind::Action { action, a_star, .. } if r.stage == Stage::Training => {
+            EventKind::Action { action, .. } if r.stage == Stage::Training => {
+                let a_star = learner.a_star_size_at_choice();
+                let choice = event.choice().expect("an action event");
+                learner
+                    .execute(choice)
+                    .expect("replay checked that the action is available");
                 m.actions += 1;
                 actions_in_trial += 1;
                 visited.insert(r.state);
                 if world.is_good(r.state) {
                     good_actions += 1;
                 }
-                if *a_star <= config.low_uncertainty_max {
+                if a_star <= config.low_uncertainty_max {
                     low.0 += 1;
                     low.1 += u32::from(guided_this_phase);
                 }
-                if *a_star >= config.high_uncertainty_min {
+                if a_star >= config.high_uncertainty_min {
                     high.0 += 1;
                     high.1 += u32::from(guided_this_phase);
                 }
@@ -164,6 +173,7 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
             }
             EventKind::Guidance { .. } if r.seen == Some(true) => guided_this_phase = true,
             EventKind::Reward { value, object } if r.stage == Stage::Training => {
+                learner.reward_arrived(*value);
                 rewards += 1;
                 if value.value() > 0.0 {
                     positive += 1;

@@ -328,13 +328,9 @@ impl<'w> Replay<'w> {
             EventKind::Guidance { object } => {
                 self.in_training(kind)?;
                 self.check_object(*object)?;
-                if !self.condition.has_guidance() {
-                    return Err(Inconsistency::NotInCondition {
-                        kind,
-                        condition: self.condition.name(),
-                    });
-                }
-                seen = Some(self.world.state(self.state).sees(*object));
+                // A participant's message is a fact even where the agent
+                // cannot take guidance; there it is logged as not seen.
+                seen = Some(self.condition.has_guidance() && self.world.state(self.state).sees(*object));
             }
             EventKind::Gaze { object, .. } => {
                 self.in_training(kind)?;

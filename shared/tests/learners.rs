@@ -335,3 +335,41 @@ proptest! {
         prop_assert_eq!(agent.clone().run_test(), expected);
     }
 }
+
+#[test]
+fn the_a_star_replay_computes_equals_what_the_agent_reported() {
+    // Measures recompute |A*| from the log alone; for the agent's own logs
+    // that is exactly the `a_star` it sent.
+    let world = World::get(Variant::Online);
+    for condition in Condition::ALL {
+        for seed in 0..5 {
+            let plan = Plan {
+                condition,
+                teacher: Teacher::Noisy,
+                seed,
+                timing: Default::default(),
+                stop: Default::default(),
+            };
+            let log = play(world, &plan);
+            let mut replayed = Agent::new(world, condition, 12345);
+            for event in &log {
+                match &event.kind {
+                    shared::EventKind::Reward { value, .. } => {
+                        replayed.reward_arrived(*value);
+                    }
+                    shared::EventKind::Action {
+                        a_star, chosen_by, ..
+                    } if *chosen_by != ChosenBy::Greedy => {
+                        assert_eq!(
+                            replayed.a_star_size_at_choice(),
+                            *a_star,
+                            "{condition} seed {seed}"
+                        );
+                        replayed.execute(event.choice().unwrap()).unwrap();
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+}

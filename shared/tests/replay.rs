@@ -92,9 +92,12 @@ fn objects_of_the_other_variant_are_rejected() {
 
 #[test]
 fn guidance_and_gaze_belong_to_their_conditions() {
+    // A guidance message in baseline is a participant's act: logged, never seen.
     let guidance = json!({"type": "guidance", "step": 0, "t_ms": 1, "object": "tray"});
-    let (_, why) = reject(Condition::Baseline, &[start(), guidance.clone()]);
-    assert!(matches!(why, Inconsistency::NotInCondition { .. }));
+    let world = World::get(Variant::Online);
+    let (_, replayed) = Replay::log(world, Condition::Baseline, &events(&[start(), guidance])).unwrap();
+    assert_eq!(replayed[1].seen, Some(false));
+    // The agent's own acts must fit its condition.
     let gaze = json!({"type": "gaze", "step": 0, "t_ms": 1, "object": "tray", "ms": 1000});
     let (_, why) = reject(Condition::Guidance, &[start(), gaze]);
     assert!(matches!(why, Inconsistency::NotInCondition { .. }));

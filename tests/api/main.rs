@@ -6,6 +6,7 @@ mod assignment;
 mod bad_inputs;
 mod bot;
 mod cli;
+mod contract;
 mod events;
 mod helpers;
 mod openapi;

@@ -231,9 +231,11 @@ async fn a_second_play_from_the_same_browser_is_refused() {
     let again = app.browser_consent(&cookie).await;
     assert_eq!(again.status(), StatusCode::CONFLICT);
     assert!(again.text().await.unwrap().contains("plays only once"));
+    // The game's page calling the API, as a browser marks it.
     let api = app
         .request(Method::POST, "/api/sessions")
         .header(COOKIE, &cookie)
+        .header("sec-fetch-mode", "cors")
         .json(&json!({"consent": true}))
         .send()
         .await

@@ -2,12 +2,8 @@
 //! Every route needs the admin token (bearer or login cookie); without it
 //! the answer is 401 and nothing else.
 
-use std::collections::HashMap;
-
-use axum::Form;
 use axum::Json;
-use axum::extract::rejection::FormRejection;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
@@ -25,7 +21,8 @@ use crate::domain::{ExclusionReason, SEED_LIMIT, SessionStage, new_random_id, se
 use crate::error::{ApiError, ErrorBody};
 use crate::exports::{self, CsvSink};
 use crate::raffle;
-use crate::routes::json::JsonBody;
+use crate::routes::accepts_html;
+use crate::routes::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
 use crate::startup::AppState;
 use crate::store::{AssignmentRow, DrawRecord, StageCount};
 use crate::templates;
@@ -210,17 +207,32 @@ fn login_form(state: &AppState, status: StatusCode, error: Option<&str>) -> Resp
     }
 }
 
+/// The 401 of the admin's pages: the sign-in form for a browser, the JSON
+/// error of every other admin route for a script.
+fn not_signed_in(state: &AppState, headers: &HeaderMap, error: Option<&str>) -> Response {
+    if accepts_html(headers) {
+        login_form(state, StatusCode::UNAUTHORIZED, error)
+    } else {
+        ApiError::Unauthorized(match error {
+            Some(_) => "that is not the admin token".into(),
+            None => auth::ADMIN_NEEDED.into(),
+        })
+        .into_response()
+    }
+}
+
 /// The study at a glance: sessions by condition and stage, the funnel and
 /// drop-off per condition, live activity (polling `/admin/api/overview`).
 #[utoipa::path(get, path = "/admin", tag = "admin",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
-        (status = 200, description = "The overview page", content_type = "text/html"),
-        (status = 401, description = "No admin token: a sign-in form, nothing else", content_type = "text/html"),
+        (status = 200, description = "The overview page (a login cookie is renewed)", content_type = "text/html"),
+        (status = 401, description = "No admin token: a sign-in form for a browser, else the JSON error; nothing else",
+            body = ErrorBody),
     ))]
 async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, ApiError> {
     if !auth::is_admin(&state, &headers) {
-        return Ok(login_form(&state, StatusCode::UNAUTHORIZED, None));
+        return Ok(not_signed_in(&state, &headers, None));
     }
     let overview = overview(&state).await?;
     let study = &state.study;
@@ -239,6 +251,11 @@ async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Res
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
+    if auth::cookie(&headers, auth::ADMIN_COOKIE).is_some() {
+        // Renewed, so that the page a sign-in leads to carries the cookie too.
+        let cookie = auth::admin_cookie(state.admin_token.expose_secret());
+        return Ok((AppendHeaders([(SET_COOKIE, cookie)]), Html(html)).into_response());
+    }
     Ok(Html(html).into_response())
 }
 
@@ -251,32 +268,26 @@ async fn login_page(State(state): State<AppState>) -> Response {
 
 /// Signs in with the admin token: sets an HttpOnly cookie for `/admin`.
 #[utoipa::path(post, path = "/admin/login", tag = "admin",
-    request_body(content_type = "application/x-www-form-urlencoded", description = "`token`"),
+    request_body(content_type = "application/x-www-form-urlencoded",
+        description = "`token` (also `admin_token` or `password`); a JSON object `{\"token\": \"...\"}` works too"),
     responses(
-        (status = 303, description = "Signed in: on to /admin"),
-        (status = 401, description = "Wrong token", content_type = "text/html"),
+        (status = 303, description = "Signed in: the cookie is set; on to /admin"),
+        (status = 401, description = "Wrong token: the form again for a browser, else the JSON error", body = ErrorBody),
     ))]
-async fn login(
-    State(state): State<AppState>,
-    form: Result<Form<HashMap<String, String>>, FormRejection>,
-) -> Response {
+async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFields) -> Response {
     let token = form
-        .ok()
-        .and_then(|Form(mut f)| f.remove("token"))
-        .unwrap_or_default();
+        .first(&["token", "admin_token", "password"])
+        .unwrap_or_default()
+        .trim();
     let expected = state.admin_token.expose_secret();
-    if !token.is_empty() && secrets_equal(token.trim(), expected) {
+    if !token.is_empty() && secrets_equal(token, expected) {
         (
             AppendHeaders([(SET_COOKIE, auth::admin_cookie(expected))]),
             Redirect::to("/admin"),
         )
             .into_response()
     } else {
-        login_form(
-            &state,
-            StatusCode::UNAUTHORIZED,
-            Some("That is not the admin token."),
-        )
+        not_signed_in(&state, &headers, Some("That is not the admin token."))
     }
 }
 
@@ -299,9 +310,10 @@ async fn overview_json(_: Admin, State(state): State<AppState>) -> Result<Json<O
     Ok(Json(overview(&state).await?))
 }
 
-#[derive(Debug, Deserialize, ToSchema)]
+#[derive(Debug, Default, Deserialize, ToSchema)]
 pub struct Exclusion {
-    /// Why the session is excluded from analyses.
+    /// Why the session is excluded from analyses (required, not blank).
+    #[serde(default)]
     pub reason: String,
 }
 
@@ -327,7 +339,7 @@ async fn exclude(
     _: Admin,
     State(state): State<AppState>,
     Path(id): Path<String>,
-    JsonBody(body): JsonBody<Exclusion>,
+    JsonOrEmpty(body): JsonOrEmpty<Exclusion>,
 ) -> Result<Json<ExclusionState>, ApiError> {
     let reason =
         ExclusionReason::parse(&body.reason).map_err(|m| ApiError::unprocessable("reason_required", m))?;
@@ -500,7 +512,7 @@ pub struct CodebookEntry {
 async fn export_codebook(
     _: Admin,
     State(state): State<AppState>,
-    Query(query): Query<CodebookQuery>,
+    QueryParams(query): QueryParams<CodebookQuery>,
 ) -> Result<Response, ApiError> {
     let entries: Vec<CodebookEntry> = exports::codebook(&state.study)
         .into_iter()
@@ -515,7 +527,7 @@ async fn export_codebook(
             })
         })
         .collect();
-    match query.format.as_deref() {
+    match query.format.map(|f| f.to_ascii_lowercase()).as_deref() {
         Some("json") => Ok(Json(entries).into_response()),
         None | Some("csv") => {
             let header = ["schema_version", "file", "column", "type", "unit", "meaning"]

@@ -1,7 +1,7 @@
 //! `GET /admin/analysis`: the researcher's analysis as HTML, JSON or CSV,
 //! and its figures as SVG under `/admin/analysis/figures/{name}.svg`.
 
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
 use axum::response::{Html, IntoResponse, Response};
 use minijinja::context;
@@ -15,6 +15,7 @@ use utoipa_axum::routes;
 use crate::analysis::{self, render};
 use crate::auth::Admin;
 use crate::error::{ApiError, ErrorBody};
+use crate::routes::json::QueryParams;
 use crate::startup::AppState;
 use crate::templates;
 
@@ -34,8 +35,9 @@ pub struct AnalysisQuery {
     pub b: Option<String>,
     /// `html` (default), `json` or `csv`.
     pub format: Option<String>,
-    /// Count sessions that never finished training too (`true`/`false`).
-    pub include_unfinished: Option<bool>,
+    /// Count sessions that never finished training too (`true`/`false`; `1`/`0`, `yes`/`no` too).
+    #[param(value_type = Option<bool>)]
+    pub include_unfinished: Option<String>,
     /// Directions of the hypotheses for a pair, per measure, in place of the
     /// defaults: `trials:greater,score:less`.
     pub directions: Option<String>,
@@ -46,8 +48,55 @@ fn unprocessable(code: &'static str, message: String) -> ApiError {
 }
 
 impl AnalysisQuery {
+    /// Condition A; empty is none (the form's "(the source's tables)").
+    fn a(&self) -> Option<&str> {
+        self.a.as_deref().map(str::trim).filter(|a| !a.is_empty())
+    }
+
+    fn b(&self) -> Option<&str> {
+        self.b.as_deref().map(str::trim).filter(|b| !b.is_empty())
+    }
+
+    /// `include_unfinished`, read as a checkbox or a script would send it.
+    fn include_unfinished(&self) -> Result<bool, ApiError> {
+        match self
+            .include_unfinished
+            .as_deref()
+            .map(|v| v.trim().to_ascii_lowercase())
+            .as_deref()
+        {
+            None | Some("" | "false" | "0" | "no" | "off") => Ok(false),
+            Some("true" | "1" | "yes" | "on") => Ok(true),
+            Some(other) => Err(unprocessable(
+                "invalid_query",
+                format!("include_unfinished must be true or false, not `{other}`"),
+            )),
+        }
+    }
+
+    /// `html` (the default), `json` or `csv`, in any case.
+    fn format(&self) -> Result<&'static str, ApiError> {
+        let format = self
+            .format
+            .as_deref()
+            .unwrap_or("html")
+            .trim()
+            .to_ascii_lowercase();
+        ["html", "json", "csv"]
+            .into_iter()
+            .find(|f| *f == format)
+            .ok_or_else(|| {
+                unprocessable(
+                    "unknown_format",
+                    format!("format `{format}` is not one of html, json, csv"),
+                )
+            })
+    }
+
     fn request(&self, enabled: &[Condition]) -> Result<Request, ApiError> {
         let parse = |name: &str, value: &str| -> Result<Condition, ApiError> {
+            // `Gaze_Guide` is `gaze-guide`: names are matched in any case, `_` for `-`.
+            let value = value.trim().to_ascii_lowercase().replace('_', "-");
             let condition: Condition = value.parse().map_err(|e: shared::world::ParseError| {
                 unprocessable("unknown_condition", format!("{name}: {e}"))
             })?;
@@ -59,7 +108,7 @@ impl AnalysisQuery {
             }
             Ok(condition)
         };
-        let pair = match (&self.a, &self.b) {
+        let pair = match (self.a(), self.b()) {
             (Some(a), Some(b)) => {
                 let (a, b) = (parse("a", a)?, parse("b", b)?);
                 if a == b {
@@ -85,7 +134,7 @@ impl AnalysisQuery {
         };
         Ok(Request {
             pair,
-            include_unfinished: self.include_unfinished.unwrap_or(false),
+            include_unfinished: self.include_unfinished()?,
             conditions: enabled.to_vec(),
             directions,
         })
@@ -103,10 +152,10 @@ async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<(Report, Vec
 /// The query string of a request, for links to its figures.
 fn query_string(query: &AnalysisQuery) -> String {
     let mut parts = Vec::new();
-    if let (Some(a), Some(b)) = (&query.a, &query.b) {
+    if let (Some(a), Some(b)) = (query.a(), query.b()) {
         parts.push(format!("a={a}&b={b}"));
     }
-    if query.include_unfinished == Some(true) {
+    if query.include_unfinished().unwrap_or(false) {
         parts.push("include_unfinished=true".to_owned());
     }
     if let Some(directions) = &query.directions {
@@ -129,15 +178,9 @@ fn query_string(query: &AnalysisQuery) -> String {
 async fn analysis_page(
     _: Admin,
     State(state): State<AppState>,
-    Query(query): Query<AnalysisQuery>,
+    QueryParams(query): QueryParams<AnalysisQuery>,
 ) -> Result<Response, ApiError> {
-    let format = query.format.as_deref().unwrap_or("html");
-    if !matches!(format, "html" | "json" | "csv") {
-        return Err(unprocessable(
-            "unknown_format",
-            format!("format `{format}` is not one of html, json, csv"),
-        ));
-    }
+    let format = query.format()?;
     let (report, sessions) = compute(&state, &query).await?;
     match format {
         "json" => Ok(axum::Json(report).into_response()),
@@ -163,7 +206,7 @@ async fn analysis_page(
                     conditions => state.study.conditions.iter().map(|c| c.name()).collect::<Vec<_>>(),
                     a => query.a.as_deref().unwrap_or(""),
                     b => query.b.as_deref().unwrap_or(""),
-                    include_unfinished => query.include_unfinished.unwrap_or(false),
+                    include_unfinished => query.include_unfinished().unwrap_or(false),
                     query => query_string(&query),
                     report => minijinja::value::Serde(&report),
                     figures => minijinja::value::Serde(&figures),
@@ -186,7 +229,7 @@ async fn figure(
     _: Admin,
     State(state): State<AppState>,
     Path(name): Path<String>,
-    Query(query): Query<AnalysisQuery>,
+    QueryParams(query): QueryParams<AnalysisQuery>,
 ) -> Result<Response, ApiError> {
     let stem = name.strip_suffix(".svg").unwrap_or(&name).to_owned();
     let (report, sessions) = compute(&state, &query).await?;

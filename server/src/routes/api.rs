@@ -16,7 +16,7 @@ use crate::auth::{self, authorize_session};
 use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::{ApiError, ErrorBody};
 use crate::log::{self, Batch, LogError};
-use crate::routes::json::JsonBody;
+use crate::routes::json::{JsonBody, JsonOrEmpty};
 use crate::service::{self, ClientConfig};
 use crate::startup::AppState;
 use crate::store::{AppendError, CreateError, RaffleError, SurveyError};
@@ -31,7 +31,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(get_study))
 }
 
-#[derive(Debug, Deserialize, ToSchema)]
+#[derive(Debug, Default, Deserialize, ToSchema)]
 pub struct CreateSession {
     /// Must be `true`: the participant agreed to the consent form.
     pub consent: Option<bool>,
@@ -98,8 +98,9 @@ pub struct SurveyStored {
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct RaffleEntry {
     pub email: String,
-    /// The token of a surveyed session.
-    pub token: String,
+    /// The token of a surveyed session; without it, the session of
+    /// `Authorization: Bearer <token>` or of the session cookie.
+    pub token: Option<String>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -133,19 +134,24 @@ pub(crate) fn create_error(e: CreateError) -> ApiError {
 #[utoipa::path(post, path = "/api/sessions", tag = "sessions", request_body = CreateSession,
     responses(
         (status = 201, description = "Session created; the session cookie is set too", body = SessionCreated),
-        (status = 409, description = "This browser already played, or the study is complete", body = ErrorBody),
-        (status = 422, description = "No consent", body = ErrorBody),
+        (status = 409, description = "A page in a browser that already played or has a session (a script's cookies do not count), or the study is complete", body = ErrorBody),
+        (status = 422, description = "No consent (also: no body at all)", body = ErrorBody),
     ))]
 async fn create_session(
     State(state): State<AppState>,
     headers: HeaderMap,
-    JsonBody(body): JsonBody<CreateSession>,
+    JsonOrEmpty(body): JsonOrEmpty<CreateSession>,
 ) -> Result<Response, ApiError> {
     if body.consent != Some(true) {
         return Err(ApiError::unprocessable(
             "consent_required",
             "a session is created only with consent: send {\"consent\": true}",
         ));
+    }
+    // One play per browser is a browser's matter: a bot that keeps the
+    // cookies it was sent still starts as many sessions as it likes.
+    if !from_browser_page(&headers) {
+        return created(&state).await;
     }
     if auth::has_finished(&state, &headers).await? {
         return Err(ApiError::conflict(
@@ -162,7 +168,20 @@ async fn create_session(
             ),
         ));
     }
-    let created = service::create_session(&state).await.map_err(create_error)?;
+    created(&state).await
+}
+
+/// Whether a request comes from a script on a page in a browser: browsers
+/// mark their requests (`Sec-Fetch-*`, and `Origin` on a POST); HTTP
+/// libraries and command-line tools send neither.
+fn from_browser_page(headers: &HeaderMap) -> bool {
+    ["sec-fetch-mode", "sec-fetch-site", "origin"]
+        .iter()
+        .any(|h| headers.contains_key(*h))
+}
+
+async fn created(state: &AppState) -> Result<Response, ApiError> {
+    let created = service::create_session(state).await.map_err(create_error)?;
     let body = SessionCreated {
         session_id: created.id,
         token: created.token.as_str().to_owned(),
@@ -419,13 +438,25 @@ pub(crate) fn raffle_error(e: RaffleError) -> ApiError {
     ))]
 async fn post_raffle(
     State(state): State<AppState>,
+    headers: HeaderMap,
     JsonBody(body): JsonBody<RaffleEntry>,
 ) -> Result<(StatusCode, Json<RaffleEntered>), ApiError> {
     if !state.study.raffle.enabled {
         return Err(ApiError::conflict("raffle_disabled", "this study has no raffle"));
     }
     let email = Email::parse(&body.email).map_err(|m| ApiError::unprocessable("invalid_email", m))?;
-    let session = auth::session_of_token(&state, &body.token)
+    let token = body
+        .token
+        .as_deref()
+        .or_else(|| auth::bearer(&headers))
+        .or_else(|| auth::cookie(&headers, auth::SESSION_COOKIE))
+        .ok_or_else(|| {
+            ApiError::unprocessable(
+                "invalid_body",
+                "send the session's token: {\"email\": \"...\", \"token\": \"...\"}",
+            )
+        })?;
+    let session = auth::session_of_token(&state, token)
         .await?
         .ok_or_else(ApiError::unauthorized)?;
     service::enter_raffle(&state, &session.id, &email)

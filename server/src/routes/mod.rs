@@ -13,8 +13,9 @@ use std::path::Path;
 use std::sync::LazyLock;
 
 use axum::Json;
-use axum::extract::DefaultBodyLimit;
-use axum::http::{StatusCode, Uri};
+use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::http::header::ACCEPT;
+use axum::http::{HeaderMap, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
 use tower_http::services::ServeDir;
 use tower_http::trace::TraceLayer;
@@ -93,8 +94,13 @@ async fn openapi_json() -> Json<serde_json::Value> {
 }
 
 /// Unknown paths: JSON under the API and admin prefixes, a page elsewhere.
-async fn fallback(uri: Uri) -> Response {
+/// Under `/admin` without the admin token the answer is the 401 of every
+/// admin route: nothing about which paths exist.
+async fn fallback(State(state): State<AppState>, headers: HeaderMap, uri: Uri) -> Response {
     let path = uri.path();
+    if path.starts_with("/admin/") && !crate::auth::is_admin(&state, &headers) {
+        return ApiError::Unauthorized(crate::auth::ADMIN_NEEDED.into()).into_response();
+    }
     if path.starts_with("/api/") || path.starts_with("/admin/") {
         ApiError::NotFound(format!("no route {path}")).into_response()
     } else {
@@ -117,14 +123,45 @@ async fn method_not_allowed() -> Response {
         .into_response()
 }
 
+/// Whether the client reads HTML (a browser's navigation says so in `Accept`).
+pub fn accepts_html(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.contains("text/html"))
+}
+
+/// `/api/study/` is `/api/study`: a trailing slash is dropped before routing
+/// (not under `/static`, where it names a folder).
+async fn trim_trailing_slash(mut request: Request) -> Request {
+    let path = request.uri().path();
+    if path.len() > 1 && path.ends_with('/') && !path.starts_with("/static/") {
+        let trimmed = path.trim_end_matches('/');
+        let trimmed = if trimmed.is_empty() { "/" } else { trimmed };
+        let path_and_query = match request.uri().query() {
+            Some(query) => format!("{trimmed}?{query}"),
+            None => trimmed.to_owned(),
+        };
+        if let Ok(uri) = Uri::builder().path_and_query(path_and_query).build() {
+            *request.uri_mut() = uri;
+        }
+    }
+    request
+}
+
 /// The whole application's router.
 pub fn router(state: AppState, static_dir: &Path) -> axum::Router {
     let (router, _) = areas().split_for_parts();
-    router
+    let routes = router
         .nest_service("/static", ServeDir::new(static_dir))
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .with_state(state);
+    // A layer of the outer router runs before the inner one routes.
+    axum::Router::new()
+        .fallback_service(routes)
+        .layer(axum::middleware::map_request(trim_trailing_slash))
         .layer(TraceLayer::new_for_http())
-        .with_state(state)
 }

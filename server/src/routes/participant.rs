@@ -1,11 +1,7 @@
 //! The participant's pages: intro, consent, play, survey, raffle, thanks,
 //! withdraw. Every page works without JavaScript except the game itself.
 
-use std::collections::HashMap;
-
-use axum::Form;
 use axum::extract::State;
-use axum::extract::rejection::FormRejection;
 use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, HeaderValue, StatusCode};
 use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
@@ -17,6 +13,7 @@ use crate::auth;
 use crate::config::SURVEY_ITEMS;
 use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::PageError;
+use crate::routes::json::FormFields;
 use crate::service::{self, ClientConfig};
 use crate::startup::AppState;
 use crate::store::{CreateError, RaffleError, SessionRow, SurveyError};
@@ -149,16 +146,11 @@ async fn consent_page(State(state): State<AppState>, headers: HeaderMap) -> Resu
 async fn consent_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
-    form: Result<Form<HashMap<String, String>>, FormRejection>,
+    form: FormFields,
 ) -> Result<Response, PageError> {
-    let form = form.ok();
-    let choice = form
-        .as_ref()
-        .and_then(|Form(f)| f.get("choice"))
-        .map(String::as_str);
-    match choice {
-        Some("agree") => {}
-        Some("decline") => {
+    match consent_choice(&form) {
+        Some(Choice::Agree) => {}
+        Some(Choice::Decline) => {
             return Ok(page(
                 "message.html",
                 context! {
@@ -196,6 +188,24 @@ async fn consent_submit(
         Redirect::to("/play"),
     )
         .into_response())
+}
+
+/// The participant's answer to the consent form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Choice {
+    Agree,
+    Decline,
+}
+
+/// The form's buttons send `choice=agree` or `choice=decline`; a script may
+/// name the field `consent` or `agree` and say yes or no in other words.
+fn consent_choice(form: &FormFields) -> Option<Choice> {
+    let answer = form.first(&["choice", "consent", "agree", "decision"])?;
+    match answer.trim().to_ascii_lowercase().as_str() {
+        "agree" | "i agree" | "yes" | "true" | "on" | "1" | "accept" => Some(Choice::Agree),
+        "decline" | "no thanks" | "no" | "false" | "off" | "0" | "refuse" => Some(Choice::Decline),
+        _ => None,
+    }
 }
 
 fn no_session() -> Response {
@@ -318,20 +328,19 @@ async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 async fn survey_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
-    form: Result<Form<HashMap<String, String>>, FormRejection>,
+    form: FormFields,
 ) -> Result<Response, PageError> {
     let session = match session_for_survey(&state, &headers).await? {
         Ok(s) => s,
         Err(response) => return Ok(response),
     };
-    let form = form.map(|Form(f)| f).unwrap_or_default();
     let values: Vec<Option<u8>> = (1..=SURVEY_ITEMS)
         .map(|i| {
             form.get(&format!("q{i}"))
                 .and_then(|v| v.trim().parse::<u8>().ok())
         })
         .collect();
-    let comment = form.get("comment").cloned().unwrap_or_default();
+    let comment = form.get("comment").unwrap_or_default().to_owned();
     let answers: Vec<Option<f64>> = values.iter().map(|v| v.map(f64::from)).collect();
     let answers = match SurveyAnswers::parse(&answers) {
         Ok(a) => a,
@@ -433,18 +442,13 @@ async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 async fn raffle_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
-    form: Result<Form<HashMap<String, String>>, FormRejection>,
+    form: FormFields,
 ) -> Result<Response, PageError> {
     let session = match session_for_raffle(&state, &headers).await? {
         Ok(s) => s,
         Err(response) => return Ok(response),
     };
-    let form = form.ok();
-    let typed = form
-        .as_ref()
-        .and_then(|Form(f)| f.get("email"))
-        .cloned()
-        .unwrap_or_default();
+    let typed = form.get("email").unwrap_or_default().to_owned();
     let email = match Email::parse(&typed) {
         Ok(e) => e,
         Err(message) => {
