@@ -94,12 +94,25 @@ pub fn figures(report: &Report, sessions: &[SessionInput]) -> Vec<Figure> {
     out
 }
 
+/// A session's measures, by replay of its stored log with `shared`: the one
+/// computation behind `measures.csv` and the analysis.
+pub async fn session_measures(
+    store: &crate::store::Store,
+    row: &crate::store::SessionRow,
+) -> anyhow::Result<shared::Measures> {
+    use anyhow::Context;
+    let world = shared::World::get(row.variant()?);
+    let bodies = store.event_bodies(&row.id).await?;
+    let events = crate::log::parse_stored(&bodies).with_context(|| format!("session {}", row.id))?;
+    shared::measures(world, row.condition()?, &events)
+        .with_context(|| format!("replaying session {}", row.id))
+}
+
 /// Loads every session (with its measures, by replay of its stored log) and
 /// every survey of a study.
 pub async fn load(
     store: &crate::store::Store,
 ) -> anyhow::Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>)> {
-    use anyhow::Context;
     use futures_util::StreamExt;
 
     let mut sessions = Vec::new();
@@ -107,11 +120,7 @@ pub async fn load(
     while let Some(row) = rows.next().await {
         let row = row?;
         let condition = row.condition()?;
-        let world = shared::World::get(row.variant()?);
-        let bodies = store.event_bodies(&row.id).await?;
-        let events = crate::log::parse_stored(&bodies).with_context(|| format!("session {}", row.id))?;
-        let measures = shared::measures(world, condition, &events)
-            .with_context(|| format!("replaying session {}", row.id))?;
+        let measures = session_measures(store, &row).await?;
         let finished_training = matches!(measures.stage, shared::Stage::Testing | shared::Stage::Tested);
         sessions.push(SessionInput {
             session_id: row.id.clone(),

@@ -11,7 +11,7 @@ use futures_util::StreamExt;
 use minijinja::context;
 use rand::TryRngCore;
 use serde::{Deserialize, Serialize};
-use shared::{Condition, Variant, World};
+use shared::Condition;
 use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -440,14 +440,9 @@ async fn export_measures(_: Admin, State(state): State<AppState>) -> Response {
         while let Some(session) = sessions.next().await {
             let record = async {
                 let session = session.map_err(|e| e.to_string())?;
-                let bodies = store.event_bodies(&session.id).await.map_err(|e| e.to_string())?;
-                let events = crate::log::parse_stored(&bodies).map_err(|e| e.to_string())?;
-                let world = World::get(session.variant.parse::<Variant>().map_err(|e| e.to_string())?);
-                let condition: Condition = session
-                    .condition
-                    .parse()
-                    .map_err(|e: shared::world::ParseError| e.to_string())?;
-                let measures = shared::measures(world, condition, &events).map_err(|e| e.to_string())?;
+                let measures = crate::analysis::session_measures(&store, &session)
+                    .await
+                    .map_err(|e| format!("{e:#}"))?;
                 let mut record = vec![
                     session.id.clone(),
                     session.condition.clone(),
