@@ -999,8 +999,23 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             score,
             description,
             survey: self.stage == Stage::Finished && self.outbox.all_acknowledged(),
-            problem: self.problem.clone(),
+            problem: self.problem.clone().or_else(|| self.delay_notice()),
         }
+    }
+
+    /// A calm word when the server has not answered for a while: nothing
+    /// is lost, the game keeps trying.
+    fn delay_notice(&self) -> Option<String> {
+        if self.stage == Stage::Loading && self.boot_failures >= 3 {
+            return Some("We cannot reach the study server at the moment. The game keeps trying; please check your connection.".into());
+        }
+        if self.stage != Stage::Loading && self.outbox.failures() >= 3 {
+            return Some(
+                "Saving is delayed, but nothing is lost: the game keeps trying. Please keep this page open."
+                    .into(),
+            );
+        }
+        None
     }
 
     /// A read-only snapshot for tests and debugging (`window.sophie`).

@@ -230,10 +230,7 @@ fn ease(p: f64) -> f64 {
 }
 
 fn hands(angle: f64) -> (f64, f64) {
-    (
-        SOPHIE.0 + 82.0 * angle.cos(),
-        SOPHIE.1 + 82.0 * angle.sin(),
-    )
+    (SOPHIE.0 + 82.0 * angle.cos(), SOPHIE.1 + 82.0 * angle.sin())
 }
 
 /// The box an object occupies in a state (its centre's bottom for placed
@@ -1031,6 +1028,26 @@ mod tests {
             for (o, r) in object_boxes(&v) {
                 let (x, y) = r.centre();
                 assert_eq!(object_at(&v, x, y), Some(o), "{variant} {o}");
+            }
+        }
+    }
+
+    #[test]
+    fn in_every_state_of_both_kitchens_each_object_can_be_pointed_at() {
+        for variant in Variant::ALL {
+            let world = World::get(variant);
+            for id in world.state_ids() {
+                let mut v = view(world.state(id));
+                v.variant = variant;
+                for (o, r) in object_boxes(&v) {
+                    let (x, y) = r.centre();
+                    assert_eq!(
+                        object_at(&v, x, y),
+                        Some(o),
+                        "{variant} {o} in {:?}",
+                        world.state(id)
+                    );
+                }
             }
         }
     }

@@ -28,7 +28,7 @@ for (let i = 0; i < 10; i++) {
 await waitForState(page, (s) => s.step >= 6, "six actions", 120_000);
 const s = await state(page);
 const wasm = readFileSync(new URL("../../static/pkg/sophie_client_bg.wasm", import.meta.url));
-console.log(`wasm: ${(wasm.length / 1024).toFixed(1)} KB, ${(gzipSync(wasm, { level: 9 }).length / 1024).toFixed(1)} KB gzipped`);
+console.log(`wasm: ${(wasm.length / 1024).toFixed(1)} KB, ${(gzipSync(wasm, { level: 9 }).length / 1024).toFixed(1)} KB gzipped (node zlib, level 9)`);
 console.log(`first frame after navigation: median ${firsts[3].toFixed(0)} ms (min ${firsts[0].toFixed(0)}, max ${firsts.at(-1).toFixed(0)}) over ${firsts.length} loads`);
 console.log(`frame (input + updates + draw + DOM): mean ${s.perf.mean_frame_ms.toFixed(3)} ms, max ${s.perf.max_frame_ms.toFixed(2)} ms over ${s.perf.frames} frames`);
 await context.close();

@@ -221,11 +221,12 @@ fn build_wasm() -> Result<()> {
     )?;
     let after = fs::metadata(&wasm)?.len();
     let gzipped = gzip_size(&wasm)?;
+    let kb = |bytes: u64| bytes as f64 / 1024.0;
     println!(
-        "static/pkg/sophie_client_bg.wasm: {} KB before wasm-opt, {} KB after, {} KB gzipped",
-        before / 1024,
-        after / 1024,
-        gzipped / 1024
+        "static/pkg/sophie_client_bg.wasm: {:.1} KB before wasm-opt, {:.1} KB after, {:.1} KB ({gzipped} bytes) gzipped -9",
+        kb(before),
+        kb(after),
+        kb(gzipped)
     );
     Ok(())
 }
