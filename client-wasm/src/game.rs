@@ -482,7 +482,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             PreActionPhase::AwaitGuidance => (Vec::new(), f64::from(config.guidance_wait_ms)),
             PreActionPhase::Gaze(objects) => {
                 let ms = objects.len() as f64 * f64::from(config.gaze_ms_per_object);
-                (objects, ms)
+                (objects.to_vec(), ms)
             }
         };
         let least = if new_trial {

@@ -564,7 +564,7 @@ fn gaze_guide_gazes_at_each_object_it_considers_before_acting() {
             }
             EventKind::Action { .. } => {
                 let expected = match agent.begin_phase() {
-                    shared::PreActionPhase::Gaze(objects) => objects,
+                    shared::PreActionPhase::Gaze(objects) => objects.to_vec(),
                     other => panic!("{other:?}"),
                 };
                 assert_eq!(gazes.iter().map(|g| g.0).collect::<Vec<_>>(), expected);

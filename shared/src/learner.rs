@@ -126,8 +126,46 @@ pub enum PreActionPhase {
     /// Guidance: wait for a guidance message.
     AwaitGuidance,
     /// Gaze-guide: gaze at each of these objects in turn (the objects of
-    /// attention of the actions in A*), then wait as guidance does.
-    Gaze(Vec<Object>),
+    /// attention of the actions in A*, 1 s each); guidance that arrives
+    /// meanwhile counts as in the guidance condition.
+    Gaze(GazeObjects),
+}
+
+/// The objects of a gaze phase, each once, in the order of A*; on the stack,
+/// since a gaze phase begins every cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GazeObjects {
+    objects: [Object; 5],
+    len: usize,
+}
+
+impl GazeObjects {
+    fn push_new(&mut self, object: Object) {
+        if !self.as_slice().contains(&object) {
+            self.objects[self.len] = object;
+            self.len += 1;
+        }
+    }
+
+    pub fn as_slice(&self) -> &[Object] {
+        &self.objects[..self.len]
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = Object> + '_ {
+        self.as_slice().iter().copied()
+    }
+
+    pub fn to_vec(&self) -> Vec<Object> {
+        self.as_slice().to_vec()
+    }
 }
 
 /// A decision of the agent.
@@ -292,12 +330,14 @@ impl<'w> Agent<'w> {
             Condition::Baseline | Condition::Undo => PreActionPhase::None,
             Condition::Guidance => PreActionPhase::AwaitGuidance,
             Condition::GazeGuide => {
-                let mut objects = Vec::new();
-                for action in self.a_star_actions() {
-                    if let Some(o) = action.attention()
-                        && !objects.contains(&o)
-                    {
-                        objects.push(o);
+                let mut objects = GazeObjects {
+                    objects: [Object::Flour; 5],
+                    len: 0,
+                };
+                let edges = self.world.edges(self.state);
+                for i in self.a_star(self.state).iter() {
+                    if let Some(o) = self.world.action(edges[i].action).attention() {
+                        objects.push_new(o);
                     }
                 }
                 PreActionPhase::Gaze(objects)
@@ -495,6 +535,7 @@ impl<'w> Agent<'w> {
             terminated,
             truncated,
             outcome: edge.outcome,
+            transition: edge,
         })
     }
 
@@ -527,9 +568,13 @@ impl<'w> Agent<'w> {
     /// A test run on the current Q-table that changes nothing of the agent:
     /// greedy from s0, exact ties broken by `rng`. The simulator checks
     /// progress with it after every trial.
-    pub fn check_test(&self, rng: &mut impl Rng) -> TestResult {
+    ///
+    /// The walk stops (truncated) after `step_limit` steps, or the test's own
+    /// limit if that is smaller: a check for a perfect run needs no more
+    /// than the shortest solution's length.
+    pub fn check_test(&self, rng: &mut impl Rng, step_limit: u32) -> TestResult {
         let mut state = self.world.initial();
-        let limit = self.config.test_step_limit;
+        let limit = self.config.test_step_limit.min(step_limit);
         // While no tie has been met the walk is a function of the state, so a
         // state seen twice means a loop that can only end truncated.
         let mut deterministic = true;

@@ -156,7 +156,7 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
             PreActionPhase::None => {}
             PreActionPhase::AwaitGuidance => t += timing.guidance_wait_ms,
             PreActionPhase::Gaze(objects) => {
-                for object in objects {
+                for object in objects.iter() {
                     events.push(Event::new(
                         actions,
                         t,
@@ -184,13 +184,10 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
             .choose_now()
             .expect("training never stops in a terminal state");
         events.push(Event::new(actions, t, EventKind::action(choice)));
-        let action = world.action_id(choice.action).expect("an action of the world");
-        let edge = *world
-            .edge(state, action)
-            .expect("the agent chose an available action");
-        agent
+        let edge = agent
             .execute(choice)
-            .expect("the agent chose an available action");
+            .expect("the agent chose an available action")
+            .transition;
         actions += 1;
         t += timing.action_ms;
 
@@ -220,7 +217,7 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         t += timing.reward_window_ms;
 
         if edge.outcome != Outcome::Continue {
-            let check = agent.check_test(&mut rng);
+            let check = agent.check_test(&mut rng, shortest);
             if check.outcome == TestOutcome::Goal && check.steps == shortest {
                 streak += 1;
                 if streak >= plan.stop.perfect_checks {

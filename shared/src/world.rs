@@ -561,6 +561,9 @@ pub struct Step {
     /// A limit outside the world ended it (test mode's step cap).
     pub truncated: bool,
     pub outcome: Outcome,
+    /// The transition taken, with the dense id of the state it led to (what
+    /// Gymnasium would put in `info`).
+    pub transition: Edge,
 }
 
 /// Not an action of this state.
@@ -931,6 +934,7 @@ impl<'w> Kitchen<'w> {
             terminated: edge.outcome != Outcome::Continue,
             truncated: false,
             outcome: edge.outcome,
+            transition: edge,
         })
     }
 }

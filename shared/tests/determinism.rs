@@ -41,6 +41,6 @@ fn digest_of_sessions() -> u64 {
 fn simulated_sessions_match_the_recorded_digest_on_every_target() {
     // Recorded natively; a change to the learners' behaviour changes it,
     // and then this value is re-recorded on purpose.
-    const RECORDED: u64 = 11860761341933337021;
+    const RECORDED: u64 = 10877006183655249770;
     assert_eq!(digest_of_sessions(), RECORDED);
 }

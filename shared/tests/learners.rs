@@ -79,7 +79,7 @@ fn the_gaze_phase_names_exactly_the_objects_of_a_star() {
         let PreActionPhase::Gaze(objects) = agent.begin_phase() else {
             panic!("gaze-guide gazes")
         };
-        let named: BTreeSet<Object> = objects.iter().copied().collect();
+        let named: BTreeSet<Object> = objects.iter().collect();
         assert_eq!(named, expected);
         assert_eq!(named.len(), objects.len(), "each object once");
         let choice = agent.choose_now().unwrap();
@@ -331,7 +331,9 @@ proptest! {
             }
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        prop_assert_eq!(agent.check_test(&mut rng), expected);
+        prop_assert_eq!(agent.check_test(&mut rng, u32::MAX), expected);
+        let short = agent.check_test(&mut rng, world.shortest_solution());
+        prop_assert_eq!(short.outcome == TestOutcome::Goal, expected.outcome == TestOutcome::Goal && expected.steps <= world.shortest_solution());
         prop_assert_eq!(agent.clone().run_test(), expected);
     }
 }

@@ -303,11 +303,10 @@ fn test() -> Result<()> {
     )?;
     step("test: cargo test --workspace");
     run_cmd("cargo", &["test", "--workspace"])?;
-    step("test: cargo build -p sophie-shared (wasm32)");
-    run_cmd(
-        "cargo",
-        &["build", "-p", "sophie-shared", "--target", WASM_TARGET],
-    )?;
+    // Builds `shared` for wasm32 and runs its cross-target determinism test
+    // under Node (wasm-bindgen-test-runner, set in .cargo/config.toml).
+    step("test: cargo test -p sophie-shared (wasm32, under Node)");
+    run_cmd("cargo", &["test", "-p", "sophie-shared", "--target", WASM_TARGET])?;
     build_wasm()?;
     browser_tests()
 }
