@@ -405,10 +405,15 @@ impl<'w> Replay<'w> {
                 if self.stage == Stage::Consented {
                     return Err(Inconsistency::NotStarted);
                 }
-                if self.state != self.world.initial() {
+                let at_trial_start = match self.stage {
+                    Stage::Training => self.actions_in_trial == 0,
+                    Stage::Testing => self.test_steps == 0,
+                    Stage::Consented | Stage::Tested => false,
+                };
+                if !at_trial_start {
                     return Err(Inconsistency::ClaimMismatch {
                         kind,
-                        why: "the kitchen is not in its initial state",
+                        why: "the current trial has already begun",
                     });
                 }
             }

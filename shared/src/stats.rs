@@ -126,49 +126,6 @@ pub fn compare(a: &[f64], b: &[f64], hypothesis: Hypothesis) -> Option<Compariso
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const A: [f64; 7] = [12.0, 15.0, 11.0, 18.0, 14.0, 16.0, 13.0];
-    const B: [f64; 6] = [9.0, 11.0, 8.0, 12.0, 10.0, 13.0];
-
-    fn close(x: f64, y: f64) {
-        assert!((x - y).abs() < 1e-9, "{x} != {y}");
-    }
-
-    /// Expected values computed with SciPy 1.x:
-    /// `stats.ttest_ind(B, A, alternative='less')` (pooled and `equal_var=False`),
-    /// `stats.ttest_ind(B, A).confidence_interval(0.95)`, and d by hand with numpy.
-    #[test]
-    fn the_tests_match_scipy_on_a_worked_example() {
-        let c = compare(&A, &B, Hypothesis::Less).unwrap();
-        close(c.t, -3.0012590494731177);
-        close(c.df, 11.0);
-        close(c.p, 0.006026343477391569);
-        close(c.welch_t, -3.0642930174431586);
-        close(c.welch_df, 10.92306078094963);
-        close(c.welch_p, 0.005425503131760445);
-        close(c.ci_low, -6.314360795022711);
-        close(c.ci_high, -0.9713534906915737);
-        close(c.cohens_d, -1.6697463912549548);
-        let greater = compare(&A, &B, Hypothesis::Greater).unwrap();
-        close(greater.p, 0.9939736565226084);
-    }
-
-    #[test]
-    fn a_group_of_one_cannot_be_compared() {
-        assert!(compare(&A, &[3.0], Hypothesis::Less).is_none());
-    }
-
-    #[test]
-    fn percent_change_is_relative_to_group_a() {
-        let c = compare(&[10.0, 10.0, 10.0, 10.5], &[5.0, 5.5, 5.0, 5.0], Hypothesis::Less).unwrap();
-        let expected = 100.0 * (5.125 - 10.125) / 10.125;
-        close(c.pct_change.unwrap(), expected);
-    }
-}
-
 /// Two measurements of the same participants (say, object rewards in the
 /// first and the last quarter of training): a one-tailed paired t-test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -214,8 +171,46 @@ pub fn paired(first: &[f64], second: &[f64], hypothesis: Hypothesis) -> Option<P
 }
 
 #[cfg(test)]
-mod paired_tests {
+mod tests {
     use super::*;
+
+    const A: [f64; 7] = [12.0, 15.0, 11.0, 18.0, 14.0, 16.0, 13.0];
+    const B: [f64; 6] = [9.0, 11.0, 8.0, 12.0, 10.0, 13.0];
+
+    fn close(x: f64, y: f64) {
+        assert!((x - y).abs() < 1e-9, "{x} != {y}");
+    }
+
+    /// Expected values computed with SciPy 1.x:
+    /// `stats.ttest_ind(B, A, alternative='less')` (pooled and `equal_var=False`),
+    /// `stats.ttest_ind(B, A).confidence_interval(0.95)`, and d by hand with numpy.
+    #[test]
+    fn the_tests_match_scipy_on_a_worked_example() {
+        let c = compare(&A, &B, Hypothesis::Less).unwrap();
+        close(c.t, -3.0012590494731177);
+        close(c.df, 11.0);
+        close(c.p, 0.006026343477391569);
+        close(c.welch_t, -3.0642930174431586);
+        close(c.welch_df, 10.92306078094963);
+        close(c.welch_p, 0.005425503131760445);
+        close(c.ci_low, -6.314360795022711);
+        close(c.ci_high, -0.9713534906915737);
+        close(c.cohens_d, -1.6697463912549548);
+        let greater = compare(&A, &B, Hypothesis::Greater).unwrap();
+        close(greater.p, 0.9939736565226084);
+    }
+
+    #[test]
+    fn a_group_of_one_cannot_be_compared() {
+        assert!(compare(&A, &[3.0], Hypothesis::Less).is_none());
+    }
+
+    #[test]
+    fn percent_change_is_relative_to_group_a() {
+        let c = compare(&[10.0, 10.0, 10.0, 10.5], &[5.0, 5.5, 5.0, 5.0], Hypothesis::Less).unwrap();
+        let expected = 100.0 * (5.125 - 10.125) / 10.125;
+        close(c.pct_change.unwrap(), expected);
+    }
 
     /// Expected values computed with SciPy 1.x:
     /// `stats.ttest_rel(last, first, alternative='less')` and its
@@ -225,7 +220,6 @@ mod paired_tests {
         let first = [5.0, 3.0, 6.0, 2.0, 4.0, 7.0, 3.0];
         let last = [2.0, 1.0, 4.0, 2.0, 1.0, 3.0, 0.0];
         let c = paired(&first, &last, Hypothesis::Less).unwrap();
-        let close = |x: f64, y: f64| assert!((x - y).abs() < 1e-9, "{x} != {y}");
         close(c.t, -5.049752469181038);
         close(c.df, 6.0);
         close(c.p, 0.0011671021519820165);

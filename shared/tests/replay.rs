@@ -202,6 +202,16 @@ fn claims_of_goal_and_disaster_are_checked() {
         json!({"type": "trial_start", "step": 3, "t_ms": 400}),
     ]);
     assert!(Replay::log(world, Condition::Baseline, &fine).is_ok());
+    // Walking back to s0 is no new trial.
+    let walked_back = [
+        start(),
+        action(0, "go:right"),
+        action(1, "go:left"),
+        json!({"type": "trial_start", "step": 2, "t_ms": 300}),
+    ];
+    let (i, why) = reject(Condition::Baseline, &walked_back);
+    assert_eq!(i, 3);
+    assert!(matches!(why, Inconsistency::ClaimMismatch { .. }));
 }
 
 #[test]
