@@ -1,41 +1,11 @@
 //! What the `/play` page tells the game: the session, its condition and
 //! variant, and the timing configuration (`data-*` attributes of `#game`).
 
-use serde::Deserialize;
 use shared::{Condition, Variant};
 
-/// The game's timing and switches, the JSON of `data-config`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct GameConfig {
-    /// The agent's random seed (an integer below 2^53, so JSON keeps it exact).
-    pub seed: u64,
-    /// How long one action's animation lasts.
-    pub action_ms: u32,
-    /// How long feedback on an action is waited for after it.
-    pub reward_window_ms: u32,
-    /// How long the guidance learner waits for guidance before it acts.
-    pub guidance_wait_ms: u32,
-    /// How long the gaze-guide learner looks at each object it considers.
-    pub gaze_ms_per_object: u32,
-    /// Whether a feedback message may be about an object.
-    pub object_rewards: bool,
-    /// How often events are sent in a batch.
-    pub batch_interval_ms: u32,
-}
-
-impl Default for GameConfig {
-    fn default() -> Self {
-        Self {
-            seed: 1,
-            action_ms: 800,
-            reward_window_ms: 1000,
-            guidance_wait_ms: 1500,
-            gaze_ms_per_object: 1000,
-            object_rewards: false,
-            batch_interval_ms: 1000,
-        }
-    }
-}
+/// The game's seed, timing and switches, the JSON of `data-config`: the
+/// contract the server sends, defined once in `shared`.
+pub use shared::SessionConfig as GameConfig;
 
 /// Everything the page says about the session.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use secrecy::SecretString;
 use serde::{Deserialize, Serialize};
-use shared::{Condition, Variant};
+use shared::{Condition, SessionConfig, Variant};
 
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
@@ -379,6 +379,21 @@ impl StudyConfig {
             return invalid("abandoned_after_minutes must be at least 1".into());
         }
         Ok(())
+    }
+
+    /// What the game of a session with this seed runs on (`data-config` and
+    /// the `config` of the API).
+    pub fn session_config(&self, seed: u64) -> SessionConfig {
+        let t = self.timing;
+        SessionConfig {
+            seed,
+            action_ms: t.action_ms,
+            reward_window_ms: t.reward_window_ms,
+            guidance_wait_ms: t.guidance_wait_ms,
+            gaze_ms_per_object: t.gaze_ms_per_object,
+            object_rewards: self.object_rewards,
+            batch_interval_ms: t.batch_interval_ms,
+        }
     }
 }
 

@@ -10,7 +10,7 @@ use axum::body::{Body, Bytes};
 use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
 use axum::http::{HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
-use futures_util::stream;
+use futures_util::{Stream, StreamExt, stream};
 use shared::{Event, EventKind, Measure, Measures};
 use tokio::sync::mpsc;
 
@@ -545,6 +545,15 @@ fn opt<T: ToString>(v: Option<T>) -> String {
     v.map(|v| v.to_string()).unwrap_or_default()
 }
 
+/// A unit variant's name as the log writes it (`goal`, `guidance`); empty
+/// for anything that does not serialise to a string.
+fn serde_name(value: &impl serde::Serialize) -> String {
+    serde_json::to_value(value)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default()
+}
+
 fn boolean(b: bool) -> String {
     if b { "true" } else { "false" }.to_owned()
 }
@@ -600,10 +609,7 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
         } => {
             *action = a.to_string();
             *a_star = n.to_string();
-            *chosen_by = serde_json::to_value(by)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_owned))
-                .unwrap_or_default();
+            *chosen_by = serde_name(by);
         }
         EventKind::Reward { value: v, object: o } => {
             *value = v.value().to_string();
@@ -619,10 +625,7 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
             steps: n,
             score: s,
         } => {
-            *outcome = serde_json::to_value(o)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_owned))
-                .unwrap_or_default();
+            *outcome = serde_name(o);
             *steps = n.to_string();
             *score = s.to_string();
         }
@@ -661,10 +664,7 @@ pub fn measure_cells(m: Option<&Measures>) -> Vec<String> {
         .map(|(measure, _)| match (measure, m) {
             (_, None) => String::new(),
             (Some(measure), Some(m)) => number(measure.of(m)),
-            (None, Some(m)) => opt(m
-                .test_outcome
-                .and_then(|o| serde_json::to_value(o).ok())
-                .and_then(|v| v.as_str().map(str::to_owned))),
+            (None, Some(m)) => m.test_outcome.map(|o| serde_name(&o)).unwrap_or_default(),
         })
         .collect();
     match m {
@@ -770,6 +770,23 @@ impl CsvSink {
             self.send().await?;
         }
         Ok(())
+    }
+
+    /// Writes every record, then what is left: the first record that could
+    /// not be made ends the body with its error (`fail`), and a client that
+    /// went away stops the export.
+    pub async fn write_all(mut self, records: impl Stream<Item = Result<Vec<String>, String>>) {
+        let mut records = std::pin::pin!(records);
+        while let Some(record) = records.next().await {
+            let record = match record {
+                Ok(r) => r,
+                Err(e) => return self.fail(e).await,
+            };
+            if self.row(record).await.is_err() {
+                return;
+            }
+        }
+        let _ = self.finish().await;
     }
 
     /// Ends the body with an error, so that a broken export is never

@@ -1,47 +1,12 @@
 //! The participant's use cases, shared by the JSON API and the pages: each
 //! returns a domain outcome, and the caller turns it into JSON or a page.
 
-use serde::Serialize;
-use shared::{Condition, Variant};
+use shared::{Condition, SessionConfig, Variant};
 
 use crate::assign::assign;
-use crate::config::StudyConfig;
 use crate::domain::{Email, SessionToken, SurveyAnswers, new_random_id, new_seed, new_session_id};
 use crate::startup::AppState;
 use crate::store::{CreateError, NewSession, RaffleError, SurveyError};
-
-/// What the client needs to run the game (`data-config` and the API).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, utoipa::ToSchema)]
-pub struct ClientConfig {
-    /// Seeds `shared::Agent::new(world, condition, seed)`; in [0, 2^53).
-    pub seed: u64,
-    pub action_ms: u32,
-    pub reward_window_ms: u32,
-    pub guidance_wait_ms: u32,
-    pub gaze_ms_per_object: u32,
-    /// Whether a reward may name an object.
-    pub object_rewards: bool,
-    pub batch_interval_ms: u32,
-}
-
-impl ClientConfig {
-    pub fn new(study: &StudyConfig, seed: u64) -> Self {
-        let t = study.timing;
-        ClientConfig {
-            seed,
-            action_ms: t.action_ms,
-            reward_window_ms: t.reward_window_ms,
-            guidance_wait_ms: t.guidance_wait_ms,
-            gaze_ms_per_object: t.gaze_ms_per_object,
-            object_rewards: study.object_rewards,
-            batch_interval_ms: t.batch_interval_ms,
-        }
-    }
-
-    pub fn json(&self) -> serde_json::Value {
-        serde_json::to_value(self).expect("the config serialises")
-    }
-}
 
 /// A new session, with the only copy of its token.
 #[derive(Debug, Clone)]
@@ -50,7 +15,7 @@ pub struct Created {
     pub token: SessionToken,
     pub condition: Condition,
     pub variant: Variant,
-    pub config: ClientConfig,
+    pub config: SessionConfig,
 }
 
 /// Consent given: creates the session and assigns its condition atomically.
@@ -81,7 +46,7 @@ pub async fn create_session(state: &AppState) -> Result<Created, CreateError> {
         token,
         condition: assignment.condition,
         variant: study.variant,
-        config: ClientConfig::new(study, seed),
+        config: study.session_config(seed),
     })
 }
 

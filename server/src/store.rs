@@ -15,7 +15,7 @@ use std::time::Duration;
 use futures_util::stream::{BoxStream, StreamExt};
 use shared::{Condition, Variant};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{AssertSqlSafe, SqlitePool};
+use sqlx::{AssertSqlSafe, Sqlite, SqlitePool, Transaction};
 
 use crate::assign::Assignment;
 use crate::domain::{Email, SessionStage, SurveyAnswers};
@@ -196,8 +196,9 @@ pub struct StageCount {
     pub recent: i64,
 }
 
-/// One assignment's audit record.
-#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize)]
+/// One assignment's audit record, as stored and as the overview shows it.
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
+#[schema(as = AssignmentView)]
 pub struct AssignmentRow {
     pub session_id: String,
     pub assigned_at: String,
@@ -267,6 +268,22 @@ pub struct DrawRecord {
     pub winners: Vec<String>,
 }
 
+/// Completed participants: sessions that answered the questionnaire.
+const COUNT_COMPLETED: &str = "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'";
+
+/// A session's stored log, in order.
+const EVENT_BODIES: &str = "SELECT body FROM events WHERE session_id = ? ORDER BY idx";
+
+/// The raffle entries in the order of their random ids.
+const RAFFLE_ENTRIES: &str = "SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id";
+
+/// A query's rows as a stream of the store's results.
+fn rows<'a, T: Send + 'a>(
+    rows: BoxStream<'a, Result<T, sqlx::Error>>,
+) -> BoxStream<'a, Result<T, StoreError>> {
+    rows.map(|r| r.map_err(StoreError::from)).boxed()
+}
+
 fn survey_columns() -> String {
     (1..=crate::config::SURVEY_ITEMS)
         .map(|i| format!("q{i}"))
@@ -304,6 +321,12 @@ impl Store {
         self.pool.close().await;
     }
 
+    /// A write transaction that holds SQLite's write lock from its first
+    /// read on (SQLite only: PostgreSQL would use `SERIALIZABLE` or a lock).
+    async fn begin_immediate(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
+        Ok(self.pool.begin_with("BEGIN IMMEDIATE").await?)
+    }
+
     // ---- settings ----
 
     /// The stored value of `key`, storing `make()` first if there is none.
@@ -337,13 +360,9 @@ impl Store {
         close_at: Option<u32>,
         choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
     ) -> Result<Assignment, CreateError> {
-        let mut tx = self
-            .pool
-            .begin_with("BEGIN IMMEDIATE")
-            .await
-            .map_err(StoreError::from)?;
+        let mut tx = self.begin_immediate().await?;
         if let Some(target) = close_at {
-            let completed: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'")
+            let completed: i64 = sqlx::query_scalar(COUNT_COMPLETED)
                 .fetch_one(&mut *tx)
                 .await
                 .map_err(StoreError::from)?;
@@ -430,12 +449,10 @@ impl Store {
 
     /// The stored events of a session, in order, as JSON.
     pub async fn event_bodies(&self, id: &str) -> Result<Vec<String>, StoreError> {
-        Ok(
-            sqlx::query_scalar("SELECT body FROM events WHERE session_id = ? ORDER BY idx")
-                .bind(id)
-                .fetch_all(&self.pool)
-                .await?,
-        )
+        Ok(sqlx::query_scalar(EVENT_BODIES)
+            .bind(id)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     /// Appends batch `seq` in one transaction, or recognises it as already
@@ -449,11 +466,7 @@ impl Store {
         now: &str,
         check: impl FnOnce(Vec<String>) -> Result<CheckedBatch, E>,
     ) -> Result<Appended, AppendError<E>> {
-        let mut tx = self
-            .pool
-            .begin_with("BEGIN IMMEDIATE")
-            .await
-            .map_err(StoreError::from)?;
+        let mut tx = self.begin_immediate().await?;
         let row: Option<(i64, String)> = sqlx::query_as("SELECT next_seq, stage FROM sessions WHERE id = ?")
             .bind(session_id)
             .fetch_optional(&mut *tx)
@@ -492,12 +505,11 @@ impl Store {
                 got: seq,
             });
         }
-        let stored: Vec<String> =
-            sqlx::query_scalar("SELECT body FROM events WHERE session_id = ? ORDER BY idx")
-                .bind(session_id)
-                .fetch_all(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
+        let stored: Vec<String> = sqlx::query_scalar(EVENT_BODIES)
+            .bind(session_id)
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
         let first_idx = stored.len() as i64;
         let checked = check(stored).map_err(AppendError::Rejected)?;
         for (i, e) in checked.events.iter().enumerate() {
@@ -567,11 +579,7 @@ impl Store {
         comment: &str,
         now: &str,
     ) -> Result<(), SurveyError> {
-        let mut tx = self
-            .pool
-            .begin_with("BEGIN IMMEDIATE")
-            .await
-            .map_err(StoreError::from)?;
+        let mut tx = self.begin_immediate().await?;
         let stage: Option<String> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = ?")
             .bind(session_id)
             .fetch_optional(&mut *tx)
@@ -611,7 +619,7 @@ impl Store {
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
     pub async fn delete_session(&self, session_id: &str) -> Result<bool, StoreError> {
-        let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
+        let mut tx = self.begin_immediate().await?;
         for sql in [
             "DELETE FROM events WHERE session_id = ?",
             "DELETE FROM batches WHERE session_id = ?",
@@ -660,11 +668,7 @@ impl Store {
         tickets: u32,
         today: &str,
     ) -> Result<(), RaffleError> {
-        let mut tx = self
-            .pool
-            .begin_with("BEGIN IMMEDIATE")
-            .await
-            .map_err(StoreError::from)?;
+        let mut tx = self.begin_immediate().await?;
         let row: Option<(String, bool)> =
             sqlx::query_as("SELECT stage, raffle_entered FROM sessions WHERE id = ?")
                 .bind(session_id)
@@ -705,18 +709,11 @@ impl Store {
     }
 
     pub async fn raffle_entries(&self) -> Result<Vec<RaffleEntryRow>, StoreError> {
-        Ok(
-            sqlx::query_as("SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id")
-                .fetch_all(&self.pool)
-                .await?,
-        )
+        Ok(sqlx::query_as(RAFFLE_ENTRIES).fetch_all(&self.pool).await?)
     }
 
     pub fn stream_raffle_entries(&self) -> BoxStream<'_, Result<RaffleEntryRow, StoreError>> {
-        sqlx::query_as("SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id")
-            .fetch(&self.pool)
-            .map(|r| r.map_err(StoreError::from))
-            .boxed()
+        rows(sqlx::query_as(RAFFLE_ENTRIES).fetch(&self.pool))
     }
 
     pub async fn record_draw(&self, draw: &DrawRecord) -> Result<(), StoreError> {
@@ -740,11 +737,7 @@ impl Store {
 
     /// Completed participants: sessions that answered the questionnaire.
     pub async fn completed(&self) -> Result<i64, StoreError> {
-        Ok(
-            sqlx::query_scalar("SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'")
-                .fetch_one(&self.pool)
-                .await?,
-        )
+        Ok(sqlx::query_scalar(COUNT_COMPLETED).fetch_one(&self.pool).await?)
     }
 
     /// Sessions by condition and stage, with how many were seen recently.
@@ -788,21 +781,18 @@ impl Store {
              a.policy, a.counts, a.candidates, a.draw \
              FROM sessions s LEFT JOIN assignments a ON a.session_id = s.id ORDER BY s.id"
         );
-        sqlx::query_as(AssertSqlSafe(sql))
-            .fetch(&self.pool)
-            .map(|r| r.map_err(StoreError::from))
-            .boxed()
+        rows(sqlx::query_as(AssertSqlSafe(sql)).fetch(&self.pool))
     }
 
     pub fn stream_events(&self) -> BoxStream<'_, Result<EventExport, StoreError>> {
-        sqlx::query_as(
-            "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, e.trial, \
-             e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
-             ORDER BY e.session_id, e.idx",
+        rows(
+            sqlx::query_as(
+                "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, e.trial, \
+                 e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+                 ORDER BY e.session_id, e.idx",
+            )
+            .fetch(&self.pool),
         )
-        .fetch(&self.pool)
-        .map(|r| r.map_err(StoreError::from))
-        .boxed()
     }
 
     pub fn stream_surveys(&self) -> BoxStream<'_, Result<SurveyExport, StoreError>> {
@@ -835,10 +825,7 @@ impl Store {
     /// Every session (for `measures.csv`), in id order.
     pub fn stream_session_rows(&self) -> BoxStream<'_, Result<SessionRow, StoreError>> {
         let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions ORDER BY id");
-        sqlx::query_as(AssertSqlSafe(sql))
-            .fetch(&self.pool)
-            .map(|r| r.map_err(StoreError::from))
-            .boxed()
+        rows(sqlx::query_as(AssertSqlSafe(sql)).fetch(&self.pool))
     }
 
     // ---- inspection (tests and audits) ----

@@ -28,6 +28,7 @@ pub mod events;
 pub mod learner;
 pub mod measures;
 pub mod replay;
+pub mod session;
 pub mod simulate;
 pub mod stats;
 pub mod world;
@@ -39,4 +40,5 @@ pub use learner::{
 };
 pub use measures::{Measure, Measures, measures};
 pub use replay::{Replay, ReplayError, Stage};
+pub use session::SessionConfig;
 pub use world::{Action, Dir, Kitchen, Object, Outcome, Place, State, StateId, Step, Variant, World};

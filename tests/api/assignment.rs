@@ -9,7 +9,7 @@ use reqwest::Method;
 use shared::Condition;
 use sophie_server::config::AssignmentPolicy;
 
-use crate::helpers::{spawn_app, spawn_app_with};
+use crate::helpers::{fetch_json, spawn_app, spawn_app_with};
 
 fn tally(conditions: impl IntoIterator<Item = Condition>) -> HashMap<Condition, usize> {
     let mut counts: HashMap<Condition, usize> = Condition::ALL.iter().map(|c| (*c, 0)).collect();
@@ -85,14 +85,7 @@ async fn abandoned_sessions_stop_counting_for_the_balance() {
         assert_eq!(app.consent().await.condition, Condition::Baseline);
     }
     // The overview reports the drop-off rather than hiding it.
-    let overview: serde_json::Value = app
-        .admin(Method::GET, "/admin/api/overview")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let overview = fetch_json(app.admin(Method::GET, "/admin/api/overview")).await;
     let baseline = overview["conditions"]
         .as_array()
         .unwrap()

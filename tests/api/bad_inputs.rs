@@ -94,12 +94,8 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
     assert_eq!(r.status(), StatusCode::OK);
     let log = shared::simulate::play(finished.world(), &short_plan(&finished));
     let batches = app.send_log(&finished, &log, 50).await;
-    let surveyed = app.consent().await;
-    app.play_through(&surveyed, &short_plan(&surveyed), Some("taken@example.org"))
-        .await;
-    let surveyed_only = app.consent().await;
-    app.play_through(&surveyed_only, &short_plan(&surveyed_only), None)
-        .await;
+    let surveyed = app.surveyed_session(Some("taken@example.org")).await;
+    let surveyed_only = app.surveyed_session(None).await;
 
     let t = Some(training.token.as_str());
     let events = format!("/api/sessions/{}/events", training.id);

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use reqwest::Method;
 use shared::{Condition, Event, EventKind, Measure};
 
-use crate::helpers::{Csv, Session, answers, expert_plan, spawn_app};
+use crate::helpers::{Csv, Session, answers, expert_plan, fetch_json, spawn_app};
 
 /// Compares a measures.csv row with what `shared` computes from the bot's own log.
 fn assert_measures_match(row: &HashMap<String, String>, session: &Session, log: &[Event]) {
@@ -138,13 +138,6 @@ async fn an_expert_bot_plays_every_condition_and_the_exports_hold_what_it_sent()
     );
     assert!(raffle.rows.iter().all(|r| r[raffle.column("tickets")] == "3"));
 
-    let study: serde_json::Value = app
-        .request(Method::GET, "/api/study")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let study = fetch_json(app.request(Method::GET, "/api/study")).await;
     assert_eq!(study["completed"], 4);
 }

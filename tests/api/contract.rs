@@ -7,7 +7,7 @@ use reqwest::header::{ACCEPT, CONTENT_TYPE, COOKIE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
-use crate::helpers::{Csv, TestApp, set_cookies, short_plan, spawn_app};
+use crate::helpers::{Csv, TestApp, set_cookies, spawn_app};
 
 /// Sends a request; returns the status, the content type and the body.
 async fn send(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
@@ -44,11 +44,7 @@ async fn a_trailing_slash_names_the_same_route() {
     assert_eq!(status, StatusCode::OK, "{text}");
     let study: Value = serde_json::from_str(&text).unwrap();
     assert!(study["conditions"].is_array());
-    let (status, _, text) = send(
-        app.request(Method::GET, &format!("/api/sessions/{}/", session.id))
-            .bearer_auth(&session.token),
-    )
-    .await;
+    let (status, _, text) = send(app.session_api(Method::GET, &session, "/")).await;
     assert_eq!(status, StatusCode::OK, "{text}");
     let (status, _, _) = send(
         app.request(Method::POST, "/api/sessions/")
@@ -105,8 +101,7 @@ async fn a_bot_that_keeps_its_cookies_starts_as_many_sessions_as_it_likes() {
     assert_eq!(ids.len(), 3);
     // The game's page in a browser, with a session already, is sent back to it.
     let response = app
-        .request(Method::POST, "/api/sessions")
-        .header(COOKIE, jar.join("; "))
+        .with_cookie(Method::POST, "/api/sessions", &jar.join("; "))
         .header("sec-fetch-mode", "cors")
         .json(&json!({"consent": true}))
         .send()
@@ -119,11 +114,9 @@ async fn a_bot_that_keeps_its_cookies_starts_as_many_sessions_as_it_likes() {
 #[tokio::test]
 async fn the_raffle_takes_the_token_from_the_body_or_the_authorization_header() {
     let app = spawn_app().await;
-    let by_body = app.consent().await;
-    let by_header = app.consent().await;
-    app.play_through(&by_body, &short_plan(&by_body), Some("body@example.org"))
-        .await;
-    app.play_through(&by_header, &short_plan(&by_header), None).await;
+    // `play_through` enters the raffle with the token in the body.
+    app.surveyed_session(Some("body@example.org")).await;
+    let by_header = app.surveyed_session(None).await;
     let entry = |email: &str| {
         app.request(Method::POST, "/api/raffle")
             .bearer_auth(&by_header.token)
@@ -180,21 +173,11 @@ async fn the_admin_signs_in_with_a_form_or_json_and_the_cookie_works() {
         assert_eq!(response.headers()[LOCATION], "/admin");
         let cookie = set_cookies(&response).join("; ");
         assert!(cookie.starts_with("sophie_admin="), "sign-in {i}");
-        let export = app
-            .request(Method::GET, "/admin/export/measures.csv")
-            .header(COOKIE, &cookie)
-            .send()
-            .await
-            .unwrap();
+        let export = app.browser_get("/admin/export/measures.csv", &cookie).await;
         assert_eq!(export.status(), StatusCode::OK, "sign-in {i}");
         // The page a sign-in leads to renews the cookie, so a client that
         // follows the redirect holds it on the last answer too.
-        let overview = app
-            .request(Method::GET, "/admin")
-            .header(COOKIE, &cookie)
-            .send()
-            .await
-            .unwrap();
+        let overview = app.browser_get("/admin", &cookie).await;
         assert_eq!(overview.status(), StatusCode::OK);
         assert_eq!(set_cookies(&overview), std::slice::from_ref(&cookie));
     }
@@ -216,12 +199,7 @@ async fn the_consent_form_takes_other_words_for_yes_and_no() {
         vec![("agree", "on")],
         vec![("choice", "I agree")],
     ] {
-        let response = app
-            .request(Method::POST, "/consent")
-            .form(&agree)
-            .send()
-            .await
-            .unwrap();
+        let response = app.post_form("/consent", "", &agree).await;
         assert_eq!(response.status(), StatusCode::SEE_OTHER, "{agree:?}");
         assert_eq!(response.headers()[LOCATION], "/play");
         assert!(set_cookies(&response)[0].starts_with("sophie_session="));
@@ -232,12 +210,7 @@ async fn the_consent_form_takes_other_words_for_yes_and_no() {
         vec![("consent", "no")],
         vec![("choice", "No thanks")],
     ] {
-        let response = app
-            .request(Method::POST, "/consent")
-            .form(&decline)
-            .send()
-            .await
-            .unwrap();
+        let response = app.post_form("/consent", "", &decline).await;
         assert_eq!(response.status(), StatusCode::OK, "{decline:?}");
         assert!(set_cookies(&response).is_empty());
         assert!(
@@ -257,12 +230,7 @@ async fn the_consent_form_takes_other_words_for_yes_and_no() {
         .unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     // Neither: the form again, saying what to do.
-    let response = app
-        .request(Method::POST, "/consent")
-        .form(&[("choice", "maybe")])
-        .send()
-        .await
-        .unwrap();
+    let response = app.post_form("/consent", "", &[("choice", "maybe")]).await;
     assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY);
     assert!(response.text().await.unwrap().contains("Please choose"));
     assert_eq!(app.dump().await, before, "declining stores nothing");
@@ -275,8 +243,8 @@ async fn analysis(app: &TestApp, query: &str) -> (StatusCode, String, String) {
 #[tokio::test]
 async fn the_analysis_reads_its_query_as_a_form_or_a_person_writes_it() {
     let app = spawn_app().await;
-    for s in [app.consent().await, app.consent().await] {
-        app.play_through(&s, &short_plan(&s), None).await;
+    for _ in 0..2 {
+        app.surveyed_session(None).await;
     }
     // The page's own form sends empty selects for "the source's tables".
     let (status, content_type, _) = analysis(&app, "a=&b=&include_unfinished=true").await;
@@ -318,8 +286,8 @@ async fn the_analysis_reads_its_query_as_a_form_or_a_person_writes_it() {
 #[tokio::test]
 async fn the_codebook_describes_the_analysis_csv_too() {
     let app = spawn_app().await;
-    for s in [app.consent().await, app.consent().await] {
-        app.play_through(&s, &short_plan(&s), None).await;
+    for _ in 0..2 {
+        app.surveyed_session(None).await;
     }
     let codebook = app.export("/admin/export/codebook").await;
     let (status, _, text) = analysis(&app, "a=baseline&b=undo&format=csv").await;

@@ -5,7 +5,7 @@ use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 use shared::replay::rebuild_agent;
 
-use crate::helpers::{events_json, expert_plan, spawn_app};
+use crate::helpers::{attribute, events_json, expert_plan, spawn_app};
 
 #[tokio::test]
 async fn the_same_batch_three_times_is_stored_once() {
@@ -88,27 +88,11 @@ async fn a_beacon_batch_in_text_plain_is_accepted_with_the_cookie() {
     let response = app.browser_consent("").await;
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
     let cookie = crate::helpers::set_cookies(&response).join("; ");
-    let page = app
-        .request(Method::GET, "/play")
-        .header("cookie", &cookie)
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    let id = page
-        .split("data-session-id=\"")
-        .nth(1)
-        .unwrap()
-        .split('"')
-        .next()
-        .unwrap()
-        .to_owned();
+    let page = app.browser_get("/play", &cookie).await.text().await.unwrap();
+    let id = attribute(&page, "data-session-id", '"');
     let body = json!({"seq": 0, "events": [{"type": "start", "step": 0, "t_ms": 0}]}).to_string();
     let response = app
-        .request(Method::POST, &format!("/api/sessions/{id}/events"))
-        .header("cookie", &cookie)
+        .with_cookie(Method::POST, &format!("/api/sessions/{id}/events"), &cookie)
         .header(CONTENT_TYPE, "text/plain;charset=UTF-8")
         .body(body)
         .send()

@@ -151,6 +151,22 @@ pub fn short_plan(session: &Session) -> Plan {
     }
 }
 
+/// Sends a request and reads its body as JSON, whatever the status.
+pub async fn fetch_json(request: reqwest::RequestBuilder) -> Value {
+    request.send().await.unwrap().json().await.unwrap()
+}
+
+/// Sends a request and reads its body as text, whatever the status.
+pub async fn fetch_text(request: reqwest::RequestBuilder) -> String {
+    request.send().await.unwrap().text().await.unwrap()
+}
+
+/// The value of attribute `name` in a page, written between `quote`s.
+pub fn attribute<'a>(html: &'a str, name: &str, quote: char) -> &'a str {
+    let start = format!("{name}={quote}");
+    html.split(&start).nth(1).unwrap().split(quote).next().unwrap()
+}
+
 pub fn events_json(events: &[Event]) -> Value {
     serde_json::to_value(events).unwrap()
 }
@@ -167,6 +183,33 @@ impl TestApp {
     pub fn admin(&self, method: Method, path: &str) -> reqwest::RequestBuilder {
         self.request(method, path)
             .header(AUTHORIZATION, format!("Bearer {}", self.admin_token))
+    }
+
+    /// A request as a browser sends it, with the cookies it holds.
+    pub fn with_cookie(&self, method: Method, path: &str, cookie: &str) -> reqwest::RequestBuilder {
+        self.request(method, path).header(COOKIE, cookie)
+    }
+
+    /// A request on a session of the JSON API (`/api/sessions/{id}{rest}`)
+    /// with the session's bearer token.
+    pub fn session_api(&self, method: Method, session: &Session, rest: &str) -> reqwest::RequestBuilder {
+        self.request(method, &format!("/api/sessions/{}{rest}", session.id))
+            .bearer_auth(&session.token)
+    }
+
+    /// Posts a form (urlencoded) as a browser holding `cookies` does (none
+    /// if empty).
+    pub async fn post_form<T: serde::Serialize + ?Sized>(
+        &self,
+        path: &str,
+        cookies: &str,
+        form: &T,
+    ) -> reqwest::Response {
+        let mut request = self.request(Method::POST, path).form(form);
+        if !cookies.is_empty() {
+            request = request.header(COOKIE, cookies);
+        }
+        request.send().await.unwrap()
     }
 
     pub async fn dump(&self) -> String {
@@ -198,8 +241,7 @@ impl TestApp {
     }
 
     pub async fn post_events_json(&self, session: &Session, body: Value) -> reqwest::Response {
-        self.request(Method::POST, &format!("/api/sessions/{}/events", session.id))
-            .bearer_auth(&session.token)
+        self.session_api(Method::POST, session, "/events")
             .json(&body)
             .send()
             .await
@@ -222,19 +264,13 @@ impl TestApp {
     }
 
     pub async fn get_session(&self, session: &Session) -> Value {
-        let response = self
-            .request(Method::GET, &format!("/api/sessions/{}", session.id))
-            .bearer_auth(&session.token)
-            .send()
-            .await
-            .unwrap();
+        let response = self.session_api(Method::GET, session, "").send().await.unwrap();
         assert_eq!(response.status(), StatusCode::OK);
         response.json().await.unwrap()
     }
 
     pub async fn survey(&self, session: &Session, answers: &[i64]) -> reqwest::Response {
-        self.request(Method::POST, &format!("/api/sessions/{}/survey", session.id))
-            .bearer_auth(&session.token)
+        self.session_api(Method::POST, session, "/survey")
             .json(&json!({"answers": answers, "comment": "a bot was here"}))
             .send()
             .await
@@ -264,6 +300,14 @@ impl TestApp {
         log
     }
 
+    /// A new session played through with the short plan: log, survey and,
+    /// with an address, the raffle.
+    pub async fn surveyed_session(&self, email: Option<&str>) -> Session {
+        let session = self.consent().await;
+        self.play_through(&session, &short_plan(&session), email).await;
+        session
+    }
+
     pub async fn export(&self, path: &str) -> Csv {
         let response = self.admin(Method::GET, path).send().await.unwrap();
         assert_eq!(response.status(), StatusCode::OK, "{path}");
@@ -279,13 +323,41 @@ impl TestApp {
 
     /// Starts a browser session through the consent form; returns its cookie.
     pub async fn browser_consent(&self, cookies: &str) -> reqwest::Response {
-        let mut request = self
-            .request(Method::POST, "/consent")
-            .form(&[("choice", "agree")]);
-        if !cookies.is_empty() {
-            request = request.header(COOKIE, cookies);
+        self.post_form("/consent", cookies, &[("choice", "agree")]).await
+    }
+
+    /// A page as the browser holding `cookie` loads it.
+    pub async fn browser_get(&self, path: &str, cookie: &str) -> reqwest::Response {
+        self.with_cookie(Method::GET, path, cookie).send().await.unwrap()
+    }
+
+    /// A browser's session as `GET /api/sessions/{id}` with its cookie
+    /// shows it; it has no token (the cookie is its key).
+    pub async fn browser_session(&self, id: &str, cookie: &str) -> Session {
+        let view = fetch_json(self.with_cookie(Method::GET, &format!("/api/sessions/{id}"), cookie)).await;
+        Session {
+            id: id.to_owned(),
+            token: String::new(),
+            condition: view["condition"].as_str().unwrap().parse().unwrap(),
+            variant: view["variant"].as_str().unwrap().parse().unwrap(),
+            config: view["config"].clone(),
         }
-        request.send().await.unwrap()
+    }
+
+    /// Posts a batch as the game in a browser does: with the cookie.
+    pub async fn post_events_with_cookie(
+        &self,
+        session: &Session,
+        cookie: &str,
+        seq: u64,
+        events: &[Event],
+    ) -> reqwest::Response {
+        let path = format!("/api/sessions/{}/events", session.id);
+        self.with_cookie(Method::POST, &path, cookie)
+            .json(&json!({"seq": seq, "events": events}))
+            .send()
+            .await
+            .unwrap()
     }
 }
 

@@ -1,9 +1,8 @@
 //! The OpenAPI 3 document covers every route of `api.md`.
 
 use reqwest::Method;
-use serde_json::Value;
 
-use crate::helpers::spawn_app;
+use crate::helpers::{fetch_json, spawn_app};
 
 /// Every route of `api.md`, as (method, OpenAPI path).
 const ROUTES: &[(&str, &str)] = &[
@@ -41,14 +40,7 @@ const ROUTES: &[(&str, &str)] = &[
 #[tokio::test]
 async fn every_route_is_in_the_openapi_document() {
     let app = spawn_app().await;
-    let doc: Value = app
-        .request(Method::GET, "/api/openapi.json")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let doc = fetch_json(app.request(Method::GET, "/api/openapi.json")).await;
     assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
     for (method, path) in ROUTES {
         assert!(

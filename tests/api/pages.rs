@@ -1,31 +1,21 @@
 //! The participant pages: the contracts with the client (`/play`'s mount
 //! point, the static files) and the flow's guards.
 
-use reqwest::header::{CONTENT_TYPE, COOKIE, LOCATION};
+use reqwest::header::{CONTENT_TYPE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::Value;
 use shared::Condition;
 
-use crate::helpers::{TestApp, set_cookies, spawn_app, spawn_app_with};
+use crate::helpers::{TestApp, attribute, fetch_text, set_cookies, short_plan, spawn_app, spawn_app_with};
 
 /// A browser session through the consent form: (cookie, /play's HTML).
 async fn browser_play(app: &TestApp) -> (String, String) {
     let response = app.browser_consent("").await;
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
     let cookie = set_cookies(&response).join("; ");
-    let page = app
-        .request(Method::GET, "/play")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
+    let page = app.browser_get("/play", &cookie).await;
     assert_eq!(page.status(), StatusCode::OK);
     (cookie, page.text().await.unwrap())
-}
-
-fn attribute<'a>(html: &'a str, name: &str, quote: char) -> &'a str {
-    let start = format!("{name}={quote}");
-    html.split(&start).nth(1).unwrap().split(quote).next().unwrap()
 }
 
 #[tokio::test]
@@ -92,13 +82,7 @@ async fn play_renders_the_conditions_instructions_and_the_mount_point() {
 async fn a_reload_of_play_resumes_the_same_session() {
     let app = spawn_app().await;
     let (cookie, first) = browser_play(&app).await;
-    let again = app
-        .request(Method::GET, "/play")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
-    let again = again.text().await.unwrap();
+    let again = app.browser_get("/play", &cookie).await.text().await.unwrap();
     assert_eq!(
         attribute(&first, "data-session-id", '"'),
         attribute(&again, "data-session-id", '"')
@@ -108,26 +92,14 @@ async fn a_reload_of_play_resumes_the_same_session() {
         attribute(&again, "data-config", '\'')
     );
     // Going back to the consent form resumes too.
-    let consent = app
-        .request(Method::GET, "/consent")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
+    let consent = app.browser_get("/consent", &cookie).await;
     assert_eq!(consent.headers()[LOCATION], "/play");
 }
 
 #[tokio::test]
 async fn pages_guard_the_flow_and_explain_refusals() {
     let app = spawn_app().await;
-    let intro = app
-        .request(Method::GET, "/")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let intro = fetch_text(app.request(Method::GET, "/")).await;
     assert!(intro.contains("Please play only once"));
     assert!(intro.contains("0 of 80 participants"));
     let play = app.request(Method::GET, "/play").send().await.unwrap();
@@ -136,39 +108,19 @@ async fn pages_guard_the_flow_and_explain_refusals() {
 
     // Declining stores nothing.
     let before = app.dump().await;
-    let decline = app
-        .request(Method::POST, "/consent")
-        .form(&[("choice", "decline")])
-        .send()
-        .await
-        .unwrap();
+    let decline = app.post_form("/consent", "", &[("choice", "decline")]).await;
     assert_eq!(decline.status(), StatusCode::OK);
     assert!(set_cookies(&decline).is_empty());
-    let nothing = app
-        .request(Method::POST, "/consent")
-        .form(&[("x", "y")])
-        .send()
-        .await
-        .unwrap();
+    let nothing = app.post_form("/consent", "", &[("x", "y")]).await;
     assert_eq!(nothing.status(), StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(app.dump().await, before);
 
     let (cookie, _) = browser_play(&app).await;
     for path in ["/survey", "/raffle"] {
-        let early = app
-            .request(Method::GET, path)
-            .header(COOKIE, &cookie)
-            .send()
-            .await
-            .unwrap();
+        let early = app.browser_get(path, &cookie).await;
         assert_eq!(early.status(), StatusCode::CONFLICT, "{path} before the test");
     }
-    let thanks = app
-        .request(Method::GET, "/thanks")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
+    let thanks = app.browser_get("/thanks", &cookie).await;
     assert_eq!(thanks.headers()[LOCATION], "/play");
     let unknown = app.request(Method::GET, "/nowhere").send().await.unwrap();
     assert_eq!(unknown.status(), StatusCode::NOT_FOUND);
@@ -185,38 +137,11 @@ async fn the_survey_form_names_missing_answers_and_keeps_the_others() {
     let app = spawn_app().await;
     let (cookie, html) = browser_play(&app).await;
     let id = attribute(&html, "data-session-id", '"').to_owned();
-    let view: Value = app
-        .request(Method::GET, &format!("/api/sessions/{id}"))
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let session = crate::helpers::Session {
-        id: id.clone(),
-        token: String::new(),
-        condition: view["condition"].as_str().unwrap().parse().unwrap(),
-        variant: shared::Variant::Online,
-        config: view["config"].clone(),
-    };
-    let log = shared::simulate::play(session.world(), &crate::helpers::short_plan(&session));
-    let response = app
-        .request(Method::POST, &format!("/api/sessions/{id}/events"))
-        .header(COOKIE, &cookie)
-        .json(&serde_json::json!({"seq": 0, "events": log}))
-        .send()
-        .await
-        .unwrap();
+    let session = app.browser_session(&id, &cookie).await;
+    let log = shared::simulate::play(session.world(), &short_plan(&session));
+    let response = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
     assert_eq!(response.status(), StatusCode::OK);
-    let page = app
-        .request(Method::GET, "/survey")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
-    let page = page.text().await.unwrap();
+    let page = app.browser_get("/survey", &cookie).await.text().await.unwrap();
     assert_eq!(page.matches("type=\"radio\"").count(), 18 * 7);
 
     let mut form: Vec<(String, String)> = (1..=18)
@@ -225,13 +150,7 @@ async fn the_survey_form_names_missing_answers_and_keeps_the_others() {
         .collect();
     form.push(("comment".into(), "fun".into()));
     let before = app.dump().await;
-    let missing = app
-        .request(Method::POST, "/survey")
-        .header(COOKIE, &cookie)
-        .form(&form)
-        .send()
-        .await
-        .unwrap();
+    let missing = app.post_form("/survey", &cookie, &form).await;
     assert_eq!(missing.status(), StatusCode::UNPROCESSABLE_ENTITY);
     let text = missing.text().await.unwrap();
     assert!(text.contains("please answer q3"), "{text}");
@@ -240,30 +159,16 @@ async fn the_survey_form_names_missing_answers_and_keeps_the_others() {
     assert_eq!(app.dump().await, before);
 
     form.push(("q3".into(), "2".into()));
-    let done = app
-        .request(Method::POST, "/survey")
-        .header(COOKIE, &cookie)
-        .form(&form)
-        .send()
-        .await
-        .unwrap();
+    let done = app.post_form("/survey", &cookie, &form).await;
     assert_eq!(done.status(), StatusCode::SEE_OTHER);
     assert_eq!(done.headers()[LOCATION], "/raffle");
     let raffle = app
-        .request(Method::POST, "/raffle")
-        .header(COOKIE, &cookie)
-        .form(&[("email", "not an address")])
-        .send()
-        .await
-        .unwrap();
+        .post_form("/raffle", &cookie, &[("email", "not an address")])
+        .await;
     assert_eq!(raffle.status(), StatusCode::UNPROCESSABLE_ENTITY);
     let raffle = app
-        .request(Method::POST, "/raffle")
-        .header(COOKIE, &cookie)
-        .form(&[("email", "me@example.org")])
-        .send()
-        .await
-        .unwrap();
+        .post_form("/raffle", &cookie, &[("email", "me@example.org")])
+        .await;
     assert_eq!(raffle.headers()[LOCATION], "/thanks");
     let surveys = app.export("/admin/export/surveys.csv").await;
     let row = &surveys.rows_where("session_id", &id)[0];

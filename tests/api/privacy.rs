@@ -1,43 +1,30 @@
 //! Withdrawal, the unlinkable raffle, the admin guard, one play per browser,
 //! exclusions, and no IP address or user agent anywhere.
 
-use reqwest::header::{CONTENT_TYPE, COOKIE, LOCATION};
+use reqwest::header::{CONTENT_TYPE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
-use crate::helpers::{set_cookies, short_plan, spawn_app};
+use crate::helpers::{attribute, set_cookies, short_plan, spawn_app};
 
 #[tokio::test]
 async fn withdrawal_leaves_no_row_of_the_session_anywhere() {
     let app = spawn_app().await;
-    let keep = app.consent().await;
-    let gone = app.consent().await;
-    app.play_through(&keep, &short_plan(&keep), Some("keep@example.org"))
-        .await;
-    app.play_through(&gone, &short_plan(&gone), None).await;
+    let keep = app.surveyed_session(Some("keep@example.org")).await;
+    let gone = app.surveyed_session(None).await;
     let token_hash = sophie_server::domain::SessionToken::parse(&gone.token)
         .unwrap()
         .hash();
     assert!(app.dump().await.contains(&gone.id));
 
-    let response = app
-        .request(Method::DELETE, &format!("/api/sessions/{}", gone.id))
-        .bearer_auth(&gone.token)
-        .send()
-        .await
-        .unwrap();
+    let response = app.session_api(Method::DELETE, &gone, "").send().await.unwrap();
     assert_eq!(response.status(), StatusCode::NO_CONTENT);
     let dump = app.dump().await;
     assert!(!dump.contains(&gone.id), "a row of the withdrawn session is left");
     assert!(!dump.contains(&token_hash));
     assert!(dump.contains(&keep.id), "other sessions stay");
     // The token is worthless now.
-    let response = app
-        .request(Method::GET, &format!("/api/sessions/{}", gone.id))
-        .bearer_auth(&gone.token)
-        .send()
-        .await
-        .unwrap();
+    let response = app.session_api(Method::GET, &gone, "").send().await.unwrap();
     assert_eq!(response.status(), StatusCode::UNAUTHORIZED);
 }
 
@@ -46,9 +33,7 @@ async fn the_raffle_table_has_no_column_or_order_relating_an_entry_to_a_session(
     let app = spawn_app().await;
     let mut ids = Vec::new();
     for i in 0..6 {
-        let s = app.consent().await;
-        app.play_through(&s, &short_plan(&s), Some(&format!("p{i}@example.org")))
-            .await;
+        let s = app.surveyed_session(Some(&format!("p{i}@example.org"))).await;
         ids.push((s.id, s.token));
     }
     let columns = app.store.table_columns("raffle_entries").await.unwrap();
@@ -139,26 +124,13 @@ async fn admin_routes_without_the_token_are_401() {
     }
     // The login form sets a cookie that works instead of the bearer token.
     let response = app
-        .request(Method::POST, "/admin/login")
-        .form(&[("token", app.admin_token.as_str())])
-        .send()
-        .await
-        .unwrap();
+        .post_form("/admin/login", "", &[("token", app.admin_token.as_str())])
+        .await;
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
     let cookie = set_cookies(&response).join("; ");
-    let overview = app
-        .request(Method::GET, "/admin")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
+    let overview = app.browser_get("/admin", &cookie).await;
     assert_eq!(overview.status(), StatusCode::OK);
-    let wrong = app
-        .request(Method::POST, "/admin/login")
-        .form(&[("token", "guess")])
-        .send()
-        .await
-        .unwrap();
+    let wrong = app.post_form("/admin/login", "", &[("token", "guess")]).await;
     assert_eq!(wrong.status(), StatusCode::UNAUTHORIZED);
     assert!(set_cookies(&wrong).is_empty());
 }
@@ -172,47 +144,13 @@ async fn a_second_play_from_the_same_browser_is_refused() {
     let mut cookie = set_cookies(&response).join("; ");
     assert!(cookie.starts_with("sophie_session="));
     // The game talks to the API with the cookie alone.
-    let page = app
-        .request(Method::GET, "/play")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
-    let html = page.text().await.unwrap();
-    let id = html
-        .split("data-session-id=\"")
-        .nth(1)
-        .unwrap()
-        .split('"')
-        .next()
-        .unwrap()
-        .to_owned();
-    let view: Value = app
-        .request(Method::GET, &format!("/api/sessions/{id}"))
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let session = crate::helpers::Session {
-        id: id.clone(),
-        token: String::new(),
-        condition: view["condition"].as_str().unwrap().parse().unwrap(),
-        variant: view["variant"].as_str().unwrap().parse().unwrap(),
-        config: view["config"].clone(),
-    };
+    let html = app.browser_get("/play", &cookie).await.text().await.unwrap();
+    let id = attribute(&html, "data-session-id", '"').to_owned();
+    let session = app.browser_session(&id, &cookie).await;
     let log = shared::simulate::play(session.world(), &short_plan(&session));
     let mut finished_cookie = None;
-    for (seq, chunk) in log.chunks(40).enumerate() {
-        let response = app
-            .request(Method::POST, &format!("/api/sessions/{id}/events"))
-            .header(COOKIE, &cookie)
-            .json(&json!({"seq": seq, "events": chunk}))
-            .send()
-            .await
-            .unwrap();
+    for (seq, chunk) in (0..).zip(log.chunks(40)) {
+        let response = app.post_events_with_cookie(&session, &cookie, seq, chunk).await;
         assert_eq!(response.status(), StatusCode::OK);
         finished_cookie = set_cookies(&response)
             .into_iter()
@@ -221,20 +159,14 @@ async fn a_second_play_from_the_same_browser_is_refused() {
     let finished_cookie = finished_cookie.expect("the end of the game marks the browser");
     cookie = format!("{cookie}; {finished_cookie}");
     // The game is over: /play moves on, and a new consent is refused.
-    let play = app
-        .request(Method::GET, "/play")
-        .header(COOKIE, &cookie)
-        .send()
-        .await
-        .unwrap();
+    let play = app.browser_get("/play", &cookie).await;
     assert_eq!(play.headers()[LOCATION], "/survey");
     let again = app.browser_consent(&cookie).await;
     assert_eq!(again.status(), StatusCode::CONFLICT);
     assert!(again.text().await.unwrap().contains("plays only once"));
     // The game's page calling the API, as a browser marks it.
     let api = app
-        .request(Method::POST, "/api/sessions")
-        .header(COOKIE, &cookie)
+        .with_cookie(Method::POST, "/api/sessions", &cookie)
         .header("sec-fetch-mode", "cors")
         .json(&json!({"consent": true}))
         .send()
@@ -244,8 +176,7 @@ async fn a_second_play_from_the_same_browser_is_refused() {
     assert_eq!(api.json::<Value>().await.unwrap()["error"], "already_played");
     // Withdrawal deletes the session, but the browser still played once.
     let withdraw = app
-        .request(Method::POST, "/withdraw")
-        .header(COOKIE, &cookie)
+        .with_cookie(Method::POST, "/withdraw", &cookie)
         .send()
         .await
         .unwrap();

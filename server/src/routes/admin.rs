@@ -7,7 +7,7 @@ use axum::extract::{Path, State};
 use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
-use futures_util::StreamExt;
+use futures_util::{Stream, StreamExt, stream};
 use minijinja::context;
 use rand::TryRngCore;
 use serde::{Deserialize, Serialize};
@@ -24,7 +24,7 @@ use crate::raffle;
 use crate::routes::accepts_html;
 use crate::routes::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
 use crate::startup::AppState;
-use crate::store::{AssignmentRow, DrawRecord, StageCount};
+use crate::store::{AssignmentRow, DrawRecord, SessionRow, StageCount, Store, StoreError};
 use crate::templates;
 use secrecy::ExposeSecret;
 
@@ -79,31 +79,6 @@ pub struct ConditionOverview {
 }
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct AssignmentView {
-    pub session_id: String,
-    pub assigned_at: String,
-    pub policy: String,
-    pub counts: String,
-    pub candidates: String,
-    pub draw: i64,
-    pub condition: String,
-}
-
-impl From<AssignmentRow> for AssignmentView {
-    fn from(a: AssignmentRow) -> Self {
-        AssignmentView {
-            session_id: a.session_id,
-            assigned_at: a.assigned_at,
-            policy: a.policy,
-            counts: a.counts,
-            candidates: a.candidates,
-            draw: a.draw,
-            condition: a.condition,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct Overview {
     pub now: String,
     pub completed: i64,
@@ -111,7 +86,7 @@ pub struct Overview {
     pub active_now: i64,
     pub stages: Vec<SessionStage>,
     pub conditions: Vec<ConditionOverview>,
-    pub recent_assignments: Vec<AssignmentView>,
+    pub recent_assignments: Vec<AssignmentRow>,
 }
 
 /// Folds the per-(condition, stage) counts into the overview's rows.
@@ -187,13 +162,7 @@ async fn overview(state: &AppState) -> Result<Overview, ApiError> {
         active_now: conditions.iter().map(|c| c.active).sum(),
         stages: SessionStage::ALL.to_vec(),
         conditions,
-        recent_assignments: state
-            .store
-            .recent_assignments(20)
-            .await?
-            .into_iter()
-            .map(AssignmentView::from)
-            .collect(),
+        recent_assignments: state.store.recent_assignments(20).await?,
     })
 }
 
@@ -381,21 +350,15 @@ async fn include(
     }))
 }
 
-/// Runs an export's producer, ending the body with an error if it fails.
-async fn produce<S, T>(mut sink: CsvSink, mut rows: S, format: impl Fn(T) -> Result<Vec<String>, String>)
-where
-    S: futures_util::Stream<Item = Result<T, crate::store::StoreError>> + Unpin,
-{
-    while let Some(row) = rows.next().await {
-        let record = match row.map_err(|e| e.to_string()).and_then(&format) {
-            Ok(r) => r,
-            Err(e) => return sink.fail(e).await,
-        };
-        if sink.row(record).await.is_err() {
-            return;
-        }
-    }
-    let _ = sink.finish().await;
+/// Writes an export's rows, each made by `format`; the first failure ends
+/// the body with an error.
+async fn produce<T>(
+    sink: CsvSink,
+    rows: impl Stream<Item = Result<T, StoreError>>,
+    format: impl Fn(T) -> Result<Vec<String>, String>,
+) {
+    sink.write_all(rows.map(|row| row.map_err(|e| e.to_string()).and_then(&format)))
+        .await
 }
 
 /// One row per session.
@@ -434,36 +397,33 @@ async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
     responses((status = 200, description = "CSV, streamed; undefined values are empty cells", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
 async fn export_measures(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::measures_columns());
-    exports::csv_response("measures.csv", header, move |mut sink| async move {
+    exports::csv_response("measures.csv", header, move |sink| async move {
         let store = state.store.clone();
-        let mut sessions = store.stream_session_rows();
-        while let Some(session) = sessions.next().await {
-            let record = async {
-                let session = session.map_err(|e| e.to_string())?;
-                let measures = crate::analysis::session_measures(&store, &session)
-                    .await
-                    .map_err(|e| format!("{e:#}"))?;
-                let mut record = vec![
-                    session.id.clone(),
-                    session.condition.clone(),
-                    session.variant.clone(),
-                    session.stage.clone(),
-                    session.excluded.to_string(),
-                ];
-                record.extend(exports::measure_cells(Some(&measures)));
-                Ok::<_, String>(record)
-            }
-            .await;
-            let record = match record {
-                Ok(r) => r,
-                Err(e) => return sink.fail(format!("measures: {e}")).await,
-            };
-            if sink.row(record).await.is_err() {
-                return;
-            }
-        }
-        let _ = sink.finish().await;
+        let records = store
+            .stream_session_rows()
+            .then(|session| measures_record(&store, session));
+        sink.write_all(records).await
     })
+}
+
+/// A row of `measures.csv`: who the session is, then its measures by replay.
+async fn measures_record(
+    store: &Store,
+    session: Result<SessionRow, StoreError>,
+) -> Result<Vec<String>, String> {
+    let session = session.map_err(|e| format!("measures: {e}"))?;
+    let measures = crate::analysis::session_measures(store, &session)
+        .await
+        .map_err(|e| format!("measures: {e:#}"))?;
+    let mut record = vec![
+        session.id,
+        session.condition,
+        session.variant,
+        session.stage,
+        session.excluded.to_string(),
+    ];
+    record.extend(exports::measure_cells(Some(&measures)));
+    Ok(record)
 }
 
 /// One row per questionnaire, items `q1`..`q18`.
@@ -528,26 +488,18 @@ async fn export_codebook(
             let header = ["schema_version", "file", "column", "type", "unit", "meaning"]
                 .map(str::to_owned)
                 .to_vec();
-            Ok(exports::csv_response(
-                "codebook.csv",
-                header,
-                move |mut sink| async move {
-                    for e in entries {
-                        let row = vec![
-                            e.schema_version.to_owned(),
-                            e.file.to_owned(),
-                            e.column,
-                            e.kind.to_owned(),
-                            e.unit.to_owned(),
-                            e.meaning,
-                        ];
-                        if sink.row(row).await.is_err() {
-                            return;
-                        }
-                    }
-                    let _ = sink.finish().await;
-                },
-            ))
+            Ok(exports::csv_response("codebook.csv", header, move |sink| {
+                sink.write_all(stream::iter(entries.into_iter().map(|e| {
+                    Ok(vec![
+                        e.schema_version.to_owned(),
+                        e.file.to_owned(),
+                        e.column,
+                        e.kind.to_owned(),
+                        e.unit.to_owned(),
+                        e.meaning,
+                    ])
+                })))
+            }))
         }
         Some(other) => Err(ApiError::unprocessable(
             "invalid_format",

@@ -7,7 +7,7 @@ use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use shared::{World, parse_events};
+use shared::{SessionConfig, World, parse_events};
 use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -17,7 +17,7 @@ use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::{ApiError, ErrorBody};
 use crate::log::{self, Batch, LogError};
 use crate::routes::json::{JsonBody, JsonOrEmpty};
-use crate::service::{self, ClientConfig};
+use crate::service;
 use crate::startup::AppState;
 use crate::store::{AppendError, CreateError, RaffleError, SurveyError};
 
@@ -44,7 +44,7 @@ pub struct SessionCreated {
     pub token: String,
     pub condition: String,
     pub variant: String,
-    pub config: ClientConfig,
+    pub config: SessionConfig,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -58,7 +58,7 @@ pub struct SessionView {
     /// The stored log, in order, as sent (in `shared`'s canonical form).
     #[schema(value_type = Vec<Object>)]
     pub events: Vec<serde_json::Value>,
-    pub config: ClientConfig,
+    pub config: SessionConfig,
 }
 
 #[derive(Debug, Deserialize, ToSchema)]
@@ -226,7 +226,7 @@ async fn get_session(
         variant: session.variant.clone(),
         stage: session.stage()?,
         next_seq: session.next_seq,
-        config: ClientConfig::new(&state.study, session.seed()),
+        config: state.study.session_config(session.seed()),
         session_id: session.id,
         events,
     }))

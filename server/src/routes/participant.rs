@@ -14,7 +14,7 @@ use crate::config::SURVEY_ITEMS;
 use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::PageError;
 use crate::routes::json::FormFields;
-use crate::service::{self, ClientConfig};
+use crate::service;
 use crate::startup::AppState;
 use crate::store::{CreateError, RaffleError, SessionRow, SurveyError};
 use crate::templates::{self, json_attribute};
@@ -38,6 +38,14 @@ fn page(name: &str, ctx: minijinja::Value) -> Result<Html<String>, PageError> {
 
 fn page_with_status(status: StatusCode, name: &str, ctx: minijinja::Value) -> Result<Response, PageError> {
     Ok((status, page(name, ctx)?).into_response())
+}
+
+/// A page that only says something (outside the flow's forms).
+fn message_page(state: &AppState, title: &str, message: &str) -> Result<Html<String>, PageError> {
+    page(
+        "message.html",
+        context! { title, study_title => &state.study.title, message },
+    )
 }
 
 fn already_played() -> PageError {
@@ -125,13 +133,22 @@ fn consent_context(state: &AppState, error: Option<&str>) -> minijinja::Value {
         (status = 409, description = "This browser already played", content_type = "text/html"),
     ))]
 async fn consent_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
-    if auth::has_finished(&state, &headers).await? {
-        return Err(already_played());
-    }
-    if current(&state, &headers).await?.is_some() {
-        return Ok(Redirect::to("/play").into_response());
+    if let Some(elsewhere) = not_for_consent(&state, &headers).await? {
+        return Ok(elsewhere);
     }
     Ok(page("consent.html", consent_context(&state, None))?.into_response())
+}
+
+/// A browser that played is refused; one with a session goes back to
+/// /play; `None`: this browser may consent.
+async fn not_for_consent(state: &AppState, headers: &HeaderMap) -> Result<Option<Response>, PageError> {
+    if auth::has_finished(state, headers).await? {
+        return Err(already_played());
+    }
+    if current(state, headers).await?.is_some() {
+        return Ok(Some(Redirect::to("/play").into_response()));
+    }
+    Ok(None)
 }
 
 /// "I agree" creates the session, sets the cookie and goes to /play; "No thanks" leads to a polite exit.
@@ -151,13 +168,10 @@ async fn consent_submit(
     match consent_choice(&form) {
         Some(Choice::Agree) => {}
         Some(Choice::Decline) => {
-            return Ok(page(
-                "message.html",
-                context! {
-                    title => "No problem",
-                    study_title => &state.study.title,
-                    message => "Thank you for considering the study. Nothing about you was stored. You can close this page.",
-                },
+            return Ok(message_page(
+                &state,
+                "No problem",
+                "Thank you for considering the study. Nothing about you was stored. You can close this page.",
             )?
             .into_response());
         }
@@ -169,11 +183,8 @@ async fn consent_submit(
             );
         }
     }
-    if auth::has_finished(&state, &headers).await? {
-        return Err(already_played());
-    }
-    if current(&state, &headers).await?.is_some() {
-        return Ok(Redirect::to("/play").into_response());
+    if let Some(elsewhere) = not_for_consent(&state, &headers).await? {
+        return Ok(elsewhere);
     }
     let created = service::create_session(&state).await.map_err(|e| match e {
         CreateError::Store(e) => e.into(),
@@ -227,7 +238,7 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
     }
     state.store.touch(&session.id, &state.clock.timestamp()).await?;
     let condition = session.condition()?;
-    let config = ClientConfig::new(&state.study, session.seed());
+    let config = state.study.session_config(session.seed());
     Ok(page(
         "play.html",
         context! {
@@ -237,7 +248,7 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
             session_id => session.id,
             condition => condition.name(),
             variant => session.variant,
-            config_json => json_attribute(&config.json()),
+            config_json => json_attribute(&serde_json::to_value(config).expect("the config serialises")),
             guidance => condition.has_guidance(),
             gaze => condition == shared::Condition::GazeGuide,
             object_rewards => state.study.object_rewards,
@@ -514,6 +525,10 @@ async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Res
     responses((status = 200, description = "The withdrawal page", content_type = "text/html")))]
 async fn withdraw_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Html<String>, PageError> {
     let in_session = current(&state, &headers).await?.is_some();
+    withdraw_form(&state, in_session)
+}
+
+fn withdraw_form(state: &AppState, in_session: bool) -> Result<Html<String>, PageError> {
     page(
         "withdraw.html",
         context! { title => "Withdraw", study_title => &state.study.title, in_session },
@@ -525,24 +540,17 @@ async fn withdraw_page(State(state): State<AppState>, headers: HeaderMap) -> Res
     responses((status = 200, description = "Deleted", content_type = "text/html")))]
 async fn withdraw_submit(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     let Some((session, _)) = current(&state, &headers).await? else {
-        return Ok(page(
-            "withdraw.html",
-            context! { title => "Withdraw", study_title => &state.study.title, in_session => false },
-        )?
-        .into_response());
+        return Ok(withdraw_form(&state, false)?.into_response());
     };
     state.store.delete_session(&session.id).await?;
     tracing::info!(session = %session.id, "session withdrawn");
     let cleared: HeaderValue = auth::clear_session_cookie();
     Ok((
         AppendHeaders([(SET_COOKIE, cleared)]),
-        page(
-            "message.html",
-            context! {
-                title => "Your data was deleted",
-                study_title => &state.study.title,
-                message => "Everything this study stored about your session has been deleted. Thank you for your time.",
-            },
+        message_page(
+            &state,
+            "Your data was deleted",
+            "Everything this study stored about your session has been deleted. Thank you for your time.",
         )?,
     )
         .into_response())
