@@ -403,19 +403,10 @@ impl App {
     /// canvas's size on screen.
     fn point(canvas: &HtmlCanvasElement, event: &PointerEvent) -> (f64, f64) {
         let rect = canvas.get_bounding_client_rect();
-        let sx = if rect.width() > 0.0 {
-            scene::WIDTH / rect.width()
-        } else {
-            1.0
-        };
-        let sy = if rect.height() > 0.0 {
-            scene::HEIGHT / rect.height()
-        } else {
-            1.0
-        };
+        let scale = |logical: f64, shown: f64| if shown > 0.0 { logical / shown } else { 1.0 };
         (
-            (f64::from(event.client_x()) - rect.left()) * sx,
-            (f64::from(event.client_y()) - rect.top()) * sy,
+            (f64::from(event.client_x()) - rect.left()) * scale(scene::WIDTH, rect.width()),
+            (f64::from(event.client_y()) - rect.top()) * scale(scene::HEIGHT, rect.height()),
         )
     }
 }
@@ -454,6 +445,17 @@ fn listen<E: wasm_bindgen::convert::FromWasmAbi + 'static>(
     // The listeners live as long as the page.
     closure.forget();
     Ok(())
+}
+
+/// Queues the input a DOM event means, for the next frame.
+fn queue_on<E: wasm_bindgen::convert::FromWasmAbi + 'static>(
+    target: &web_sys::EventTarget,
+    kind: &str,
+    queue: &Queue,
+    input: impl Fn(&E) -> Input + 'static,
+) -> Result<(), JsValue> {
+    let queue = queue.clone();
+    listen(target, kind, move |e: E| queue.borrow_mut().push_back(input(&e)))
 }
 
 /// Starts the game inside `root` (the page's `#game`).
@@ -508,48 +510,40 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
 
     // DOM events only queue input; the next frame drains it.
     {
-        let (q, c) = (queue.clone(), canvas.clone());
-        listen(&canvas, "pointerdown", move |e: PointerEvent| {
+        let c = canvas.clone();
+        queue_on(&canvas, "pointerdown", &queue, move |e: &PointerEvent| {
             e.prevent_default();
             let _ = c.set_pointer_capture(e.pointer_id());
-            let (x, y) = App::point(&c, &e);
-            q.borrow_mut().push_back(Input::PointerDown {
+            let (x, y) = App::point(&c, e);
+            Input::PointerDown {
                 x,
                 y,
                 button: e.button(),
                 alt: e.alt_key(),
-            });
+            }
         })?;
-        let (q, c) = (queue.clone(), canvas.clone());
-        listen(&canvas, "pointermove", move |e: PointerEvent| {
-            let (x, y) = App::point(&c, &e);
-            q.borrow_mut().push_back(Input::PointerMove { x, y });
+        let c = canvas.clone();
+        queue_on(&canvas, "pointermove", &queue, move |e: &PointerEvent| {
+            let (x, y) = App::point(&c, e);
+            Input::PointerMove { x, y }
         })?;
-        let (q, c) = (queue.clone(), canvas.clone());
-        listen(&canvas, "pointerup", move |e: PointerEvent| {
-            let (x, y) = App::point(&c, &e);
-            q.borrow_mut().push_back(Input::PointerUp { x, y });
+        let c = canvas.clone();
+        queue_on(&canvas, "pointerup", &queue, move |e: &PointerEvent| {
+            let (x, y) = App::point(&c, e);
+            Input::PointerUp { x, y }
         })?;
-        let q = queue.clone();
-        listen(&canvas, "pointercancel", move |_: PointerEvent| {
-            q.borrow_mut().push_back(Input::PointerCancel);
+        queue_on(&canvas, "pointercancel", &queue, |_: &PointerEvent| {
+            Input::PointerCancel
         })?;
-        let q = queue.clone();
-        listen(&canvas, "pointerleave", move |_: PointerEvent| {
-            q.borrow_mut().push_back(Input::PointerLeave);
+        queue_on(&canvas, "pointerleave", &queue, |_: &PointerEvent| {
+            Input::PointerLeave
         })?;
         // Right-click is guidance, never the browser's menu.
         listen(&canvas, "contextmenu", move |e: web_sys::Event| {
             e.prevent_default()
         })?;
-        let q = queue.clone();
-        listen(&start_button, "click", move |_: web_sys::Event| {
-            q.borrow_mut().push_back(Input::Start);
-        })?;
-        let q = queue.clone();
-        listen(&ready_button, "click", move |_: web_sys::Event| {
-            q.borrow_mut().push_back(Input::Ready);
-        })?;
+        queue_on(&start_button, "click", &queue, |_: &web_sys::Event| Input::Start)?;
+        queue_on(&ready_button, "click", &queue, |_: &web_sys::Event| Input::Ready)?;
     }
 
     // The page going away is handled at once: no frame will follow.

@@ -17,7 +17,7 @@
 
 use std::collections::VecDeque;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use shared::learner::score;
 use shared::replay::rebuild_agent;
@@ -42,6 +42,8 @@ const NEW_TRIAL_MS: f64 = 600.0;
 const TEST_PAUSE_MS: f64 = 1200.0;
 /// The pause between two test actions.
 const TEST_GAP_MS: f64 = 250.0;
+/// How long the test's goal or disaster flashes over the score.
+const TEST_FLASH_MS: f64 = 1500.0;
 
 /// Whether game time `t` has come to `at` (game time is a sum of fixed
 /// steps, so it may fall short of a round number by a rounding error).
@@ -169,7 +171,7 @@ pub struct Ui {
 }
 
 /// A message the participant sent, for the debug view.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 struct RewardNote {
     value: f64,
     object: Option<Object>,
@@ -177,7 +179,7 @@ struct RewardNote {
     practice: bool,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 struct GuidanceNote {
     object: Object,
     seen: bool,
@@ -465,13 +467,36 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.shown = self.world.state(self.agent.state());
         self.drag = None;
         self.marks.clear();
+        self.pause(TEST_PAUSE_MS);
+        self.outbox.flush();
+    }
+
+    /// A wait without a pre-action phase (in the test).
+    fn pause(&mut self, ms: f64) {
         self.phase = Phase::Wait {
             since: self.t,
-            until: self.t + TEST_PAUSE_MS,
+            until: self.t + ms,
             gaze: Vec::new(),
             gazed: 0,
         };
-        self.outbox.flush();
+    }
+
+    /// In the test: the score once the agent is done, else the next action
+    /// after `ms`.
+    fn test_goes_on(&mut self, ms: f64) {
+        match self.agent.mode() {
+            Mode::Tested(result) => self.finish(result),
+            _ => self.pause(ms),
+        }
+    }
+
+    /// "Goal!" or "Disaster" over the scene for `ms`.
+    fn show_flash(&mut self, flash: Flash, ms: f64) {
+        self.phase = Phase::Flash {
+            since: self.t,
+            until: self.t + ms,
+            flash,
+        };
     }
 
     /// Starts the reward window and the pre-action phase together.
@@ -609,17 +634,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             Outcome::Disaster => Some(Flash::Disaster),
         };
         if self.stage == Stage::Testing {
-            match self.agent.mode() {
-                Mode::Tested(result) => self.finish(result),
-                _ => {
-                    self.phase = Phase::Wait {
-                        since: self.t,
-                        until: self.t + TEST_GAP_MS,
-                        gaze: Vec::new(),
-                        gazed: 0,
-                    }
-                }
-            }
+            self.test_goes_on(TEST_GAP_MS);
             return;
         }
         match flash {
@@ -632,11 +647,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     EventKind::Disaster
                 });
                 self.outbox.flush();
-                self.phase = Phase::Flash {
-                    since: self.t,
-                    until: self.t + f64::from(self.page.config.reward_window_ms),
-                    flash,
-                };
+                self.show_flash(flash, f64::from(self.page.config.reward_window_ms));
             }
         }
     }
@@ -672,19 +683,11 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     fn finished(&mut self, result: TestResult, points: u32) {
         self.result = Some((result, points));
         self.stage = Stage::Finished;
-        self.phase = match result.outcome {
-            TestOutcome::Goal => Phase::Flash {
-                since: self.t,
-                until: self.t + 1500.0,
-                flash: Flash::Goal,
-            },
-            TestOutcome::Disaster => Phase::Flash {
-                since: self.t,
-                until: self.t + 1500.0,
-                flash: Flash::Disaster,
-            },
-            TestOutcome::Truncated => Phase::Idle,
-        };
+        match result.outcome {
+            TestOutcome::Goal => self.show_flash(Flash::Goal, TEST_FLASH_MS),
+            TestOutcome::Disaster => self.show_flash(Flash::Disaster, TEST_FLASH_MS),
+            TestOutcome::Truncated => self.phase = Phase::Idle,
+        }
     }
 
     fn broken(&mut self, why: String) {
@@ -782,17 +785,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             }
             LogStage::Testing => {
                 self.stage = Stage::Testing;
-                match self.agent.mode() {
-                    Mode::Tested(result) => self.finish(result),
-                    _ => {
-                        self.phase = Phase::Wait {
-                            since: self.t,
-                            until: self.t + TEST_PAUSE_MS,
-                            gaze: Vec::new(),
-                            gazed: 0,
-                        }
-                    }
-                }
+                self.test_goes_on(TEST_PAUSE_MS);
             }
             LogStage::Tested => {
                 let (result, points) = test_end.expect("a tested log ends with test_end");
@@ -1035,16 +1028,6 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             }
             Phase::Idle => 0.0,
         };
-        let rewards: Vec<Value> = self
-            .rewards
-            .iter()
-            .map(|r| json!({"value": r.value, "object": r.object.map(Object::name), "step": r.step, "practice": r.practice}))
-            .collect();
-        let guidance: Vec<Value> = self
-            .guidance
-            .iter()
-            .map(|g| json!({"object": g.object.name(), "seen": g.seen, "step": g.step, "practice": g.practice}))
-            .collect();
         json!({
             "stage": self.stage.name(),
             "phase": self.phase.name(),
@@ -1056,12 +1039,12 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             "t_ms": self.t_ms(),
             "agent": {"place": sees.agent.name(), "held": sees.held().map(Object::name)},
             "objects": objects,
-            "rewards": rewards,
-            "guidance": guidance,
+            "rewards": self.rewards,
+            "guidance": self.guidance,
             "marks": self.marks.len(),
             "dragging": self.drag.is_some(),
             "score": self.result.map(|r| r.1),
-            "test": self.result.map(|(r, _)| json!({"outcome": format!("{:?}", r.outcome).to_lowercase(), "steps": r.steps})),
+            "test": self.result.map(|(r, _)| json!({"outcome": r.outcome, "steps": r.steps})),
             "acked_seq": self.outbox.acknowledged_seq(),
             "unacked_events": self.outbox.unacknowledged_events(),
             "all_acknowledged": self.outbox.all_acknowledged(),

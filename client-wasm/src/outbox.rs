@@ -42,41 +42,37 @@ impl Default for Policy {
     }
 }
 
-/// One numbered, frozen batch.
-#[derive(Debug, Clone, PartialEq)]
+/// One numbered, frozen batch; stored as `{"seq", "events"}`, which is also
+/// the body it is sent with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Batch {
     seq: u64,
     events: Vec<Event>,
     /// The exact body sent, so that every retry is byte for byte the same.
+    #[serde(skip)]
     body: String,
-}
-
-#[derive(Serialize)]
-struct BatchBody<'a> {
-    seq: u64,
-    events: &'a [Event],
 }
 
 impl Batch {
     fn new(seq: u64, events: Vec<Event>) -> Batch {
-        let body =
-            serde_json::to_string(&BatchBody { seq, events: &events }).expect("events always serialise");
-        Batch { seq, events, body }
+        let mut batch = Batch {
+            seq,
+            events,
+            body: String::new(),
+        };
+        batch.body = serde_json::to_string(&batch).expect("events always serialise");
+        batch
     }
 }
 
 /// What is kept in storage: enough to resend everything unacknowledged.
+/// Written from references to the outbox's own batches and events, read
+/// back as owned ones.
 #[derive(Serialize, Deserialize)]
-struct Stored {
+struct Stored<B, E> {
     next_seq: u64,
-    sealed: Vec<StoredBatch>,
-    open: Vec<Event>,
-}
-
-#[derive(Serialize, Deserialize)]
-struct StoredBatch {
-    seq: u64,
-    events: Vec<Event>,
+    sealed: B,
+    open: E,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -120,10 +116,11 @@ impl Outbox {
     pub fn restore(key: String, storage: &dyn Storage, policy: Policy, seed: u64) -> Outbox {
         let stored = storage
             .get(&key)
-            .and_then(|text| serde_json::from_str::<Stored>(&text).ok());
+            .and_then(|text| serde_json::from_str::<Stored<Vec<Batch>, Vec<Event>>>(&text).ok());
         let (next_seq, sealed, open) = match stored {
             Some(s) => (
                 s.next_seq,
+                // The bodies are not stored: seal them again.
                 s.sealed
                     .into_iter()
                     .map(|b| Batch::new(b.seq, b.events))
@@ -155,19 +152,18 @@ impl Outbox {
     /// stored is dropped, what follows is numbered on from there.
     pub fn reconcile(&mut self, server_next_seq: u64) {
         self.sealed.retain(|b| b.seq >= server_next_seq);
-        let contiguous = self
-            .sealed
-            .iter()
-            .enumerate()
-            .all(|(i, b)| b.seq == server_next_seq + i as u64);
-        if !contiguous {
-            let batches: Vec<Batch> = self.sealed.drain(..).collect();
-            for (i, b) in batches.into_iter().enumerate() {
-                self.sealed
-                    .push_back(Batch::new(server_next_seq + i as u64, b.events));
+        self.renumber_from(server_next_seq);
+    }
+
+    /// Numbers the sealed batches on from `first` (sealing again those whose
+    /// number changes), and the next batch after them.
+    fn renumber_from(&mut self, first: u64) {
+        for (seq, b) in (first..).zip(self.sealed.iter_mut()) {
+            if b.seq != seq {
+                *b = Batch::new(seq, std::mem::take(&mut b.events));
             }
         }
-        self.next_seq = server_next_seq + self.sealed.len() as u64;
+        self.next_seq = first + self.sealed.len() as u64;
         self.dirty = true;
     }
 
@@ -299,11 +295,7 @@ impl Outbox {
                 // it aside and number what follows on from its place.
                 self.rejected.push(format!("batch {seq}: {}", reply.body));
                 self.sealed.pop_front();
-                for b in self.sealed.iter_mut() {
-                    *b = Batch::new(b.seq - 1, std::mem::take(&mut b.events));
-                }
-                self.next_seq -= 1;
-                self.dirty = true;
+                self.renumber_from(seq);
                 self.in_flight = None;
                 self.retry_at = now;
             }
@@ -379,15 +371,8 @@ impl Outbox {
         }
         let stored = Stored {
             next_seq: self.next_seq,
-            sealed: self
-                .sealed
-                .iter()
-                .map(|b| StoredBatch {
-                    seq: b.seq,
-                    events: b.events.clone(),
-                })
-                .collect(),
-            open: self.open.clone(),
+            sealed: &self.sealed,
+            open: &self.open,
         };
         let text = serde_json::to_string(&stored).expect("events always serialise");
         // A store that refuses is tried again at the next change; the events
@@ -406,18 +391,15 @@ mod tests {
         Event::new(0, t, EventKind::Start)
     }
 
-    fn ok() -> Reply {
+    fn reply(status: u16, body: &str) -> Reply {
         Reply {
-            status: 200,
-            body: r#"{"accepted":1,"duplicate":false}"#.into(),
+            status,
+            body: body.into(),
         }
     }
 
-    fn status(status: u16) -> Reply {
-        Reply {
-            status,
-            body: String::new(),
-        }
+    fn ok() -> Reply {
+        reply(200, r#"{"accepted":1,"duplicate":false}"#)
     }
 
     fn posted(net: &RecordingNetwork) -> Vec<(u64, String)> {
@@ -434,13 +416,24 @@ mod tests {
         Outbox::restore("k".into(), storage, Policy::default(), 7)
     }
 
-    #[test]
-    fn batches_are_numbered_from_zero_and_sent_one_at_a_time() {
+    /// An empty store, a network and a fresh outbox on them.
+    fn fresh() -> (MemoryStorage, RecordingNetwork, Outbox) {
         let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
+        let out = outbox(&storage);
+        (storage, RecordingNetwork::new(), out)
+    }
+
+    /// The same, after one event at 1 ms has gone out as batch 0.
+    fn sending_one() -> (MemoryStorage, RecordingNetwork, Outbox) {
+        let (storage, mut net, mut out) = fresh();
         out.push(event(1));
         out.tick(0.0, &mut net);
+        (storage, net, out)
+    }
+
+    #[test]
+    fn batches_are_numbered_from_zero_and_sent_one_at_a_time() {
+        let (_, mut net, mut out) = sending_one();
         let sent = posted(&net);
         assert_eq!(sent.len(), 1);
         assert_eq!(sent[0].0, 0);
@@ -466,9 +459,7 @@ mod tests {
 
     #[test]
     fn events_are_batched_about_every_interval_unless_flushed() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
+        let (_, mut net, mut out) = fresh();
         out.push(event(0));
         out.tick(0.0, &mut net);
         out.on_posted(0, Ok(&ok()), 10.0);
@@ -484,11 +475,7 @@ mod tests {
 
     #[test]
     fn a_failed_batch_is_retried_with_growing_backoff_and_the_same_bytes() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
-        out.push(event(1));
-        out.tick(0.0, &mut net);
+        let (_, mut net, mut out) = sending_one();
         let first = posted(&net);
         let mut now = 0.0;
         let mut waits = Vec::new();
@@ -520,11 +507,7 @@ mod tests {
 
     #[test]
     fn a_request_without_an_answer_times_out_and_is_retried() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
-        out.push(event(1));
-        out.tick(0.0, &mut net);
+        let (_, mut net, mut out) = sending_one();
         assert_eq!(posted(&net).len(), 1);
         out.tick(10_000.0, &mut net);
         out.tick(20_000.0, &mut net);
@@ -536,14 +519,9 @@ mod tests {
 
     #[test]
     fn unacknowledged_events_survive_a_reload_and_stored_batches_are_dropped() {
-        let storage = MemoryStorage::new();
-        let mut store = storage.clone();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
-        out.push(event(1));
-        out.tick(0.0, &mut net);
+        let (mut storage, mut net, mut out) = sending_one();
         out.push(event(2));
-        out.persist(&mut store);
+        out.persist(&mut storage);
         let sent = posted(&net);
         // The page dies; the server did store batch 0.
         let mut again = outbox(&storage);
@@ -561,30 +539,25 @@ mod tests {
 
     #[test]
     fn storage_is_cleared_once_everything_is_acknowledged() {
-        let storage = MemoryStorage::new();
-        let mut store = storage.clone();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
+        let (mut storage, mut net, mut out) = fresh();
         out.push(event(1));
-        out.persist(&mut store);
-        assert!(store.get("k").is_some());
+        out.persist(&mut storage);
+        assert!(storage.get("k").is_some());
         out.tick(0.0, &mut net);
         out.on_posted(0, Ok(&ok()), 1.0);
-        out.persist(&mut store);
-        assert!(store.get("k").is_none());
+        out.persist(&mut storage);
+        assert!(storage.get("k").is_none());
     }
 
     #[test]
     fn a_conflict_asks_the_server_and_renumbers_from_its_next_seq() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
+        let (_, mut net, mut out) = fresh();
         // Pretend an old page numbered on too far.
         out.reconcile(0);
         out.push(event(1));
         out.tick(0.0, &mut net);
         net.take();
-        out.on_posted(0, Ok(&status(409)), 1.0);
+        out.on_posted(0, Ok(&reply(409, "")), 1.0);
         out.tick(5000.0, &mut net);
         assert_eq!(net.take(), vec![Request::GetSession]);
         out.on_session(Ok(0), 5001.0);
@@ -594,21 +567,10 @@ mod tests {
 
     #[test]
     fn a_refused_batch_is_set_aside_and_does_not_block_the_rest() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
-        out.push(event(1));
-        out.tick(0.0, &mut net);
+        let (_, mut net, mut out) = sending_one();
         out.push(event(2));
         out.flush();
-        out.on_posted(
-            0,
-            Ok(&Reply {
-                status: 422,
-                body: "bad".into(),
-            }),
-            1.0,
-        );
+        out.on_posted(0, Ok(&reply(422, "bad")), 1.0);
         out.tick(2.0, &mut net);
         let sent = posted(&net);
         assert_eq!(sent.last().unwrap().0, 0, "the next batch takes the free number");
@@ -617,11 +579,7 @@ mod tests {
 
     #[test]
     fn page_hide_beacons_every_unacknowledged_batch() {
-        let storage = MemoryStorage::new();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
-        out.push(event(1));
-        out.tick(0.0, &mut net);
+        let (_, mut net, mut out) = sending_one();
         out.push(event(2));
         out.beacon_all(10.0, &mut net);
         let beacons = net.beacons.borrow().clone();
@@ -636,13 +594,10 @@ mod tests {
 
     #[test]
     fn a_full_store_does_not_stop_delivery() {
-        let storage = MemoryStorage::new();
+        let (mut storage, mut net, mut out) = fresh();
         *storage.failing.borrow_mut() = true;
-        let mut store = storage.clone();
-        let mut net = RecordingNetwork::new();
-        let mut out = outbox(&storage);
         out.push(event(1));
-        out.persist(&mut store);
+        out.persist(&mut storage);
         out.tick(0.0, &mut net);
         assert_eq!(posted(&net).len(), 1);
     }

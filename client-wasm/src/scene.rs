@@ -271,12 +271,11 @@ pub fn object_boxes(view: &View) -> Vec<(Object, Rect)> {
         .iter()
         .map(|&o| {
             let a = object_rect(view.variant, &view.from, o);
-            let mut b = object_rect(view.variant, &view.to, o);
+            let b = object_rect(view.variant, &view.to, o);
             // A held object follows Sophie's turning hands.
             if view.to.location(o) == Location::Held && view.from.location(o) == Location::Held {
                 let (hx, hy) = hands(sophie_angle(view));
-                b = Rect::centred(hx, hy, b.w, b.h);
-                return (o, b);
+                return (o, Rect::centred(hx, hy, b.w, b.h));
             }
             let mut r = Rect {
                 x: lerp(a.x, b.x, p),
@@ -314,9 +313,8 @@ fn hit_box(r: &Rect) -> Rect {
 /// The object under a point, if any (places are not objects). The smaller
 /// box wins where boxes overlap.
 pub fn object_at(view: &View, x: f64, y: f64) -> Option<Object> {
-    object_boxes(view)
+    hit_boxes(view)
         .into_iter()
-        .map(|(o, r)| (o, hit_box(&r)))
         .filter(|(_, r)| r.contains(x, y))
         .min_by(|a, b| (a.1.w * a.1.h).total_cmp(&(b.1.w * b.1.h)))
         .map(|(o, _)| o)
@@ -360,6 +358,14 @@ struct Style {
     bold: bool,
 }
 
+/// The scene's labels: bold, centred, in ink.
+const LABEL: Style = Style {
+    size: 18.0,
+    colour: INK,
+    align: Align::Centre,
+    bold: true,
+};
+
 fn text(out: &mut Vec<Cmd>, x: f64, y: f64, s: &str, style: Style) {
     out.push(Cmd::Text {
         x,
@@ -370,6 +376,10 @@ fn text(out: &mut Vec<Cmd>, x: f64, y: f64, s: &str, style: Style) {
         align: style.align,
         bold: style.bold,
     });
+}
+
+fn box_of(boxes: &[(Object, Rect)], object: Object) -> Option<&Rect> {
+    boxes.iter().find(|(o, _)| *o == object).map(|(_, r)| r)
 }
 
 /// Paints the frame into `out` (cleared first).
@@ -383,7 +393,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         &view.from
     };
     if let Some(h) = view.hover
-        && let Some((_, r)) = boxes.iter().find(|(o, _)| *o == h)
+        && let Some(r) = box_of(&boxes, h)
     {
         out.push(Cmd::Fill(r.grow(8.0), Rgba(120, 190, 255, 0.45)));
     }
@@ -393,7 +403,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         }
     }
     if let Some(g) = view.gaze
-        && let Some((_, r)) = boxes.iter().find(|(o, _)| *o == g)
+        && let Some(r) = box_of(&boxes, g)
     {
         let (cx, cy) = r.centre();
         let angle = sophie_angle(view);
@@ -425,7 +435,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         if !(0.0..teach::MARK_MS).contains(&age) {
             continue;
         }
-        if let Some((_, r)) = boxes.iter().find(|(o, _)| *o == mark.object) {
+        if let Some(r) = box_of(&boxes, mark.object) {
             let fade = 1.0 - (age / teach::MARK_MS - 0.7).max(0.0) / 0.3;
             let side = r.w.max(r.h) + 18.0;
             let (cx, cy) = r.centre();
@@ -477,8 +487,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
             Style {
                 size: 52.0,
                 colour: WHITE.alpha(alpha),
-                align: Align::Centre,
-                bold: true,
+                ..LABEL
             },
         );
     }
@@ -491,30 +500,19 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         },
         Rgba(40, 36, 32, 0.88),
     ));
-    text(
-        out,
-        16.0,
-        29.0,
-        view.header_left,
-        Style {
-            size: 19.0,
-            colour: WHITE,
-            align: Align::Left,
-            bold: true,
-        },
-    );
-    text(
-        out,
-        WIDTH - 16.0,
-        29.0,
-        view.header_right,
-        Style {
-            size: 19.0,
-            colour: WHITE,
-            align: Align::Right,
-            bold: false,
-        },
-    );
+    let header = Style {
+        size: 19.0,
+        colour: WHITE,
+        align: Align::Left,
+        ..LABEL
+    };
+    text(out, 16.0, 29.0, view.header_left, header);
+    let right = Style {
+        align: Align::Right,
+        bold: false,
+        ..header
+    };
+    text(out, WIDTH - 16.0, 29.0, view.header_right, right);
     out.push(Cmd::Fill(
         Rect {
             x: 0.0,
@@ -529,12 +527,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         WIDTH / 2.0,
         HEIGHT - 16.0,
         view.footer,
-        Style {
-            size: 18.0,
-            colour: INK,
-            align: Align::Centre,
-            bold: false,
-        },
+        Style { bold: false, ..LABEL },
     );
 }
 
@@ -598,18 +591,7 @@ fn draw_room(out: &mut Vec<Cmd>) {
             WOOD,
         ));
     }
-    text(
-        out,
-        SHELF.x + SHELF.w / 2.0,
-        SHELF.y - 10.0,
-        "Shelf",
-        Style {
-            size: 18.0,
-            colour: INK,
-            align: Align::Centre,
-            bold: true,
-        },
-    );
+    text(out, SHELF.x + SHELF.w / 2.0, SHELF.y - 10.0, "Shelf", LABEL);
     // The table: a top and two legs.
     out.push(Cmd::Fill(TABLE, WOOD));
     for x in [TABLE.x + 16.0, TABLE.x + TABLE.w - 28.0] {
@@ -623,18 +605,7 @@ fn draw_room(out: &mut Vec<Cmd>) {
             DARK_WOOD,
         ));
     }
-    text(
-        out,
-        400.0,
-        TABLE.y + 60.0,
-        "Table",
-        Style {
-            size: 18.0,
-            colour: INK,
-            align: Align::Centre,
-            bold: true,
-        },
-    );
+    text(out, 400.0, TABLE.y + 60.0, "Table", LABEL);
     // The brick oven with its opening.
     out.push(Cmd::Fill(OVEN, BRICK));
     for row in 0..10 {
@@ -665,18 +636,7 @@ fn draw_room(out: &mut Vec<Cmd>) {
         },
         Rgba(255, 120, 30, 0.8),
     ));
-    text(
-        out,
-        OVEN.x + OVEN.w / 2.0,
-        OVEN.y - 10.0,
-        "Oven",
-        Style {
-            size: 18.0,
-            colour: INK,
-            align: Align::Centre,
-            bold: true,
-        },
-    );
+    text(out, OVEN.x + OVEN.w / 2.0, OVEN.y - 10.0, "Oven", LABEL);
 }
 
 fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
@@ -724,19 +684,13 @@ fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
             colour: INK,
         });
     }
-    text(
-        out,
-        x,
-        y + 62.0,
-        "Sophie",
-        Style {
-            size: 16.0,
-            colour: INK,
-            align: Align::Centre,
-            bold: true,
-        },
-    );
+    text(out, x, y + 62.0, "Sophie", Style { size: 16.0, ..LABEL });
 }
+
+// What the tray and the bowl hold.
+const FLOUR: Rgba = Rgba::rgb(250, 250, 245);
+const YOLK: Rgba = Rgba::rgb(245, 185, 60);
+const BATTER: Rgba = Rgba::rgb(240, 215, 130);
 
 fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
     let (cx, cy) = r.centre();
@@ -744,18 +698,7 @@ fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
         Object::Flour => {
             out.push(Cmd::Fill(r, Rgba::rgb(236, 226, 200)));
             out.push(Cmd::Stroke(r, Rgba::rgb(160, 140, 100), 1.5));
-            text(
-                out,
-                cx,
-                cy + 5.0,
-                "FLOUR",
-                Style {
-                    size: 10.0,
-                    colour: INK,
-                    align: Align::Centre,
-                    bold: true,
-                },
-            );
+            text(out, cx, cy + 5.0, "FLOUR", Style { size: 10.0, ..LABEL });
         }
         Object::Eggs => {
             out.push(Cmd::Fill(r, Rgba::rgb(170, 160, 140)));
@@ -771,9 +714,9 @@ fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
         Object::Tray => {
             let contents = match state.tray {
                 TrayState::Empty => None,
-                TrayState::Flour => Some((Rgba::rgb(250, 250, 245), 8.0)),
-                TrayState::Eggs => Some((Rgba::rgb(245, 185, 60), 8.0)),
-                TrayState::Batter => Some((Rgba::rgb(240, 215, 130), 10.0)),
+                TrayState::Flour => Some((FLOUR, 8.0)),
+                TrayState::Eggs => Some((YOLK, 8.0)),
+                TrayState::Batter => Some((BATTER, 10.0)),
                 TrayState::Baked => Some((Rgba::rgb(150, 90, 40), 18.0)),
             };
             if let Some((colour, h)) = contents {
@@ -809,10 +752,10 @@ fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
         Object::Bowl => {
             let (a, b) = match state.bowl {
                 BowlState::Empty => (None, None),
-                BowlState::Flour => (Some(Rgba::rgb(250, 250, 245)), None),
-                BowlState::Eggs => (Some(Rgba::rgb(245, 185, 60)), None),
-                BowlState::Both => (Some(Rgba::rgb(250, 250, 245)), Some(Rgba::rgb(245, 185, 60))),
-                BowlState::Mixed => (Some(Rgba::rgb(240, 215, 130)), None),
+                BowlState::Flour => (Some(FLOUR), None),
+                BowlState::Eggs => (Some(YOLK), None),
+                BowlState::Both => (Some(FLOUR), Some(YOLK)),
+                BowlState::Mixed => (Some(BATTER), None),
             };
             if let Some(a) = a {
                 let w = if b.is_some() { r.w / 2.0 - 4.0 } else { r.w - 8.0 };
@@ -912,8 +855,7 @@ fn draw_feedback(
         Style {
             size: 14.0,
             colour: INK.alpha(alpha),
-            align: Align::Centre,
-            bold: true,
+            ..LABEL
         },
     );
 }

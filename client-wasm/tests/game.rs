@@ -24,6 +24,14 @@ struct FakeServer {
     duplicates: usize,
 }
 
+/// An answer of the fake server.
+fn reply(status: u16, body: impl ToString) -> Result<Reply, NetError> {
+    Ok(Reply {
+        status,
+        body: body.to_string(),
+    })
+}
+
 impl FakeServer {
     fn new(condition: Condition, variant: Variant) -> Self {
         let world = World::get(variant);
@@ -43,12 +51,6 @@ impl FakeServer {
         if !self.online {
             return Err(NetError("offline".into()));
         }
-        let reply = |status, body: Value| {
-            Ok(Reply {
-                status,
-                body: body.to_string(),
-            })
-        };
         match request {
             Request::GetSession => {
                 // The server adds fields of its own to every event.
@@ -72,31 +74,25 @@ impl FakeServer {
         }
     }
 
+    /// How many stored events are of a kind.
+    fn count(&self, kind: impl Fn(&EventKind) -> bool) -> usize {
+        self.events.iter().filter(|e| kind(&e.kind)).count()
+    }
+
     fn post(&mut self, seq: u64, body: &str) -> Result<Reply, NetError> {
         let parsed: Value = serde_json::from_str(body).unwrap();
         assert_eq!(parsed["seq"], json!(seq), "the body carries its own number");
         let seq = seq as usize;
-        let ok = |duplicate| {
-            Ok(Reply {
-                status: 200,
-                body: json!({"accepted": 1, "duplicate": duplicate}).to_string(),
-            })
-        };
+        let ok = |duplicate| reply(200, json!({"accepted": 1, "duplicate": duplicate}));
         if seq < self.bodies.len() {
             if self.bodies[seq] == body {
                 self.duplicates += 1;
                 return ok(true);
             }
-            return Ok(Reply {
-                status: 409,
-                body: "conflict".into(),
-            });
+            return reply(409, "conflict");
         }
         if seq > self.bodies.len() {
-            return Ok(Reply {
-                status: 409,
-                body: "gap".into(),
-            });
+            return reply(409, "gap");
         }
         let events = parse_events(parsed["events"].as_array().unwrap()).expect("well-formed events");
         match self.replay.check_batch(&events) {
@@ -106,10 +102,7 @@ impl FakeServer {
                 self.bodies.push(body.to_owned());
                 ok(false)
             }
-            Err(e) => Ok(Reply {
-                status: 422,
-                body: e.to_string(),
-            }),
+            Err(e) => reply(422, e),
         }
     }
 }
@@ -214,13 +207,12 @@ impl Harness {
         self.game.push(input);
     }
 
+    fn press(&mut self, x: f64, y: f64, button: i16, alt: bool) {
+        self.push(Input::PointerDown { x, y, button, alt });
+    }
+
     fn drag(&mut self, x: f64, y: f64, dy: f64) {
-        self.push(Input::PointerDown {
-            x,
-            y,
-            button: 0,
-            alt: false,
-        });
+        self.press(x, y, 0, false);
         self.frame();
         self.push(Input::PointerMove { x, y: y + dy / 2.0 });
         self.frame();
@@ -230,12 +222,7 @@ impl Harness {
 
     fn right_click(&mut self, object: Object) {
         let (x, y) = self.centre_of(object);
-        self.push(Input::PointerDown {
-            x,
-            y,
-            button: 2,
-            alt: false,
-        });
+        self.press(x, y, 2, false);
         self.push(Input::PointerUp { x, y });
         self.frame();
     }
@@ -272,11 +259,7 @@ impl Harness {
     }
 
     fn actions(&self) -> usize {
-        self.server
-            .events
-            .iter()
-            .filter(|e| matches!(e.kind, EventKind::Action { .. }))
-            .count()
+        self.server.count(|k| matches!(k, EventKind::Action { .. }))
     }
 }
 
@@ -294,12 +277,7 @@ fn assert_complete(server: &FakeServer) {
             actions += 1;
         }
     }
-    let starts = server
-        .events
-        .iter()
-        .filter(|e| e.kind == EventKind::Start)
-        .count();
-    assert_eq!(starts, 1, "one start");
+    assert_eq!(server.count(|k| *k == EventKind::Start), 1, "one start");
     assert_eq!(replay.next_step(), actions);
 }
 
@@ -397,6 +375,13 @@ fn a_click_without_a_drag_sends_nothing() {
     );
 }
 
+/// The first object of the debug view that Sophie does not see.
+fn first_unseen(debug: &Value) -> Option<Object> {
+    let objects = debug["objects"].as_array().unwrap();
+    let object = objects.iter().find(|o| o["seen"] == json!(false))?;
+    Some(object["name"].as_str().unwrap().parse().unwrap())
+}
+
 #[test]
 fn guidance_is_seen_only_on_objects_sophie_faces_or_holds() {
     let mut h = Harness::new(Condition::Guidance);
@@ -407,26 +392,11 @@ fn guidance_is_seen_only_on_objects_sophie_faces_or_holds() {
     h.run_until(
         |g| {
             let d = g.debug();
-            d["phase"] == "wait"
-                && d["phase_left_ms"].as_f64().unwrap() > 200.0
-                && d["objects"]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .any(|o| o["seen"] == json!(false))
+            d["phase"] == "wait" && d["phase_left_ms"].as_f64().unwrap() > 200.0 && first_unseen(&d).is_some()
         },
         60_000,
     );
-    let unseen = h.debug()["objects"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|o| o["seen"] == json!(false))
-        .unwrap()["name"]
-        .as_str()
-        .unwrap()
-        .parse::<Object>()
-        .unwrap();
+    let unseen = first_unseen(&h.debug()).unwrap();
     h.right_click(unseen);
     h.run(2500.0);
     let client: Vec<(String, bool)> = h.debug()["guidance"]
@@ -472,12 +442,7 @@ fn baseline_and_undo_have_no_guidance() {
         h.right_click(Object::Flour);
         // Alt-click is the same as a right click.
         let (x, y) = h.centre_of(Object::Eggs);
-        h.push(Input::PointerDown {
-            x,
-            y,
-            button: 0,
-            alt: true,
-        });
+        h.press(x, y, 0, true);
         h.push(Input::PointerUp { x, y: y - 80.0 });
         h.frame();
         assert_eq!(h.debug()["marks"], json!(0), "{condition}");
@@ -497,12 +462,7 @@ fn alt_click_guides_like_the_right_button() {
     let mut h = Harness::new(Condition::GazeGuide);
     h.start();
     let (x, y) = h.centre_of(Object::Flour);
-    h.push(Input::PointerDown {
-        x,
-        y,
-        button: 0,
-        alt: true,
-    });
+    h.press(x, y, 0, true);
     h.push(Input::PointerUp { x, y });
     h.frame();
     assert_eq!(h.debug()["marks"], json!(1));
@@ -517,12 +477,7 @@ fn alt_click_guides_like_the_right_button() {
 fn guidance_on_a_place_is_not_a_message() {
     let mut h = Harness::new(Condition::Guidance);
     h.start();
-    h.push(Input::PointerDown {
-        x: 400.0,
-        y: 259.0,
-        button: 2,
-        alt: false,
-    });
+    h.press(400.0, 259.0, 2, false);
     h.frame();
     assert_eq!(h.debug()["marks"], json!(0));
 }
@@ -630,13 +585,7 @@ fn a_network_cut_loses_nothing_and_duplicates_nothing() {
     h.run_until(|g| g.outbox().all_acknowledged(), 20_000);
     h.finish();
     assert_complete(&h.server);
-    let rewards = h
-        .server
-        .events
-        .iter()
-        .filter(|e| matches!(e.kind, EventKind::Reward { .. }))
-        .count();
-    assert_eq!(rewards, 2);
+    assert_eq!(h.server.count(|k| matches!(k, EventKind::Reward { .. })), 2);
 }
 
 #[test]
@@ -707,13 +656,7 @@ fn a_reload_after_the_test_shows_the_score_again() {
     assert_eq!(h.game.stage(), Stage::Finished);
     assert_eq!(h.debug()["score"], score);
     assert!(h.game.ui().survey);
-    let ends = h
-        .server
-        .events
-        .iter()
-        .filter(|e| matches!(e.kind, EventKind::TestEnd { .. }))
-        .count();
-    assert_eq!(ends, 1);
+    assert_eq!(h.server.count(|k| matches!(k, EventKind::TestEnd { .. })), 1);
 }
 
 #[test]

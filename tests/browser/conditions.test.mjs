@@ -2,13 +2,13 @@
 // controls; a screenshot of each condition's scene is kept as an artifact.
 import assert from "node:assert/strict";
 import { statSync } from "node:fs";
-import { after, before, test } from "node:test";
+import { test } from "node:test";
 
 import {
   ALL_CONDITIONS,
+  browserForTests,
   countPixels,
   distinctColours,
-  launch,
   objectCentre,
   participant,
   rightClick,
@@ -17,20 +17,14 @@ import {
   waitForState,
 } from "./helpers.mjs";
 
-let browser;
-before(async () => {
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-});
+const browser = browserForTests();
 
 const GUIDANCE_YELLOW = [255, 205, 0];
 
 test("each condition shows its own instructions and controls, and a scene", async () => {
   const found = new Map();
   for (let i = 0; i < 16 && found.size < ALL_CONDITIONS.length; i++) {
-    const p = await participant(browser);
+    const p = await participant(browser());
     if (found.has(p.condition)) {
       await p.context.close();
       continue;

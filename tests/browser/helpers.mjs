@@ -6,6 +6,7 @@
 // condition of the page or the server, with a generous upper bound.
 import { mkdirSync } from "node:fs";
 import { join } from "node:path";
+import { after, before } from "node:test";
 import { chromium } from "playwright-core";
 
 export const BASE_URL = process.env.SOPHIE_BASE_URL;
@@ -33,6 +34,19 @@ export function launch() {
       "--disable-sync",
     ],
   });
+}
+
+/// One browser for the tests of a file: launched before the first, closed
+/// after the last. Returns a function that gives it.
+export function browserForTests() {
+  let browser;
+  before(async () => {
+    browser = await launch();
+  });
+  after(async () => {
+    await browser?.close();
+  });
+  return () => browser;
 }
 
 /// Polls `check` (async, returns a truthy value when done) until it holds.
@@ -107,6 +121,12 @@ export async function waitForState(page, predicate, what, timeoutMs = 30_000) {
   }, what, timeoutMs);
 }
 
+/// Presses Start and waits for Sophie's first action.
+export async function startTraining(page) {
+  await page.locator("#start-button").click();
+  return waitForState(page, (s) => s.stage === "training" && s.step >= 1, "training", 60_000);
+}
+
 /// Page coordinates of a point of the 800x600 canvas, and the scale.
 export async function canvasPoint(page, x, y) {
   // The mouse reaches only what is in the viewport.
@@ -178,6 +198,11 @@ export async function sessionLog(page, sessionId) {
     const response = await fetch(`/api/sessions/${id}`, { cache: "no-store" });
     return { status: response.status, body: await response.json() };
   }, sessionId);
+}
+
+/// The unacknowledged events this browser keeps for the session, if any.
+export async function storedOutbox(page, sessionId) {
+  return page.evaluate((id) => localStorage.getItem(`sophie-outbox-${id}`), sessionId);
 }
 
 /// The admin export of every event, parsed into objects (one per row).

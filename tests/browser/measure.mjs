@@ -4,7 +4,7 @@
 import { gzipSync } from "node:zlib";
 import { readFileSync } from "node:fs";
 
-import { drag, launch, participant, state, waitForGame, waitForState } from "./helpers.mjs";
+import { drag, launch, participant, startTraining, state, waitForGame, waitForState } from "./helpers.mjs";
 
 const browser = await launch();
 const { page, context } = await participant(browser);
@@ -20,8 +20,7 @@ for (let i = 0; i < 7; i++) {
 firsts.sort((a, b) => a - b);
 
 // Frames while Sophie trains and messages are dragged.
-await page.locator("#start-button").click();
-await waitForState(page, (s) => s.stage === "training" && s.step >= 1, "training", 60_000);
+await startTraining(page);
 for (let i = 0; i < 10; i++) {
   await drag(page, 380 + i * 5, 440, i % 2 ? 60 : -60);
 }

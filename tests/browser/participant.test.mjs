@@ -2,13 +2,13 @@
 // real mouse drags and right-clicks; the server's stored log must then
 // hold exactly what was taught.
 import assert from "node:assert/strict";
-import { after, before, test } from "node:test";
+import { test } from "node:test";
 
 import {
+  browserForTests,
   checkLog,
   drag,
   exportedEvents,
-  launch,
   objectCentre,
   participantIn,
   rightClick,
@@ -18,13 +18,7 @@ import {
   waitForState,
 } from "./helpers.mjs";
 
-let browser;
-before(async () => {
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-});
+const browser = browserForTests();
 
 /// Right-clicks an object whose `seen` flag (as the agent would judge it
 /// now) is `wanted`, while Sophie waits, until the game records such a
@@ -50,7 +44,7 @@ async function guide(page, wanted) {
 }
 
 test("a participant teaches Sophie, sees the score and reaches the raffle; the server keeps it all", async () => {
-  const p = await participantIn(browser, ["guidance", "gaze-guide"]);
+  const p = await participantIn(browser(), ["guidance", "gaze-guide"]);
   const { page, sessionId } = p;
 
   // The scene and its text alternative are there; nothing is logged yet.

@@ -1,25 +1,29 @@
 // The log survives a network cut and a reload mid-training: afterwards the
 // server has every message exactly once and the steps are contiguous.
 import assert from "node:assert/strict";
-import { after, before, test } from "node:test";
+import { test } from "node:test";
 
-import { checkLog, drag, launch, participant, sessionLog, state, waitForGame, waitForState } from "./helpers.mjs";
+import {
+  browserForTests,
+  checkLog,
+  drag,
+  participant,
+  sessionLog,
+  startTraining,
+  state,
+  storedOutbox,
+  waitForGame,
+  waitForState,
+} from "./helpers.mjs";
 
-let browser;
-before(async () => {
-  browser = await launch();
-});
-after(async () => {
-  await browser?.close();
-});
+const browser = browserForTests();
 
 const API = "**/api/sessions/**";
 
 test("a network cut and a reload mid-training lose nothing and duplicate nothing", async () => {
-  const { context, page, sessionId } = await participant(browser);
+  const { context, page, sessionId } = await participant(browser());
   let given = 0;
-  await page.locator("#start-button").click();
-  await waitForState(page, (s) => s.stage === "training" && s.step >= 1, "training", 60_000);
+  await startTraining(page);
   await drag(page, 400, 440, -50);
   given++;
   await waitForState(page, (s) => s.unacked_events === 0 && s.acked_seq >= 1, "the first batches acknowledged");
@@ -46,7 +50,7 @@ test("a network cut and a reload mid-training lose nothing and duplicate nothing
     "the reward taken but not acknowledged",
   );
   const stepBefore = beforeReload.step;
-  const stored = await page.evaluate((id) => localStorage.getItem(`sophie-outbox-${id}`), sessionId);
+  const stored = await storedOutbox(page, sessionId);
   assert.ok(stored && stored.includes('"reward"'), "unacknowledged events are in localStorage");
   await page.reload();
   await waitForState(page, (s) => s.stage === "loading", "the reloaded page waiting for the server");
@@ -56,7 +60,7 @@ test("a network cut and a reload mid-training lose nothing and duplicate nothing
   assert.equal(s.stage, "training", "the reloaded page resumes training");
   assert.ok(s.step >= stepBefore, `resumed at step ${s.step}, was ${stepBefore}`);
   await waitForState(page, (s) => s.unacked_events === 0, "the kept events sent", 60_000);
-  assert.equal(await page.evaluate((id) => localStorage.getItem(`sophie-outbox-${id}`), sessionId), null);
+  assert.equal(await storedOutbox(page, sessionId), null);
 
   // Training goes on after the reload, then the test.
   await waitForState(page, (s) => s.step > stepBefore + 1, "Sophie acting after the reload", 60_000);

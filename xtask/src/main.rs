@@ -68,12 +68,17 @@ fn run_cmd(program: &str, args: &[&str]) -> Result<()> {
 }
 
 fn run_in(dir: &Path, program: &str, args: &[&str]) -> Result<()> {
-    let status = Command::new(program)
-        .args(args)
-        .current_dir(dir)
+    check(Command::new(program).args(args).current_dir(dir))
+}
+
+/// Runs a command and fails unless it succeeds.
+fn check(command: &mut Command) -> Result<()> {
+    let program = command.get_program().to_string_lossy().into_owned();
+    let status = command
         .status()
         .with_context(|| format!("could not start `{program}`"))?;
     if !status.success() {
+        let args: Vec<_> = command.get_args().map(OsStr::to_string_lossy).collect();
         bail!("`{program} {}` failed ({status})", args.join(" "));
     }
     Ok(())
@@ -161,25 +166,22 @@ fn build_wasm() -> Result<()> {
     step("build-wasm: cargo build (release, wasm32, optimised for size)");
     // The client's size profile is set here rather than in the workspace,
     // so that the server's release build keeps the defaults.
-    let status = Command::new("cargo")
-        .args([
-            "build",
-            "--release",
-            "--target",
-            WASM_TARGET,
-            "-p",
-            "sophie-client",
-        ])
-        .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", "z")
-        .env("CARGO_PROFILE_RELEASE_LTO", "true")
-        .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "1")
-        .env("CARGO_PROFILE_RELEASE_PANIC", "abort")
-        .current_dir(root())
-        .status()
-        .context("could not start cargo")?;
-    if !status.success() {
-        bail!("the wasm build failed ({status})");
-    }
+    check(
+        Command::new("cargo")
+            .args([
+                "build",
+                "--release",
+                "--target",
+                WASM_TARGET,
+                "-p",
+                "sophie-client",
+            ])
+            .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", "z")
+            .env("CARGO_PROFILE_RELEASE_LTO", "true")
+            .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "1")
+            .env("CARGO_PROFILE_RELEASE_PANIC", "abort")
+            .current_dir(root()),
+    )?;
     step("build-wasm: wasm-bindgen --target web");
     let root = root();
     let input = root.join("target/wasm32-unknown-unknown/release/sophie_client.wasm");
@@ -378,42 +380,40 @@ fn start_server(admin_token: &str) -> Result<(Server, String)> {
     }
 }
 
-/// Node with the server's address and the admin token, in tests/browser.
-fn node(base_url: &str, token: &str) -> Command {
-    let mut command = Command::new("node");
-    command
-        .current_dir(root().join(BROWSER_TESTS))
-        .env("SOPHIE_BASE_URL", base_url)
-        .env("SOPHIE_ADMIN_TOKEN", token)
-        .env("CHROMIUM", CHROMIUM);
-    command
+/// Builds the server, starts it on a free port with a fresh database and
+/// runs Node in tests/browser against it (`what` names the run in the
+/// step line of `task` and in the error).
+fn node_against_server(task: &str, what: &str, args: &[String]) -> Result<()> {
+    step(&format!("{task}: cargo build -p sophie-server"));
+    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
+    step(&format!("{task}: {what}"));
+    let token = random_hex(24)?;
+    let (server, base_url) = start_server(&token)?;
+    println!("server at {base_url}");
+    let result = check(
+        Command::new("node")
+            .args(args)
+            .current_dir(root().join(BROWSER_TESTS))
+            .env("SOPHIE_BASE_URL", &base_url)
+            .env("SOPHIE_ADMIN_TOKEN", &token)
+            .env("CHROMIUM", CHROMIUM),
+    );
+    drop(server);
+    result.with_context(|| format!("{what} failed"))
 }
 
 fn measure() -> Result<()> {
     setup()?;
     build_wasm()?;
-    step("measure: cargo build -p sophie-server");
-    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
-    step("measure: first frame and frame time in headless Chromium");
-    let token = random_hex(24)?;
-    let (server, base_url) = start_server(&token)?;
-    let status = node(&base_url, &token).arg("measure.mjs").status()?;
-    drop(server);
-    if !status.success() {
-        bail!("measure.mjs failed ({status})");
-    }
-    Ok(())
+    node_against_server(
+        "measure",
+        "first frame and frame time in headless Chromium",
+        &["measure.mjs".to_owned()],
+    )
 }
 
 fn browser_tests() -> Result<()> {
-    step("test: cargo build -p sophie-server");
-    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
-    step("test: browser tests (node --test, headless Chromium)");
-    let token = random_hex(24)?;
-    let (server, base_url) = start_server(&token)?;
-    println!("server at {base_url}");
-    let dir = root().join(BROWSER_TESTS);
-    let mut files: Vec<String> = fs::read_dir(&dir)?
+    let mut files: Vec<String> = fs::read_dir(root().join(BROWSER_TESTS))?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|name| name.ends_with(".test.mjs"))
@@ -422,15 +422,7 @@ fn browser_tests() -> Result<()> {
     if files.is_empty() {
         bail!("no browser tests in {BROWSER_TESTS}");
     }
-    let status = node(&base_url, &token)
-        .arg("--test")
-        .arg("--test-concurrency=1")
-        .args(&files)
-        .status()
-        .context("running node")?;
-    drop(server);
-    if !status.success() {
-        bail!("browser tests failed ({status})");
-    }
-    Ok(())
+    let mut args = vec!["--test".to_owned(), "--test-concurrency=1".to_owned()];
+    args.extend(files);
+    node_against_server("test", "browser tests (node --test, headless Chromium)", &args)
 }
