@@ -39,6 +39,18 @@ pub struct Participant {
     pub events: usize,
 }
 
+/// The response, if the server accepted the request; its error otherwise.
+async fn accepted(response: reqwest::Response, what: &str) -> anyhow::Result<reqwest::Response> {
+    if response.status().is_success() {
+        return Ok(response);
+    }
+    let status = response.status();
+    bail!(
+        "{what} refused: {status} {}",
+        response.text().await.unwrap_or_default()
+    )
+}
+
 /// Plays one participant through the API of the study at `base`.
 pub async fn participant(
     client: &reqwest::Client,
@@ -52,14 +64,7 @@ pub async fn participant(
         .send()
         .await
         .with_context(|| format!("consenting at {base}"))?;
-    if !response.status().is_success() {
-        bail!(
-            "consent refused: {} {}",
-            response.status(),
-            response.text().await.unwrap_or_default()
-        );
-    }
-    let created: Created = response.json().await?;
+    let created: Created = accepted(response, "consent").await?.json().await?;
     let world = World::get(created.variant);
     let plan = Plan {
         condition: created.condition,
@@ -78,13 +83,7 @@ pub async fn participant(
             .json(&json!({"seq": seq, "events": batch}))
             .send()
             .await?;
-        if !response.status().is_success() {
-            bail!(
-                "batch {seq} refused: {} {}",
-                response.status(),
-                response.text().await.unwrap_or_default()
-            );
-        }
+        accepted(response, &format!("batch {seq}")).await?;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(survey_seed);
     let answers: Vec<u8> = (0..crate::config::SURVEY_ITEMS)
@@ -96,13 +95,7 @@ pub async fn participant(
         .json(&json!({"answers": answers, "comment": "simulated participant"}))
         .send()
         .await?;
-    if !response.status().is_success() {
-        bail!(
-            "survey refused: {} {}",
-            response.status(),
-            response.text().await.unwrap_or_default()
-        );
-    }
+    accepted(response, "survey").await?;
     Ok(Participant {
         session_id: created.session_id,
         condition: created.condition,
