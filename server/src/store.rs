@@ -221,6 +221,16 @@ pub struct SessionExport {
     pub draw: Option<i64>,
 }
 
+/// An event as stored: the client's JSON and what the server added.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StoredEvent {
+    pub body: String,
+    /// UTC, ISO 8601.
+    pub received_at: String,
+    /// `State::describe` of the replayed state.
+    pub state: String,
+}
+
 /// A row of `events.csv`.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct EventExport {
@@ -453,6 +463,17 @@ impl Store {
             .bind(id)
             .fetch_all(&self.pool)
             .await?)
+    }
+
+    /// The stored events of a session, in order: the JSON body with what the
+    /// server added (its receive time and the replayed state).
+    pub async fn stored_events(&self, id: &str) -> Result<Vec<StoredEvent>, StoreError> {
+        Ok(
+            sqlx::query_as("SELECT body, received_at, state FROM events WHERE session_id = ? ORDER BY idx")
+                .bind(id)
+                .fetch_all(&self.pool)
+                .await?,
+        )
     }
 
     /// Appends batch `seq` in one transaction, or recognises it as already

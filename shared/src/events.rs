@@ -162,6 +162,15 @@ mod tests {
     }
 
     #[test]
+    fn fields_the_server_adds_are_ignored_when_a_stored_log_is_read_back() {
+        let stored = json!({"type": "reward", "step": 1, "t_ms": 5, "value": -0.5,
+            "received_at": "2026-12-15T09:00:00.000Z", "state": "agent=shelf held=none"});
+        let event = parse_events(&[stored]).unwrap().remove(0);
+        assert_eq!(event.step, 1);
+        assert!(matches!(event.kind, EventKind::Reward { .. }));
+    }
+
+    #[test]
     fn the_first_bad_event_of_a_batch_is_named() {
         let batch = [
             json!({"type": "start", "step": 0, "t_ms": 0}),

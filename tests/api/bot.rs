@@ -90,7 +90,10 @@ async fn an_expert_bot_plays_every_condition_and_the_exports_hold_what_it_sent()
         // Resume sees exactly the log it sent.
         let view = app.get_session(session).await;
         assert_eq!(view["stage"], "surveyed");
-        assert_eq!(view["events"], serde_json::to_value(&log).unwrap());
+        assert_eq!(
+            crate::helpers::as_sent(&view["events"]),
+            serde_json::to_value(&log).unwrap()
+        );
         assert_eq!(view["config"], session.config);
         logs.push(log);
     }

@@ -5,7 +5,7 @@ use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 use shared::replay::rebuild_agent;
 
-use crate::helpers::{attribute, events_json, expert_plan, spawn_app};
+use crate::helpers::{as_sent, attribute, events_json, expert_plan, spawn_app};
 
 #[tokio::test]
 async fn the_same_batch_three_times_is_stored_once() {
@@ -24,7 +24,7 @@ async fn the_same_batch_three_times_is_stored_once() {
     assert_eq!(answers[2]["duplicate"], true);
     assert!(answers.iter().all(|a| a["accepted"] == 20 && a["next_seq"] == 1));
     let view = app.get_session(&session).await;
-    assert_eq!(view["events"], events_json(batch));
+    assert_eq!(as_sent(&view["events"]), events_json(batch));
     assert_eq!(view["next_seq"], 1);
     let events = app.export("/admin/export/events.csv").await;
     assert_eq!(events.rows.len(), 20);
@@ -68,8 +68,26 @@ async fn resume_returns_the_stored_log_and_rebuilds_the_agent() {
     assert_eq!(view["condition"], session.condition.name());
     assert_eq!(view["stage"], "training");
     assert_eq!(view["next_seq"], batches);
-    assert_eq!(view["events"], events_json(sent));
-    // The client rebuilds its agent from the stored log and its seed.
+    // Each event is what was sent, plus the server's receive time and the
+    // state replay gives.
+    let (_, replayed) = shared::Replay::log(session.world(), session.condition, sent).unwrap();
+    let mut as_sent = Vec::new();
+    for (event, r) in view["events"].as_array().unwrap().iter().zip(&replayed) {
+        let mut event = event.as_object().unwrap().clone();
+        let received_at = event.remove("received_at").expect("a receive time");
+        let received_at = received_at.as_str().unwrap();
+        assert!(
+            time::OffsetDateTime::parse(received_at, &time::format_description::well_known::Rfc3339).is_ok()
+                && received_at.ends_with('Z'),
+            "{received_at}"
+        );
+        let state = event.remove("state").expect("the replayed state");
+        assert_eq!(state, session.world().state(r.state).describe(session.variant));
+        as_sent.push(Value::Object(event));
+    }
+    assert_eq!(Value::Array(as_sent), events_json(sent));
+    // The client rebuilds its agent from the stored log and its seed (the
+    // added fields are ignored by the parser).
     let stored: Vec<shared::Event> = serde_json::from_value(view["events"].clone()).unwrap();
     let seed = view["config"]["seed"].as_u64().unwrap();
     let agent = rebuild_agent(session.world(), session.condition, seed, &stored).expect("the log rebuilds");

@@ -167,6 +167,28 @@ pub fn attribute<'a>(html: &'a str, name: &str, quote: char) -> &'a str {
     html.split(&start).nth(1).unwrap().split(quote).next().unwrap()
 }
 
+/// The events of `GET /api/sessions/{id}` as the client sent them: without
+/// the fields the server adds (`received_at`, `state`).
+pub fn as_sent(events: &Value) -> Value {
+    events
+        .as_array()
+        .expect("a list of events")
+        .iter()
+        .map(|event| {
+            let mut event = event.as_object().expect("an event").clone();
+            assert!(
+                event.remove("received_at").is_some(),
+                "the server adds its receive time"
+            );
+            assert!(
+                event.remove("state").is_some(),
+                "the server adds the replayed state"
+            );
+            Value::Object(event)
+        })
+        .collect()
+}
+
 pub fn events_json(events: &[Event]) -> Value {
     serde_json::to_value(events).unwrap()
 }

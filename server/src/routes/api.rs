@@ -55,7 +55,8 @@ pub struct SessionView {
     pub stage: SessionStage,
     /// The `seq` the next batch must carry.
     pub next_seq: i64,
-    /// The stored log, in order, as sent (in `shared`'s canonical form).
+    /// The stored log, in order, as sent (in `shared`'s canonical form), each
+    /// event with the server's `received_at` (UTC, ISO 8601) and the replayed `state`.
     #[schema(value_type = Vec<Object>)]
     pub events: Vec<serde_json::Value>,
     pub config: SessionConfig,
@@ -212,13 +213,20 @@ async fn get_session(
     Path(id): Path<String>,
 ) -> Result<Json<SessionView>, ApiError> {
     let session = authorize_session(&state, &headers, &id).await?;
+    // Each event as the client sent it, plus the server's receive time and
+    // the replayed state (extra fields a client's parser ignores).
     let events = state
         .store
-        .event_bodies(&id)
+        .stored_events(&id)
         .await?
-        .iter()
-        .map(|b| serde_json::from_str(b))
-        .collect::<Result<Vec<serde_json::Value>, _>>()
+        .into_iter()
+        .map(|stored| {
+            let mut event: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&stored.body)?;
+            event.insert("received_at".into(), stored.received_at.into());
+            event.insert("state".into(), stored.state.into());
+            Ok(serde_json::Value::Object(event))
+        })
+        .collect::<Result<Vec<serde_json::Value>, serde_json::Error>>()
         .map_err(|e| ApiError::internal("stored event", e))?;
     state.store.touch(&id, &state.clock.timestamp()).await?;
     Ok(Json(SessionView {
