@@ -659,23 +659,16 @@ pub fn number(v: Option<f64>) -> String {
 
 /// The measure cells (after the five identifying columns).
 pub fn measure_cells(m: Option<&Measures>) -> Vec<String> {
-    let mut out: Vec<String> = measure_columns()
-        .into_iter()
-        .map(|(measure, _)| match (measure, m) {
-            (_, None) => String::new(),
-            (Some(measure), Some(m)) => number(measure.of(m)),
-            (None, Some(m)) => m.test_outcome.map(|o| serde_name(&o)).unwrap_or_default(),
-        })
-        .collect();
     match m {
         Some(m) => {
+            let mut out = m.cells();
             out.extend(m.rewards_per_action_by_quarter.iter().map(|v| number(*v)));
             out.push(m.object_rewards_first_quarter.to_string());
             out.push(m.object_rewards_last_quarter.to_string());
+            out
         }
-        None => out.extend(std::iter::repeat_n(String::new(), 6)),
+        None => vec![String::new(); shared::measures::MEASURE_COLUMNS.len() + 6],
     }
-    out
 }
 
 pub fn survey_row(row: &SurveyExport) -> Vec<String> {
@@ -845,6 +838,12 @@ mod tests {
         let listed: Vec<&str> = listed.split(',').map(str::trim).collect();
         assert_eq!(&names[..listed.len()], &listed[..]);
         assert_eq!(names.len(), 5 + measure_cells(None).len());
+        // The cells come from `shared`'s column list: the codebook must name them in that order.
+        let documented: Vec<String> = measure_columns()
+            .into_iter()
+            .map(|(_, c)| c.name.to_string())
+            .collect();
+        assert_eq!(documented, shared::measures::MEASURE_COLUMNS);
     }
 
     #[test]

@@ -315,6 +315,12 @@ impl<'w> Agent<'w> {
         Picks::where_(self.q_row(state), |q| q >= threshold)
     }
 
+    /// The greedy actions of a state: exact ties of the highest Q.
+    fn greedy(&self, state: StateId) -> Picks {
+        let best = self.max_q(state);
+        Picks::where_(self.q_row(state), |q| q == best)
+    }
+
     /// The actions of A* in the current state.
     pub fn a_star_actions(&self) -> Vec<Action> {
         let edges = self.world.edges(self.state);
@@ -424,8 +430,7 @@ impl<'w> Agent<'w> {
             Mode::Tested(_) => None,
             Mode::Testing { .. } => {
                 let a_star = self.a_star(state);
-                let best = self.max_q(state);
-                let ties = Picks::where_(self.q_row(state), |q| q == best);
+                let ties = self.greedy(state);
                 let i = ties.get(self.pick(ties.len()));
                 Some(Choice {
                     action: self.world.action(edges[i].action),
@@ -588,8 +593,7 @@ impl<'w> Agent<'w> {
                 seen[word] |= bit;
             }
             let edges = self.world.edges(state);
-            let best = self.max_q(state);
-            let ties = Picks::where_(self.q_row(state), |q| q == best);
+            let ties = self.greedy(state);
             deterministic &= ties.len() == 1;
             let edge = edges[ties.get(uniform(rng, ties.len()))];
             match edge.outcome {

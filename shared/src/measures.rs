@@ -384,7 +384,8 @@ pub const MEASURE_COLUMNS: [&str; 18] = [
 ];
 
 impl Measures {
-    /// The cells of [`MEASURE_COLUMNS`]: numbers as text, an undefined value
+    /// The cells of [`MEASURE_COLUMNS`]: numbers in Rust's shortest
+    /// round-trip form (whole numbers without a fraction), an undefined value
     /// as an empty cell (never 0).
     pub fn cells(&self) -> Vec<String> {
         MEASURE_COLUMNS
@@ -396,7 +397,7 @@ impl Measures {
                     .unwrap_or_default(),
                 _ => {
                     let measure = Measure::from_column(column).expect("every numeric column is a measure");
-                    measure.of(self).map(format_number).unwrap_or_default()
+                    measure.of(self).map(|v| v.to_string()).unwrap_or_default()
                 }
             })
             .collect()
@@ -416,15 +417,5 @@ impl Measures {
                 (column.to_owned(), value)
             })
             .collect()
-    }
-}
-
-/// Whole numbers print without a fraction, others with up to 4 decimals.
-pub fn format_number(value: f64) -> String {
-    if value.fract() == 0.0 && value.abs() < 1e15 {
-        format!("{}", value as i64)
-    } else {
-        let text = format!("{value:.4}");
-        text.trim_end_matches('0').trim_end_matches('.').to_owned()
     }
 }

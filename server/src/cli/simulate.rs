@@ -151,19 +151,43 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 args.seed,
                 args.seed + args.sessions.saturating_sub(1)
             )?;
-            let short: Vec<&str> = MEASURE_COLUMNS[..9].to_vec();
+            use shared::Measure::*;
+            let shown = [
+                Trials,
+                Actions,
+                Failures,
+                FailuresBeforeGoal,
+                ActionsToGoal,
+                States,
+                PctGoodStates,
+                PctGuidanceLow,
+                PctGuidanceHigh,
+                Score,
+            ];
             write!(out, "{:<11} {:>6}", "condition", "seed")?;
-            for c in &short {
+            for m in shown {
+                let c = m.column();
                 write!(out, " {:>9}", &c[..c.len().min(9)])?;
             }
-            writeln!(out, " {:>9} {:>6}", "outcome", "score")?;
+            writeln!(out, " {:>9}", "outcome")?;
             for s in &sessions {
-                let cells = s.measures.cells();
                 write!(out, "{:<11} {:>6}", s.condition.name(), s.seed)?;
-                for cell in &cells[..9] {
-                    write!(out, " {:>9}", cell)?;
+                for m in shown {
+                    let cell = m.of(&s.measures).map_or(String::new(), |v| {
+                        if v.fract() == 0.0 {
+                            format!("{v}")
+                        } else {
+                            format!("{v:.1}")
+                        }
+                    });
+                    write!(out, " {cell:>9}")?;
                 }
-                writeln!(out, " {:>9} {:>6}", cells[14], cells[16])?;
+                let outcome = s.measures.test_outcome.map_or("", |o| match o {
+                    shared::TestOutcome::Goal => "goal",
+                    shared::TestOutcome::Disaster => "disaster",
+                    shared::TestOutcome::Truncated => "truncated",
+                });
+                writeln!(out, " {outcome:>9}")?;
             }
             for (view, rows) in &tables {
                 writeln!(out, "\n{}", render(view.a, view.b, rows))?;
