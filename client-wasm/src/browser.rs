@@ -1,6 +1,7 @@
 //! The browser: the only module that calls web-sys. It builds the game's
 //! DOM inside `#game`, implements the clock, storage and network ports with
-//! `performance.now()`, `localStorage`, `fetch` and `sendBeacon`, queues DOM
+//! `performance.now()`, `localStorage` and `fetch` (`keepalive` for the
+//! page's last words), queues DOM
 //! events for the game, runs the `requestAnimationFrame` loop and paints the
 //! scene's display list on the canvas.
 
@@ -59,8 +60,11 @@ impl Storage for WebStorage {
     }
 }
 
-/// `fetch` for requests (answers go into the input queue) and
-/// `navigator.sendBeacon` for the page's last words.
+/// `fetch` for requests (answers go into the input queue), and for the
+/// page's last words a `fetch` with `keepalive`, which the browser delivers
+/// even while the page goes away. Not `navigator.sendBeacon`: it cannot say
+/// `Content-Type: application/json`, and the server refuses a body that
+/// declares another type.
 struct WebNetwork {
     session_url: String,
     queue: Queue,
@@ -84,10 +88,20 @@ impl Network for WebNetwork {
 
     fn beacon(&mut self, body: &str) -> bool {
         let url = format!("{}/events", self.session_url);
-        window()
-            .navigator()
-            .send_beacon_with_opt_str(&url, Some(body))
-            .unwrap_or(false)
+        let Ok(init) = request_init(Some(body)) else {
+            return false;
+        };
+        if js_sys::Reflect::set(&init, &JsValue::from_str("keepalive"), &JsValue::TRUE).is_err() {
+            return false;
+        }
+        // Nobody waits for the answer; the future only keeps a refusal (e.g.
+        // over the browser's keepalive quota) from being an unhandled
+        // rejection. The batch stays stored, and a reload resends it.
+        let promise = window().fetch_with_str_and_init(&url, &init);
+        wasm_bindgen_futures::spawn_local(async move {
+            let _ = JsFuture::from(promise).await;
+        });
+        true
     }
 }
 
@@ -95,21 +109,25 @@ fn js_error(value: JsValue) -> NetError {
     NetError(value.as_string().unwrap_or_else(|| format!("{value:?}")))
 }
 
-async fn fetch(url: &str, body: Option<String>) -> Result<Reply, NetError> {
+/// A request with the session cookie: a POST of a JSON body, or a GET.
+fn request_init(body: Option<&str>) -> Result<RequestInit, JsValue> {
     let init = RequestInit::new();
     init.set_credentials(RequestCredentials::SameOrigin);
     init.set_cache(RequestCache::NoStore);
     if let Some(body) = body {
         init.set_method("POST");
-        let headers = web_sys::Headers::new().map_err(js_error)?;
-        headers
-            .set("Content-Type", "application/json")
-            .map_err(js_error)?;
+        let headers = web_sys::Headers::new()?;
+        headers.set("Content-Type", "application/json")?;
         init.set_headers(&headers);
-        init.set_body(&JsValue::from_str(&body));
+        init.set_body(&JsValue::from_str(body));
     } else {
         init.set_method("GET");
     }
+    Ok(init)
+}
+
+async fn fetch(url: &str, body: Option<String>) -> Result<Reply, NetError> {
+    let init = request_init(body.as_deref()).map_err(js_error)?;
     let answer = JsFuture::from(window().fetch_with_str_and_init(url, &init))
         .await
         .map_err(js_error)?;

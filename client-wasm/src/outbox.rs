@@ -348,8 +348,8 @@ impl Outbox {
     }
 
     /// The page is going away: seal everything and hand every unacknowledged
-    /// batch to the browser's beacon. They stay stored; a reload resends
-    /// whatever the server did not get.
+    /// batch to the network's last-words send (`Network::beacon`). They stay
+    /// stored; a reload resends whatever the server did not get.
     pub fn beacon_all(&mut self, now: f64, net: &mut dyn Network) {
         while !self.open.is_empty() {
             self.seal(now);

@@ -69,9 +69,10 @@ pub struct NetError(pub String);
 /// [`Response`] through the game's input queue, like any other event.
 pub trait Network {
     fn send(&mut self, request: Request);
-    /// Queues a batch body for the events route with `navigator.sendBeacon`,
-    /// which the browser delivers even while the page goes away. There is
-    /// no answer; returns whether the browser took it.
+    /// Queues a batch body for the events route as the page's last words (in
+    /// the browser a `fetch` with `keepalive`, like the normal batch send
+    /// but delivered even while the page goes away). There is no answer;
+    /// returns whether the browser took it.
     fn beacon(&mut self, body: &str) -> bool;
 }
 

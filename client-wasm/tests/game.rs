@@ -21,6 +21,8 @@ struct FakeServer {
     seen: Vec<Option<bool>>,
     replay: Replay<'static>,
     online: bool,
+    /// Answers every batch with 503, as a server whose disk is full.
+    unavailable: bool,
     duplicates: usize,
 }
 
@@ -43,6 +45,7 @@ impl FakeServer {
             seen: Vec::new(),
             replay: Replay::new(world, condition),
             online: true,
+            unavailable: false,
             duplicates: 0,
         }
     }
@@ -80,6 +83,12 @@ impl FakeServer {
     }
 
     fn post(&mut self, seq: u64, body: &str) -> Result<Reply, NetError> {
+        if self.unavailable {
+            return reply(
+                503,
+                json!({"error": "unavailable", "message": "the study's database is full"}),
+            );
+        }
         let parsed: Value = serde_json::from_str(body).unwrap();
         assert_eq!(parsed["seq"], json!(seq), "the body carries its own number");
         let seq = seq as usize;
@@ -583,6 +592,30 @@ fn a_network_cut_loses_nothing_and_duplicates_nothing() {
     assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
     h.server.online = true;
     h.run_until(|g| g.outbox().all_acknowledged(), 20_000);
+    h.finish();
+    assert_complete(&h.server);
+    assert_eq!(h.server.count(|k| matches!(k, EventKind::Reward { .. })), 2);
+}
+
+#[test]
+fn a_server_that_cannot_store_keeps_the_buffer_through_a_reload_until_it_recovers() {
+    let mut h = Harness::new(Condition::Guidance);
+    h.start();
+    h.run(3000.0);
+    h.server.unavailable = true;
+    h.drag(400.0, 420.0, -100.0);
+    h.run(12_000.0);
+    h.drag(400.0, 420.0, 100.0);
+    h.run(1000.0);
+    assert!(h.debug()["failures"].as_u64().unwrap() >= 3, "{}", h.debug());
+    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    // The participant reloads while the server still refuses: the buffer
+    // comes back from storage.
+    let mut h = h.reload();
+    h.run(5000.0);
+    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    h.server.unavailable = false;
+    h.run_until(|g| g.outbox().all_acknowledged(), 30_000);
     h.finish();
     assert_complete(&h.server);
     assert_eq!(h.server.count(|k| matches!(k, EventKind::Reward { .. })), 2);

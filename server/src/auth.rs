@@ -11,7 +11,7 @@ use secrecy::ExposeSecret;
 use crate::domain::{SessionToken, secrets_equal};
 use crate::error::ApiError;
 use crate::startup::AppState;
-use crate::store::{SessionRow, StoreError};
+use crate::store::{SessionKey, SessionRow, StoreError};
 
 /// The participant's session: a random 128-bit token.
 pub const SESSION_COOKIE: &str = "sophie_session";
@@ -113,6 +113,28 @@ pub async fn authorize_session(
         .ok_or_else(ApiError::unauthorized)?;
     if session.id == id {
         Ok(session)
+    } else {
+        Err(ApiError::NotFound(format!("no session `{id}` for this token")))
+    }
+}
+
+/// As [`authorize_session`], for the batch route: only the session's
+/// unchanging facts, from memory after the first batch.
+pub async fn authorize_session_key(
+    state: &AppState,
+    headers: &HeaderMap,
+    id: &str,
+) -> Result<SessionKey, ApiError> {
+    let token = bearer(headers)
+        .or_else(|| cookie(headers, SESSION_COOKIE))
+        .ok_or_else(ApiError::unauthorized)?;
+    let key = match SessionToken::parse(token) {
+        Some(token) => state.store.session_key_by_token_hash(&token.hash()).await?,
+        None => None,
+    }
+    .ok_or_else(ApiError::unauthorized)?;
+    if key.id == id {
+        Ok(key)
     } else {
         Err(ApiError::NotFound(format!("no session `{id}` for this token")))
     }

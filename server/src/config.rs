@@ -29,6 +29,10 @@ pub struct ServerSettings {
     pub static_dir: PathBuf,
     /// `None`: a random token is generated at first start and stored.
     pub admin_token: Option<SecretString>,
+    /// Every cookie gets the `Secure` attribute (the server is reached over HTTPS).
+    pub secure_cookies: bool,
+    /// Per client address, on the routes that create something or check the admin token.
+    pub rate_limits: RateLimits,
 }
 
 impl Default for ServerSettings {
@@ -38,7 +42,71 @@ impl Default for ServerSettings {
             db: PathBuf::from("data/study.db"),
             static_dir: PathBuf::from("static"),
             admin_token: None,
+            secure_cookies: false,
+            rate_limits: RateLimits::default(),
         }
+    }
+}
+
+/// A token bucket per client address: `burst` requests at once, then one
+/// more every `replenish_ms` milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateLimit {
+    pub burst: u32,
+    pub replenish_ms: u64,
+}
+
+impl RateLimit {
+    pub const fn new(burst: u32, replenish_ms: u64) -> Self {
+        RateLimit { burst, replenish_ms }
+    }
+}
+
+/// The rate limits of the routes that create something, each group one
+/// bucket per client address. The defaults are generous: a classroom behind
+/// one address (NAT) all consenting at once stays under them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RateLimits {
+    /// `false` turns every limit off (load tests).
+    pub enabled: bool,
+    /// `POST /consent` and `POST /api/sessions`, one bucket for both.
+    pub consent: RateLimit,
+    /// `POST /raffle` and `POST /api/raffle`.
+    pub raffle: RateLimit,
+    /// `POST /admin/login`: slows down guessing the admin token.
+    pub admin_login: RateLimit,
+}
+
+impl Default for RateLimits {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            // 300 at once, then 5 a second.
+            consent: RateLimit::new(300, 200),
+            // 30 at once, then 1 a second.
+            raffle: RateLimit::new(30, 1000),
+            // 10 at once, then 1 every 6 seconds.
+            admin_login: RateLimit::new(10, 6000),
+        }
+    }
+}
+
+impl RateLimits {
+    fn validate(&self) -> Result<(), ConfigError> {
+        for (name, limit) in [
+            ("consent", self.consent),
+            ("raffle", self.raffle),
+            ("admin_login", self.admin_login),
+        ] {
+            if limit.burst == 0 || limit.replenish_ms == 0 {
+                return Err(ConfigError::Invalid(format!(
+                    "server.rate_limits.{name}: burst and replenish_ms must be at least 1"
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -207,6 +275,8 @@ struct ServerFile {
     db: Option<PathBuf>,
     static_dir: Option<PathBuf>,
     admin_token: Option<String>,
+    secure_cookies: Option<bool>,
+    rate_limits: Option<RateLimits>,
 }
 
 /// What the command line gives (all optional: the layers below fill in).
@@ -217,6 +287,9 @@ pub struct Overrides {
     pub db: Option<PathBuf>,
     pub static_dir: Option<PathBuf>,
     pub admin_token: Option<SecretString>,
+    pub secure_cookies: Option<bool>,
+    /// `Some(false)` turns the rate limits off.
+    pub rate_limits: Option<bool>,
 }
 
 impl Settings {
@@ -267,6 +340,13 @@ impl Settings {
         if let Some(token) = flags.admin_token {
             server.admin_token = Some(token);
         }
+        if let Some(secure) = flags.secure_cookies {
+            server.secure_cookies = secure;
+        }
+        if let Some(enabled) = flags.rate_limits {
+            server.rate_limits.enabled = enabled;
+        }
+        settings.server.rate_limits.validate()?;
         settings.study.validate()?;
         Ok(settings)
     }
@@ -290,6 +370,8 @@ impl Settings {
                 db: server_file.db.unwrap_or(defaults.db),
                 static_dir: server_file.static_dir.unwrap_or(defaults.static_dir),
                 admin_token: server_file.admin_token.map(SecretString::from),
+                secure_cookies: server_file.secure_cookies.unwrap_or(defaults.secure_cookies),
+                rate_limits: server_file.rate_limits.unwrap_or(defaults.rate_limits),
             },
             study,
         })
@@ -316,6 +398,8 @@ impl Settings {
             "SOPHIE_DB" => self.server.db = PathBuf::from(value),
             "SOPHIE_STATIC_DIR" => self.server.static_dir = PathBuf::from(value),
             "SOPHIE_ADMIN_TOKEN" => self.server.admin_token = Some(SecretString::from(value)),
+            "SOPHIE_SECURE_COOKIES" => self.server.secure_cookies = boolean(value)?,
+            "SOPHIE_RATE_LIMITS" => self.server.rate_limits.enabled = boolean(value)?,
             "SOPHIE_TITLE" => study.title = value.to_owned(),
             "SOPHIE_DESCRIPTION" => study.description = value.to_owned(),
             "SOPHIE_VARIANT" => study.variant = parse(value)?,
@@ -587,6 +671,70 @@ mod tests {
         assert_eq!(s.study, StudyConfig::default());
         assert_eq!(s.server.addr, ServerSettings::default().addr);
         assert_eq!(s.server.db, ServerSettings::default().db);
+        assert_eq!(s.server.secure_cookies, ServerSettings::default().secure_cookies);
+        assert_eq!(s.server.rate_limits, RateLimits::default());
+    }
+
+    #[test]
+    fn secure_cookies_come_from_the_file_the_environment_or_the_flag() {
+        let load = |env_pairs: &[(&str, &str)], flag: Option<bool>| {
+            let flags = Overrides {
+                secure_cookies: flag,
+                ..Default::default()
+            };
+            Settings::load(flags, env(env_pairs))
+                .unwrap()
+                .server
+                .secure_cookies
+        };
+        assert!(!load(&[], None), "off by default");
+        assert!(load(&[("SOPHIE_SECURE_COOKIES", "true")], None));
+        assert!(load(&[], Some(true)));
+        assert!(!load(&[("SOPHIE_SECURE_COOKIES", "yes")], Some(false)));
+        let file = Settings::from_toml("[server]\nsecure_cookies = true\n").unwrap();
+        assert!(file.server.secure_cookies);
+    }
+
+    #[test]
+    fn rate_limits_are_set_per_group_and_can_be_turned_off() {
+        let s = Settings::from_toml(
+            "[server.rate_limits]\nenabled = false\n[server.rate_limits.raffle]\nburst = 5\nreplenish_ms = 100\n",
+        )
+        .unwrap();
+        let limits = s.server.rate_limits;
+        assert!(!limits.enabled);
+        assert_eq!(limits.raffle, RateLimit::new(5, 100));
+        assert_eq!(limits.consent, RateLimits::default().consent);
+        let off = Settings::load(Overrides::default(), env(&[("SOPHIE_RATE_LIMITS", "off")])).unwrap();
+        assert!(!off.server.rate_limits.enabled);
+        let flags = Overrides {
+            rate_limits: Some(false),
+            ..Default::default()
+        };
+        assert!(
+            !Settings::load(flags, Vec::new())
+                .unwrap()
+                .server
+                .rate_limits
+                .enabled
+        );
+    }
+
+    #[test]
+    fn a_rate_limit_without_a_burst_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("study.toml");
+        std::fs::write(
+            &file,
+            "[server.rate_limits.consent]\nburst = 0\nreplenish_ms = 10\n",
+        )
+        .unwrap();
+        let flags = Overrides {
+            study: Some(file),
+            ..Default::default()
+        };
+        let err = Settings::load(flags, Vec::new()).unwrap_err();
+        assert!(err.to_string().contains("consent"), "{err}");
     }
 
     #[test]

@@ -329,6 +329,42 @@ mod tests {
     }
 
     #[test]
+    fn a_secret_differing_anywhere_or_in_length_is_not_equal() {
+        let token = new_admin_token();
+        assert!(secrets_equal(&token, &token.clone()));
+        let mut first = token.clone().into_bytes();
+        first[0] = if first[0] == b'a' { b'b' } else { b'a' };
+        let mut last = token.clone().into_bytes();
+        let end = last.len() - 1;
+        last[end] = if last[end] == b'a' { b'b' } else { b'a' };
+        for (what, other) in [
+            ("the first byte", String::from_utf8(first).unwrap()),
+            ("the last byte", String::from_utf8(last).unwrap()),
+            ("one byte more", format!("{token}0")),
+            ("one byte less", token[..token.len() - 1].to_owned()),
+            ("empty", String::new()),
+        ] {
+            assert!(!secrets_equal(&other, &token), "differs in {what}");
+            assert!(!secrets_equal(&token, &other), "differs in {what}, the other way");
+        }
+    }
+
+    #[test]
+    fn new_session_tokens_are_distinct_lower_case_hex_of_128_bits() {
+        let tokens: std::collections::HashSet<String> = (0..1000)
+            .map(|_| SessionToken::generate().as_str().to_owned())
+            .collect();
+        assert_eq!(tokens.len(), 1000);
+        for token in &tokens {
+            assert_eq!(token.len(), 32, "{token}");
+            assert!(
+                token.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')),
+                "{token}"
+            );
+        }
+    }
+
+    #[test]
     fn seeds_fit_in_a_javascript_number() {
         assert!((0..100).all(|_| new_seed() < SEED_LIMIT));
     }

@@ -7,7 +7,7 @@ use axum::http::StatusCode;
 use axum::response::{Html, IntoResponse, Response};
 use serde::Serialize;
 
-use crate::store::StoreError;
+use crate::store::{StoreError, Unavailable};
 
 /// The body of every API error: `{"error": "<machine code>", "message": "..."}`.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
@@ -42,6 +42,13 @@ pub enum ApiError {
     /// 413.
     #[error("the request body is too large")]
     TooLarge,
+    /// 415: a body that says it is not JSON; the message names what is accepted.
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    /// 429: this client address sent too many such requests; `Retry-After`
+    /// (set by the rate limiter) says when to try again.
+    #[error("too many requests from this address: try again in {retry_after_secs} s")]
+    TooManyRequests { retry_after_secs: u64 },
     /// 422: well-formed, but not acceptable.
     #[error("{message}")]
     Unprocessable { code: &'static str, message: String },
@@ -53,10 +60,17 @@ pub enum ApiError {
         index: usize,
         event_type: Option<String>,
     },
+    /// 503: the database cannot take the request now (full, read-only,
+    /// busy); nothing was stored, and the same request can be sent again.
+    #[error("{}", .0.message())]
+    Unavailable(Unavailable),
     /// 500: logged, never shown.
     #[error("internal error: {0}")]
     Internal(String),
 }
+
+/// Seconds a client is asked to wait after a 503.
+const RETRY_AFTER_UNAVAILABLE: &str = "5";
 
 impl ApiError {
     pub fn conflict(code: &'static str, message: impl Into<String>) -> Self {
@@ -87,7 +101,13 @@ impl ApiError {
 
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
-        ApiError::internal("store", e)
+        match e.unavailable() {
+            Some(reason) => {
+                tracing::warn!("the database is unavailable: {e}");
+                ApiError::Unavailable(reason)
+            }
+            None => ApiError::internal("store", e),
+        }
     }
 }
 
@@ -99,6 +119,13 @@ impl IntoResponse for ApiError {
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
             ApiError::Conflict { code, .. } => (StatusCode::CONFLICT, *code, None, None),
             ApiError::TooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", None, None),
+            ApiError::UnsupportedMediaType(_) => (
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported_media_type",
+                None,
+                None,
+            ),
+            ApiError::TooManyRequests { .. } => (StatusCode::TOO_MANY_REQUESTS, "rate_limited", None, None),
             ApiError::Unprocessable { code, .. } => (StatusCode::UNPROCESSABLE_ENTITY, *code, None, None),
             ApiError::BadEvent {
                 code,
@@ -111,6 +138,7 @@ impl IntoResponse for ApiError {
                 Some(*index),
                 event_type.clone(),
             ),
+            ApiError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable", None, None),
             ApiError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal", None, None),
         };
         let message = match &self {
@@ -125,7 +153,9 @@ impl IntoResponse for ApiError {
             event_index: index,
             event_type,
         };
-        (status, Json(body)).into_response()
+        let mut response = (status, Json(body)).into_response();
+        with_retry_after(&mut response);
+        response
     }
 }
 
@@ -166,7 +196,17 @@ impl PageError {
 
 impl From<StoreError> for PageError {
     fn from(e: StoreError) -> Self {
-        PageError::internal("store", e)
+        match e.unavailable() {
+            Some(reason) => {
+                tracing::warn!("the database is unavailable: {e}");
+                PageError::new(
+                    StatusCode::SERVICE_UNAVAILABLE,
+                    "Please try again in a moment",
+                    format!("The study could not save this just now: {}.", reason.message()),
+                )
+            }
+            None => PageError::internal("store", e),
+        }
     }
 }
 
@@ -180,12 +220,24 @@ impl IntoResponse for PageError {
                 link => self.link.as_ref().map(|(href, label)| minijinja::context! { href, label }),
             },
         );
-        match html {
+        let mut response = match html {
             Ok(html) => (self.status, Html(html)).into_response(),
             Err(e) => {
                 tracing::error!("rendering an error page: {e}");
                 (self.status, self.message).into_response()
             }
-        }
+        };
+        with_retry_after(&mut response);
+        response
+    }
+}
+
+/// A 503 says when to try again.
+fn with_retry_after(response: &mut Response) {
+    if response.status() == StatusCode::SERVICE_UNAVAILABLE {
+        response.headers_mut().insert(
+            axum::http::header::RETRY_AFTER,
+            axum::http::HeaderValue::from_static(RETRY_AFTER_UNAVAILABLE),
+        );
     }
 }

@@ -19,8 +19,9 @@ use crate::store::{EventExport, RaffleEntryRow, SessionExport, SurveyExport};
 
 /// The version of the exports' layout; it changes whenever a column's
 /// meaning, order or type changes. Every export carries it in the
-/// `X-Schema-Version` header, and the codebook in a column.
-pub const SCHEMA_VERSION: &str = "1";
+/// `X-Schema-Version` header, and the codebook in a column. Version 2:
+/// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
+pub const SCHEMA_VERSION: &str = "2";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -42,6 +43,23 @@ fn col(name: &str, kind: &'static str, unit: &'static str, meaning: &str) -> Col
 }
 
 const TIME: &str = "UTC ISO 8601";
+
+/// The codebook's word on [`text_cell`].
+const FORMULA_NOTE: &str = "Text that starts with =, +, -, @, a tab or a carriage return is written \
+                            with a leading ' so that a spreadsheet does not run it as a formula; \
+                            drop that ' to get the text as written.";
+
+/// A cell of text that people wrote (a comment, an address, a reason). Text
+/// that starts with `=`, `+`, `-`, `@`, a tab or a carriage return would be
+/// a formula to a spreadsheet (OWASP's CSV injection), so it gets a leading
+/// `'`. Numbers never pass through here: a reward of -0.5 stays -0.5.
+pub fn text_cell(text: &str) -> String {
+    if text.starts_with(['=', '+', '-', '@', '\t', '\r']) {
+        format!("'{text}")
+    } else {
+        text.to_owned()
+    }
+}
 
 pub fn sessions_columns() -> Vec<Column> {
     vec![
@@ -125,7 +143,7 @@ pub fn sessions_columns() -> Vec<Column> {
             "exclusion_reason",
             "string",
             "",
-            "The researcher's reason; empty if not excluded.",
+            &format!("The researcher's reason; empty if not excluded. {FORMULA_NOTE}"),
         ),
         col(
             "excluded_at",
@@ -422,7 +440,12 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
             ),
         ));
     }
-    cols.push(col("comment", "string", "", "The optional free comment."));
+    cols.push(col(
+        "comment",
+        "string",
+        "",
+        &format!("The optional free comment. {FORMULA_NOTE}"),
+    ));
     cols
 }
 
@@ -434,7 +457,12 @@ pub fn raffle_columns() -> Vec<Column> {
             "",
             "The entry's random id (no relation to any session).",
         ),
-        col("email", "string", "", "The address, trimmed and lower-cased."),
+        col(
+            "email",
+            "string",
+            "",
+            &format!("The address, trimmed and lower-cased. {FORMULA_NOTE}"),
+        ),
         col("tickets", "integer", "tickets", "The entry's weight in the draw."),
         col(
             "entered_on",
@@ -577,7 +605,7 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         boolean(abandoned),
         boolean(s.raffle_entered),
         boolean(s.excluded),
-        opt(s.exclusion_reason.as_ref()),
+        s.exclusion_reason.as_deref().map(text_cell).unwrap_or_default(),
         opt(s.excluded_at.as_ref()),
         opt(row.policy.as_ref()),
         opt(row.counts.as_ref()),
@@ -678,14 +706,14 @@ pub fn survey_row(row: &SurveyExport) -> Vec<String> {
         row.submitted_at.clone(),
     ];
     out.extend(row.answers.iter().map(|a| a.to_string()));
-    out.push(row.comment.clone());
+    out.push(text_cell(&row.comment));
     out
 }
 
 pub fn raffle_row(row: &RaffleEntryRow) -> Vec<String> {
     vec![
         row.id.clone(),
-        row.email.clone(),
+        text_cell(&row.email),
         row.tickets.to_string(),
         row.entered_on.clone(),
     ]
@@ -853,6 +881,24 @@ mod tests {
             .chain(crate::analysis::render::CSV_HEADER)
             .collect();
         assert_eq!(names, written);
+    }
+
+    #[test]
+    fn text_that_a_spreadsheet_would_run_gets_a_leading_quote() {
+        for formula in [
+            "=1+1",
+            "+1",
+            "-1+2",
+            "@SUM(A1)",
+            "\tx",
+            "\rx",
+            "=HYPERLINK(\"http://x\",\"y\")",
+        ] {
+            assert_eq!(text_cell(formula), format!("'{formula}"), "{formula:?}");
+        }
+        for plain in ["", "a bot was here", "it's fine = ok", " =x", "'quoted", "1-2"] {
+            assert_eq!(text_cell(plain), plain, "{plain:?}");
+        }
     }
 
     #[test]

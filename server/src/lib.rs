@@ -15,6 +15,7 @@ pub mod config;
 pub mod domain;
 pub mod error;
 pub mod exports;
+pub mod ingest;
 pub mod log;
 pub mod raffle;
 pub mod routes;

@@ -1,7 +1,8 @@
 //! The event log's rules, as the server applies them to a batch: parse
 //! event by event, replay through `shared` on top of the stored log, and
 //! derive what is stored beside each event (state, trial, transition, seen).
-//! Pure: the store calls [`check`] inside the transaction that appends.
+//! Pure: the batch writer (`ingest`) calls [`check`] inside the transaction
+//! that appends.
 
 use shared::replay::Replayed;
 use shared::{Condition, Event, Outcome, Replay, ReplayError, World};
@@ -55,16 +56,23 @@ fn transition(outcome: Outcome) -> &'static str {
     }
 }
 
-/// Replays `batch` on top of the stored log; on success, the rows to store.
-pub fn check(
-    world: &World,
+/// The replay of a stored log (to check the next batch against).
+pub fn replay_stored(
+    world: &'static World,
     condition: Condition,
     stored: &[String],
-    batch: &Batch,
-) -> Result<CheckedBatch, LogError> {
+) -> Result<Replay<'static>, LogError> {
     let log = parse_stored(stored)?;
-    let (mut replay, _) = Replay::log(world, condition, &log)
+    let (replay, _) = Replay::log(world, condition, &log)
         .map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
+    Ok(replay)
+}
+
+/// Replays `batch` on top of `replay` (the stored log so far); on success
+/// `replay` has moved past the batch and the rows to store are returned, on
+/// error `replay` is unchanged.
+pub fn check(replay: &mut Replay<'_>, batch: &Batch) -> Result<CheckedBatch, LogError> {
+    let world = replay.world();
     let replayed = replay.check_batch(&batch.events)?;
     let variant = world.variant();
     let events = batch
@@ -75,7 +83,8 @@ pub fn check(
         .map(|((event, body), r): ((&Event, &String), &Replayed)| NewEvent {
             kind: event.kind.name(),
             step: i64::from(event.step),
-            t_ms: event.t_ms as i64,
+            // Replay takes any u64; the column is signed (past 2^63 ms, saturate).
+            t_ms: i64::try_from(event.t_ms).unwrap_or(i64::MAX),
             body: body.clone(),
             state: world.state(r.state).describe(variant),
             trial: i64::from(r.trial),
@@ -109,14 +118,16 @@ mod tests {
     fn a_batch_is_replayed_on_top_of_the_stored_log() {
         let world = World::get(Variant::Online);
         let start = Batch::new(vec![Event::new(0, 0, EventKind::Start)]);
-        let checked = check(world, Condition::Baseline, &[], &start).unwrap();
+        let mut replay = replay_stored(world, Condition::Baseline, &[]).unwrap();
+        let checked = check(&mut replay, &start).unwrap();
         assert_eq!(checked.stage, SessionStage::Training);
         assert_eq!(
             checked.events[0].state,
             world.state(world.initial()).describe(Variant::Online)
         );
         // A second start does not follow from a log that has one.
-        let err = check(world, Condition::Baseline, &start.bodies, &start).unwrap_err();
+        let mut replay = replay_stored(world, Condition::Baseline, &start.bodies).unwrap();
+        let err = check(&mut replay, &start).unwrap_err();
         assert!(
             matches!(err, LogError::Rejected(ReplayError { index: 0, .. })),
             "{err}"

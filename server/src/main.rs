@@ -5,6 +5,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use sophie_server::cli;
 
+// Requests parse and serialise many small JSON values on a few threads;
+// mimalloc's thread-local free lists suit that better than glibc's arenas.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "sophie",
@@ -26,6 +31,10 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// The researcher's analysis of a study database: tables, findings, survey.
     Analyze(cli::analyze::Args),
+    /// Many bot participants at once against a server on loopback: latency, throughput, no data lost.
+    Loadtest(cli::loadtest::Args),
+    /// Print the admin token that `serve` generated and stored in a study database.
+    AdminToken(cli::admin_token::Args),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +43,8 @@ fn main() -> ExitCode {
         Command::WorldStats(args) => cli::world_stats::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Analyze(args) => cli::analyze::run(&args),
+        Command::Loadtest(args) => cli::loadtest::run(&args),
+        Command::AdminToken(args) => cli::admin_token::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

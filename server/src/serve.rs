@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use secrecy::SecretString;
 
 use crate::config::{Overrides, Settings};
-use crate::startup::Application;
+use crate::startup::{AdminTokenSource, Application};
 
 /// Runs the study server (participant pages, JSON API, admin).
 #[derive(Debug, Clone, clap::Args)]
@@ -27,11 +27,18 @@ pub struct ServeArgs {
     /// The folder served at /static [default: static; env SOPHIE_STATIC_DIR].
     #[arg(long)]
     pub static_dir: Option<PathBuf>,
+    /// Mark every cookie `Secure`: the server is reached over HTTPS [env SOPHIE_SECURE_COOKIES].
+    #[arg(long)]
+    pub secure_cookies: bool,
+    /// Turn the rate limits off, e.g. for a load test [env SOPHIE_RATE_LIMITS=false].
+    #[arg(long)]
+    pub no_rate_limits: bool,
 }
 
 /// Starts the server and serves until Ctrl-C or SIGTERM. Prints exactly
 /// two lines to stdout: `listening on http://<addr>` and the admin URL with
-/// its token; logs go to stderr.
+/// where its token comes from (the token itself only at the start that
+/// generated it); logs go to stderr and never hold the token.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     init_logging();
     let overrides = Overrides {
@@ -40,8 +47,11 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         db: args.db,
         static_dir: args.static_dir,
         admin_token: args.admin_token.map(SecretString::from),
+        secure_cookies: args.secure_cookies.then_some(true),
+        rate_limits: args.no_rate_limits.then_some(false),
     };
     let settings = Settings::load(overrides, std::env::vars())?;
+    let db = settings.server.db.display().to_string();
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async move {
         let app = Application::build(settings).await?;
@@ -49,7 +59,19 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         {
             let mut out = std::io::stdout().lock();
             writeln!(out, "listening on {url}")?;
-            writeln!(out, "admin: {url}/admin  token: {}", app.admin_token())?;
+            let token = match app.admin_token_source() {
+                AdminTokenSource::Generated => format!(
+                    "{} (generated and stored in {db}; shown once, `sophie admin-token --db {db}` prints it again)",
+                    app.admin_token()
+                ),
+                AdminTokenSource::Stored => {
+                    format!("stored in {db} (`sophie admin-token --db {db}` prints it)")
+                }
+                AdminTokenSource::Configured => {
+                    "as configured (--admin-token, SOPHIE_ADMIN_TOKEN or the study file)".to_owned()
+                }
+            };
+            writeln!(out, "admin: {url}/admin  token: {token}")?;
             out.flush()?;
         }
         app.run_until_stopped().await?;

@@ -14,12 +14,15 @@ use tokio::net::TcpListener;
 use crate::clock::Clock;
 use crate::config::{Settings, StudyConfig};
 use crate::domain::new_admin_token;
+use crate::ingest::BatchWriter;
 use crate::store::{Store, StoreError};
 
 /// What every handler can reach.
 #[derive(Clone)]
 pub struct AppState {
     pub store: Store,
+    /// Appends every event batch (group commit, replays kept in memory).
+    pub batches: BatchWriter,
     pub study: Arc<StudyConfig>,
     pub world: &'static World,
     pub clock: Clock,
@@ -40,12 +43,24 @@ pub enum StartError {
     },
 }
 
+/// Where the admin token in use came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AdminTokenSource {
+    /// `--admin-token`, `SOPHIE_ADMIN_TOKEN` or the study file.
+    Configured,
+    /// Generated at this start and stored in the database.
+    Generated,
+    /// Generated at an earlier start, read from the database.
+    Stored,
+}
+
 /// A built, bound, not yet running server.
 pub struct Application {
     listener: TcpListener,
     addr: SocketAddr,
     router: axum::Router,
     state: AppState,
+    admin_token_source: AdminTokenSource,
 }
 
 impl Application {
@@ -57,15 +72,26 @@ impl Application {
     pub async fn build_with_clock(settings: Settings, clock: Clock) -> Result<Application, StartError> {
         let Settings { server, study } = settings;
         let store = Store::open(&server.db).await?;
-        let admin_token = match server.admin_token {
-            Some(token) => token,
-            None => SecretString::from(store.setting_or_insert("admin_token", new_admin_token).await?),
+        let (admin_token, admin_token_source) = match server.admin_token.clone() {
+            Some(token) => (token, AdminTokenSource::Configured),
+            None => {
+                let fresh = new_admin_token();
+                let stored = store.setting_or_insert("admin_token", || fresh.clone()).await?;
+                // 192 random bits: the stored token is the fresh one only if it was stored now.
+                let source = if stored == fresh {
+                    AdminTokenSource::Generated
+                } else {
+                    AdminTokenSource::Stored
+                };
+                (SecretString::from(stored), source)
+            }
         };
         let assign_rng = match study.assignment_seed {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),
         };
         let state = AppState {
+            batches: BatchWriter::start(store.clone()),
             store,
             world: World::get(study.variant),
             study: Arc::new(study),
@@ -83,12 +109,13 @@ impl Application {
             addr: server.addr,
             source,
         })?;
-        let router = crate::routes::router(state.clone(), &server.static_dir);
+        let router = crate::routes::router(state.clone(), &server);
         Ok(Application {
             listener,
             addr,
             router,
             state,
+            admin_token_source,
         })
     }
 
@@ -105,6 +132,10 @@ impl Application {
         self.state.admin_token.expose_secret()
     }
 
+    pub fn admin_token_source(&self) -> AdminTokenSource {
+        self.admin_token_source
+    }
+
     pub fn store(&self) -> Store {
         self.state.store.clone()
     }
@@ -116,7 +147,9 @@ impl Application {
     /// Serves until `shutdown` resolves, then finishes the open requests.
     pub async fn run_until(self, shutdown: impl Future<Output = ()> + Send + 'static) -> std::io::Result<()> {
         let store = self.state.store.clone();
-        let result = axum::serve(self.listener, self.router)
+        // The peer's address reaches the rate limiter (never the store).
+        let service = self.router.into_make_service_with_connect_info::<SocketAddr>();
+        let result = axum::serve(self.listener, service)
             .with_graceful_shutdown(shutdown)
             .await;
         store.close().await;

@@ -8,8 +8,10 @@
 //! pure functions passed in by the caller. The SQL is plain enough for a
 //! PostgreSQL backend to share, except where a comment says otherwise.
 
+use std::collections::HashMap;
 use std::path::Path;
 use std::str::FromStr;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures_util::stream::{BoxStream, StreamExt};
@@ -31,13 +33,100 @@ pub enum StoreError {
     Folder { path: String, source: std::io::Error },
     #[error("the database holds a value it cannot read: {0}")]
     Corrupt(String),
+    #[error("the batch writer has stopped (the server is shutting down)")]
+    WriterStopped,
+}
+
+/// Why the database cannot take a write now, though the request was fine:
+/// the client should keep its data and try again later (HTTP 503).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unavailable {
+    /// The disk or the database's size limit is full.
+    Full,
+    /// The database file or its folder cannot be written.
+    ReadOnly,
+    /// Another writer held the database for too long.
+    Busy,
+    /// The operating system failed to read or write the file.
+    Io,
+}
+
+impl Unavailable {
+    /// What is wrong, for the person who reads the error.
+    pub fn message(self) -> &'static str {
+        match self {
+            Unavailable::Full => "the study's database is full; nothing was stored, please try again later",
+            Unavailable::ReadOnly => {
+                "the study's database is read-only at the moment; nothing was stored, please try again later"
+            }
+            Unavailable::Busy => "the study's database is busy; nothing was stored, please try again shortly",
+            Unavailable::Io => {
+                "the study's database cannot be written at the moment; nothing was stored, please try again later"
+            }
+        }
+    }
+}
+
+impl StoreError {
+    /// The failure, when it is the database's state rather than a bug: a
+    /// full disk, a read-only file, a lock held too long, an I/O error.
+    pub fn unavailable(&self) -> Option<Unavailable> {
+        let error = match self {
+            StoreError::Sqlx(error) => error,
+            StoreError::WriterStopped => return Some(Unavailable::Busy),
+            _ => return None,
+        };
+        match error {
+            sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => Some(Unavailable::Busy),
+            sqlx::Error::Io(_) => Some(Unavailable::Io),
+            sqlx::Error::Database(e) => {
+                let code: i32 = e.code()?.parse().ok()?;
+                // SQLite's primary result codes are the low byte of the extended ones.
+                match code & 0xff {
+                    13 => Some(Unavailable::Full),    // SQLITE_FULL
+                    8 => Some(Unavailable::ReadOnly), // SQLITE_READONLY
+                    5 | 6 => Some(Unavailable::Busy), // SQLITE_BUSY, SQLITE_LOCKED
+                    10 | 14 => {
+                        // SQLITE_IOERR, SQLITE_CANTOPEN: a read-only file system says so.
+                        if e.message().contains("readonly") || e.message().contains("read-only") {
+                            Some(Unavailable::ReadOnly)
+                        } else {
+                            Some(Unavailable::Io)
+                        }
+                    }
+                    _ => None,
+                }
+            }
+            _ => None,
+        }
+    }
 }
 
 /// A handle on the study's database; cheap to clone.
+///
+/// Reads go through a pool of connections (WAL readers never wait for the
+/// writer); every write goes through the one connection of `writer`, so
+/// writers queue in the pool, in order, instead of sleeping in SQLite's
+/// busy handler.
 #[derive(Debug, Clone)]
 pub struct Store {
     pool: SqlitePool,
+    writer: SqlitePool,
+    /// Token hash -> the session's unchanging facts, for the batch route,
+    /// which would otherwise read the session row for every batch.
+    keys: Arc<Mutex<HashMap<String, SessionKey>>>,
 }
+
+/// What never changes about a session: which it is and what it plays.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SessionKey {
+    pub id: String,
+    pub condition: Condition,
+    pub variant: Variant,
+}
+
+/// Session keys kept in memory at most; beyond, the map starts over.
+const CACHED_KEYS: usize = 50_000;
 
 /// A session as stored.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -130,30 +219,12 @@ pub struct CheckedBatch {
     pub stage: SessionStage,
 }
 
-/// A batch the store accepted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Appended {
-    pub accepted: usize,
-    pub duplicate: bool,
-    pub next_seq: i64,
-    pub stage: SessionStage,
-}
-
-/// Why a batch was not appended; nothing of it was stored.
-#[derive(Debug, thiserror::Error)]
-pub enum AppendError<E> {
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    #[error("no such session")]
-    NoSession,
-    #[error("batch {seq} was already stored with other content")]
-    Conflict { seq: i64 },
-    #[error("the next batch is {expected}, not {got}")]
-    Gap { expected: i64, got: i64 },
-    #[error("the session's log is complete")]
-    Closed,
-    #[error("the batch does not follow from the log")]
-    Rejected(E),
+/// A stored batch's idempotency record.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct BatchRecord {
+    pub seq: i64,
+    pub content_hash: String,
+    pub event_count: i64,
 }
 
 /// Why a survey was not stored.
@@ -207,6 +278,15 @@ pub struct AssignmentRow {
     pub candidates: String,
     pub draw: i64,
     pub condition: String,
+}
+
+/// A questionnaire's free comment, as the admin overview lists it.
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize)]
+pub struct CommentRow {
+    pub session_id: String,
+    pub condition: String,
+    pub submitted_at: String,
+    pub comment: String,
 }
 
 /// A row of `sessions.csv`.
@@ -318,26 +398,47 @@ impl Store {
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
             .busy_timeout(Duration::from_secs(30));
+        // The writer keeps the tables' upper B-tree pages in its own cache
+        // (64 MiB), so appending to a large log reads little from the file.
+        let writer = SqlitePoolOptions::new()
+            .max_connections(1)
+            .acquire_timeout(Duration::from_secs(30))
+            .connect_with(options.clone().pragma("cache_size", "-65536"))
+            .await?;
+        sqlx::migrate!("../migrations").run(&writer).await?;
         let pool = SqlitePoolOptions::new()
             .max_connections(8)
             .connect_with(options)
             .await?;
-        sqlx::migrate!("../migrations").run(&pool).await?;
-        Ok(Store { pool })
+        Ok(Store {
+            pool,
+            writer,
+            keys: Arc::default(),
+        })
     }
 
-    /// Closes the pool (checkpointing the WAL).
+    /// Closes the pools (checkpointing the WAL).
     pub async fn close(&self) {
         self.pool.close().await;
+        self.writer.close().await;
     }
 
-    /// A write transaction that holds SQLite's write lock from its first
-    /// read on (SQLite only: PostgreSQL would use `SERIALIZABLE` or a lock).
+    /// A write transaction on the write connection that holds SQLite's write
+    /// lock from its first read on (SQLite only: PostgreSQL would use
+    /// `SERIALIZABLE` or a lock).
     async fn begin_immediate(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
-        Ok(self.pool.begin_with("BEGIN IMMEDIATE").await?)
+        Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
     }
 
     // ---- settings ----
+
+    /// The stored value of `key`, if any.
+    pub async fn setting(&self, key: &str) -> Result<Option<String>, StoreError> {
+        Ok(sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
+            .bind(key)
+            .fetch_optional(&self.pool)
+            .await?)
+    }
 
     /// The stored value of `key`, storing `make()` first if there is none.
     pub async fn setting_or_insert(
@@ -349,7 +450,7 @@ impl Store {
         sqlx::query("INSERT INTO settings (key, value) VALUES (?, ?) ON CONFLICT (key) DO NOTHING")
             .bind(key)
             .bind(&value)
-            .execute(&self.pool)
+            .execute(&self.writer)
             .await?;
         Ok(sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
             .bind(key)
@@ -447,14 +548,51 @@ impl Store {
             .await?)
     }
 
+    /// The session whose token has this hash (cached: these facts never
+    /// change, and a deleted session leaves the cache with its rows).
+    pub async fn session_key_by_token_hash(&self, hash: &str) -> Result<Option<SessionKey>, StoreError> {
+        if let Some(key) = self.keys.lock().expect("session keys lock").get(hash) {
+            return Ok(Some(key.clone()));
+        }
+        let row: Option<(String, String, String)> =
+            sqlx::query_as("SELECT id, condition, variant FROM sessions WHERE token_hash = ?")
+                .bind(hash)
+                .fetch_optional(&self.pool)
+                .await?;
+        let Some((id, condition, variant)) = row else {
+            return Ok(None);
+        };
+        let key = SessionKey {
+            id,
+            condition: Condition::from_str(&condition).map_err(|e| StoreError::Corrupt(e.to_string()))?,
+            variant: Variant::from_str(&variant).map_err(|e| StoreError::Corrupt(e.to_string()))?,
+        };
+        let mut keys = self.keys.lock().expect("session keys lock");
+        if keys.len() >= CACHED_KEYS {
+            keys.clear();
+        }
+        keys.insert(hash.to_owned(), key.clone());
+        Ok(Some(key))
+    }
+
     /// Notes that the session was seen (it keeps counting for the balance).
+    /// Bookkeeping of a read: when the database cannot take a write (full,
+    /// read-only, busy) it is skipped, so that a participant can still
+    /// resume from the stored log.
     pub async fn touch(&self, id: &str, now: &str) -> Result<(), StoreError> {
-        sqlx::query("UPDATE sessions SET last_seen_at = ? WHERE id = ?")
+        let done = sqlx::query("UPDATE sessions SET last_seen_at = ? WHERE id = ?")
             .bind(now)
             .bind(id)
-            .execute(&self.pool)
-            .await?;
-        Ok(())
+            .execute(&self.writer)
+            .await;
+        match done.map_err(StoreError::from) {
+            Ok(_) => Ok(()),
+            Err(e) if e.unavailable().is_some() => {
+                tracing::warn!("not noting that session {id} was seen: {e}");
+                Ok(())
+            }
+            Err(e) => Err(e),
+        }
     }
 
     /// The stored events of a session, in order, as JSON.
@@ -476,120 +614,32 @@ impl Store {
         )
     }
 
-    /// Appends batch `seq` in one transaction, or recognises it as already
-    /// stored. `check` gets the stored log (JSON bodies, in order) and
-    /// decides whether the batch follows from it.
-    pub async fn append_batch<E>(
-        &self,
-        session_id: &str,
-        seq: i64,
-        content_hash: &str,
-        now: &str,
-        check: impl FnOnce(Vec<String>) -> Result<CheckedBatch, E>,
-    ) -> Result<Appended, AppendError<E>> {
-        let mut tx = self.begin_immediate().await?;
-        let row: Option<(i64, String)> = sqlx::query_as("SELECT next_seq, stage FROM sessions WHERE id = ?")
-            .bind(session_id)
-            .fetch_optional(&mut *tx)
-            .await
-            .map_err(StoreError::from)?;
-        let Some((next_seq, stage)) = row else {
-            return Err(AppendError::NoSession);
-        };
-        let stage =
-            SessionStage::parse(&stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
-        let existing: Option<(String, i64)> =
-            sqlx::query_as("SELECT content_hash, event_count FROM batches WHERE session_id = ? AND seq = ?")
-                .bind(session_id)
-                .bind(seq)
-                .fetch_optional(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-        if let Some((hash, count)) = existing {
-            return if hash == content_hash {
-                Ok(Appended {
-                    accepted: count as usize,
-                    duplicate: true,
-                    next_seq,
-                    stage,
-                })
-            } else {
-                Err(AppendError::Conflict { seq })
-            };
-        }
-        if stage.finished() {
-            return Err(AppendError::Closed);
-        }
-        if seq != next_seq {
-            return Err(AppendError::Gap {
-                expected: next_seq,
-                got: seq,
-            });
-        }
-        let stored: Vec<String> = sqlx::query_scalar(EVENT_BODIES)
-            .bind(session_id)
-            .fetch_all(&mut *tx)
-            .await
-            .map_err(StoreError::from)?;
-        let first_idx = stored.len() as i64;
-        let checked = check(stored).map_err(AppendError::Rejected)?;
-        for (i, e) in checked.events.iter().enumerate() {
-            sqlx::query(
-                "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
-                 transition, seen, stage) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            )
-            .bind(session_id)
-            .bind(first_idx + i as i64)
-            .bind(seq)
-            .bind(e.kind)
-            .bind(e.step)
-            .bind(e.t_ms)
-            .bind(&e.body)
-            .bind(now)
-            .bind(&e.state)
-            .bind(e.trial)
-            .bind(e.transition)
-            .bind(e.seen)
-            .bind(e.stage)
-            .execute(&mut *tx)
-            .await
-            .map_err(StoreError::from)?;
-        }
-        let accepted = checked.events.len();
-        sqlx::query(
-            "INSERT INTO batches (session_id, seq, content_hash, event_count, received_at) VALUES (?, ?, ?, ?, ?)",
-        )
-        .bind(session_id)
-        .bind(seq)
-        .bind(content_hash)
-        .bind(accepted as i64)
-        .bind(now)
-        .execute(&mut *tx)
-        .await
-        .map_err(StoreError::from)?;
-        let reached = |s: SessionStage| (checked.stage >= s).then_some(now);
-        sqlx::query(
-            "UPDATE sessions SET next_seq = next_seq + 1, event_count = event_count + ?, stage = ?, \
-             last_seen_at = ?, started_at = COALESCE(started_at, ?), ready_at = COALESCE(ready_at, ?), \
-             tested_at = COALESCE(tested_at, ?) WHERE id = ?",
-        )
-        .bind(accepted as i64)
-        .bind(checked.stage.name())
-        .bind(now)
-        .bind(reached(SessionStage::Training))
-        .bind(reached(SessionStage::Testing))
-        .bind(reached(SessionStage::Tested))
-        .bind(session_id)
-        .execute(&mut *tx)
-        .await
-        .map_err(StoreError::from)?;
-        tx.commit().await.map_err(StoreError::from)?;
-        Ok(Appended {
-            accepted,
-            duplicate: false,
-            next_seq: next_seq + 1,
-            stage: checked.stage,
+    /// A write transaction for appending batches (the batch writer's): many
+    /// batches of many sessions share one commit.
+    pub async fn begin_batches(&self) -> Result<BatchTx, StoreError> {
+        Ok(BatchTx {
+            tx: self.begin_immediate().await?,
         })
+    }
+
+    /// A session's stored batches in order of `seq` (for checks of the log).
+    pub async fn batch_records(&self, session_id: &str) -> Result<Vec<BatchRecord>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT seq, content_hash, event_count FROM batches WHERE session_id = ? ORDER BY seq",
+        )
+        .bind(session_id)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    /// How many events a session has stored.
+    pub async fn event_count(&self, session_id: &str) -> Result<i64, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT COUNT(*) FROM events WHERE session_id = ?")
+                .bind(session_id)
+                .fetch_one(&self.pool)
+                .await?,
+        )
     }
 
     /// Stores the questionnaire of a tested session, once.
@@ -655,6 +705,10 @@ impl Store {
             .await?
             .rows_affected();
         tx.commit().await?;
+        self.keys
+            .lock()
+            .expect("session keys lock")
+            .retain(|_, key| key.id != session_id);
         Ok(deleted > 0)
     }
 
@@ -672,7 +726,7 @@ impl Store {
         .bind(reason)
         .bind(reason.map(|_| now))
         .bind(session_id)
-        .execute(&self.pool)
+        .execute(&self.writer)
         .await?;
         Ok(done.rows_affected() > 0)
     }
@@ -749,7 +803,7 @@ impl Store {
         .bind(draw.entries)
         .bind(draw.tickets)
         .bind(serde_json::to_string(&draw.winners).expect("ids serialise"))
-        .execute(&self.pool)
+        .execute(&self.writer)
         .await?;
         Ok(())
     }
@@ -783,6 +837,18 @@ impl Store {
         Ok(sqlx::query_as(
             "SELECT session_id, assigned_at, policy, counts, candidates, draw, condition FROM assignments \
              ORDER BY assigned_at DESC, session_id LIMIT ?",
+        )
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    /// The latest non-empty questionnaire comments, newest first.
+    pub async fn recent_comments(&self, limit: i64) -> Result<Vec<CommentRow>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT v.session_id, s.condition, v.submitted_at, v.comment FROM surveys v \
+             JOIN sessions s ON s.id = v.session_id WHERE TRIM(v.comment) <> '' \
+             ORDER BY v.submitted_at DESC, v.session_id LIMIT ?",
         )
         .bind(limit)
         .fetch_all(&self.pool)
@@ -897,4 +963,220 @@ impl Store {
             .await
             .is_ok())
     }
+}
+
+/// Where a session's log stands, as the batch writer reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogHead {
+    pub next_seq: i64,
+    pub event_count: i64,
+    pub stage: SessionStage,
+}
+
+/// A checked batch to append at `head` (its `next_seq` is the batch's seq).
+#[derive(Debug)]
+pub struct NewBatch<'a> {
+    pub session_id: &'a str,
+    pub head: LogHead,
+    pub content_hash: &'a str,
+    pub now: &'a str,
+    pub checked: CheckedBatch,
+}
+
+/// A write transaction of the batch writer (see [`Store::begin_batches`]).
+/// Its statements are per group of batches, not per batch, so that a
+/// group costs a fixed number of round trips to the database thread.
+/// Nothing of it is visible to others until [`BatchTx::commit`].
+pub struct BatchTx {
+    tx: Transaction<'static, Sqlite>,
+}
+
+impl BatchTx {
+    /// The log positions of the sessions `ids` that exist.
+    pub async fn heads(&mut self, ids: &[&str]) -> Result<HashMap<String, LogHead>, StoreError> {
+        let mut heads = HashMap::with_capacity(ids.len());
+        for chunk in statement_chunks(ids) {
+            let mut select = sqlx::QueryBuilder::<Sqlite>::new(
+                "SELECT id, next_seq, event_count, stage FROM sessions WHERE id IN (",
+            );
+            let mut list = select.separated(", ");
+            for id in chunk {
+                list.push_bind(*id);
+            }
+            select.push(")");
+            let rows: Vec<(String, i64, i64, String)> =
+                select.build_query_as().fetch_all(&mut *self.tx).await?;
+            for (id, next_seq, event_count, stage) in rows {
+                let stage = SessionStage::parse(&stage)
+                    .ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
+                heads.insert(
+                    id,
+                    LogHead {
+                        next_seq,
+                        event_count,
+                        stage,
+                    },
+                );
+            }
+        }
+        Ok(heads)
+    }
+
+    /// The content hash and event count of the stored batches `keys`
+    /// (session, seq) that exist.
+    pub async fn stored_batches(
+        &mut self,
+        keys: &[(&str, i64)],
+    ) -> Result<HashMap<(String, i64), (String, i64)>, StoreError> {
+        let mut found = HashMap::with_capacity(keys.len());
+        for (id, seq) in keys {
+            let row: Option<(String, i64)> = sqlx::query_as(
+                "SELECT content_hash, event_count FROM batches WHERE session_id = ? AND seq = ?",
+            )
+            .bind(*id)
+            .bind(*seq)
+            .fetch_optional(&mut *self.tx)
+            .await?;
+            if let Some(row) = row {
+                found.insert(((*id).to_owned(), *seq), row);
+            }
+        }
+        Ok(found)
+    }
+
+    /// A session's stored log (JSON bodies, in order).
+    pub async fn event_bodies(&mut self, session_id: &str) -> Result<Vec<String>, StoreError> {
+        Ok(sqlx::query_scalar(EVENT_BODIES)
+            .bind(session_id)
+            .fetch_all(&mut *self.tx)
+            .await?)
+    }
+
+    /// Appends checked batches, in order: their events, their idempotency
+    /// records, and each session's new position.
+    pub async fn append(&mut self, batches: &[NewBatch<'_>]) -> Result<(), StoreError> {
+        let events: Vec<(&NewBatch, i64, &NewEvent)> = batches
+            .iter()
+            .flat_map(|b| {
+                b.checked
+                    .events
+                    .iter()
+                    .enumerate()
+                    .map(move |(i, e)| (b, b.head.event_count + i as i64, e))
+            })
+            .collect();
+        for chunk in statement_chunks(&events) {
+            let mut insert = sqlx::QueryBuilder::<Sqlite>::new(
+                "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
+                 transition, seen, stage) ",
+            );
+            insert.push_values(chunk, |mut row, (b, idx, e)| {
+                row.push_bind(b.session_id)
+                    .push_bind(*idx)
+                    .push_bind(b.head.next_seq)
+                    .push_bind(e.kind)
+                    .push_bind(e.step)
+                    .push_bind(e.t_ms)
+                    .push_bind(&e.body)
+                    .push_bind(b.now)
+                    .push_bind(&e.state)
+                    .push_bind(e.trial)
+                    .push_bind(e.transition)
+                    .push_bind(e.seen)
+                    .push_bind(e.stage);
+            });
+            insert.build().execute(&mut *self.tx).await?;
+        }
+        for chunk in statement_chunks(batches) {
+            let mut insert = sqlx::QueryBuilder::<Sqlite>::new(
+                "INSERT INTO batches (session_id, seq, content_hash, event_count, received_at) ",
+            );
+            insert.push_values(chunk, |mut row, b| {
+                row.push_bind(b.session_id)
+                    .push_bind(b.head.next_seq)
+                    .push_bind(b.content_hash)
+                    .push_bind(b.checked.events.len() as i64)
+                    .push_bind(b.now);
+            });
+            insert.build().execute(&mut *self.tx).await?;
+        }
+        // Each session once, as the last of its batches left it; a stage's
+        // time is that of the first batch that reached it.
+        let mut moved: Vec<SessionMove> = Vec::new();
+        for b in batches {
+            let reached = |s: SessionStage| (b.checked.stage >= s).then_some(b.now);
+            let next = SessionMove {
+                id: b.session_id,
+                next_seq: b.head.next_seq + 1,
+                event_count: b.head.event_count + b.checked.events.len() as i64,
+                stage: b.checked.stage.name(),
+                now: b.now,
+                started: reached(SessionStage::Training),
+                ready: reached(SessionStage::Testing),
+                tested: reached(SessionStage::Tested),
+            };
+            match moved.iter_mut().find(|m| m.id == b.session_id) {
+                Some(m) => {
+                    m.started = m.started.or(next.started);
+                    m.ready = m.ready.or(next.ready);
+                    m.tested = m.tested.or(next.tested);
+                    (m.next_seq, m.event_count, m.stage, m.now) =
+                        (next.next_seq, next.event_count, next.stage, next.now);
+                }
+                None => moved.push(next),
+            }
+        }
+        for chunk in statement_chunks(&moved) {
+            // SQLite names a VALUES list's columns column1, column2, ...
+            let mut update = sqlx::QueryBuilder::<Sqlite>::new(
+                "UPDATE sessions SET next_seq = v.column2, event_count = v.column3, stage = v.column4, \
+                 last_seen_at = v.column5, started_at = COALESCE(started_at, v.column6), \
+                 ready_at = COALESCE(ready_at, v.column7), tested_at = COALESCE(tested_at, v.column8) FROM (",
+            );
+            update.push_values(chunk, |mut row, m| {
+                row.push_bind(m.id)
+                    .push_bind(m.next_seq)
+                    .push_bind(m.event_count)
+                    .push_bind(m.stage)
+                    .push_bind(m.now)
+                    .push_bind(m.started)
+                    .push_bind(m.ready)
+                    .push_bind(m.tested);
+            });
+            update.push(") AS v WHERE sessions.id = v.column1");
+            update.build().execute(&mut *self.tx).await?;
+        }
+        Ok(())
+    }
+
+    pub async fn commit(self) -> Result<(), StoreError> {
+        Ok(self.tx.commit().await?)
+    }
+}
+
+/// A session's position after a group of batches.
+struct SessionMove<'a> {
+    id: &'a str,
+    next_seq: i64,
+    event_count: i64,
+    stage: &'static str,
+    now: &'a str,
+    started: Option<&'a str>,
+    ready: Option<&'a str>,
+    tested: Option<&'a str>,
+}
+
+/// The row counts of multi-row statements: a few fixed sizes, so that the
+/// connection's statement cache holds every statement and none is parsed
+/// again (at most 13 values a row: 256 rows stay under SQLite's 32,766).
+const ROWS_PER_STATEMENT: [usize; 5] = [256, 64, 16, 4, 1];
+
+/// `items` cut into runs of the sizes of [`ROWS_PER_STATEMENT`], largest first.
+fn statement_chunks<T>(mut items: &[T]) -> impl Iterator<Item = &[T]> {
+    std::iter::from_fn(move || {
+        let size = ROWS_PER_STATEMENT.into_iter().find(|&n| n <= items.len())?;
+        let (chunk, rest) = items.split_at(size);
+        items = rest;
+        Some(chunk)
+    })
 }

@@ -1,10 +1,13 @@
 //! The server-rendered pages: minijinja templates compiled into the binary
 //! (from `server/templates/`), so the server needs no template files at run
-//! time. HTML is escaped automatically.
+//! time. Every template is HTML and every value is HTML-escaped: participant
+//! text (comments, addresses, reasons) can never become markup. The one
+//! `|safe` is `play.html`'s `data-config`, the server's own JSON escaped by
+//! [`json_attribute`].
 
 use std::sync::LazyLock;
 
-use minijinja::{Environment, Value};
+use minijinja::{AutoEscape, Environment, Value};
 
 macro_rules! templates {
     ($($name:literal),* $(,)?) => {
@@ -12,22 +15,26 @@ macro_rules! templates {
     };
 }
 
+static TEMPLATES: [(&str, &str); 12] = templates![
+    "base.html",
+    "message.html",
+    "intro.html",
+    "consent.html",
+    "play.html",
+    "survey.html",
+    "raffle.html",
+    "thanks.html",
+    "withdraw.html",
+    "admin.html",
+    "admin_login.html",
+    "analysis.html",
+];
+
 static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
     let mut env = Environment::new();
-    for (name, source) in templates![
-        "base.html",
-        "message.html",
-        "intro.html",
-        "consent.html",
-        "play.html",
-        "survey.html",
-        "raffle.html",
-        "thanks.html",
-        "withdraw.html",
-        "admin.html",
-        "admin_login.html",
-        "analysis.html",
-    ] {
+    // Not left to the file name: every template escapes for HTML.
+    env.set_auto_escape_callback(|_| AutoEscape::Html);
+    for (name, source) in TEMPLATES {
         env.add_template(name, source)
             .expect("the built-in templates parse");
     }
@@ -65,6 +72,40 @@ mod tests {
             "message.html",
         ] {
             assert!(ENV.get_template(name).is_ok(), "{name}");
+        }
+    }
+
+    #[test]
+    fn every_value_is_escaped_in_every_template() {
+        let payload = "<script>alert(1)</script>";
+        let html = render(
+            "message.html",
+            minijinja::context! { title => payload, message => payload, study_title => payload },
+        )
+        .unwrap();
+        assert!(!html.contains(payload), "{html}");
+        assert!(
+            html.contains("&lt;script&gt;alert(1)&lt;&#x2f;script&gt;"),
+            "{html}"
+        );
+        for (name, _) in TEMPLATES {
+            let template = ENV.get_template(name).unwrap();
+            let escaped = template
+                .render(minijinja::context! { title => payload })
+                .unwrap_or_default();
+            assert!(!escaped.contains(payload), "{name}");
+        }
+    }
+
+    #[test]
+    fn no_template_marks_participant_text_safe() {
+        for (name, source) in TEMPLATES {
+            for (i, _) in source.match_indices("|safe") {
+                assert!(
+                    source[..i].ends_with("config_json"),
+                    "{name}: only play.html's config_json may be |safe"
+                );
+            }
         }
     }
 

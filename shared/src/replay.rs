@@ -146,6 +146,10 @@ impl<'w> Replay<'w> {
         self.stage
     }
 
+    pub fn world(&self) -> &'w World {
+        self.world
+    }
+
     /// Actions replayed so far: the `step` the next event must carry.
     pub fn next_step(&self) -> u32 {
         self.actions

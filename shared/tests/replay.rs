@@ -289,3 +289,27 @@ fn measures_are_counted_as_the_spec_defines_them() {
     assert_eq!(m.pct_guidance_low, None, "undefined in baseline");
     assert_eq!(m.test_outcome, None);
 }
+
+#[test]
+fn a_stored_reward_reads_back_as_the_value_that_was_replayed() {
+    // Found by the `replay` fuzz target: serde_json's default float parser is
+    // off by one ulp for some doubles (about 1 in 10 in [-1, 1]), so the
+    // stored body of a reward read back as another value than the one the
+    // batch was replayed with.
+    for text in ["-2.7226523566839745e-40", "0.21190859973267218"] {
+        let body = format!(r#"{{"step":0,"t_ms":1,"type":"reward","value":{text}}}"#);
+        let sent: Value = serde_json::from_str(&body).unwrap();
+        let event = parse_events(&[sent]).unwrap().remove(0);
+        let shared::EventKind::Reward { value, .. } = event.kind else {
+            panic!("a reward")
+        };
+        assert_eq!(
+            value.value().to_bits(),
+            text.parse::<f64>().unwrap().to_bits(),
+            "{text}"
+        );
+        let stored = serde_json::to_string(&event).unwrap();
+        assert_eq!(stored, body);
+        assert_eq!(serde_json::from_str::<Event>(&stored).unwrap(), event);
+    }
+}

@@ -9,7 +9,7 @@ use reqwest::Method;
 use shared::Condition;
 use sophie_server::config::AssignmentPolicy;
 
-use crate::helpers::{fetch_json, spawn_app, spawn_app_with};
+use crate::helpers::{fetch_json, spawn_app, spawn_app_with, spawn_app_with_server};
 
 fn tally(conditions: impl IntoIterator<Item = Condition>) -> HashMap<Condition, usize> {
     let mut counts: HashMap<Condition, usize> = Condition::ALL.iter().map(|c| (*c, 0)).collect();
@@ -44,11 +44,16 @@ async fn two_hundred_parallel_consents_stay_balanced_within_one() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn random_assignment_is_uniform_by_a_chi_square_test() {
-    let app = spawn_app_with(|s| {
-        s.assignment = AssignmentPolicy::Random;
-        // A fixed seed makes the draw sequence, and so this test, reproducible.
-        s.assignment_seed = Some(20261215);
-    })
+    // 2000 consents from one address at once: far more than the consent
+    // rate limit lets through, so the limits are off.
+    let app = spawn_app_with_server(
+        |server| server.rate_limits.enabled = false,
+        |s| {
+            s.assignment = AssignmentPolicy::Random;
+            // A fixed seed makes the draw sequence, and so this test, reproducible.
+            s.assignment_seed = Some(20261215);
+        },
+    )
     .await;
     let n = 2000;
     let sessions: Vec<_> = futures_util::stream::iter(0..n)

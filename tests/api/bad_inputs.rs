@@ -593,3 +593,298 @@ impl Body {
         }
     }
 }
+
+/// Sends a request; checks the status, the JSON error and the unchanged database.
+async fn check_request(app: &TestApp, what: &str, request: reqwest::RequestBuilder, status: u16, code: &str) {
+    let before = app.dump().await;
+    let response = request.send().await.unwrap();
+    assert_eq!(response.status().as_u16(), status, "{what}");
+    assert_eq!(response.headers()[CONTENT_TYPE], "application/json", "{what}");
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["error"], code, "{what}: {body}");
+    assert!(body["message"].as_str().is_some_and(|m| !m.is_empty()), "{what}");
+    assert_eq!(app.dump().await, before, "{what}: the database changed");
+}
+
+#[tokio::test]
+async fn a_json_body_declared_as_another_type_is_415_and_changes_nothing() {
+    let app = spawn_app().await;
+    let session = app.consent().await;
+    let token = Some(session.token.as_str());
+    let admin = Some(app.admin_token.as_str());
+    let routes = [
+        (
+            "/api/sessions".to_owned(),
+            None,
+            r#"{"consent": true}"#.to_owned(),
+        ),
+        (
+            format!("/api/sessions/{}/events", session.id),
+            token,
+            r#"{"seq": 0, "events": [{"type": "start", "step": 0, "t_ms": 0}]}"#.to_owned(),
+        ),
+        (
+            format!("/api/sessions/{}/survey", session.id),
+            token,
+            json!({"answers": answers(1)}).to_string(),
+        ),
+        (
+            "/api/raffle".to_owned(),
+            None,
+            json!({"email": "a@example.org", "token": session.token}).to_string(),
+        ),
+        (
+            format!("/admin/sessions/{}/exclude", session.id),
+            admin,
+            r#"{"reason": "test"}"#.to_owned(),
+        ),
+        (
+            "/admin/raffle/draw".to_owned(),
+            admin,
+            r#"{"winners": 1}"#.to_owned(),
+        ),
+    ];
+    let types = [
+        "text/plain;charset=UTF-8",
+        "application/x-www-form-urlencoded",
+        "application/xml",
+        "multipart/form-data; boundary=x",
+        "application/json-seq",
+        "text/json",
+    ];
+    for (path, token, body) in &routes {
+        for content_type in types {
+            let mut request = app
+                .request(Method::POST, path)
+                .header(CONTENT_TYPE, content_type)
+                .body(body.clone());
+            if let Some(token) = token {
+                request = request.header(AUTHORIZATION, format!("Bearer {token}"));
+            }
+            let what = format!("{path} as {content_type}");
+            check_request(&app, &what, request, 415, "unsupported_media_type").await;
+        }
+    }
+    // The message says what is accepted.
+    let response = app
+        .request(Method::POST, "/api/sessions")
+        .header(CONTENT_TYPE, "text/plain")
+        .body(r#"{"consent": true}"#)
+        .send()
+        .await
+        .unwrap();
+    let body: Value = response.json().await.unwrap();
+    let message = body["message"].as_str().unwrap();
+    assert!(
+        message.contains("application/json") && message.contains("text/plain"),
+        "{message}"
+    );
+}
+
+#[tokio::test]
+async fn json_of_any_json_type_or_of_no_declared_type_is_accepted() {
+    let app = spawn_app().await;
+    for content_type in [
+        Some("application/json"),
+        Some("application/json; charset=utf-8"),
+        Some("APPLICATION/JSON;charset=UTF-8"),
+        Some("application/vnd.sophie+json"),
+        None,
+    ] {
+        let mut request = app
+            .request(Method::POST, "/api/sessions")
+            .body(r#"{"consent": true}"#);
+        if let Some(content_type) = content_type {
+            request = request.header(CONTENT_TYPE, content_type);
+        }
+        let response = request.send().await.unwrap();
+        assert_eq!(response.status(), StatusCode::CREATED, "{content_type:?}");
+    }
+    // No body is no body, whatever the header says: `{}`, so no consent.
+    let empty = app
+        .request(Method::POST, "/api/sessions")
+        .header(CONTENT_TYPE, "text/plain");
+    check_request(&app, "no body as text/plain", empty, 422, "consent_required").await;
+    // Malformed JSON that says it is JSON, or says nothing, is a 400.
+    for content_type in [Some("application/json"), None] {
+        let mut request = app
+            .request(Method::POST, "/api/sessions")
+            .body("{\"consent\": tru");
+        if let Some(content_type) = content_type {
+            request = request.header(CONTENT_TYPE, content_type);
+        }
+        check_request(&app, "malformed JSON", request, 400, "invalid_json").await;
+    }
+}
+
+/// One request over a raw connection: `head` (with its blank line), then
+/// `body` written beside the reading (the server may stop reading it).
+/// Returns the status and the response's body.
+async fn raw_request(app: &TestApp, head: String, body: Vec<u8>) -> (u16, String) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let addr = app.url.strip_prefix("http://").unwrap();
+    let stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let (mut reader, mut writer) = stream.into_split();
+    let write = tokio::spawn(async move {
+        let _ = writer.write_all(head.as_bytes()).await;
+        let _ = writer.write_all(&body).await;
+        writer
+    });
+    let mut answer = Vec::new();
+    let read = async {
+        let mut chunk = vec![0u8; 16 * 1024];
+        loop {
+            match reader.read(&mut chunk).await {
+                Ok(0) | Err(_) => break,
+                Ok(n) => answer.extend_from_slice(&chunk[..n]),
+            }
+            if let Some(end) = answer.windows(4).position(|w| w == b"\r\n\r\n") {
+                let head = String::from_utf8_lossy(&answer[..end]).to_ascii_lowercase();
+                let length = head
+                    .lines()
+                    .find_map(|l| l.strip_prefix("content-length:"))
+                    .and_then(|v| v.trim().parse::<usize>().ok());
+                if length.is_some_and(|n| answer.len() >= end + 4 + n) {
+                    break;
+                }
+            }
+        }
+    };
+    tokio::time::timeout(std::time::Duration::from_secs(30), read)
+        .await
+        .expect("an answer before the body is sent");
+    write.abort();
+    let text = String::from_utf8_lossy(&answer).into_owned();
+    let status = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no status line in {text:?}"));
+    let body = text
+        .split_once("\r\n\r\n")
+        .map(|(_, b)| b.to_owned())
+        .unwrap_or_default();
+    (status, body)
+}
+
+#[tokio::test]
+async fn a_body_over_the_limit_is_413_however_it_is_sent() {
+    let app = spawn_app().await;
+    let session = app.consent().await;
+    let host = app.url.strip_prefix("http://").unwrap().to_owned();
+    let before = app.dump().await;
+    let events = format!("/api/sessions/{}/events", session.id);
+    let head = |path: &str, framing: &str, content_type: &str| {
+        format!(
+            "POST {path} HTTP/1.1\r\nHost: {host}\r\nAuthorization: Bearer {}\r\nContent-Type: {content_type}\r\n\
+             {framing}\r\nConnection: close\r\n\r\n",
+            session.token
+        )
+    };
+    // Announced by Content-Length, refused before it is sent.
+    for path in ["/api/sessions", events.as_str()] {
+        let (status, body) = raw_request(
+            &app,
+            head(path, "Content-Length: 2097152", "application/json"),
+            b"{".to_vec(),
+        )
+        .await;
+        assert_eq!(status, 413, "{path} announced: {body}");
+        let body: Value = serde_json::from_str(&body).unwrap();
+        assert_eq!(body["error"], "too_large", "{path}");
+    }
+    // Sent in chunks with no length announced.
+    let chunk = format!("{:x}\r\n{}\r\n", 64 * 1024, "x".repeat(64 * 1024));
+    let mut chunked = b"{\"seq\": 1, \"pad\": \"".to_vec();
+    chunked.splice(0..0, format!("{:x}\r\n", chunked.len()).into_bytes());
+    chunked.extend_from_slice(b"\r\n");
+    for _ in 0..20 {
+        chunked.extend_from_slice(chunk.as_bytes());
+    }
+    chunked.extend_from_slice(b"0\r\n\r\n");
+    let (status, body) = raw_request(
+        &app,
+        head(&events, "Transfer-Encoding: chunked", "application/json"),
+        chunked.clone(),
+    )
+    .await;
+    assert_eq!(status, 413, "chunked: {body}");
+    let body: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(body["error"], "too_large");
+    // A page's form gets a page.
+    let (status, body) = raw_request(
+        &app,
+        head(
+            "/consent",
+            "Content-Length: 2097152",
+            "application/x-www-form-urlencoded",
+        ),
+        b"choice=agree&".to_vec(),
+    )
+    .await;
+    assert_eq!(status, 413, "a form announced too large: {body}");
+    assert!(body.contains("<html"), "{body}");
+    let (status, body) = raw_request(
+        &app,
+        head(
+            "/consent",
+            "Transfer-Encoding: chunked",
+            "application/x-www-form-urlencoded",
+        ),
+        chunked,
+    )
+    .await;
+    assert_eq!(status, 413, "a chunked form: {body}");
+    assert_eq!(app.dump().await, before, "the database changed");
+}
+
+#[tokio::test]
+async fn a_form_of_another_type_is_a_415_page_and_changes_nothing() {
+    let app = spawn_app().await;
+    for path in ["/consent", "/survey", "/raffle", "/withdraw", "/admin/login"] {
+        for content_type in ["text/plain", "application/xml", "multipart/form-data; boundary=x"] {
+            let before = app.dump().await;
+            let response = app
+                .request(Method::POST, path)
+                .header(CONTENT_TYPE, content_type)
+                .body("choice=agree&token=x&email=a%40example.org")
+                .send()
+                .await
+                .unwrap();
+            let what = format!("{path} as {content_type}");
+            assert_eq!(response.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE, "{what}");
+            assert!(
+                response.headers()[CONTENT_TYPE]
+                    .to_str()
+                    .unwrap()
+                    .starts_with("text/html"),
+                "{what}"
+            );
+            let html = response.text().await.unwrap();
+            // The page names the types it takes (a `/` is `&#x2f;` in HTML).
+            assert!(html.contains("x-www-form-urlencoded"), "{what}: {html}");
+            assert_eq!(app.dump().await, before, "{what}: the database changed");
+        }
+    }
+    // What a browser sends, JSON, and no type at all are read.
+    for (content_type, body) in [
+        (
+            Some("application/x-www-form-urlencoded; charset=UTF-8"),
+            "choice=agree",
+        ),
+        (Some("application/json"), r#"{"choice": "agree"}"#),
+        (None, "choice=agree"),
+        (None, r#"{"choice": "agree"}"#),
+    ] {
+        let mut request = app.request(Method::POST, "/consent").body(body);
+        if let Some(content_type) = content_type {
+            request = request.header(CONTENT_TYPE, content_type);
+        }
+        let response = request.send().await.unwrap();
+        assert_eq!(
+            response.status(),
+            StatusCode::SEE_OTHER,
+            "{content_type:?} {body}"
+        );
+    }
+}

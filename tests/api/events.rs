@@ -101,7 +101,9 @@ async fn resume_returns_the_stored_log_and_rebuilds_the_agent() {
 }
 
 #[tokio::test]
-async fn a_beacon_batch_in_text_plain_is_accepted_with_the_cookie() {
+async fn a_last_words_batch_is_json_with_the_cookie_and_text_plain_is_refused() {
+    // The client's last words on `pagehide` are a `fetch` with `keepalive`:
+    // JSON with the cookie. `navigator.sendBeacon`'s text/plain is a 415.
     let app = spawn_app().await;
     let response = app.browser_consent("").await;
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
@@ -109,9 +111,23 @@ async fn a_beacon_batch_in_text_plain_is_accepted_with_the_cookie() {
     let page = app.browser_get("/play", &cookie).await.text().await.unwrap();
     let id = attribute(&page, "data-session-id", '"');
     let body = json!({"seq": 0, "events": [{"type": "start", "step": 0, "t_ms": 0}]}).to_string();
-    let response = app
+    let before = app.dump().await;
+    let beacon = app
         .with_cookie(Method::POST, &format!("/api/sessions/{id}/events"), &cookie)
         .header(CONTENT_TYPE, "text/plain;charset=UTF-8")
+        .body(body.clone())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(beacon.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE);
+    assert_eq!(
+        beacon.json::<Value>().await.unwrap()["error"],
+        "unsupported_media_type"
+    );
+    assert_eq!(app.dump().await, before);
+    let response = app
+        .with_cookie(Method::POST, &format!("/api/sessions/{id}/events"), &cookie)
+        .header(CONTENT_TYPE, "application/json")
         .body(body)
         .send()
         .await

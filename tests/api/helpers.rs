@@ -92,20 +92,28 @@ pub async fn spawn_app() -> TestApp {
 }
 
 pub async fn spawn_app_with(configure: impl FnOnce(&mut StudyConfig)) -> TestApp {
+    spawn_app_with_server(|_| {}, configure).await
+}
+
+/// As [`spawn_app_with`], with server settings too (cookies, rate limits).
+pub async fn spawn_app_with_server(
+    configure_server: impl FnOnce(&mut ServerSettings),
+    configure: impl FnOnce(&mut StudyConfig),
+) -> TestApp {
     let dir = tempfile::tempdir().expect("a temporary folder");
     let static_dir = dir.path().join("static");
     std::fs::create_dir_all(&static_dir).unwrap();
     let mut study = StudyConfig::default();
     configure(&mut study);
-    let settings = Settings {
-        server: ServerSettings {
-            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
-            db: dir.path().join("db").join("study.db"),
-            static_dir: static_dir.clone(),
-            admin_token: None,
-        },
-        study,
+    let mut server = ServerSettings {
+        addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+        db: dir.path().join("db").join("study.db"),
+        static_dir: static_dir.clone(),
+        admin_token: None,
+        ..ServerSettings::default()
     };
+    configure_server(&mut server);
+    let settings = Settings { server, study };
     let clock = Clock::manual(time::macros::datetime!(2026-12-15 09:00:00 UTC));
     let app = Application::build_with_clock(settings, clock.clone())
         .await

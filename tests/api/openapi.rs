@@ -97,7 +97,8 @@ async fn every_export_column_is_in_the_codebook() {
             codebook
                 .rows_where("file", file)
                 .iter()
-                .all(|r| r["schema_version"] == "1" && !r["meaning"].is_empty())
+                .all(|r| r["schema_version"] == sophie_server::exports::SCHEMA_VERSION
+                    && !r["meaning"].is_empty())
         );
     }
     let response = app
@@ -105,5 +106,96 @@ async fn every_export_column_is_in_the_codebook() {
         .send()
         .await
         .unwrap();
-    assert_eq!(response.headers()["x-schema-version"], "1");
+    assert_eq!(
+        response.headers()["x-schema-version"],
+        sophie_server::exports::SCHEMA_VERSION
+    );
+}
+
+/// Whether `response` offers `content_type` (with `ErrorBody` as its schema
+/// when it is JSON).
+fn offers(response: &serde_json::Value, content_type: &str) -> bool {
+    let content = &response["content"][content_type];
+    if content_type == "application/json" {
+        content["schema"]["$ref"] == "#/components/schemas/ErrorBody"
+    } else {
+        content.is_object()
+    }
+}
+
+#[test]
+fn every_operation_documents_the_errors_of_its_kind() {
+    use sophie_server::routes::docs::{NO_DATABASE, RATE_LIMITED};
+    let doc = serde_json::to_value(sophie_server::routes::openapi()).unwrap();
+    let mut operations = 0;
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            operations += 1;
+            let name = format!("{} {path}", method.to_uppercase());
+            let responses = op["responses"].as_object().unwrap();
+            for (status, response) in responses {
+                assert!(
+                    response["description"].as_str().is_some_and(|d| !d.is_empty()),
+                    "{name}: {status} has no description"
+                );
+            }
+            let page = op["tags"][0] == "participant";
+            let error = |status: &str, content_type: &str| {
+                assert!(
+                    responses.get(status).is_some_and(|r| offers(r, content_type)),
+                    "{name}: {status} ({content_type}) is not documented"
+                );
+            };
+            let body = &op["requestBody"]["content"];
+            if body["application/json"].is_object() {
+                for status in ["400", "413", "415", "422"] {
+                    error(status, "application/json");
+                }
+            }
+            if body["application/x-www-form-urlencoded"].is_object() {
+                error("413", "text/html");
+                error("415", "text/html");
+            }
+            let secured = op["security"].as_array().is_some_and(|s| !s.is_empty());
+            if secured && !page {
+                error("401", "application/json");
+            }
+            if path.contains('{') {
+                error("404", "application/json");
+            }
+            if RATE_LIMITED.contains(&(method.as_str(), path.as_str())) {
+                let json = path.starts_with("/api/");
+                error("429", if json { "application/json" } else { "text/html" });
+                assert_eq!(
+                    responses["429"]["headers"]["Retry-After"]["required"], true,
+                    "{name}: 429 without Retry-After"
+                );
+            }
+            if !NO_DATABASE.contains(&(method.as_str(), path.as_str())) {
+                error("503", if page { "text/html" } else { "application/json" });
+                assert!(
+                    page || responses["503"]["headers"]["Retry-After"]["required"] == true,
+                    "{name}: 503 without Retry-After"
+                );
+            }
+        }
+    }
+    assert!(operations >= ROUTES.len());
+    for route in RATE_LIMITED.iter().chain(NO_DATABASE) {
+        assert!(
+            doc["paths"][route.1][route.0].is_object(),
+            "{route:?} is not an operation"
+        );
+    }
+    // The schemas' limits are the server's.
+    let schemas = &doc["components"]["schemas"];
+    let answers = &schemas["SurveySubmission"]["properties"]["answers"];
+    assert_eq!(answers["minItems"], sophie_server::config::SURVEY_ITEMS);
+    assert_eq!(answers["maxItems"], sophie_server::config::SURVEY_ITEMS);
+    let comment = &schemas["SurveySubmission"]["properties"]["comment"];
+    assert_eq!(comment["maxLength"], sophie_server::domain::COMMENT_LIMIT);
+    assert_eq!(
+        schemas["CreateSession"]["required"],
+        serde_json::json!(["consent"])
+    );
 }

@@ -6,7 +6,7 @@
 // condition of the page or the server, with a generous upper bound.
 import { mkdirSync } from "node:fs";
 import { join } from "node:path";
-import { after, before } from "node:test";
+import { after, afterEach, before } from "node:test";
 import { chromium } from "playwright-core";
 
 export const BASE_URL = process.env.SOPHIE_BASE_URL;
@@ -36,12 +36,49 @@ export function launch() {
   });
 }
 
+/// Console messages that are not a fault of the page: a request that failed
+/// or was answered with an error status, which the tests provoke on purpose
+/// (network cuts, 409s). A Content-Security-Policy violation is never one.
+function expectedConsoleError(text) {
+  return text.startsWith("Failed to load resource") && !/Content Security Policy/i.test(text);
+}
+
+/// Makes every page of `context` report its errors into `problems`: page
+/// errors, console errors, and Content-Security-Policy violations (also
+/// reported from the page itself, whatever the console shows).
+function watchContext(context, problems) {
+  context.on("weberror", (error) => problems.push(`pageerror: ${error.error().message}`));
+  context.on("console", (message) => {
+    if (message.type() === "error" && !expectedConsoleError(message.text())) {
+      problems.push(`console: ${message.text()}`);
+    }
+  });
+  return context.addInitScript(() => {
+    document.addEventListener("securitypolicyviolation", (event) => {
+      console.error(`Content Security Policy violation: ${event.violatedDirective} blocked ${event.blockedURI || "inline code"}`);
+    });
+  });
+}
+
 /// One browser for the tests of a file: launched before the first, closed
-/// after the last. Returns a function that gives it.
+/// after the last. Returns a function that gives it. Every context made
+/// from it is watched, and a test fails if any of its pages had an error
+/// in the console (a CSP violation, an uncaught exception, a failed start).
 export function browserForTests() {
   let browser;
+  const problems = [];
   before(async () => {
     browser = await launch();
+    const newContext = browser.newContext.bind(browser);
+    browser.newContext = async (...args) => {
+      const context = await newContext(...args);
+      await watchContext(context, problems);
+      return context;
+    };
+  });
+  afterEach(() => {
+    const found = problems.splice(0);
+    if (found.length) throw new Error(`errors in the browser console:\n${found.join("\n")}`);
   });
   after(async () => {
     await browser?.close();

@@ -10,6 +10,8 @@
 //! cargo xtask ci          the same as test
 //! cargo xtask browser-tests  setup, build-wasm and only the browser tests
 //! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
+//! cargo xtask schemathesis  property-based API tests against /api/openapi.json
+//! cargo xtask fuzz [seconds]  the fuzz targets of fuzz/, each for [seconds] (60)
 //! ```
 
 use std::ffi::OsStr;
@@ -21,6 +23,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
+
+mod fuzz;
+mod schemathesis;
 
 const WASM_TARGET: &str = "wasm32-unknown-unknown";
 const BROWSER_TESTS: &str = "tests/browser";
@@ -35,8 +40,12 @@ fn main() -> ExitCode {
         Some("test") | Some("ci") => test(),
         Some("browser-tests") => setup().and_then(|()| build_wasm()).and_then(|()| browser_tests()),
         Some("measure") => measure(),
+        Some("schemathesis") => schemathesis::install().and_then(|()| schemathesis::run()),
+        Some("fuzz") => fuzz::command(args.get(1).map(String::as_str)),
         _ => {
-            eprintln!("usage: cargo xtask <setup | build-wasm | run | test | ci | browser-tests | measure>");
+            eprintln!(
+                "usage: cargo xtask <setup | build-wasm | run | test | ci | browser-tests | measure | schemathesis | fuzz [seconds]>"
+            );
             return ExitCode::from(2);
         }
     };
@@ -152,6 +161,8 @@ fn setup() -> Result<()> {
         run_in(&dir, "npm", &["ci", "--no-audit", "--no-fund"])?;
         fs::write(&stamp, &fingerprint)?;
     }
+    schemathesis::install()?;
+    fuzz::install()?;
     Ok(())
 }
 
@@ -305,6 +316,9 @@ fn test() -> Result<()> {
     )?;
     step("test: cargo test --workspace");
     run_cmd("cargo", &["test", "--workspace"])?;
+    // Event-log parsing and replay under libFuzzer, 20 s per target.
+    fuzz::smoke(20)?;
+    schemathesis::run()?;
     // Builds `shared` for wasm32 and runs its cross-target determinism test
     // under Node (wasm-bindgen-test-runner, set in .cargo/config.toml).
     step("test: cargo test -p sophie-shared (wasm32, under Node)");

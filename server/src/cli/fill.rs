@@ -51,6 +51,20 @@ async fn accepted(response: reqwest::Response, what: &str) -> anyhow::Result<req
     )
 }
 
+/// The wait a 429 asks for (`Retry-After` in seconds, at most a minute).
+fn retry_after(response: &reqwest::Response) -> Option<std::time::Duration> {
+    if response.status() != reqwest::StatusCode::TOO_MANY_REQUESTS {
+        return None;
+    }
+    let secs = response
+        .headers()
+        .get(reqwest::header::RETRY_AFTER)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .unwrap_or(1);
+    Some(std::time::Duration::from_secs(secs.clamp(1, 60)))
+}
+
 /// Plays one participant through the API of the study at `base`.
 pub async fn participant(
     client: &reqwest::Client,
@@ -58,12 +72,19 @@ pub async fn participant(
     teacher: Teacher,
     survey_seed: u64,
 ) -> anyhow::Result<Participant> {
-    let response = client
-        .post(format!("{base}/api/sessions"))
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .with_context(|| format!("consenting at {base}"))?;
+    let response = loop {
+        let response = client
+            .post(format!("{base}/api/sessions"))
+            .json(&json!({"consent": true}))
+            .send()
+            .await
+            .with_context(|| format!("consenting at {base}"))?;
+        // The server limits new sessions per address: wait as it says.
+        match retry_after(&response) {
+            Some(wait) => tokio::time::sleep(wait).await,
+            None => break response,
+        }
+    };
     let created: Created = accepted(response, "consent").await?.json().await?;
     let world = World::get(created.variant);
     let plan = Plan {
@@ -132,6 +153,9 @@ pub async fn fill_database(
         db: Some(db.to_owned()),
         static_dir: None,
         admin_token: None,
+        secure_cookies: None,
+        // Only these bots reach this server: no limit to keep them apart.
+        rate_limits: Some(false),
     };
     let settings = crate::config::Settings::load(overrides, std::env::vars())?;
     let app = crate::Application::build(settings).await?;

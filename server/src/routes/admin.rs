@@ -190,20 +190,25 @@ fn not_signed_in(state: &AppState, headers: &HeaderMap, error: Option<&str>) -> 
     }
 }
 
+/// How many of the latest questionnaire comments the overview lists.
+const COMMENTS_SHOWN: i64 = 50;
+
 /// The study at a glance: sessions by condition and stage, the funnel and
-/// drop-off per condition, live activity (polling `/admin/api/overview`).
+/// drop-off per condition, live activity (polling `/admin/api/overview`),
+/// and the latest questionnaire comments.
 #[utoipa::path(get, path = "/admin", tag = "admin",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, description = "The overview page (a login cookie is renewed)", content_type = "text/html"),
         (status = 401, description = "No admin token: a sign-in form for a browser, else the JSON error; nothing else",
-            body = ErrorBody),
+            content((ErrorBody = "application/json"), ("text/html"))),
     ))]
 async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, ApiError> {
     if !auth::is_admin(&state, &headers) {
         return Ok(not_signed_in(&state, &headers, None));
     }
     let overview = overview(&state).await?;
+    let comments = state.store.recent_comments(COMMENTS_SHOWN).await?;
     let study = &state.study;
     let html = templates::render(
         "admin.html",
@@ -217,6 +222,8 @@ async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Res
             now => &overview.now,
             stages => SessionStage::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
             overview => minijinja::value::Serde(&overview),
+            comments => minijinja::value::Serde(&comments),
+            comments_shown => COMMENTS_SHOWN,
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
@@ -235,13 +242,21 @@ async fn login_page(State(state): State<AppState>) -> Response {
     login_form(&state, StatusCode::OK, None)
 }
 
+/// The sign-in form's field (documentation: the handler reads [`FormFields`]).
+#[derive(ToSchema)]
+pub struct LoginForm {
+    /// The admin token.
+    pub token: String,
+}
+
 /// Signs in with the admin token: sets an HttpOnly cookie for `/admin`.
 #[utoipa::path(post, path = "/admin/login", tag = "admin",
-    request_body(content_type = "application/x-www-form-urlencoded",
+    request_body(content = LoginForm, content_type = "application/x-www-form-urlencoded",
         description = "`token` (also `admin_token` or `password`); a JSON object `{\"token\": \"...\"}` works too"),
     responses(
         (status = 303, description = "Signed in: the cookie is set; on to /admin"),
-        (status = 401, description = "Wrong token: the form again for a browser, else the JSON error", body = ErrorBody),
+        (status = 401, description = "Wrong token: the form again for a browser, else the JSON error",
+            content((ErrorBody = "application/json"), ("text/html"))),
     ))]
 async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFields) -> Response {
     let token = form
@@ -281,8 +296,16 @@ async fn overview_json(_: Admin, State(state): State<AppState>) -> Result<Json<O
 
 #[derive(Debug, Default, Deserialize, ToSchema)]
 pub struct Exclusion {
-    /// Why the session is excluded from analyses (required, not blank).
+    /// Why the session is excluded from analyses (required, not blank; at
+    /// most 1000 characters once trimmed). The pattern: some character that
+    /// is not white space as `str::trim` sees it.
     #[serde(default)]
+    #[schema(
+        required = true,
+        min_length = 1,
+        max_length = 1000,
+        pattern = r"[^\t\n\u000b\f\r \u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+    )]
     pub reason: String,
 }
 
@@ -439,9 +462,18 @@ async fn export_surveys(_: Admin, State(state): State<AppState>) -> Response {
 }
 
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct CodebookQuery {
-    /// `csv` (default) or `json`.
+    #[param(schema_with = codebook_format)]
     pub format: Option<String>,
+}
+
+fn codebook_format() -> utoipa::openapi::Object {
+    utoipa::openapi::ObjectBuilder::new()
+        .schema_type(utoipa::openapi::schema::Type::String)
+        .enum_values(Some(["csv", "json"]))
+        .description(Some("`csv` (default) or `json`, in any case."))
+        .build()
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -460,7 +492,8 @@ pub struct CodebookEntry {
     params(CodebookQuery),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
-        (status = 200, description = "CSV (or JSON with `?format=json`)", body = Vec<CodebookEntry>),
+        (status = 200, description = "CSV (or JSON with `?format=json`)",
+            content(("text/csv"), (Vec<CodebookEntry> = "application/json"))),
         (status = 401, body = ErrorBody),
         (status = 422, body = ErrorBody),
     ))]
@@ -526,9 +559,19 @@ async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct DrawRequest {
     /// How many winners (at most the number of entries are drawn).
+    #[serde(deserialize_with = "crate::routes::json::whole")]
+    #[schema(minimum = 1, maximum = 4294967295_u64)]
     pub winners: u32,
     /// Repeat a draw with its seed; without one a seed is drawn and shown.
+    #[serde(default, deserialize_with = "whole_or_null")]
+    #[schema(maximum = 18446744073709551615_u64)]
     pub seed: Option<u64>,
+}
+
+fn whole_or_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u64>, D::Error> {
+    #[derive(Deserialize)]
+    struct Whole(#[serde(deserialize_with = "crate::routes::json::whole")] u64);
+    Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(v)| v))
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -541,6 +584,7 @@ pub struct Winner {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct DrawResult {
     /// The seed used: the same entries and seed give the same winners.
+    #[schema(maximum = 18446744073709551615_u64)]
     pub seed: u64,
     pub winners: Vec<Winner>,
     pub entries: usize,
@@ -610,4 +654,32 @@ async fn raffle_draw(
         draw_id: record.id,
         winners,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draw(json: &str) -> Result<DrawRequest, serde_json::Error> {
+        serde_json::from_str(json)
+    }
+
+    #[test]
+    fn a_draw_takes_whole_numbers_also_written_as_floats() {
+        let request = draw(r#"{"winners": 2.0, "seed": 612.0}"#).unwrap();
+        assert_eq!((request.winners, request.seed), (2, Some(612)));
+        assert_eq!(draw(r#"{"winners": 1, "seed": null}"#).unwrap().seed, None);
+        assert_eq!(draw(r#"{"winners": 1}"#).unwrap().seed, None);
+        let max = draw(r#"{"winners": 4294967295, "seed": 18446744073709551615}"#).unwrap();
+        assert_eq!((max.winners, max.seed), (u32::MAX, Some(u64::MAX)));
+        for bad in [
+            r#"{"winners": 2.5}"#,
+            r#"{"winners": -1}"#,
+            r#"{"winners": 4294967296}"#,
+            r#"{"winners": 1, "seed": 1.8446744073709552e19}"#,
+            r#"{"winners": "1"}"#,
+        ] {
+            assert!(draw(bad).is_err(), "{bad}");
+        }
+    }
 }

@@ -9,6 +9,8 @@ use serde::Deserialize;
 use shared::Condition;
 use shared::analysis::{Report, Request, SessionInput, report};
 use utoipa::IntoParams;
+use utoipa::openapi::ObjectBuilder;
+use utoipa::openapi::schema::Type;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -27,20 +29,61 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Which analysis to compute.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct AnalysisQuery {
-    /// Condition A (with `b`): compare B against A on every measure.
-    /// Without both, the source's three tables.
+    // (The descriptions of the parameters with a `schema_with` are in their schemas.)
+    #[param(schema_with = condition_a)]
     pub a: Option<String>,
-    /// Condition B.
+    #[param(schema_with = condition_b)]
     pub b: Option<String>,
-    /// `html` (default), `json` or `csv`.
+    #[param(schema_with = analysis_format)]
     pub format: Option<String>,
-    /// Count sessions that never finished training too (`true`/`false`; `1`/`0`, `yes`/`no` too).
-    #[param(value_type = Option<bool>)]
+    #[param(schema_with = include_unfinished)]
     pub include_unfinished: Option<String>,
     /// Directions of the hypotheses for a pair, per measure, in place of the
     /// defaults: `trials:greater,score:less`.
+    #[param(value_type = String, required = false)]
     pub directions: Option<String>,
+}
+
+// The query's values as a script sends them (none is `null`: a query has
+// no null); the handler also reads the analysis form's spellings.
+
+fn condition(description: &str) -> utoipa::openapi::Object {
+    ObjectBuilder::new()
+        .schema_type(Type::String)
+        .enum_values(Some(Condition::ALL.map(|c| c.name())))
+        .description(Some(description))
+        .build()
+}
+
+fn condition_a() -> utoipa::openapi::Object {
+    condition(
+        "Condition A (with `b`): compare B against A on every measure. Without both, the source's \
+         three tables. Any case; `_` for `-`.",
+    )
+}
+
+fn condition_b() -> utoipa::openapi::Object {
+    condition("Condition B (with `a`, another condition).")
+}
+
+fn analysis_format() -> utoipa::openapi::Object {
+    ObjectBuilder::new()
+        .schema_type(Type::String)
+        .enum_values(Some(["html", "json", "csv"]))
+        .description(Some("`html` (default), `json` or `csv`, in any case."))
+        .build()
+}
+
+fn include_unfinished() -> utoipa::openapi::Object {
+    ObjectBuilder::new()
+        .schema_type(Type::Boolean)
+        .description(Some(
+            "Count sessions that never finished training too (`true`/`false`; `1`/`0`, `yes`/`no`, \
+             `on`/`off` too).",
+        ))
+        .build()
 }
 
 fn unprocessable(code: &'static str, message: String) -> ApiError {
@@ -173,7 +216,8 @@ fn query_string(query: &AnalysisQuery) -> String {
 #[utoipa::path(get, path = "/admin/analysis", tag = "admin", params(AnalysisQuery),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
-        (status = 200, description = "The analysis: HTML, or JSON with `format=json`, or CSV with `format=csv`"),
+        (status = 200, description = "The analysis: HTML, or JSON with `format=json`, or CSV with `format=csv`",
+            content(("text/html"), ("application/json"), ("text/csv"))),
         (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
 async fn analysis_page(
     _: Admin,

@@ -15,11 +15,12 @@ use utoipa_axum::routes;
 use crate::auth::{self, authorize_session};
 use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::{ApiError, ErrorBody};
-use crate::log::{self, Batch, LogError};
+use crate::ingest::{Append, AppendError};
+use crate::log::{Batch, LogError};
 use crate::routes::json::{JsonBody, JsonOrEmpty};
 use crate::service;
 use crate::startup::AppState;
-use crate::store::{AppendError, CreateError, RaffleError, SurveyError};
+use crate::store::{CreateError, RaffleError, SurveyError};
 
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
@@ -34,7 +35,19 @@ pub fn router() -> OpenApiRouter<AppState> {
 #[derive(Debug, Default, Deserialize, ToSchema)]
 pub struct CreateSession {
     /// Must be `true`: the participant agreed to the consent form.
+    #[schema(required = true, schema_with = consent_true)]
     pub consent: Option<bool>,
+}
+
+/// `consent`: `true` and nothing else (without it, or `false`: 422).
+fn consent_true() -> utoipa::openapi::Object {
+    utoipa::openapi::ObjectBuilder::new()
+        .schema_type(utoipa::openapi::schema::Type::Boolean)
+        .enum_values(Some([true]))
+        .description(Some(
+            "Must be `true`: the participant agreed to the consent form.",
+        ))
+        .build()
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -65,6 +78,7 @@ pub struct SessionView {
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct EventBatch {
     /// 0, 1, 2, ...: the batch's number in the session.
+    #[serde(deserialize_with = "crate::routes::json::whole")]
     pub seq: u64,
     /// Events as in `api.md` (`type`, `step`, `t_ms`, ...).
     #[schema(value_type = Vec<Object>)]
@@ -84,10 +98,29 @@ pub struct BatchAccepted {
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct SurveySubmission {
     /// 18 integers, 1 (strongly disagree) to 7 (strongly agree).
-    #[schema(value_type = Vec<i32>)]
+    #[schema(schema_with = survey_answers_schema)]
     pub answers: Vec<serde_json::Value>,
+    /// Optional; at most 5000 characters.
     #[serde(default)]
+    #[schema(max_length = 5000)]
     pub comment: Option<String>,
+}
+
+/// `answers`: exactly `SURVEY_ITEMS` integers from 1 to 7.
+fn survey_answers_schema() -> utoipa::openapi::Array {
+    use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+    let items = crate::config::SURVEY_ITEMS;
+    ArrayBuilder::new()
+        .items(
+            ObjectBuilder::new()
+                .schema_type(Type::Integer)
+                .minimum(Some(1))
+                .maximum(Some(7)),
+        )
+        .min_items(Some(items))
+        .max_items(Some(items))
+        .description(Some("18 integers, 1 (strongly disagree) to 7 (strongly agree)."))
+        .build()
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -98,6 +131,7 @@ pub struct SurveyStored {
 
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct RaffleEntry {
+    #[schema(format = Email, max_length = 254)]
     pub email: String,
     /// The token of a surveyed session; without it, the session of
     /// `Authorization: Bearer <token>` or of the session cookie.
@@ -265,8 +299,8 @@ async fn delete_session(
 }
 
 /// Appends a batch of events: idempotent per (session, seq), stored whole or
-/// not at all, replayed against the stored log first. Any content type is
-/// accepted (for `navigator.sendBeacon`).
+/// not at all, replayed against the stored log first. The body is JSON
+/// (`Content-Type: application/json`, or none); another declared type is a 415.
 #[utoipa::path(post, path = "/api/sessions/{id}/events", tag = "sessions",
     params(("id" = String, Path, description = "The session id")),
     request_body = EventBatch,
@@ -285,7 +319,7 @@ async fn post_events(
     Path(id): Path<String>,
     JsonBody(body): JsonBody<EventBatch>,
 ) -> Result<Response, ApiError> {
-    let session = authorize_session(&state, &headers, &id).await?;
+    let session = auth::authorize_session_key(&state, &headers, &id).await?;
     let seq =
         i64::try_from(body.seq).map_err(|_| ApiError::unprocessable("invalid_body", "seq is too large"))?;
     let events = parse_events(&body.events).map_err(|e| {
@@ -303,42 +337,41 @@ async fn post_events(
             event_type,
         }
     })?;
-    let batch = Batch::new(events);
-    let condition = session.condition()?;
-    let world = World::get(session.variant()?);
-    let now = state.clock.timestamp();
-    let appended = state
-        .store
-        .append_batch(&id, seq, &batch.hash, &now, |stored| {
-            log::check(world, condition, &stored, &batch)
-        })
-        .await
-        .map_err(|e| match e {
-            AppendError::Store(e) => e.into(),
-            AppendError::NoSession => ApiError::NotFound(format!("no session `{id}`")),
-            AppendError::Conflict { seq } => ApiError::conflict(
-                "seq_conflict",
-                format!("batch {seq} was already stored with other content"),
+    let append = Append {
+        world: World::get(session.variant),
+        condition: session.condition,
+        session_id: id,
+        seq,
+        batch: Batch::new(events),
+        now: state.clock.timestamp(),
+    };
+    let id = append.session_id.clone();
+    let appended = state.batches.append(append).await.map_err(|e| match e {
+        AppendError::Store(e) => e.into(),
+        AppendError::NoSession => ApiError::NotFound(format!("no session `{id}`")),
+        AppendError::Conflict { seq } => ApiError::conflict(
+            "seq_conflict",
+            format!("batch {seq} was already stored with other content"),
+        ),
+        AppendError::Gap { expected, got } => ApiError::conflict(
+            "seq_gap",
+            format!("the next batch must have seq {expected}, not {got}: send the missing batches first"),
+        ),
+        AppendError::Closed => ApiError::conflict(
+            "log_complete",
+            "the session's log is complete: the test has ended",
+        ),
+        AppendError::Rejected(LogError::Rejected(e)) => ApiError::BadEvent {
+            code: "invalid_event",
+            message: format!(
+                "event {} of the batch does not follow from the log: {}",
+                e.index, e.reason
             ),
-            AppendError::Gap { expected, got } => ApiError::conflict(
-                "seq_gap",
-                format!("the next batch must have seq {expected}, not {got}: send the missing batches first"),
-            ),
-            AppendError::Closed => ApiError::conflict(
-                "log_complete",
-                "the session's log is complete: the test has ended",
-            ),
-            AppendError::Rejected(LogError::Rejected(e)) => ApiError::BadEvent {
-                code: "invalid_event",
-                message: format!(
-                    "event {} of the batch does not follow from the log: {}",
-                    e.index, e.reason
-                ),
-                index: e.index,
-                event_type: Some(e.event_type.to_owned()),
-            },
-            AppendError::Rejected(LogError::Corrupt(e)) => ApiError::internal("stored log", e),
-        })?;
+            index: e.index,
+            event_type: Some(e.event_type.to_owned()),
+        },
+        AppendError::Rejected(LogError::Corrupt(e)) => ApiError::internal("stored log", e),
+    })?;
     let answer = Json(BatchAccepted {
         accepted: appended.accepted,
         duplicate: appended.duplicate,
@@ -438,6 +471,8 @@ pub(crate) fn raffle_error(e: RaffleError) -> ApiError {
 
 /// Enters the raffle; stored apart from everything else.
 #[utoipa::path(post, path = "/api/raffle", tag = "raffle", request_body = RaffleEntry,
+    // The session's token in the body, or else the session's bearer or cookie.
+    security((), ("bearer" = []), ("session_cookie" = [])),
     responses(
         (status = 201, body = RaffleEntered),
         (status = 401, description = "Not the token of a session", body = ErrorBody),

@@ -1,25 +1,82 @@
 //! Request extractors whose every refusal is an [`ApiError`] (axum's own
-//! answers are plain text). The JSON body extractor ignores the content
-//! type: `navigator.sendBeacon` cannot set one, a bot may forget it, and a
-//! JSON body is JSON whatever its label.
+//! answers are plain text), and the pages' form fields.
+//!
+//! Content types: a JSON body must say it is JSON (`application/json` or
+//! `application/<x>+json`, with parameters such as `charset`) or say nothing
+//! at all (scripts forget the header, and a JSON body is JSON); a body that
+//! declares any other type is a 415 naming the accepted ones. No body is no
+//! body whatever the header says. The pages' forms take what a browser sends
+//! (`application/x-www-form-urlencoded`), JSON, or no type; other types get
+//! a 415 page. A body over the limit is a 413, also when `Content-Length`
+//! announces it before it is sent.
 
 use std::collections::HashMap;
 
 use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::header::{CONTENT_LENGTH, CONTENT_TYPE};
 use axum::http::request::Parts;
+use axum::http::{HeaderMap, StatusCode};
+use serde::Deserialize;
 use serde::de::DeserializeOwned;
 
-use crate::error::ApiError;
+use crate::error::{ApiError, PageError};
 
 /// A request body parsed as JSON into `T`.
 #[derive(Debug)]
 pub struct JsonBody<T>(pub T);
 
-/// The body's bytes; a body over the limit is a 413 in JSON.
+/// What a request's `Content-Type` declares.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Declared {
+    Nothing,
+    Json,
+    Form,
+    /// Anything else, as the header says it.
+    Other(String),
+}
+
+fn declared(headers: &HeaderMap) -> Declared {
+    let Some(value) = headers.get(CONTENT_TYPE) else {
+        return Declared::Nothing;
+    };
+    let Ok(text) = value.to_str() else {
+        return Declared::Other(String::from_utf8_lossy(value.as_bytes()).into_owned());
+    };
+    let essence = text
+        .split(';')
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_ascii_lowercase();
+    match essence.as_str() {
+        "" => Declared::Nothing,
+        "application/json" => Declared::Json,
+        "application/x-www-form-urlencoded" => Declared::Form,
+        e if e
+            .strip_prefix("application/")
+            .and_then(|subtype| subtype.strip_suffix("+json"))
+            .is_some_and(|name| !name.is_empty() && !name.contains('/')) =>
+        {
+            Declared::Json
+        }
+        _ => Declared::Other(text.trim().to_owned()),
+    }
+}
+
+/// The body's bytes; a body over the limit (or announced so by
+/// `Content-Length`, refused before it is read) is a 413 in JSON.
 async fn body_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, ApiError> {
+    let announced = req
+        .headers()
+        .get(CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u64>().ok());
+    if announced.is_some_and(|n| n > super::BODY_LIMIT as u64) {
+        return Err(ApiError::TooLarge);
+    }
     Bytes::from_request(req, state).await.map_err(|e| {
-        if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::TooLarge
         } else {
             ApiError::BadRequest {
@@ -30,11 +87,36 @@ async fn body_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, Ap
     })
 }
 
+fn is_blank(bytes: &[u8]) -> bool {
+    bytes.iter().all(u8::is_ascii_whitespace)
+}
+
+/// The body if it may be JSON; `None` if there is none (or only whitespace).
+async fn json_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Option<Bytes>, ApiError> {
+    let declared = declared(req.headers());
+    let bytes = body_bytes(req, state).await?;
+    if is_blank(&bytes) {
+        return Ok(None);
+    }
+    match declared {
+        Declared::Nothing | Declared::Json => Ok(Some(bytes)),
+        Declared::Form => Err(not_json("application/x-www-form-urlencoded")),
+        Declared::Other(other) => Err(not_json(&other)),
+    }
+}
+
+fn not_json(declared: &str) -> ApiError {
+    ApiError::UnsupportedMediaType(format!(
+        "the body is declared as `{declared}`; this route takes JSON: send `Content-Type: application/json` \
+         (or application/<type>+json), or no Content-Type"
+    ))
+}
+
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let bytes = body_bytes(req, state).await?;
+        let bytes = json_bytes(req, state).await?.unwrap_or_default();
         parse(&bytes).map(JsonBody)
     }
 }
@@ -49,11 +131,9 @@ impl<S: Send + Sync, T: DeserializeOwned + Default> FromRequest<S> for JsonOrEmp
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let bytes = body_bytes(req, state).await?;
-        if bytes.iter().all(u8::is_ascii_whitespace) {
-            Ok(JsonOrEmpty(T::default()))
-        } else {
-            parse(&bytes).map(JsonOrEmpty)
+        match json_bytes(req, state).await? {
+            None => Ok(JsonOrEmpty(T::default())),
+            Some(bytes) => parse(&bytes).map(JsonOrEmpty),
         }
     }
 }
@@ -69,6 +149,23 @@ pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
             message: format!("the body is not JSON: {e}"),
         },
     })
+}
+
+/// A whole JSON number in `T`'s range, also when written with a fraction
+/// of zero (`3.0`): JSON has one kind of number, and an `integer` of JSON
+/// Schema (the OpenAPI document) is any whole one.
+pub fn whole<'de, D: serde::Deserializer<'de>, T: TryFrom<u64>>(deserializer: D) -> Result<T, D::Error> {
+    use serde::de::Error;
+    let number = serde_json::Number::deserialize(deserializer)?;
+    let value = number.as_u64().or_else(|| {
+        number
+            .as_f64()
+            .filter(|f| f.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(f))
+            .map(|f| f as u64)
+    });
+    value
+        .and_then(|v| T::try_from(v).ok())
+        .ok_or_else(|| D::Error::custom(format!("`{number}` is not a whole number in range")))
 }
 
 /// The query string parsed into `T`; a query of the wrong shape is a 422 in JSON.
@@ -89,9 +186,11 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
     }
 }
 
-/// The fields of a submitted form (`name=value&...`), whatever the content
-/// type says; a JSON object is read too, its values as text. A body that is
-/// neither, or too large, gives no fields: the page then says what is missing.
+/// The fields of a submitted form (`name=value&...`, what a browser sends);
+/// a JSON object is read too, its values as text, and a body without a
+/// content type is read as whichever of the two it looks like. A body that
+/// is neither gives no fields: the page then says what is missing. A body
+/// of another declared type is a 415 page, one over the limit a 413 page.
 #[derive(Debug, Default)]
 pub struct FormFields(pub HashMap<String, String>);
 
@@ -105,33 +204,67 @@ impl FormFields {
         names.iter().find_map(|n| self.get(n))
     }
 
+    /// A body of no declared type: JSON if it looks like an object, else a form.
     fn parse(bytes: &[u8]) -> FormFields {
-        let text = String::from_utf8_lossy(bytes);
-        if text.trim_start().starts_with('{') {
-            let object: HashMap<String, serde_json::Value> = serde_json::from_str(&text).unwrap_or_default();
-            return FormFields(
-                object
-                    .into_iter()
-                    .filter_map(|(k, v)| match v {
-                        serde_json::Value::String(s) => Some((k, s)),
-                        serde_json::Value::Null => None,
-                        other => Some((k, other.to_string())),
-                    })
-                    .collect(),
-            );
+        if String::from_utf8_lossy(bytes).trim_start().starts_with('{') {
+            FormFields::from_json(bytes)
+        } else {
+            FormFields::from_urlencoded(bytes)
         }
+    }
+
+    fn from_urlencoded(bytes: &[u8]) -> FormFields {
+        let text = String::from_utf8_lossy(bytes);
         FormFields(serde_urlencoded::from_str(text.trim()).unwrap_or_default())
+    }
+
+    fn from_json(bytes: &[u8]) -> FormFields {
+        let object: HashMap<String, serde_json::Value> = serde_json::from_slice(bytes).unwrap_or_default();
+        FormFields(
+            object
+                .into_iter()
+                .filter_map(|(k, v)| match v {
+                    serde_json::Value::String(s) => Some((k, s)),
+                    serde_json::Value::Null => None,
+                    other => Some((k, other.to_string())),
+                })
+                .collect(),
+        )
     }
 }
 
 impl<S: Send + Sync> FromRequest<S> for FormFields {
-    type Rejection = std::convert::Infallible;
+    type Rejection = PageError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        Ok(match Bytes::from_request(req, state).await {
-            Ok(bytes) => FormFields::parse(&bytes),
-            Err(_) => FormFields::default(),
-        })
+        let declared = declared(req.headers());
+        let bytes = match body_bytes(req, state).await {
+            Ok(bytes) => bytes,
+            Err(ApiError::TooLarge) => {
+                return Err(PageError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    "The form is too large",
+                    "What was sent is far larger than this form can be. Please go back and try again.",
+                ));
+            }
+            Err(_) => return Ok(FormFields::default()),
+        };
+        if is_blank(&bytes) {
+            return Ok(FormFields::default());
+        }
+        match declared {
+            Declared::Form => Ok(FormFields::from_urlencoded(&bytes)),
+            Declared::Json => Ok(FormFields::from_json(&bytes)),
+            Declared::Nothing => Ok(FormFields::parse(&bytes)),
+            Declared::Other(other) => Err(PageError::new(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "This form cannot be read",
+                format!(
+                    "The form was sent as `{other}`. This page takes a form as \
+                     application/x-www-form-urlencoded (what a browser sends), as JSON, or with no content type."
+                ),
+            )),
+        }
     }
 }
 
@@ -139,8 +272,41 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
 mod tests {
     use super::*;
 
+    fn declared_as(content_type: &str) -> Declared {
+        let mut headers = HeaderMap::new();
+        headers.insert(CONTENT_TYPE, content_type.parse().unwrap());
+        declared(&headers)
+    }
+
     #[test]
-    fn a_form_is_read_whatever_its_content_type() {
+    fn json_and_its_suffix_types_are_json_with_any_parameters() {
+        assert_eq!(declared(&HeaderMap::new()), Declared::Nothing);
+        for json in [
+            "application/json",
+            "Application/JSON; charset=utf-8",
+            "application/vnd.sophie+json",
+            "application/problem+json;charset=UTF-8",
+        ] {
+            assert_eq!(declared_as(json), Declared::Json, "{json}");
+        }
+        assert_eq!(
+            declared_as("application/x-www-form-urlencoded; charset=utf-8"),
+            Declared::Form
+        );
+        for other in [
+            "text/plain;charset=UTF-8",
+            "application/xml",
+            "multipart/form-data; boundary=x",
+            "application/+json",
+            "text/json+json",
+            "application/json-seq",
+        ] {
+            assert_eq!(declared_as(other), Declared::Other(other.to_owned()), "{other}");
+        }
+    }
+
+    #[test]
+    fn a_form_without_a_content_type_is_read_as_what_it_looks_like() {
         let form = FormFields::parse(b"choice=agree&comment=a+b%21");
         assert_eq!(form.get("choice"), Some("agree"));
         assert_eq!(form.get("comment"), Some("a b!"));

@@ -6,11 +6,12 @@
 pub mod admin;
 pub mod analysis;
 pub mod api;
+pub mod docs;
 pub mod json;
 pub mod participant;
+pub mod security;
 
-use std::path::Path;
-use std::sync::LazyLock;
+use std::sync::{Arc, LazyLock};
 
 use axum::Json;
 use axum::extract::{DefaultBodyLimit, Request, State};
@@ -24,11 +25,12 @@ use utoipa::{Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
+use crate::config::ServerSettings;
 use crate::error::{ApiError, PageError};
 use crate::startup::AppState;
 
 /// The largest request body (a batch of events is far smaller).
-const BODY_LIMIT: usize = 1024 * 1024;
+pub(crate) const BODY_LIMIT: usize = 1024 * 1024;
 
 #[derive(OpenApi)]
 #[openapi(
@@ -78,9 +80,12 @@ fn areas() -> OpenApiRouter<AppState> {
         .routes(routes!(openapi_json))
 }
 
-/// The OpenAPI 3 document of every route.
+/// The OpenAPI 3 document of every route, with the error answers common to
+/// operations of a kind (`docs::CommonErrors`).
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    areas().into_openapi()
+    let mut doc = areas().into_openapi();
+    docs::CommonErrors.modify(&mut doc);
+    doc
 }
 
 static OPENAPI: LazyLock<serde_json::Value> =
@@ -150,18 +155,35 @@ async fn trim_trailing_slash(mut request: Request) -> Request {
     request
 }
 
-/// The whole application's router.
-pub fn router(state: AppState, static_dir: &Path) -> axum::Router {
+/// The whole application's router: the areas, then (from the inside out)
+/// the rate limits (on the trimmed path), the trailing-slash trim, `Secure`
+/// cookies if configured, the security headers (`routes::security`) and the
+/// request log.
+pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let (router, _) = areas().split_for_parts();
     let routes = router
-        .nest_service("/static", ServeDir::new(static_dir))
+        .nest_service("/static", ServeDir::new(&server.static_dir))
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .with_state(state);
     // A layer of the outer router runs before the inner one routes.
-    axum::Router::new()
-        .fallback_service(routes)
-        .layer(axum::middleware::map_request(trim_trailing_slash))
-        .layer(TraceLayer::new_for_http())
+    let mut app = axum::Router::new().fallback_service(routes);
+    if server.rate_limits.enabled {
+        let limiter = Arc::new(security::RateLimiter::new(&server.rate_limits));
+        app = app.layer(axum::middleware::from_fn_with_state(
+            limiter,
+            security::rate_limit,
+        ));
+    }
+    app = app.layer(axum::middleware::map_request(trim_trailing_slash));
+    if server.secure_cookies {
+        app = app.layer(axum::middleware::map_response(security::secure_cookies));
+    }
+    // The request log names the method and the path only: never a header
+    // (tokens, cookies), a query or a body.
+    let trace = TraceLayer::new_for_http().make_span_with(|request: &Request| {
+        tracing::debug_span!("request", method = %request.method(), path = %request.uri().path())
+    });
+    security::with_headers(app).layer(trace)
 }

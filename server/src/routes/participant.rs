@@ -6,6 +6,7 @@ use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, HeaderValue, StatusCode};
 use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
 use minijinja::context;
+use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -28,6 +29,55 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(raffle_page, raffle_submit))
         .routes(routes!(thanks))
         .routes(routes!(withdraw_page, withdraw_submit))
+}
+
+// The forms' fields as a browser sends them, for the OpenAPI document (the
+// handlers read `FormFields`, which also takes other names and JSON).
+
+/// The consent form's buttons.
+#[derive(ToSchema)]
+pub struct ConsentForm {
+    pub choice: ConsentChoice,
+}
+
+#[derive(ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum ConsentChoice {
+    Agree,
+    Decline,
+}
+
+/// The questionnaire: `q1`..`q18`, each 1 (strongly disagree) to 7 (strongly agree).
+#[derive(ToSchema)]
+#[rustfmt::skip]
+pub struct SurveyForm {
+    #[schema(minimum = 1, maximum = 7)] pub q1: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q2: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q3: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q4: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q5: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q6: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q7: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q8: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q9: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q10: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q11: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q12: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q13: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q14: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q15: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q16: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q17: u8,
+    #[schema(minimum = 1, maximum = 7)] pub q18: u8,
+    /// Optional; at most 5000 characters.
+    #[schema(max_length = 5000)] pub comment: Option<String>,
+}
+
+/// The raffle form.
+#[derive(ToSchema)]
+pub struct RaffleForm {
+    #[schema(format = Email, max_length = 254)]
+    pub email: String,
 }
 
 fn page(name: &str, ctx: minijinja::Value) -> Result<Html<String>, PageError> {
@@ -153,7 +203,8 @@ async fn not_for_consent(state: &AppState, headers: &HeaderMap) -> Result<Option
 
 /// "I agree" creates the session, sets the cookie and goes to /play; "No thanks" leads to a polite exit.
 #[utoipa::path(post, path = "/consent", tag = "participant",
-    request_body(content_type = "application/x-www-form-urlencoded", description = "`choice=agree` or `choice=decline`"),
+    request_body(content = ConsentForm, content_type = "application/x-www-form-urlencoded",
+        description = "`choice=agree` or `choice=decline`"),
     responses(
         (status = 303, description = "Session created: on to /play"),
         (status = 200, description = "Declined: a polite exit", content_type = "text/html"),
@@ -225,6 +276,7 @@ fn no_session() -> Response {
 
 /// The condition's instructions, then the game's mount point.
 #[utoipa::path(get, path = "/play", tag = "participant",
+    security(("session_cookie" = [])),
     responses(
         (status = 200, description = "Instructions and `<div id=\"game\" data-session-id data-condition data-variant data-config>`", content_type = "text/html"),
         (status = 303, description = "No session: to /consent; game over: onwards"),
@@ -317,6 +369,7 @@ async fn session_for_survey(
 
 /// The 18 seven-point statements and an optional comment (only once tested).
 #[utoipa::path(get, path = "/survey", tag = "participant",
+    security(("session_cookie" = [])),
     responses(
         (status = 200, description = "The questionnaire", content_type = "text/html"),
         (status = 303, description = "No session, or already answered"),
@@ -331,9 +384,12 @@ async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 
 /// Stores the questionnaire; missing answers are named and the form kept.
 #[utoipa::path(post, path = "/survey", tag = "participant",
-    request_body(content_type = "application/x-www-form-urlencoded", description = "`q1`..`q18` (1..7) and `comment`"),
+    security(("session_cookie" = [])),
+    request_body(content = SurveyForm, content_type = "application/x-www-form-urlencoded",
+        description = "`q1`..`q18` (1..7) and `comment`"),
     responses(
-        (status = 303, description = "Stored: on to the raffle or the thanks"),
+        (status = 303, description = "Stored: on to the raffle or the thanks; no session: to /consent"),
+        (status = 409, description = "The game is not over", content_type = "text/html"),
         (status = 422, description = "Missing or invalid answers, named on the page", content_type = "text/html"),
     ))]
 async fn survey_submit(
@@ -431,9 +487,11 @@ async fn session_for_raffle(
 
 /// An email address for the raffle (only once surveyed).
 #[utoipa::path(get, path = "/raffle", tag = "participant",
+    security(("session_cookie" = [])),
     responses(
         (status = 200, description = "The raffle form", content_type = "text/html"),
         (status = 303, description = "Not yet surveyed, already entered, or no raffle"),
+        (status = 409, description = "The game is not over", content_type = "text/html"),
     ))]
 async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     match session_for_raffle(&state, &headers).await? {
@@ -444,10 +502,11 @@ async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 
 /// Enters the raffle, then /thanks.
 #[utoipa::path(post, path = "/raffle", tag = "participant",
-    request_body(content_type = "application/x-www-form-urlencoded", description = "`email`"),
+    security(("session_cookie" = [])),
+    request_body(content = RaffleForm, content_type = "application/x-www-form-urlencoded", description = "`email`"),
     responses(
-        (status = 303, description = "Entered: on to /thanks"),
-        (status = 409, description = "This address has already entered", content_type = "text/html"),
+        (status = 303, description = "Entered: on to /thanks (no session: to /consent; not yet surveyed: to /survey)"),
+        (status = 409, description = "This address has already entered, or the game is not over", content_type = "text/html"),
         (status = 422, description = "Not an email address", content_type = "text/html"),
     ))]
 async fn raffle_submit(
@@ -493,6 +552,7 @@ fn capitalise(s: &str) -> String {
 
 /// The end.
 #[utoipa::path(get, path = "/thanks", tag = "participant",
+    security((), ("session_cookie" = [])),
     responses(
         (status = 200, description = "Thanks", content_type = "text/html"),
         (status = 303, description = "The game is not over: back to /play"),
@@ -537,8 +597,14 @@ fn withdraw_form(state: &AppState, in_session: bool) -> Result<Html<String>, Pag
 
 /// Deletes everything of this browser's session.
 #[utoipa::path(post, path = "/withdraw", tag = "participant",
+    request_body(content_type = "application/x-www-form-urlencoded", description = "No fields (the button)"),
     responses((status = 200, description = "Deleted", content_type = "text/html")))]
-async fn withdraw_submit(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+async fn withdraw_submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    // The button sends no fields; read only so that a body of another type gets the 415 of every form.
+    _form: FormFields,
+) -> Result<Response, PageError> {
     let Some((session, _)) = current(&state, &headers).await? else {
         return Ok(withdraw_form(&state, false)?.into_response());
     };

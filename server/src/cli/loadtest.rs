@@ -1,0 +1,727 @@
+//! `sophie loadtest`: many bot participants at once against a study server
+//! on loopback, each playing real sessions through the JSON API (consent,
+//! then batches of events every `interval_ms`), replayed and stored like any
+//! other. Bounded in participants and time. It reports batch latency, the
+//! offered and stored event rates, and a check of the database against what
+//! the bots were told: every batch answered 200 is stored, once.
+//!
+//! Without `--url` it starts its own `sophie serve` (this executable) on a
+//! fresh database, so that it can also kill it with SIGKILL mid-run and
+//! start it again (`--kill-after`), compare with raw SQLite inserts of the
+//! same rows (`--raw`), and stream `events.csv` while watching the server's
+//! memory (`--export`).
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use futures_util::StreamExt;
+use hdrhistogram::Histogram;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
+use shared::{Condition, Variant, World};
+use tokio::sync::Mutex;
+
+use crate::domain::sha256_hex;
+use crate::store::Store;
+
+mod raw;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Bot participants at once.
+    #[arg(long, default_value_t = 200)]
+    pub participants: usize,
+    /// Seconds during which the bots start batches (each then finishes its last one).
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Events per batch.
+    #[arg(long, default_value_t = 25)]
+    pub batch: usize,
+    /// Milliseconds between a bot's batches (0: as fast as the server answers).
+    #[arg(long, default_value_t = 500)]
+    pub interval_ms: u64,
+    /// Stop starting batches once this many events are stored in all.
+    #[arg(long)]
+    pub until_events: Option<u64>,
+    /// A running server to test; without it, one is started on a fresh database.
+    #[arg(long)]
+    pub url: Option<String>,
+    /// The database of the started server [default: a temporary file, deleted after].
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// Kill the started server with SIGKILL after this many seconds, and start it again.
+    #[arg(long)]
+    pub kill_after: Option<f64>,
+    /// Also insert the stored event rows straight into SQLite, in transactions of `batch` rows.
+    #[arg(long)]
+    pub raw: bool,
+    /// After the load, stream events.csv and report its time and the server's memory.
+    #[arg(long)]
+    pub export: bool,
+    /// Who teaches the bots' agents.
+    #[arg(long, default_value = "noisy")]
+    pub teacher: Teacher,
+    /// Seed of the bots' teachers and timing.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What a run measured and checked.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    pub participants: usize,
+    pub batch: usize,
+    pub interval_ms: u64,
+    /// Events per second the bots offer while all are sending (participants x batch / interval).
+    pub offered_events_per_s: Option<f64>,
+    pub sending_seconds: f64,
+    pub sessions: u64,
+    pub batches_acknowledged: u64,
+    pub events_acknowledged: u64,
+    /// Events stored per second over the sending window.
+    pub stored_events_per_s: f64,
+    /// Answers `duplicate: true`: a batch stored before, whose answer the bot never got.
+    pub duplicates_answered: u64,
+    /// Requests that failed (connection refused or reset, 5xx, 429) and were sent again.
+    pub retries: u64,
+    /// Answers that a bot cannot retry (4xx other than 429): a bug, and the run fails.
+    pub errors: u64,
+    pub first_error: Option<String>,
+    pub latency_ms: Latency,
+    /// `--kill-after`: when the server was killed and how long it was gone.
+    pub kill: Option<Kill>,
+    /// The check of the database against the bots' acknowledgements.
+    pub verified: Option<Verification>,
+    pub raw: Option<raw::RawInsert>,
+    /// Stored events per second over raw SQLite rows per second, same batch size.
+    pub ingest_to_raw: Option<f64>,
+    pub export: Option<ExportCheck>,
+}
+
+/// Batch round trips that were answered 200.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Latency {
+    pub count: u64,
+    pub p50: f64,
+    pub p90: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Kill {
+    pub at_seconds: f64,
+    pub restarted_after_ms: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Verification {
+    pub sessions_checked: u64,
+    /// Acknowledged batches missing from the database, or stored with other content.
+    pub lost_batches: u64,
+    /// Sessions whose stored events are not exactly their acknowledged batches' events.
+    pub mismatched_sessions: u64,
+    pub first_problem: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ExportCheck {
+    pub rows: u64,
+    pub bytes: u64,
+    pub seconds: f64,
+    /// The server's resident memory before the export, and its peak after (MiB).
+    pub rss_before_mib: Option<f64>,
+    pub peak_after_mib: Option<f64>,
+}
+
+impl Report {
+    /// Whether every check passed.
+    pub fn passed(&self) -> bool {
+        self.errors == 0
+            && self
+                .verified
+                .as_ref()
+                .is_none_or(|v| v.lost_batches == 0 && v.mismatched_sessions == 0)
+    }
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let report = runtime.block_on(load(args))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_table(&report);
+    }
+    if !report.passed() {
+        bail!("the load test found problems (see the report)");
+    }
+    Ok(())
+}
+
+/// Runs the load (and the checks asked for) and returns the report.
+pub async fn load(args: &Args) -> anyhow::Result<Report> {
+    if args.participants == 0 || args.batch == 0 {
+        bail!("--participants and --batch must be at least 1");
+    }
+    if args.url.is_some() && (args.kill_after.is_some() || args.raw || args.db.is_some()) {
+        bail!("--kill-after, --raw and --db need the server this command starts (no --url)");
+    }
+    let temp = tempfile::tempdir()?;
+    let db = args.db.clone().unwrap_or_else(|| temp.path().join("loadtest.db"));
+    let admin_token = sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes());
+    let mut server = match &args.url {
+        Some(_) => None,
+        None => Some(OwnServer::start(&db, &admin_token, None)?),
+    };
+    let base = match (&args.url, &server) {
+        (Some(url), _) => url.trim_end_matches('/').to_owned(),
+        (None, Some(s)) => s.url.clone(),
+        (None, None) => unreachable!("a server was started"),
+    };
+    let shared = Arc::new(Shared::new(args));
+    let client = reqwest::Client::builder()
+        .pool_max_idle_per_host(args.participants)
+        .timeout(Duration::from_secs(30))
+        .build()?;
+    let started = Instant::now();
+    let bots: Vec<_> = (0..args.participants)
+        .map(|i| {
+            let bot = Bot {
+                client: client.clone(),
+                base: base.clone(),
+                shared: shared.clone(),
+                rng: ChaCha8Rng::seed_from_u64(args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64)),
+            };
+            tokio::spawn(bot.run())
+        })
+        .collect();
+    let kill = match (args.kill_after, server.as_mut()) {
+        (Some(after), Some(own)) => {
+            tokio::time::sleep(Duration::from_secs_f64(after)).await;
+            own.kill()?;
+            let down = Instant::now();
+            let restarted = OwnServer::start(&db, &admin_token, Some(own.port))?;
+            *own = restarted;
+            Some(Kill {
+                at_seconds: after,
+                restarted_after_ms: down.elapsed().as_secs_f64() * 1000.0,
+            })
+        }
+        _ => None,
+    };
+    for bot in bots {
+        bot.await.context("a bot panicked")?;
+    }
+    let sending_seconds = shared.sending_window(started);
+    let sessions = std::mem::take(&mut *shared.sessions.lock().await);
+    let latency = shared.latency.lock().await.clone();
+    let verified = match &server {
+        Some(_) => Some(verify(&db, &sessions).await?),
+        None => None,
+    };
+    let export = match args.export {
+        true => Some(export_check(&client, &base, &admin_token, server.as_ref()).await?),
+        false => None,
+    };
+    drop(server);
+    let events_acknowledged = shared.events.load(Ordering::Relaxed);
+    let stored_events_per_s = events_acknowledged as f64 / sending_seconds.max(1e-9);
+    let raw = match args.raw {
+        true => Some(raw::insert_rows(&db, args.batch, 200_000).await?),
+        false => None,
+    };
+    Ok(Report {
+        participants: args.participants,
+        batch: args.batch,
+        interval_ms: args.interval_ms,
+        offered_events_per_s: (args.interval_ms > 0)
+            .then(|| args.participants as f64 * args.batch as f64 * 1000.0 / args.interval_ms as f64),
+        sending_seconds,
+        sessions: sessions.len() as u64,
+        batches_acknowledged: shared.batches.load(Ordering::Relaxed),
+        events_acknowledged,
+        stored_events_per_s,
+        duplicates_answered: shared.duplicates.load(Ordering::Relaxed),
+        retries: shared.retries.load(Ordering::Relaxed),
+        errors: shared.errors.load(Ordering::Relaxed),
+        first_error: shared.first_error.lock().await.clone(),
+        latency_ms: summarize(&latency),
+        kill,
+        verified,
+        ingest_to_raw: raw.as_ref().map(|r| stored_events_per_s / r.rows_per_s),
+        raw,
+        export,
+    })
+}
+
+fn summarize(h: &Histogram<u64>) -> Latency {
+    // Recorded in microseconds.
+    let ms = |us: u64| us as f64 / 1000.0;
+    Latency {
+        count: h.len(),
+        p50: ms(h.value_at_quantile(0.50)),
+        p90: ms(h.value_at_quantile(0.90)),
+        p99: ms(h.value_at_quantile(0.99)),
+        max: ms(h.max()),
+    }
+}
+
+/// What the bots share: the plan and the tallies.
+struct Shared {
+    teacher: Teacher,
+    batch: usize,
+    interval: Duration,
+    sending_until: Instant,
+    until_events: Option<u64>,
+    stop_sending: AtomicBool,
+    last_send_started: Mutex<Option<Instant>>,
+    batches: AtomicU64,
+    events: AtomicU64,
+    duplicates: AtomicU64,
+    retries: AtomicU64,
+    errors: AtomicU64,
+    first_error: Mutex<Option<String>>,
+    latency: Mutex<Histogram<u64>>,
+    /// Every session's acknowledged batches: seq -> (content hash, events).
+    sessions: Mutex<HashMap<String, Vec<(String, u64)>>>,
+}
+
+impl Shared {
+    fn new(args: &Args) -> Shared {
+        Shared {
+            teacher: args.teacher,
+            batch: args.batch,
+            interval: Duration::from_millis(args.interval_ms),
+            sending_until: Instant::now() + Duration::from_secs_f64(args.duration),
+            until_events: args.until_events,
+            stop_sending: AtomicBool::new(false),
+            last_send_started: Mutex::new(None),
+            batches: AtomicU64::new(0),
+            events: AtomicU64::new(0),
+            duplicates: AtomicU64::new(0),
+            retries: AtomicU64::new(0),
+            errors: AtomicU64::new(0),
+            first_error: Mutex::new(None),
+            latency: Mutex::new(Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")),
+            sessions: Mutex::new(HashMap::new()),
+        }
+    }
+
+    fn may_send(&self) -> bool {
+        !self.stop_sending.load(Ordering::Relaxed) && Instant::now() < self.sending_until
+    }
+
+    /// From the start to the last batch sent.
+    fn sending_window(&self, started: Instant) -> f64 {
+        match self.last_send_started.try_lock().ok().and_then(|t| *t) {
+            Some(last) => last.duration_since(started).as_secs_f64(),
+            None => started.elapsed().as_secs_f64(),
+        }
+    }
+
+    async fn error(&self, what: String) {
+        self.errors.fetch_add(1, Ordering::Relaxed);
+        let mut first = self.first_error.lock().await;
+        first.get_or_insert(what);
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct Created {
+    session_id: String,
+    token: String,
+    condition: Condition,
+    variant: Variant,
+    config: CreatedConfig,
+}
+
+#[derive(Debug, Deserialize)]
+struct CreatedConfig {
+    seed: u64,
+}
+
+#[derive(Serialize)]
+struct BatchBody<'a> {
+    seq: usize,
+    events: &'a [shared::Event],
+}
+
+#[derive(Debug, Deserialize)]
+struct Accepted {
+    accepted: u64,
+    duplicate: bool,
+}
+
+/// One bot participant: sessions one after another while sending lasts.
+struct Bot {
+    client: reqwest::Client,
+    base: String,
+    shared: Arc<Shared>,
+    rng: ChaCha8Rng,
+}
+
+/// How a request ended after its retries.
+enum Sent {
+    Answered(reqwest::StatusCode, String, Duration),
+    GaveUp,
+}
+
+impl Bot {
+    async fn run(mut self) {
+        // Spread the bots' first batches over one interval.
+        let spread = self.shared.interval.max(Duration::from_millis(1));
+        tokio::time::sleep(spread.mul_f64(self.rng.random::<f64>())).await;
+        while self.shared.may_send() {
+            if !self.session().await {
+                break;
+            }
+        }
+    }
+
+    /// Sends `body` until it gets an answer it need not retry (2xx or a
+    /// 4xx other than 429), backing off from 50 ms to 2 s; gives up only
+    /// after a minute of failures.
+    async fn send(&mut self, url: &str, auth: Option<&str>, body: &str) -> Sent {
+        let mut wait = Duration::from_millis(50);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let mut request = self
+                .client
+                .post(url)
+                .header("Content-Type", "application/json")
+                .body(body.to_owned());
+            if let Some(auth) = auth {
+                request = request.header("Authorization", auth);
+            }
+            let began = Instant::now();
+            let outcome = match request.send().await {
+                Ok(response) => {
+                    let status = response.status();
+                    match response.text().await {
+                        Ok(text) => Some((status, text)),
+                        Err(_) => None,
+                    }
+                }
+                Err(_) => None,
+            };
+            match outcome {
+                Some((status, text)) if !(status.is_server_error() || status.as_u16() == 429) => {
+                    return Sent::Answered(status, text, began.elapsed());
+                }
+                _ if Instant::now() > deadline => return Sent::GaveUp,
+                _ => {
+                    self.shared.retries.fetch_add(1, Ordering::Relaxed);
+                    let jitter = 0.8 + 0.4 * self.rng.random::<f64>();
+                    tokio::time::sleep(wait.mul_f64(jitter)).await;
+                    wait = (wait * 2).min(Duration::from_secs(2));
+                }
+            }
+        }
+    }
+
+    /// One participant's session; false if the bot should stop.
+    async fn session(&mut self) -> bool {
+        let consent = format!("{}/api/sessions", self.base);
+        let created: Created = match self.send(&consent, None, r#"{"consent": true}"#).await {
+            Sent::Answered(status, text, _) if status.as_u16() == 201 => match serde_json::from_str(&text) {
+                Ok(created) => created,
+                Err(e) => {
+                    self.shared.error(format!("consent answer: {e}")).await;
+                    return false;
+                }
+            },
+            Sent::Answered(status, text, _) => {
+                self.shared.error(format!("consent: {status} {text}")).await;
+                return false;
+            }
+            Sent::GaveUp => {
+                self.shared.error("consent: no answer for a minute".into()).await;
+                return false;
+            }
+        };
+        let plan = Plan {
+            condition: created.condition,
+            teacher: self.shared.teacher,
+            seed: created.config.seed,
+            timing: SimTiming::default(),
+            stop: StopRule::default(),
+        };
+        let log = play(World::get(created.variant), &plan);
+        let url = format!("{}/api/sessions/{}/events", self.base, created.session_id);
+        let auth = format!("Bearer {}", created.token);
+        let mut acknowledged = Vec::new();
+        let mut next = Instant::now();
+        for (seq, events) in log.chunks(self.shared.batch).enumerate() {
+            if !self.shared.may_send() {
+                break;
+            }
+            tokio::time::sleep_until(next.into()).await;
+            next = Instant::now() + self.shared.interval;
+            *self.shared.last_send_started.lock().await = Some(Instant::now());
+            let body = serde_json::to_string(&BatchBody { seq, events }).expect("events serialise");
+            match self.send(&url, Some(&auth), &body).await {
+                Sent::Answered(status, text, took) if status.as_u16() == 200 => {
+                    let Ok(answer) = serde_json::from_str::<Accepted>(&text) else {
+                        self.shared.error(format!("batch answer: {text}")).await;
+                        return false;
+                    };
+                    let _ = self.shared.latency.lock().await.record(took.as_micros() as u64);
+                    if answer.duplicate {
+                        self.shared.duplicates.fetch_add(1, Ordering::Relaxed);
+                    }
+                    self.shared.batches.fetch_add(1, Ordering::Relaxed);
+                    let total =
+                        self.shared.events.fetch_add(answer.accepted, Ordering::Relaxed) + answer.accepted;
+                    if self.shared.until_events.is_some_and(|n| total >= n) {
+                        self.shared.stop_sending.store(true, Ordering::Relaxed);
+                    }
+                    acknowledged.push((content_hash(events), answer.accepted));
+                }
+                Sent::Answered(status, text, _) => {
+                    self.shared.error(format!("batch {seq}: {status} {text}")).await;
+                    break;
+                }
+                Sent::GaveUp => {
+                    self.shared
+                        .error(format!("batch {seq}: no answer for a minute"))
+                        .await;
+                    break;
+                }
+            }
+        }
+        self.shared
+            .sessions
+            .lock()
+            .await
+            .insert(created.session_id, acknowledged);
+        true
+    }
+}
+
+/// The content hash the server keeps for a batch (`log::Batch`).
+fn content_hash(events: &[shared::Event]) -> String {
+    crate::log::Batch::new(events.to_vec()).hash
+}
+
+/// Checks the database against the acknowledgements: each acknowledged
+/// batch is stored with its content, and a session's stored events are
+/// exactly its acknowledged batches' events.
+async fn verify(db: &Path, sessions: &HashMap<String, Vec<(String, u64)>>) -> anyhow::Result<Verification> {
+    let store = Store::open(db).await?;
+    let mut lost = 0;
+    let mut mismatched = 0;
+    let mut first_problem = None;
+    for (id, acknowledged) in sessions {
+        let stored = store.batch_records(id).await?;
+        let mut problem = None;
+        for (seq, (hash, _)) in acknowledged.iter().enumerate() {
+            match stored.get(seq) {
+                Some(record) if record.seq == seq as i64 && &record.content_hash == hash => {}
+                _ => {
+                    lost += 1;
+                    problem.get_or_insert(format!("session {id}: acknowledged batch {seq} is not stored"));
+                }
+            }
+        }
+        let expected: u64 = acknowledged.iter().map(|(_, n)| n).sum();
+        let events = store.event_count(id).await?;
+        if stored.len() != acknowledged.len() || events != expected as i64 {
+            mismatched += 1;
+            problem.get_or_insert(format!(
+                "session {id}: {} batches and {events} events stored, {} batches and {expected} events acknowledged",
+                stored.len(),
+                acknowledged.len()
+            ));
+        }
+        if first_problem.is_none() {
+            first_problem = problem;
+        }
+    }
+    store.close().await;
+    Ok(Verification {
+        sessions_checked: sessions.len() as u64,
+        lost_batches: lost,
+        mismatched_sessions: mismatched,
+        first_problem,
+    })
+}
+
+async fn export_check(
+    client: &reqwest::Client,
+    base: &str,
+    admin_token: &str,
+    server: Option<&OwnServer>,
+) -> anyhow::Result<ExportCheck> {
+    let memory = |s: Option<&OwnServer>, field: &str| s.and_then(|s| proc_status_mib(s.child.id(), field));
+    let rss_before_mib = memory(server, "VmRSS");
+    if let Some(s) = server {
+        // Resets the peak (VmHWM) to the current size, so that the peak
+        // after is the export's (Linux; ignored where unsupported).
+        let _ = std::fs::write(format!("/proc/{}/clear_refs", s.child.id()), "5");
+    }
+    let began = Instant::now();
+    let response = client
+        .get(format!("{base}/admin/export/events.csv"))
+        .bearer_auth(admin_token)
+        .timeout(Duration::from_secs(600))
+        .send()
+        .await?
+        .error_for_status()?;
+    let mut bytes = 0u64;
+    let mut lines = 0u64;
+    let mut stream = response.bytes_stream();
+    while let Some(chunk) = stream.next().await {
+        let chunk = chunk?;
+        bytes += chunk.len() as u64;
+        lines += chunk.iter().filter(|&&b| b == b'\n').count() as u64;
+    }
+    Ok(ExportCheck {
+        rows: lines.saturating_sub(1),
+        bytes,
+        seconds: began.elapsed().as_secs_f64(),
+        rss_before_mib,
+        peak_after_mib: memory(server, "VmHWM"),
+    })
+}
+
+/// A field of `/proc/<pid>/status` in MiB (Linux).
+fn proc_status_mib(pid: u32, field: &str) -> Option<f64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with(&format!("{field}:")))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// A `sophie serve` child process on loopback.
+struct OwnServer {
+    child: Child,
+    url: String,
+    port: u16,
+}
+
+impl OwnServer {
+    /// Starts the server on `port` (or a free one), rate limits off, and
+    /// waits for its `listening on` line.
+    fn start(db: &Path, admin_token: &str, port: Option<u16>) -> anyhow::Result<OwnServer> {
+        let exe = std::env::current_exe().context("finding this executable")?;
+        let addr = format!("127.0.0.1:{}", port.unwrap_or(0));
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let mut child = Command::new(&exe)
+                .args(["serve", "--addr", &addr, "--admin-token", admin_token, "--db"])
+                .arg(db)
+                .env("SOPHIE_RATE_LIMITS", "false")
+                .env("SOPHIE_LOG", "warn")
+                .stdout(Stdio::piped())
+                .stderr(Stdio::inherit())
+                .spawn()
+                .context("starting sophie serve")?;
+            let stdout = child.stdout.take().expect("piped stdout");
+            let mut first = String::new();
+            let mut reader = BufReader::new(stdout);
+            reader.read_line(&mut first)?;
+            // Keep draining stdout so that the server never blocks on it.
+            std::thread::spawn(move || for _ in reader.lines() {});
+            if let Some(url) = first.trim().strip_prefix("listening on ") {
+                let port = url
+                    .rsplit(':')
+                    .next()
+                    .and_then(|p| p.parse().ok())
+                    .context("the port")?;
+                return Ok(OwnServer {
+                    child,
+                    url: url.to_owned(),
+                    port,
+                });
+            }
+            let _ = child.wait();
+            // The old process's port may take a moment to be free again.
+            if Instant::now() > deadline {
+                bail!("sophie serve did not start on {addr}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// SIGKILL: no shutdown, no checkpoint; what was committed must survive.
+    fn kill(&mut self) -> anyhow::Result<()> {
+        self.child.kill()?;
+        self.child.wait()?;
+        Ok(())
+    }
+}
+
+impl Drop for OwnServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn print_table(r: &Report) {
+    println!("participants           {}", r.participants);
+    println!("batch / interval       {} events / {} ms", r.batch, r.interval_ms);
+    if let Some(offered) = r.offered_events_per_s {
+        println!("offered                {offered:.0} events/s");
+    }
+    println!("sending window         {:.1} s", r.sending_seconds);
+    println!("sessions               {}", r.sessions);
+    println!("batches acknowledged   {}", r.batches_acknowledged);
+    println!("events acknowledged    {}", r.events_acknowledged);
+    println!("stored                 {:.0} events/s", r.stored_events_per_s);
+    let l = &r.latency_ms;
+    println!(
+        "batch latency (ms)     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n = {})",
+        l.p50, l.p90, l.p99, l.max, l.count
+    );
+    println!("retries                {}", r.retries);
+    println!("duplicates answered    {}", r.duplicates_answered);
+    println!("errors                 {}", r.errors);
+    if let Some(e) = &r.first_error {
+        println!("first error            {e}");
+    }
+    if let Some(k) = &r.kill {
+        println!(
+            "killed (SIGKILL)       at {:.1} s, serving again after {:.0} ms",
+            k.at_seconds, k.restarted_after_ms
+        );
+    }
+    if let Some(v) = &r.verified {
+        println!(
+            "verified               {} sessions: {} acknowledged batches lost, {} sessions mismatched",
+            v.sessions_checked, v.lost_batches, v.mismatched_sessions
+        );
+        if let Some(p) = &v.first_problem {
+            println!("first problem          {p}");
+        }
+    }
+    if let (Some(raw), Some(ratio)) = (&r.raw, r.ingest_to_raw) {
+        println!(
+            "raw SQLite             {:.0} rows/s ({} rows in {}-row transactions); stored/raw = {ratio:.2}",
+            raw.rows_per_s, raw.rows, raw.rows_per_transaction
+        );
+    }
+    if let Some(e) = &r.export {
+        println!(
+            "events.csv             {} rows, {:.1} MiB in {:.2} s",
+            e.rows,
+            e.bytes as f64 / 1048576.0,
+            e.seconds
+        );
+        if let (Some(before), Some(peak)) = (e.rss_before_mib, e.peak_after_mib) {
+            println!("server memory          {before:.1} MiB before, peak {peak:.1} MiB after");
+        }
+    }
+}

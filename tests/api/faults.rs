@@ -1,0 +1,361 @@
+//! Faults real studies meet, against the real `sophie` binary: the server
+//! killed with SIGKILL under load, a full disk, a read-only database, and a
+//! SIGTERM while a request is on the wire.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use axum::response::IntoResponse;
+use reqwest::StatusCode;
+use serde_json::{Value, json};
+use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
+use shared::{Condition, Event, Replay, World};
+use sophie_server::cli::loadtest::Report;
+use sophie_server::error::ApiError;
+use sophie_server::store::{Store, StoreError, Unavailable};
+
+const ADMIN_TOKEN: &str = "faults-test-admin-token-0123456789abcdef";
+
+/// `sophie serve` as a child process on a free loopback port.
+struct Served {
+    child: Child,
+    url: String,
+}
+
+impl Served {
+    fn start(db: &Path) -> Served {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_sophie"))
+            .args([
+                "serve",
+                "--addr",
+                "127.0.0.1:0",
+                "--admin-token",
+                ADMIN_TOKEN,
+                "--db",
+            ])
+            .arg(db)
+            .env("SOPHIE_RATE_LIMITS", "false")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the binary starts");
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut first = String::new();
+        stdout.read_line(&mut first).unwrap();
+        std::thread::spawn(move || for _ in stdout.lines() {});
+        let url = first
+            .trim()
+            .strip_prefix("listening on ")
+            .expect(&first)
+            .to_owned();
+        Served { child, url }
+    }
+
+    fn signal(&self, name: &str) {
+        let status = Command::new("kill")
+            .args([&format!("-{name}"), &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A consented session and its real log (the expert teacher).
+struct Participant {
+    id: String,
+    auth: String,
+    log: Vec<Event>,
+}
+
+async fn consent(client: &reqwest::Client, url: &str) -> Participant {
+    let created: Value = client
+        .post(format!("{url}/api/sessions"))
+        .json(&json!({"consent": true}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let condition: Condition = serde_json::from_value(created["condition"].clone()).unwrap();
+    let plan = Plan {
+        condition,
+        teacher: Teacher::Expert,
+        seed: created["config"]["seed"].as_u64().unwrap(),
+        timing: SimTiming::default(),
+        stop: StopRule::default(),
+    };
+    Participant {
+        id: created["session_id"].as_str().unwrap().to_owned(),
+        auth: format!("Bearer {}", created["token"].as_str().unwrap()),
+        log: play(World::get(shared::Variant::Online), &plan),
+    }
+}
+
+async fn post_batch(
+    client: &reqwest::Client,
+    url: &str,
+    p: &Participant,
+    seq: usize,
+    events: &[Event],
+) -> reqwest::Response {
+    client
+        .post(format!("{url}/api/sessions/{}/events", p.id))
+        .header("Authorization", &p.auth)
+        .json(&json!({"seq": seq, "events": events}))
+        .send()
+        .await
+        .unwrap()
+}
+
+async fn next_seq(client: &reqwest::Client, url: &str, p: &Participant) -> u64 {
+    let session: Value = client
+        .get(format!("{url}/api/sessions/{}", p.id))
+        .header("Authorization", &p.auth)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    session["next_seq"].as_u64().unwrap()
+}
+
+#[tokio::test]
+async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("study.db");
+    // 40 bots sending every 20 ms: requests are in flight when SIGKILL comes.
+    let output = Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args([
+            "loadtest",
+            "--participants",
+            "40",
+            "--duration",
+            "4",
+            "--interval-ms",
+            "20",
+            "--kill-after",
+            "1.5",
+            "--json",
+            "--db",
+        ])
+        .arg(&db)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: Report = serde_json::from_str(&stdout).unwrap();
+    assert!(report.kill.is_some(), "the server was killed: {stdout}");
+    assert!(
+        report.retries > 0,
+        "the kill cut requests, which the bots sent again: {stdout}"
+    );
+    assert_eq!(report.errors, 0, "{stdout}");
+    let verified = report.verified.as_ref().expect("verified");
+    assert_eq!(verified.lost_batches, 0, "{stdout}");
+    assert_eq!(verified.mismatched_sessions, 0, "{stdout}");
+    assert!(verified.sessions_checked >= 40);
+
+    // Independently of the bots' tally: every stored log is exactly what
+    // replay accepts, with no event twice (a duplicate breaks the steps).
+    let store = Store::open(&db).await.unwrap();
+    let mut stored_events = 0;
+    let mut sessions = store.stream_session_rows();
+    let mut rows = Vec::new();
+    while let Some(row) = futures_util::StreamExt::next(&mut sessions).await {
+        rows.push(row.unwrap());
+    }
+    drop(sessions);
+    for row in rows {
+        let bodies = store.event_bodies(&row.id).await.unwrap();
+        let log: Vec<Event> = bodies.iter().map(|b| serde_json::from_str(b).unwrap()).collect();
+        Replay::log(World::get(row.variant().unwrap()), row.condition().unwrap(), &log)
+            .unwrap_or_else(|e| panic!("session {} does not replay: {e}", row.id));
+        let batches = store.batch_records(&row.id).await.unwrap();
+        assert_eq!(batches.len() as i64, row.next_seq, "one record per batch");
+        assert_eq!(
+            batches.iter().map(|b| b.event_count).sum::<i64>(),
+            log.len() as i64
+        );
+        stored_events += log.len() as u64;
+    }
+    assert_eq!(stored_events, report.events_acknowledged, "stored = acknowledged");
+}
+
+/// A tmpfs of `size` at a new folder, unmounted on drop (needs root, as
+/// the test command runs here).
+struct SmallDisk {
+    path: PathBuf,
+}
+
+impl SmallDisk {
+    fn mount(size: &str) -> SmallDisk {
+        let path = std::env::temp_dir().join(format!("sophie-full-{}-{}", std::process::id(), rand_suffix()));
+        std::fs::create_dir_all(&path).unwrap();
+        let status = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&path)
+            .status()
+            .expect("mount runs");
+        assert!(status.success(), "mounting a tmpfs (this test needs root)");
+        SmallDisk { path }
+    }
+
+    /// Writes a file until the disk is full; returns it.
+    fn fill(&self) -> PathBuf {
+        let filler = self.path.join("filler");
+        let mut file = std::fs::File::create(&filler).unwrap();
+        let chunk = vec![0u8; 4096];
+        while file.write_all(&chunk).is_ok() {}
+        let _ = file.sync_all();
+        filler
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.path).status();
+        let _ = std::fs::remove_dir(&self.path);
+    }
+}
+
+fn rand_suffix() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+#[tokio::test]
+async fn a_full_disk_gives_503_stores_nothing_and_the_same_batch_succeeds_once_there_is_room() {
+    let disk = SmallDisk::mount("8m");
+    let server = Served::start(&disk.path.join("study.db"));
+    let client = reqwest::Client::new();
+    let p = consent(&client, &server.url).await;
+    let batches: Vec<&[Event]> = p.log.chunks(50).collect();
+    assert!(batches.len() > 3);
+    assert_eq!(
+        post_batch(&client, &server.url, &p, 0, batches[0]).await.status(),
+        200
+    );
+
+    let filler = disk.fill();
+    // The WAL must grow for the next commits; the first one that cannot is refused.
+    let mut refused = None;
+    for (seq, events) in batches.iter().enumerate().skip(1) {
+        let response = post_batch(&client, &server.url, &p, seq, events).await;
+        if response.status() == StatusCode::SERVICE_UNAVAILABLE {
+            let retry_after = response.headers().get("retry-after").cloned();
+            let body: Value = response.json().await.unwrap();
+            refused = Some((seq, body, retry_after));
+            break;
+        }
+        assert_eq!(response.status(), 200, "batch {seq} before the disk ran out");
+    }
+    let (seq, body, retry_after) = refused.expect("a batch was refused once the disk was full");
+    assert_eq!(body["error"], "unavailable", "{body}");
+    assert!(body["message"].as_str().unwrap().contains("full"), "{body}");
+    assert!(retry_after.is_some(), "503 says when to retry");
+    assert_eq!(
+        next_seq(&client, &server.url, &p).await,
+        seq as u64,
+        "nothing of the refused batch is stored"
+    );
+
+    std::fs::remove_file(filler).unwrap();
+    let response = post_batch(&client, &server.url, &p, seq, batches[seq]).await;
+    assert_eq!(response.status(), 200, "the same batch, once there is room");
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(answer["duplicate"], false);
+    assert_eq!(answer["accepted"], batches[seq].len());
+    for (later, events) in batches.iter().enumerate().skip(seq + 1) {
+        assert_eq!(
+            post_batch(&client, &server.url, &p, later, events).await.status(),
+            200
+        );
+    }
+    assert_eq!(next_seq(&client, &server.url, &p).await, batches.len() as u64);
+}
+
+#[tokio::test]
+async fn a_read_only_database_is_a_503_with_a_clear_message() {
+    // A real SQLITE_READONLY: a write through a read-only connection.
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("study.db");
+    Store::open(&db).await.unwrap().close().await;
+    let options = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(&db)
+        .read_only(true);
+    let pool = sqlx::SqlitePool::connect_with(options).await.unwrap();
+    let error = sqlx::query("INSERT INTO settings (key, value) VALUES ('k', 'v')")
+        .execute(&pool)
+        .await
+        .unwrap_err();
+    let error = StoreError::from(error);
+    assert_eq!(error.unavailable(), Some(Unavailable::ReadOnly), "{error}");
+
+    let response = ApiError::from(error).into_response();
+    assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE);
+    assert!(response.headers().contains_key("retry-after"));
+    let bytes = axum::body::to_bytes(response.into_body(), 1 << 16).await.unwrap();
+    let body: Value = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(body["error"], "unavailable");
+    assert!(body["message"].as_str().unwrap().contains("read-only"), "{body}");
+}
+
+#[tokio::test]
+async fn sigterm_finishes_the_request_in_flight_then_stops() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("study.db");
+    let mut server = Served::start(&db);
+    let client = reqwest::Client::new();
+    let p = consent(&client, &server.url).await;
+    let body = json!({"seq": 0, "events": &p.log[..30]}).to_string();
+    let (head, tail) = body.split_at(body.len() / 2);
+
+    // Half a request on the wire, then SIGTERM, then the other half.
+    let addr = server.url.strip_prefix("http://").unwrap().to_owned();
+    let mut wire = TcpStream::connect(&addr).unwrap();
+    write!(
+        wire,
+        "POST /api/sessions/{}/events HTTP/1.1\r\nHost: {addr}\r\nAuthorization: {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{head}",
+        p.id,
+        p.auth,
+        body.len()
+    )
+    .unwrap();
+    wire.flush().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    server.signal("TERM");
+    std::thread::sleep(Duration::from_millis(300));
+    wire.write_all(tail.as_bytes()).unwrap();
+    let mut answer = String::new();
+    wire.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    wire.read_to_string(&mut answer).unwrap();
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+    assert!(answer.contains(r#""accepted":30"#), "{answer}");
+
+    let status = server.child.wait().unwrap();
+    assert!(status.success(), "a clean exit after SIGTERM: {status}");
+    assert!(
+        TcpStream::connect(&addr).is_err(),
+        "no new connections after the shutdown"
+    );
+    let store = Store::open(&db).await.unwrap();
+    assert_eq!(store.event_count(&p.id).await.unwrap(), 30, "the batch is stored");
+}
