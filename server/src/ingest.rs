@@ -1,13 +1,15 @@
-//! The batch writer: one task appends every event batch. Batches that
-//! arrive while a transaction is being written go into the next one
-//! together (group commit), and each session's replay is kept in memory
-//! between its batches, so a batch costs its own events and never a replay
-//! of the whole log. A batch is answered only after the commit that stored
-//! it; a refused batch stores nothing.
+//! The batch writer: one thread appends every event batch, on a
+//! connection of its own. Batches that arrive while a transaction is being
+//! written go into the next one together (group commit), and each session's
+//! replay is kept in memory between its batches, so a batch costs its own
+//! events and never a replay of the whole log. A batch is answered only
+//! after the commit that stored it; a refused batch stores nothing.
 //!
 //! The rules of a batch (idempotency by `(session, seq)`, no gaps, nothing
 //! after the test, replay through `shared`) are decided here, inside the
-//! transaction; the SQL is the store's ([`BatchTx`]).
+//! transaction; the SQL is the store's ([`BatchTx`]). The writer is a thread,
+//! not a task, because its work is all database and replay: no await
+//! between statements, and the async runtime's threads stay free for HTTP.
 
 use std::collections::HashMap;
 
@@ -16,7 +18,7 @@ use tokio::sync::{mpsc, oneshot};
 
 use crate::domain::SessionStage;
 use crate::log::{self, Batch, LogError};
-use crate::store::{LogHead, NewBatch, Store, StoreError};
+use crate::store::{BatchConnection, BatchTx, Store, StoreError};
 
 /// Batches written in one transaction at most.
 const MAX_GROUP: usize = 256;
@@ -77,12 +79,16 @@ struct Job {
 }
 
 impl BatchWriter {
-    /// Starts the writer task on the current runtime. It ends when the last
-    /// handle is dropped, after answering every batch it was given.
-    pub fn start(store: Store) -> BatchWriter {
+    /// Starts the writer thread on its own connection. It ends when the
+    /// last handle is dropped, after answering every batch it was given.
+    pub fn start(store: &Store) -> Result<BatchWriter, StoreError> {
+        let mut connection = store.batch_connection()?;
         let (queue, jobs) = mpsc::channel(QUEUE);
-        tokio::spawn(run(store, jobs));
-        BatchWriter { queue }
+        std::thread::Builder::new()
+            .name("batch-writer".into())
+            .spawn(move || run(&mut connection, jobs))
+            .map_err(|e| StoreError::Corrupt(format!("cannot start the batch writer: {e}")))?;
+        Ok(BatchWriter { queue })
     }
 
     /// Appends a batch; answers once it is committed (or refused).
@@ -103,20 +109,27 @@ struct Cached {
     replay: Replay<'static>,
 }
 
-async fn run(store: Store, mut jobs: mpsc::Receiver<Job>) {
+fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>) {
     let mut cache: HashMap<String, Cached> = HashMap::new();
     let mut group = Vec::with_capacity(MAX_GROUP);
-    while jobs.recv_many(&mut group, MAX_GROUP).await > 0 {
-        commit_group(&store, &mut cache, &mut group).await;
+    while let Some(first) = jobs.blocking_recv() {
+        group.push(first);
+        while group.len() < MAX_GROUP {
+            match jobs.try_recv() {
+                Ok(job) => group.push(job),
+                Err(_) => break,
+            }
+        }
+        commit_group(connection, &mut cache, &mut group);
     }
 }
 
 /// Writes `group` in one transaction and answers each job. If the
 /// transaction fails, each batch is tried alone, so that one batch's
 /// failure is not its neighbours'.
-async fn commit_group(store: &Store, cache: &mut HashMap<String, Cached>, group: &mut Vec<Job>) {
+fn commit_group(connection: &mut BatchConnection, cache: &mut HashMap<String, Cached>, group: &mut Vec<Job>) {
     let appends: Vec<&Append> = group.iter().map(|job| &job.append).collect();
-    match write(store, cache, &appends).await {
+    match write(connection, cache, &appends) {
         Ok((results, replays)) => {
             remember(cache, replays);
             for (job, result) in group.drain(..).zip(results) {
@@ -133,7 +146,7 @@ async fn commit_group(store: &Store, cache: &mut HashMap<String, Cached>, group:
                 group.len()
             );
             for job in group.drain(..) {
-                let result = match write(store, cache, &[&job.append]).await {
+                let result = match write(connection, cache, &[&job.append]) {
                     Ok((mut results, replays)) => {
                         remember(cache, replays);
                         results.pop().expect("one result")
@@ -163,125 +176,74 @@ fn remember(cache: &mut HashMap<String, Cached>, replays: HashMap<String, Cached
 type Written = (Vec<Result<Appended, AppendError>>, HashMap<String, Cached>);
 
 /// One transaction for the whole group: each batch's answer, and the
-/// replays it moved on. The decisions are made in memory, in arrival order,
-/// against the heads read at the start (and moved by earlier batches of the
-/// group); the rows are then written with a few statements for the whole
-/// group. A failure of the database fails the transaction: nothing is stored.
-async fn write(
-    store: &Store,
+/// replays it moved on. A failure of the database fails the whole
+/// transaction (nothing is stored).
+fn write(
+    connection: &mut BatchConnection,
     cache: &HashMap<String, Cached>,
     appends: &[&Append],
 ) -> Result<Written, StoreError> {
-    let mut tx = store.begin_batches().await?;
-    let mut ids: Vec<&str> = appends.iter().map(|a| a.session_id.as_str()).collect();
-    ids.sort_unstable();
-    ids.dedup();
-    let mut heads = tx.heads(&ids).await?;
-    let resent: Vec<(&str, i64)> = appends
-        .iter()
-        .filter(|a| heads.get(&a.session_id).is_some_and(|h| a.seq < h.next_seq))
-        .map(|a| (a.session_id.as_str(), a.seq))
-        .collect();
-    let mut stored = match resent.is_empty() {
-        true => HashMap::new(),
-        false => tx.stored_batches(&resent).await?,
-    };
+    let tx = connection.transaction()?;
     let mut moved: HashMap<String, Cached> = HashMap::new();
     let mut results = Vec::with_capacity(appends.len());
-    let mut new_batches = Vec::with_capacity(appends.len());
     for append in appends {
-        let id = append.session_id.as_str();
-        let Some(head) = heads.get(id).copied() else {
-            results.push(Err(AppendError::NoSession));
-            continue;
-        };
-        if append.seq < head.next_seq {
-            let (hash, count) = stored.get(&(id.to_owned(), append.seq)).ok_or_else(|| {
-                StoreError::Corrupt(format!("session {id} has no batch {} below next_seq", append.seq))
-            })?;
-            results.push(if *hash == append.batch.hash {
-                Ok(Appended {
-                    accepted: *count as usize,
-                    duplicate: true,
-                    next_seq: head.next_seq,
-                    stage: head.stage,
-                })
-            } else {
-                Err(AppendError::Conflict { seq: append.seq })
-            });
-            continue;
+        match append_one(&tx, cache, &mut moved, append) {
+            Err(AppendError::Store(error)) => return Err(error),
+            result => results.push(result),
         }
-        if head.stage.finished() {
-            results.push(Err(AppendError::Closed));
-            continue;
-        }
-        if append.seq != head.next_seq {
-            results.push(Err(AppendError::Gap {
-                expected: head.next_seq,
-                got: append.seq,
-            }));
-            continue;
-        }
-        let known = moved
-            .get(id)
-            .or_else(|| cache.get(id))
-            .filter(|cached| cached.next_seq == head.next_seq);
-        // A session not in memory has no batch earlier in this group, so the
-        // database holds its whole log.
-        let mut replay = match known {
-            Some(cached) => cached.replay.clone(),
-            None => match log::replay_stored(append.world, append.condition, &tx.event_bodies(id).await?) {
-                Ok(replay) => replay,
-                Err(e) => {
-                    results.push(Err(e.into()));
-                    continue;
-                }
-            },
-        };
-        let checked = match log::check(&mut replay, &append.batch) {
-            Ok(checked) => checked,
-            Err(e) => {
-                results.push(Err(e.into()));
-                continue;
-            }
-        };
-        let appended = Appended {
-            accepted: checked.events.len(),
-            duplicate: false,
-            next_seq: head.next_seq + 1,
-            stage: checked.stage,
-        };
-        heads.insert(
-            id.to_owned(),
-            LogHead {
-                next_seq: appended.next_seq,
-                event_count: head.event_count + appended.accepted as i64,
-                stage: appended.stage,
-            },
-        );
-        stored.insert(
-            (id.to_owned(), head.next_seq),
-            (append.batch.hash.clone(), appended.accepted as i64),
-        );
-        moved.insert(
-            id.to_owned(),
-            Cached {
-                next_seq: appended.next_seq,
-                replay,
-            },
-        );
-        new_batches.push(NewBatch {
-            session_id: id,
-            head,
-            content_hash: &append.batch.hash,
-            now: &append.now,
-            checked,
-        });
-        results.push(Ok(appended));
     }
-    if !new_batches.is_empty() {
-        tx.append(&new_batches).await?;
-    }
-    tx.commit().await?;
+    tx.commit()?;
     Ok((results, moved))
+}
+
+fn append_one(
+    tx: &BatchTx<'_>,
+    cache: &HashMap<String, Cached>,
+    moved: &mut HashMap<String, Cached>,
+    append: &Append,
+) -> Result<Appended, AppendError> {
+    let id = append.session_id.as_str();
+    let head = tx.head(id)?.ok_or(AppendError::NoSession)?;
+    if append.seq < head.next_seq {
+        let (hash, count) = tx.stored_batch(id, append.seq)?.ok_or_else(|| {
+            StoreError::Corrupt(format!("session {id} has no batch {} below next_seq", append.seq))
+        })?;
+        return if hash == append.batch.hash {
+            Ok(Appended {
+                accepted: count as usize,
+                duplicate: true,
+                next_seq: head.next_seq,
+                stage: head.stage,
+            })
+        } else {
+            Err(AppendError::Conflict { seq: append.seq })
+        };
+    }
+    if head.stage.finished() {
+        return Err(AppendError::Closed);
+    }
+    if append.seq != head.next_seq {
+        return Err(AppendError::Gap {
+            expected: head.next_seq,
+            got: append.seq,
+        });
+    }
+    let known = moved
+        .get(id)
+        .or_else(|| cache.get(id))
+        .filter(|cached| cached.next_seq == head.next_seq);
+    let mut replay = match known {
+        Some(cached) => cached.replay.clone(),
+        None => log::replay_stored(append.world, append.condition, &tx.event_bodies(id)?)?,
+    };
+    let checked = log::check(&mut replay, &append.batch)?;
+    tx.append(id, head, &append.batch.hash, &append.now, &checked)?;
+    let next_seq = head.next_seq + 1;
+    moved.insert(id.to_owned(), Cached { next_seq, replay });
+    Ok(Appended {
+        accepted: checked.events.len(),
+        duplicate: false,
+        next_seq,
+        stage: checked.stage,
+    })
 }

@@ -91,7 +91,7 @@ impl Application {
             None => StdRng::from_os_rng(),
         };
         let state = AppState {
-            batches: BatchWriter::start(store.clone()),
+            batches: BatchWriter::start(&store)?,
             store,
             world: World::get(study.variant),
             study: Arc::new(study),
@@ -99,12 +99,10 @@ impl Application {
             admin_token: Arc::new(admin_token),
             assign_rng: Arc::new(Mutex::new(assign_rng)),
         };
-        let listener = TcpListener::bind(server.addr)
-            .await
-            .map_err(|source| StartError::Bind {
-                addr: server.addr,
-                source,
-            })?;
+        let listener = listen(server.addr).map_err(|source| StartError::Bind {
+            addr: server.addr,
+            source,
+        })?;
         let addr = listener.local_addr().map_err(|source| StartError::Bind {
             addr: server.addr,
             source,
@@ -160,6 +158,22 @@ impl Application {
     pub async fn run_until_stopped(self) -> std::io::Result<()> {
         self.run_until(shutdown_signal()).await
     }
+}
+
+/// Connections waiting to be accepted at most: a study announced to a
+/// class arrives at once, and a full queue makes a browser wait a second
+/// before it tries again.
+const LISTEN_BACKLOG: u32 = 4096;
+
+/// Binds `addr` (port 0: a free port) with a deep accept queue.
+fn listen(addr: SocketAddr) -> std::io::Result<TcpListener> {
+    let socket = match addr {
+        SocketAddr::V4(_) => tokio::net::TcpSocket::new_v4()?,
+        SocketAddr::V6(_) => tokio::net::TcpSocket::new_v6()?,
+    };
+    socket.set_reuseaddr(true)?;
+    socket.bind(addr)?;
+    socket.listen(LISTEN_BACKLOG)
 }
 
 async fn shutdown_signal() {

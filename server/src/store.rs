@@ -9,7 +9,7 @@
 //! PostgreSQL backend to share, except where a comment says otherwise.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -22,6 +22,9 @@ use sqlx::{AssertSqlSafe, Sqlite, SqlitePool, Transaction};
 use crate::assign::Assignment;
 use crate::domain::{Email, SessionStage, SurveyAnswers};
 
+mod batches;
+pub use batches::{BatchConnection, BatchTx, LogHead};
+
 /// A failure of the database itself (never the caller's fault).
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -33,6 +36,8 @@ pub enum StoreError {
     Folder { path: String, source: std::io::Error },
     #[error("the database holds a value it cannot read: {0}")]
     Corrupt(String),
+    #[error("database (batch writer): {0}")]
+    Sqlite(#[from] rusqlite::Error),
     #[error("the batch writer has stopped (the server is shutting down)")]
     WriterStopped,
 }
@@ -71,32 +76,34 @@ impl StoreError {
     /// The failure, when it is the database's state rather than a bug: a
     /// full disk, a read-only file, a lock held too long, an I/O error.
     pub fn unavailable(&self) -> Option<Unavailable> {
-        let error = match self {
-            StoreError::Sqlx(error) => error,
-            StoreError::WriterStopped => return Some(Unavailable::Busy),
-            _ => return None,
-        };
-        match error {
-            sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => Some(Unavailable::Busy),
-            sqlx::Error::Io(_) => Some(Unavailable::Io),
-            sqlx::Error::Database(e) => {
-                let code: i32 = e.code()?.parse().ok()?;
-                // SQLite's primary result codes are the low byte of the extended ones.
-                match code & 0xff {
-                    13 => Some(Unavailable::Full),    // SQLITE_FULL
-                    8 => Some(Unavailable::ReadOnly), // SQLITE_READONLY
-                    5 | 6 => Some(Unavailable::Busy), // SQLITE_BUSY, SQLITE_LOCKED
-                    10 | 14 => {
-                        // SQLITE_IOERR, SQLITE_CANTOPEN: a read-only file system says so.
-                        if e.message().contains("readonly") || e.message().contains("read-only") {
-                            Some(Unavailable::ReadOnly)
-                        } else {
-                            Some(Unavailable::Io)
-                        }
-                    }
-                    _ => None,
-                }
+        match self {
+            StoreError::Sqlx(sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed) => Some(Unavailable::Busy),
+            StoreError::Sqlx(sqlx::Error::Io(_)) => Some(Unavailable::Io),
+            StoreError::Sqlx(sqlx::Error::Database(e)) => {
+                Unavailable::of_sqlite(e.code()?.parse().ok()?, e.message())
             }
+            StoreError::Sqlite(rusqlite::Error::SqliteFailure(e, message)) => {
+                Unavailable::of_sqlite(e.extended_code, message.as_deref().unwrap_or_default())
+            }
+            StoreError::WriterStopped => Some(Unavailable::Busy),
+            _ => None,
+        }
+    }
+}
+
+impl Unavailable {
+    /// An SQLite (extended) result code that is the database's state.
+    fn of_sqlite(code: i32, message: &str) -> Option<Unavailable> {
+        // The primary result codes are the low byte of the extended ones.
+        match code & 0xff {
+            13 => Some(Unavailable::Full),    // SQLITE_FULL
+            8 => Some(Unavailable::ReadOnly), // SQLITE_READONLY
+            5 | 6 => Some(Unavailable::Busy), // SQLITE_BUSY, SQLITE_LOCKED
+            // SQLITE_IOERR, SQLITE_CANTOPEN: a read-only file system says so.
+            10 | 14 if message.contains("readonly") || message.contains("read-only") => {
+                Some(Unavailable::ReadOnly)
+            }
+            10 | 14 => Some(Unavailable::Io),
             _ => None,
         }
     }
@@ -110,8 +117,15 @@ impl StoreError {
 /// busy handler.
 #[derive(Debug, Clone)]
 pub struct Store {
+    /// The checkpointer thread runs while a clone of this lives (held,
+    /// never read).
+    _alive: Arc<()>,
+    path: PathBuf,
     pool: SqlitePool,
     writer: SqlitePool,
+    /// Held by every write, of this pool and of the batch writer's
+    /// connection: writers queue here, in order.
+    gate: Arc<tokio::sync::Mutex<()>>,
     /// Token hash -> the session's unchanging facts, for the batch route,
     /// which would otherwise read the session row for every batch.
     keys: Arc<Mutex<HashMap<String, SessionKey>>>,
@@ -397,7 +411,9 @@ impl Store {
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(30));
+            .busy_timeout(Duration::from_secs(30))
+            // The checkpointer thread checkpoints (`store::batches`), never a commit.
+            .pragma("wal_autocheckpoint", "0");
         // The writer keeps the tables' upper B-tree pages in its own cache
         // (64 MiB), so appending to a large log reads little from the file.
         let writer = SqlitePoolOptions::new()
@@ -410,9 +426,15 @@ impl Store {
             .max_connections(8)
             .connect_with(options)
             .await?;
+        let alive = Arc::new(());
+        let gate = Arc::new(tokio::sync::Mutex::new(()));
+        batches::start_checkpointer(path, gate.clone(), Arc::downgrade(&alive))?;
         Ok(Store {
+            _alive: alive,
+            path: path.to_owned(),
             pool,
             writer,
+            gate,
             keys: Arc::default(),
         })
     }
@@ -426,8 +448,22 @@ impl Store {
     /// A write transaction on the write connection that holds SQLite's write
     /// lock from its first read on (SQLite only: PostgreSQL would use
     /// `SERIALIZABLE` or a lock).
-    async fn begin_immediate(&self) -> Result<Transaction<'static, Sqlite>, StoreError> {
-        Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
+    async fn begin_immediate(&self) -> Result<WriteTx, StoreError> {
+        let gate = self.gate.clone().lock_owned().await;
+        Ok(WriteTx {
+            tx: self.writer.begin_with("BEGIN IMMEDIATE").await?,
+            _gate: gate,
+        })
+    }
+
+    /// The turn to write, for a write that is one statement.
+    async fn write_turn(&self) -> tokio::sync::OwnedMutexGuard<()> {
+        self.gate.clone().lock_owned().await
+    }
+
+    /// A connection of its own for the batch writer's thread.
+    pub fn batch_connection(&self) -> Result<BatchConnection, StoreError> {
+        BatchConnection::open(&self.path, self.gate.clone())
     }
 
     // ---- settings ----
@@ -447,11 +483,13 @@ impl Store {
         make: impl FnOnce() -> String,
     ) -> Result<String, StoreError> {
         let value = make();
+        let turn = self.write_turn().await;
         sqlx::query("INSERT INTO settings (key, value) VALUES (?, ?) ON CONFLICT (key) DO NOTHING")
             .bind(key)
             .bind(&value)
             .execute(&self.writer)
             .await?;
+        drop(turn);
         Ok(sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
             .bind(key)
             .fetch_one(&self.pool)
@@ -580,6 +618,7 @@ impl Store {
     /// read-only, busy) it is skipped, so that a participant can still
     /// resume from the stored log.
     pub async fn touch(&self, id: &str, now: &str) -> Result<(), StoreError> {
+        let _turn = self.write_turn().await;
         let done = sqlx::query("UPDATE sessions SET last_seen_at = ? WHERE id = ?")
             .bind(now)
             .bind(id)
@@ -612,14 +651,6 @@ impl Store {
                 .fetch_all(&self.pool)
                 .await?,
         )
-    }
-
-    /// A write transaction for appending batches (the batch writer's): many
-    /// batches of many sessions share one commit.
-    pub async fn begin_batches(&self) -> Result<BatchTx, StoreError> {
-        Ok(BatchTx {
-            tx: self.begin_immediate().await?,
-        })
     }
 
     /// A session's stored batches in order of `seq` (for checks of the log).
@@ -719,6 +750,7 @@ impl Store {
         reason: Option<&str>,
         now: &str,
     ) -> Result<bool, StoreError> {
+        let _turn = self.write_turn().await;
         let done = sqlx::query(
             "UPDATE sessions SET excluded = ?, exclusion_reason = ?, excluded_at = ? WHERE id = ?",
         )
@@ -792,6 +824,7 @@ impl Store {
     }
 
     pub async fn record_draw(&self, draw: &DrawRecord) -> Result<(), StoreError> {
+        let _turn = self.write_turn().await;
         sqlx::query(
             "INSERT INTO raffle_draws (id, drawn_at, seed, requested, entries, tickets, winners) \
              VALUES (?, ?, ?, ?, ?, ?, ?)",
@@ -965,218 +998,27 @@ impl Store {
     }
 }
 
-/// Where a session's log stands, as the batch writer reads it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LogHead {
-    pub next_seq: i64,
-    pub event_count: i64,
-    pub stage: SessionStage,
-}
-
-/// A checked batch to append at `head` (its `next_seq` is the batch's seq).
-#[derive(Debug)]
-pub struct NewBatch<'a> {
-    pub session_id: &'a str,
-    pub head: LogHead,
-    pub content_hash: &'a str,
-    pub now: &'a str,
-    pub checked: CheckedBatch,
-}
-
-/// A write transaction of the batch writer (see [`Store::begin_batches`]).
-/// Its statements are per group of batches, not per batch, so that a
-/// group costs a fixed number of round trips to the database thread.
-/// Nothing of it is visible to others until [`BatchTx::commit`].
-pub struct BatchTx {
+/// A write transaction of the store's pool, holding the write gate.
+struct WriteTx {
     tx: Transaction<'static, Sqlite>,
+    _gate: tokio::sync::OwnedMutexGuard<()>,
 }
 
-impl BatchTx {
-    /// The log positions of the sessions `ids` that exist.
-    pub async fn heads(&mut self, ids: &[&str]) -> Result<HashMap<String, LogHead>, StoreError> {
-        let mut heads = HashMap::with_capacity(ids.len());
-        for chunk in statement_chunks(ids) {
-            let mut select = sqlx::QueryBuilder::<Sqlite>::new(
-                "SELECT id, next_seq, event_count, stage FROM sessions WHERE id IN (",
-            );
-            let mut list = select.separated(", ");
-            for id in chunk {
-                list.push_bind(*id);
-            }
-            select.push(")");
-            let rows: Vec<(String, i64, i64, String)> =
-                select.build_query_as().fetch_all(&mut *self.tx).await?;
-            for (id, next_seq, event_count, stage) in rows {
-                let stage = SessionStage::parse(&stage)
-                    .ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
-                heads.insert(
-                    id,
-                    LogHead {
-                        next_seq,
-                        event_count,
-                        stage,
-                    },
-                );
-            }
-        }
-        Ok(heads)
-    }
-
-    /// The content hash and event count of the stored batches `keys`
-    /// (session, seq) that exist.
-    pub async fn stored_batches(
-        &mut self,
-        keys: &[(&str, i64)],
-    ) -> Result<HashMap<(String, i64), (String, i64)>, StoreError> {
-        let mut found = HashMap::with_capacity(keys.len());
-        for (id, seq) in keys {
-            let row: Option<(String, i64)> = sqlx::query_as(
-                "SELECT content_hash, event_count FROM batches WHERE session_id = ? AND seq = ?",
-            )
-            .bind(*id)
-            .bind(*seq)
-            .fetch_optional(&mut *self.tx)
-            .await?;
-            if let Some(row) = row {
-                found.insert(((*id).to_owned(), *seq), row);
-            }
-        }
-        Ok(found)
-    }
-
-    /// A session's stored log (JSON bodies, in order).
-    pub async fn event_bodies(&mut self, session_id: &str) -> Result<Vec<String>, StoreError> {
-        Ok(sqlx::query_scalar(EVENT_BODIES)
-            .bind(session_id)
-            .fetch_all(&mut *self.tx)
-            .await?)
-    }
-
-    /// Appends checked batches, in order: their events, their idempotency
-    /// records, and each session's new position.
-    pub async fn append(&mut self, batches: &[NewBatch<'_>]) -> Result<(), StoreError> {
-        let events: Vec<(&NewBatch, i64, &NewEvent)> = batches
-            .iter()
-            .flat_map(|b| {
-                b.checked
-                    .events
-                    .iter()
-                    .enumerate()
-                    .map(move |(i, e)| (b, b.head.event_count + i as i64, e))
-            })
-            .collect();
-        for chunk in statement_chunks(&events) {
-            let mut insert = sqlx::QueryBuilder::<Sqlite>::new(
-                "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
-                 transition, seen, stage) ",
-            );
-            insert.push_values(chunk, |mut row, (b, idx, e)| {
-                row.push_bind(b.session_id)
-                    .push_bind(*idx)
-                    .push_bind(b.head.next_seq)
-                    .push_bind(e.kind)
-                    .push_bind(e.step)
-                    .push_bind(e.t_ms)
-                    .push_bind(&e.body)
-                    .push_bind(b.now)
-                    .push_bind(&e.state)
-                    .push_bind(e.trial)
-                    .push_bind(e.transition)
-                    .push_bind(e.seen)
-                    .push_bind(e.stage);
-            });
-            insert.build().execute(&mut *self.tx).await?;
-        }
-        for chunk in statement_chunks(batches) {
-            let mut insert = sqlx::QueryBuilder::<Sqlite>::new(
-                "INSERT INTO batches (session_id, seq, content_hash, event_count, received_at) ",
-            );
-            insert.push_values(chunk, |mut row, b| {
-                row.push_bind(b.session_id)
-                    .push_bind(b.head.next_seq)
-                    .push_bind(b.content_hash)
-                    .push_bind(b.checked.events.len() as i64)
-                    .push_bind(b.now);
-            });
-            insert.build().execute(&mut *self.tx).await?;
-        }
-        // Each session once, as the last of its batches left it; a stage's
-        // time is that of the first batch that reached it.
-        let mut moved: Vec<SessionMove> = Vec::new();
-        for b in batches {
-            let reached = |s: SessionStage| (b.checked.stage >= s).then_some(b.now);
-            let next = SessionMove {
-                id: b.session_id,
-                next_seq: b.head.next_seq + 1,
-                event_count: b.head.event_count + b.checked.events.len() as i64,
-                stage: b.checked.stage.name(),
-                now: b.now,
-                started: reached(SessionStage::Training),
-                ready: reached(SessionStage::Testing),
-                tested: reached(SessionStage::Tested),
-            };
-            match moved.iter_mut().find(|m| m.id == b.session_id) {
-                Some(m) => {
-                    m.started = m.started.or(next.started);
-                    m.ready = m.ready.or(next.ready);
-                    m.tested = m.tested.or(next.tested);
-                    (m.next_seq, m.event_count, m.stage, m.now) =
-                        (next.next_seq, next.event_count, next.stage, next.now);
-                }
-                None => moved.push(next),
-            }
-        }
-        for chunk in statement_chunks(&moved) {
-            // SQLite names a VALUES list's columns column1, column2, ...
-            let mut update = sqlx::QueryBuilder::<Sqlite>::new(
-                "UPDATE sessions SET next_seq = v.column2, event_count = v.column3, stage = v.column4, \
-                 last_seen_at = v.column5, started_at = COALESCE(started_at, v.column6), \
-                 ready_at = COALESCE(ready_at, v.column7), tested_at = COALESCE(tested_at, v.column8) FROM (",
-            );
-            update.push_values(chunk, |mut row, m| {
-                row.push_bind(m.id)
-                    .push_bind(m.next_seq)
-                    .push_bind(m.event_count)
-                    .push_bind(m.stage)
-                    .push_bind(m.now)
-                    .push_bind(m.started)
-                    .push_bind(m.ready)
-                    .push_bind(m.tested);
-            });
-            update.push(") AS v WHERE sessions.id = v.column1");
-            update.build().execute(&mut *self.tx).await?;
-        }
-        Ok(())
-    }
-
-    pub async fn commit(self) -> Result<(), StoreError> {
-        Ok(self.tx.commit().await?)
+impl std::ops::Deref for WriteTx {
+    type Target = sqlx::SqliteConnection;
+    fn deref(&self) -> &Self::Target {
+        &self.tx
     }
 }
 
-/// A session's position after a group of batches.
-struct SessionMove<'a> {
-    id: &'a str,
-    next_seq: i64,
-    event_count: i64,
-    stage: &'static str,
-    now: &'a str,
-    started: Option<&'a str>,
-    ready: Option<&'a str>,
-    tested: Option<&'a str>,
+impl std::ops::DerefMut for WriteTx {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.tx
+    }
 }
 
-/// The row counts of multi-row statements: a few fixed sizes, so that the
-/// connection's statement cache holds every statement and none is parsed
-/// again (at most 13 values a row: 256 rows stay under SQLite's 32,766).
-const ROWS_PER_STATEMENT: [usize; 5] = [256, 64, 16, 4, 1];
-
-/// `items` cut into runs of the sizes of [`ROWS_PER_STATEMENT`], largest first.
-fn statement_chunks<T>(mut items: &[T]) -> impl Iterator<Item = &[T]> {
-    std::iter::from_fn(move || {
-        let size = ROWS_PER_STATEMENT.into_iter().find(|&n| n <= items.len())?;
-        let (chunk, rest) = items.split_at(size);
-        items = rest;
-        Some(chunk)
-    })
+impl WriteTx {
+    async fn commit(self) -> Result<(), sqlx::Error> {
+        self.tx.commit().await
+    }
 }

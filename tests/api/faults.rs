@@ -141,6 +141,8 @@ async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
             "loadtest",
             "--participants",
             "40",
+            "--ramp",
+            "0.5",
             "--duration",
             "4",
             "--interval-ms",

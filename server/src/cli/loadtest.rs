@@ -39,7 +39,10 @@ pub struct Args {
     /// Bot participants at once.
     #[arg(long, default_value_t = 200)]
     pub participants: usize,
-    /// Seconds during which the bots start batches (each then finishes its last one).
+    /// Seconds over which the bots arrive, one after another (not measured).
+    #[arg(long, default_value_t = 5.0)]
+    pub ramp: f64,
+    /// Seconds of steady load after the ramp, measured (each bot then finishes its last batch).
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
     /// Events per batch.
@@ -85,11 +88,12 @@ pub struct Report {
     pub interval_ms: u64,
     /// Events per second the bots offer while all are sending (participants x batch / interval).
     pub offered_events_per_s: Option<f64>,
+    /// The measured window: from the end of the ramp to the last batch sent.
     pub sending_seconds: f64,
     pub sessions: u64,
     pub batches_acknowledged: u64,
     pub events_acknowledged: u64,
-    /// Events stored per second over the sending window.
+    /// Events of batches sent in the window, stored per second of the window.
     pub stored_events_per_s: f64,
     /// Answers `duplicate: true`: a batch stored before, whose answer the bot never got.
     pub duplicates_answered: u64,
@@ -98,7 +102,10 @@ pub struct Report {
     /// Answers that a bot cannot retry (4xx other than 429): a bug, and the run fails.
     pub errors: u64,
     pub first_error: Option<String>,
+    /// Batches sent in the window (the steady state).
     pub latency_ms: Latency,
+    /// Every batch, the ramp included.
+    pub latency_all_ms: Latency,
     /// `--kill-after`: when the server was killed and how long it was gone.
     pub kill: Option<Kill>,
     /// The check of the database against the bots' acknowledgements.
@@ -157,7 +164,11 @@ impl Report {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    // One thread is plenty for the bots (they wait, mostly), and leaves the
+    // other core to the server on a two-core machine.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     let report = runtime.block_on(load(args))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -195,10 +206,10 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         .pool_max_idle_per_host(args.participants)
         .timeout(Duration::from_secs(30))
         .build()?;
-    let started = Instant::now();
     let bots: Vec<_> = (0..args.participants)
         .map(|i| {
             let bot = Bot {
+                arrives_after: Duration::from_secs_f64(args.ramp * i as f64 / args.participants as f64),
                 client: client.clone(),
                 base: base.clone(),
                 shared: shared.clone(),
@@ -224,9 +235,10 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     for bot in bots {
         bot.await.context("a bot panicked")?;
     }
-    let sending_seconds = shared.sending_window(started);
+    let sending_seconds = shared.window();
     let sessions = std::mem::take(&mut *shared.sessions.lock().await);
     let latency = shared.latency.lock().await.clone();
+    let latency_all = shared.latency_all.lock().await.clone();
     let verified = match &server {
         Some(_) => Some(verify(&db, &sessions).await?),
         None => None,
@@ -237,7 +249,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     };
     drop(server);
     let events_acknowledged = shared.events.load(Ordering::Relaxed);
-    let stored_events_per_s = events_acknowledged as f64 / sending_seconds.max(1e-9);
+    let stored_events_per_s = shared.steady_events.load(Ordering::Relaxed) as f64 / sending_seconds.max(1e-9);
     let raw = match args.raw {
         true => Some(raw::insert_rows(&db, args.batch, 200_000).await?),
         false => None,
@@ -258,6 +270,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         errors: shared.errors.load(Ordering::Relaxed),
         first_error: shared.first_error.lock().await.clone(),
         latency_ms: summarize(&latency),
+        latency_all_ms: summarize(&latency_all),
         kill,
         verified,
         ingest_to_raw: raw.as_ref().map(|r| stored_events_per_s / r.rows_per_s),
@@ -283,17 +296,21 @@ struct Shared {
     teacher: Teacher,
     batch: usize,
     interval: Duration,
+    steady_from: Instant,
     sending_until: Instant,
     until_events: Option<u64>,
     stop_sending: AtomicBool,
     last_send_started: Mutex<Option<Instant>>,
     batches: AtomicU64,
     events: AtomicU64,
+    /// Events of batches sent in the measured window.
+    steady_events: AtomicU64,
     duplicates: AtomicU64,
     retries: AtomicU64,
     errors: AtomicU64,
     first_error: Mutex<Option<String>>,
     latency: Mutex<Histogram<u64>>,
+    latency_all: Mutex<Histogram<u64>>,
     /// Every session's acknowledged batches: seq -> (content hash, events).
     sessions: Mutex<HashMap<String, Vec<(String, u64)>>>,
 }
@@ -304,17 +321,20 @@ impl Shared {
             teacher: args.teacher,
             batch: args.batch,
             interval: Duration::from_millis(args.interval_ms),
-            sending_until: Instant::now() + Duration::from_secs_f64(args.duration),
+            steady_from: Instant::now() + Duration::from_secs_f64(args.ramp),
+            sending_until: Instant::now() + Duration::from_secs_f64(args.ramp + args.duration),
             until_events: args.until_events,
             stop_sending: AtomicBool::new(false),
             last_send_started: Mutex::new(None),
             batches: AtomicU64::new(0),
             events: AtomicU64::new(0),
+            steady_events: AtomicU64::new(0),
             duplicates: AtomicU64::new(0),
             retries: AtomicU64::new(0),
             errors: AtomicU64::new(0),
             first_error: Mutex::new(None),
             latency: Mutex::new(Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")),
+            latency_all: Mutex::new(Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")),
             sessions: Mutex::new(HashMap::new()),
         }
     }
@@ -323,12 +343,16 @@ impl Shared {
         !self.stop_sending.load(Ordering::Relaxed) && Instant::now() < self.sending_until
     }
 
-    /// From the start to the last batch sent.
-    fn sending_window(&self, started: Instant) -> f64 {
-        match self.last_send_started.try_lock().ok().and_then(|t| *t) {
-            Some(last) => last.duration_since(started).as_secs_f64(),
-            None => started.elapsed().as_secs_f64(),
-        }
+    /// Whether a batch sent at `at` is in the measured window.
+    fn steady(&self, at: Instant) -> bool {
+        at >= self.steady_from && at < self.sending_until
+    }
+
+    /// From the end of the ramp to the last batch sent.
+    fn window(&self) -> f64 {
+        let last = self.last_send_started.try_lock().ok().and_then(|t| *t);
+        let end = last.map_or(self.sending_until, |l| l.min(self.sending_until));
+        end.saturating_duration_since(self.steady_from).as_secs_f64()
     }
 
     async fn error(&self, what: String) {
@@ -366,6 +390,7 @@ struct Accepted {
 
 /// One bot participant: sessions one after another while sending lasts.
 struct Bot {
+    arrives_after: Duration,
     client: reqwest::Client,
     base: String,
     shared: Arc<Shared>,
@@ -380,9 +405,9 @@ enum Sent {
 
 impl Bot {
     async fn run(mut self) {
-        // Spread the bots' first batches over one interval.
+        // Arrive in turn over the ramp, at a random point of one interval.
         let spread = self.shared.interval.max(Duration::from_millis(1));
-        tokio::time::sleep(spread.mul_f64(self.rng.random::<f64>())).await;
+        tokio::time::sleep(self.arrives_after + spread.mul_f64(self.rng.random::<f64>())).await;
         while self.shared.may_send() {
             if !self.session().await {
                 break;
@@ -469,7 +494,8 @@ impl Bot {
             }
             tokio::time::sleep_until(next.into()).await;
             next = Instant::now() + self.shared.interval;
-            *self.shared.last_send_started.lock().await = Some(Instant::now());
+            let sent_at = Instant::now();
+            *self.shared.last_send_started.lock().await = Some(sent_at);
             let body = serde_json::to_string(&BatchBody { seq, events }).expect("events serialise");
             match self.send(&url, Some(&auth), &body).await {
                 Sent::Answered(status, text, took) if status.as_u16() == 200 => {
@@ -477,7 +503,14 @@ impl Bot {
                         self.shared.error(format!("batch answer: {text}")).await;
                         return false;
                     };
-                    let _ = self.shared.latency.lock().await.record(took.as_micros() as u64);
+                    let micros = took.as_micros() as u64;
+                    let _ = self.shared.latency_all.lock().await.record(micros);
+                    if self.shared.steady(sent_at) {
+                        let _ = self.shared.latency.lock().await.record(micros);
+                        self.shared
+                            .steady_events
+                            .fetch_add(answer.accepted, Ordering::Relaxed);
+                    }
                     if answer.duplicate {
                         self.shared.duplicates.fetch_add(1, Ordering::Relaxed);
                     }
@@ -676,16 +709,23 @@ fn print_table(r: &Report) {
     if let Some(offered) = r.offered_events_per_s {
         println!("offered                {offered:.0} events/s");
     }
-    println!("sending window         {:.1} s", r.sending_seconds);
+    println!(
+        "measured window        {:.1} s (after the ramp)",
+        r.sending_seconds
+    );
     println!("sessions               {}", r.sessions);
     println!("batches acknowledged   {}", r.batches_acknowledged);
     println!("events acknowledged    {}", r.events_acknowledged);
     println!("stored                 {:.0} events/s", r.stored_events_per_s);
-    let l = &r.latency_ms;
-    println!(
-        "batch latency (ms)     p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n = {})",
-        l.p50, l.p90, l.p99, l.max, l.count
-    );
+    for (name, l) in [
+        ("batch latency (ms)", &r.latency_ms),
+        ("  with the ramp", &r.latency_all_ms),
+    ] {
+        println!(
+            "{name:<22} p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (n = {})",
+            l.p50, l.p90, l.p99, l.max, l.count
+        );
+    }
     println!("retries                {}", r.retries);
     println!("duplicates answered    {}", r.duplicates_answered);
     println!("errors                 {}", r.errors);

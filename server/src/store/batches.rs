@@ -1,0 +1,239 @@
+//! The SQL of appending event batches, on the batch writer's own
+//! connection. The writer runs on a thread of its own (`ingest`), so this
+//! connection is synchronous (rusqlite): a group of batches is one
+//! transaction with prepared statements and no hop between threads per
+//! statement. The store's other writes take the same write gate, so that
+//! writers queue in the process instead of sleeping in SQLite's busy
+//! handler.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
+
+use super::{CheckedBatch, EVENT_BODIES, StoreError};
+use crate::domain::SessionStage;
+
+/// Where a session's log stands, as the batch writer reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LogHead {
+    pub next_seq: i64,
+    pub event_count: i64,
+    pub stage: SessionStage,
+}
+
+/// The batch writer's connection.
+pub struct BatchConnection {
+    conn: Connection,
+    gate: Arc<tokio::sync::Mutex<()>>,
+}
+
+impl std::fmt::Debug for BatchConnection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("BatchConnection")
+    }
+}
+
+impl BatchConnection {
+    /// Opens the (migrated) database at `path` with the store's settings.
+    pub(super) fn open(
+        path: &Path,
+        gate: Arc<tokio::sync::Mutex<()>>,
+    ) -> Result<BatchConnection, StoreError> {
+        let conn = Connection::open(path)?;
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "NORMAL")?;
+        conn.pragma_update(None, "foreign_keys", true)?;
+        // The upper B-tree pages of a large log stay in memory (64 MiB).
+        conn.pragma_update(None, "cache_size", -65536)?;
+        // Checkpoints are the checkpointer's (below), never a commit's.
+        conn.pragma_update(None, "wal_autocheckpoint", 0)?;
+        conn.busy_timeout(Duration::from_secs(30))?;
+        conn.set_prepared_statement_cache_capacity(32);
+        Ok(BatchConnection { conn, gate })
+    }
+
+    /// A write transaction (SQLite's write lock from the start), after the
+    /// store's other writers ahead in the queue. Blocking: call it from the
+    /// writer's thread, never from the async runtime.
+    pub fn transaction(&mut self) -> Result<BatchTx<'_>, StoreError> {
+        let gate = self.gate.blocking_lock();
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        Ok(BatchTx { tx, _gate: gate })
+    }
+}
+
+/// A write transaction of the batch writer; nothing of it is visible to
+/// others until [`BatchTx::commit`], and dropping it rolls it back.
+pub struct BatchTx<'c> {
+    tx: rusqlite::Transaction<'c>,
+    _gate: tokio::sync::MutexGuard<'c, ()>,
+}
+
+impl BatchTx<'_> {
+    /// The session's log position, or `None` if there is no such session.
+    pub fn head(&self, session_id: &str) -> Result<Option<LogHead>, StoreError> {
+        let row: Option<(i64, i64, String)> = self
+            .tx
+            .prepare_cached("SELECT next_seq, event_count, stage FROM sessions WHERE id = ?1")?
+            .query_row(params![session_id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+            .optional()?;
+        row.map(|(next_seq, event_count, stage)| {
+            let stage =
+                SessionStage::parse(&stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
+            Ok(LogHead {
+                next_seq,
+                event_count,
+                stage,
+            })
+        })
+        .transpose()
+    }
+
+    /// The content hash and event count of batch `seq`, if it is stored.
+    pub fn stored_batch(&self, session_id: &str, seq: i64) -> Result<Option<(String, i64)>, StoreError> {
+        Ok(self
+            .tx
+            .prepare_cached(
+                "SELECT content_hash, event_count FROM batches WHERE session_id = ?1 AND seq = ?2",
+            )?
+            .query_row(params![session_id, seq], |r| Ok((r.get(0)?, r.get(1)?)))
+            .optional()?)
+    }
+
+    /// The session's stored log (JSON bodies, in order).
+    pub fn event_bodies(&self, session_id: &str) -> Result<Vec<String>, StoreError> {
+        let mut select = self.tx.prepare_cached(EVENT_BODIES)?;
+        let bodies = select
+            .query_map(params![session_id], |r| r.get(0))?
+            .collect::<Result<_, _>>()?;
+        Ok(bodies)
+    }
+
+    /// Appends a checked batch at `head` (its `next_seq` is the batch's
+    /// seq): its events, its idempotency record, the session's new position.
+    pub fn append(
+        &self,
+        session_id: &str,
+        head: LogHead,
+        content_hash: &str,
+        now: &str,
+        checked: &CheckedBatch,
+    ) -> Result<(), StoreError> {
+        let seq = head.next_seq;
+        let mut insert = self.tx.prepare_cached(
+            "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
+             transition, seen, stage) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
+        )?;
+        for (i, e) in checked.events.iter().enumerate() {
+            insert.execute(params![
+                session_id,
+                head.event_count + i as i64,
+                seq,
+                e.kind,
+                e.step,
+                e.t_ms,
+                e.body,
+                now,
+                e.state,
+                e.trial,
+                e.transition,
+                e.seen,
+                e.stage,
+            ])?;
+        }
+        let accepted = checked.events.len() as i64;
+        self.tx
+            .prepare_cached(
+                "INSERT INTO batches (session_id, seq, content_hash, event_count, received_at) \
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
+            )?
+            .execute(params![session_id, seq, content_hash, accepted, now])?;
+        let reached = |s: SessionStage| (checked.stage >= s).then_some(now);
+        self.tx
+            .prepare_cached(
+                "UPDATE sessions SET next_seq = next_seq + 1, event_count = event_count + ?1, stage = ?2, \
+                 last_seen_at = ?3, started_at = COALESCE(started_at, ?4), ready_at = COALESCE(ready_at, ?5), \
+                 tested_at = COALESCE(tested_at, ?6) WHERE id = ?7",
+            )?
+            .execute(params![
+                accepted,
+                checked.stage.name(),
+                now,
+                reached(SessionStage::Training),
+                reached(SessionStage::Testing),
+                reached(SessionStage::Tested),
+                session_id,
+            ])?;
+        Ok(())
+    }
+
+    pub fn commit(self) -> Result<(), StoreError> {
+        Ok(self.tx.commit()?)
+    }
+}
+
+/// How often the checkpointer copies the WAL into the database.
+const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+/// The checkpointer holds the writers only for this many frames at most.
+const FRAMES_LEFT_FOR_THE_GATE: i64 = 256;
+/// Passes without the gate at most, should the writers outrun the copy.
+const MAX_PASSES: usize = 8;
+
+/// Starts the checkpointer: a thread with a connection of its own that
+/// copies the WAL back into the database every [`CHECKPOINT_EVERY`], so
+/// that commits never checkpoint and no batch waits for the copy and its
+/// fsyncs. A round is `PASSIVE` checkpoints while the writers go on, each
+/// copying what the last one left, until at most
+/// [`FRAMES_LEFT_FOR_THE_GATE`] frames are left; then one more holding the
+/// write gate, so that the whole WAL is copied and the next write starts it
+/// over from the beginning (under steady writes a passive checkpoint never
+/// catches the last frames, and the WAL would only grow; letting it grow
+/// and starting over now and then measured slower). The thread ends once
+/// `alive` can no longer be upgraded (the last `Store` is gone).
+pub(super) fn start_checkpointer(
+    path: &Path,
+    gate: Arc<tokio::sync::Mutex<()>>,
+    alive: std::sync::Weak<()>,
+) -> Result<(), StoreError> {
+    let conn = Connection::open(path)?;
+    conn.busy_timeout(Duration::from_secs(5))?;
+    std::thread::Builder::new()
+        .name("checkpointer".into())
+        .spawn(move || {
+            // (frames in the WAL, frames copied) after a passive checkpoint.
+            let checkpoint = || {
+                conn.query_row("PRAGMA wal_checkpoint(PASSIVE)", [], |r| {
+                    Ok((r.get::<_, i64>(1)?, r.get::<_, i64>(2)?))
+                })
+            };
+            while alive.upgrade().is_some() {
+                std::thread::sleep(CHECKPOINT_EVERY);
+                let round = (|| {
+                    // Copy while the writers go on, each pass the frames the
+                    // last one left (fewer each time), until few are left...
+                    let mut copied_before = 0;
+                    for _ in 0..MAX_PASSES {
+                        let (wal, copied) = checkpoint()?;
+                        let left = wal - copied_before;
+                        copied_before = copied;
+                        if left <= FRAMES_LEFT_FOR_THE_GATE {
+                            break;
+                        }
+                    }
+                    // ...then copy the rest with the writers held, so that the
+                    // whole WAL is copied and the next write starts it over.
+                    let _turn = gate.blocking_lock();
+                    checkpoint().map(|_| ())
+                })();
+                if let Err(e) = round {
+                    tracing::warn!("WAL checkpoint: {e}");
+                }
+            }
+        })
+        .map_err(|e| StoreError::Corrupt(format!("cannot start the checkpointer: {e}")))?;
+    Ok(())
+}
