@@ -7,7 +7,9 @@
 use shared::replay::Replayed;
 use shared::{Condition, Event, Outcome, Replay, ReplayError, World};
 
-use crate::domain::{SessionStage, sha256_hex};
+use sha2::{Digest, Sha256};
+
+use crate::domain::{SessionStage, hex};
 use crate::store::{CheckedBatch, NewEvent};
 
 /// Why a batch does not follow from the log.
@@ -34,7 +36,17 @@ impl Batch {
             .iter()
             .map(|e| serde_json::to_string(e).expect("events serialise"))
             .collect();
-        let hash = sha256_hex(format!("[{}]", bodies.join(",")).as_bytes());
+        // The hash of `[body,body,...]`, without building that string.
+        let mut hasher = Sha256::new();
+        hasher.update(b"[");
+        for (i, body) in bodies.iter().enumerate() {
+            if i > 0 {
+                hasher.update(b",");
+            }
+            hasher.update(body.as_bytes());
+        }
+        hasher.update(b"]");
+        let hash = hex(&hasher.finalize());
         Batch { events, bodies, hash }
     }
 }

@@ -904,14 +904,29 @@ impl Store {
         rows(sqlx::query_as(AssertSqlSafe(sql)).fetch(&self.pool))
     }
 
+    /// Every event, by session and position (millions of rows: read on a
+    /// thread of their own, see `batches::blocking_rows`).
     pub fn stream_events(&self) -> BoxStream<'_, Result<EventExport, StoreError>> {
-        rows(
-            sqlx::query_as(
-                "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, e.trial, \
-                 e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
-                 ORDER BY e.session_id, e.idx",
-            )
-            .fetch(&self.pool),
+        batches::blocking_rows(
+            &self.path,
+            "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, e.trial, \
+             e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+             ORDER BY e.session_id, e.idx",
+            |r| {
+                Ok(EventExport {
+                    session_id: r.get(0)?,
+                    condition: r.get(1)?,
+                    idx: r.get(2)?,
+                    seq: r.get(3)?,
+                    body: r.get(4)?,
+                    received_at: r.get(5)?,
+                    state: r.get(6)?,
+                    trial: r.get(7)?,
+                    transition: r.get(8)?,
+                    seen: r.get(9)?,
+                    stage: r.get(10)?,
+                })
+            },
         )
     }
 

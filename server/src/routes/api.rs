@@ -7,7 +7,7 @@ use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, IntoResponse, Response};
 use serde::{Deserialize, Serialize};
-use shared::{SessionConfig, World, parse_events};
+use shared::{Event, SessionConfig, World};
 use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -17,7 +17,7 @@ use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::{ApiError, ErrorBody};
 use crate::ingest::{Append, AppendError};
 use crate::log::{Batch, LogError};
-use crate::routes::json::{JsonBody, JsonOrEmpty};
+use crate::routes::json::{self, JsonBody, JsonBytes, JsonOrEmpty};
 use crate::service;
 use crate::startup::AppState;
 use crate::store::{CreateError, RaffleError, SurveyError};
@@ -83,6 +83,16 @@ pub struct EventBatch {
     /// Events as in `api.md` (`type`, `step`, `t_ms`, ...).
     #[schema(value_type = Vec<Object>)]
     pub events: Vec<serde_json::Value>,
+}
+
+/// [`EventBatch`] as the handler reads it: each event kept as its JSON
+/// text and parsed straight into an [`Event`] (no tree of values between).
+#[derive(Debug, Deserialize)]
+struct SentBatch<'a> {
+    #[serde(deserialize_with = "crate::routes::json::whole")]
+    seq: u64,
+    #[serde(borrow)]
+    events: Vec<&'a serde_json::value::RawValue>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]
@@ -317,26 +327,27 @@ async fn post_events(
     State(state): State<AppState>,
     headers: HeaderMap,
     Path(id): Path<String>,
-    JsonBody(body): JsonBody<EventBatch>,
+    JsonBytes(bytes): JsonBytes,
 ) -> Result<Response, ApiError> {
+    let body: SentBatch = json::parse(&bytes)?;
     let session = auth::authorize_session_key(&state, &headers, &id).await?;
     let seq =
         i64::try_from(body.seq).map_err(|_| ApiError::unprocessable("invalid_body", "seq is too large"))?;
-    let events = parse_events(&body.events).map_err(|e| {
-        let event_type = body.events[e.index]
-            .get("type")
-            .and_then(|t| t.as_str())
-            .map(str::to_owned);
-        ApiError::BadEvent {
-            code: "invalid_event",
-            message: format!(
-                "event {} of the batch is not a valid event: {}",
-                e.index, e.message
-            ),
-            index: e.index,
-            event_type,
-        }
-    })?;
+    let events = body
+        .events
+        .iter()
+        .enumerate()
+        .map(|(index, raw)| {
+            serde_json::from_str::<Event>(raw.get()).map_err(|e| ApiError::BadEvent {
+                code: "invalid_event",
+                message: format!("event {index} of the batch is not a valid event: {e}"),
+                index,
+                event_type: serde_json::from_str::<serde_json::Value>(raw.get())
+                    .ok()
+                    .and_then(|v| v.get("type")?.as_str().map(str::to_owned)),
+            })
+        })
+        .collect::<Result<Vec<Event>, ApiError>>()?;
     let append = Append {
         world: World::get(session.variant),
         condition: session.condition,

@@ -112,6 +112,19 @@ fn not_json(declared: &str) -> ApiError {
     ))
 }
 
+/// The bytes of a JSON body, its type and size checked as for [`JsonBody`]
+/// (no body: empty), for a handler that parses them borrowing.
+#[derive(Debug)]
+pub struct JsonBytes(pub Bytes);
+
+impl<S: Send + Sync> FromRequest<S> for JsonBytes {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        Ok(JsonBytes(json_bytes(req, state).await?.unwrap_or_default()))
+    }
+}
+
 impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
     type Rejection = ApiError;
 
@@ -139,7 +152,7 @@ impl<S: Send + Sync, T: DeserializeOwned + Default> FromRequest<S> for JsonOrEmp
 }
 
 /// Parses JSON: a syntax error is a 400, a JSON of the wrong shape a 422.
-pub fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+pub fn parse<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, ApiError> {
     serde_json::from_slice(bytes).map_err(|e| match e.classify() {
         serde_json::error::Category::Data => {
             ApiError::unprocessable("invalid_body", format!("the body is not as expected: {e}"))

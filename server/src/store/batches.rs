@@ -177,7 +177,7 @@ impl BatchTx<'_> {
 }
 
 /// How often the checkpointer copies the WAL into the database.
-const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
+const CHECKPOINT_EVERY: Duration = Duration::from_millis(100);
 /// The checkpointer holds the writers only for this many frames at most.
 const FRAMES_LEFT_FOR_THE_GATE: i64 = 256;
 /// Passes without the gate at most, should the writers outrun the copy.
@@ -236,4 +236,56 @@ pub(super) fn start_checkpointer(
         })
         .map_err(|e| StoreError::Corrupt(format!("cannot start the checkpointer: {e}")))?;
     Ok(())
+}
+
+/// Rows of `sql` read on a thread of their own with a read-only connection
+/// and handed over a thousand at a time: a long export then costs no
+/// hand-over between threads per row. The thread stops when the stream is
+/// dropped (the client went away).
+pub(super) fn blocking_rows<T: Send + 'static>(
+    path: &Path,
+    sql: &'static str,
+    map: fn(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+) -> futures_util::stream::BoxStream<'static, Result<T, StoreError>> {
+    use futures_util::StreamExt;
+    const ROWS_PER_HANDOVER: usize = 1024;
+    let (tx, rx) = tokio::sync::mpsc::channel::<Result<Vec<T>, StoreError>>(4);
+    let path = path.to_owned();
+    std::thread::spawn(move || {
+        let read = || -> Result<(), StoreError> {
+            let conn = Connection::open_with_flags(
+                &path,
+                rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY | rusqlite::OpenFlags::SQLITE_OPEN_NO_MUTEX,
+            )?;
+            conn.busy_timeout(Duration::from_secs(30))?;
+            let mut select = conn.prepare(sql)?;
+            let mut rows = select.query([])?;
+            let mut chunk = Vec::with_capacity(ROWS_PER_HANDOVER);
+            while let Some(row) = rows.next()? {
+                chunk.push(map(row)?);
+                if chunk.len() == ROWS_PER_HANDOVER {
+                    let full = std::mem::replace(&mut chunk, Vec::with_capacity(ROWS_PER_HANDOVER));
+                    if tx.blocking_send(Ok(full)).is_err() {
+                        return Ok(());
+                    }
+                }
+            }
+            if !chunk.is_empty() {
+                let _ = tx.blocking_send(Ok(chunk));
+            }
+            Ok(())
+        };
+        if let Err(e) = read() {
+            let _ = tx.blocking_send(Err(e));
+        }
+    });
+    futures_util::stream::unfold(rx, |mut rx| async move { rx.recv().await.map(|item| (item, rx)) })
+        .flat_map(|chunk| {
+            let items: Vec<Result<T, StoreError>> = match chunk {
+                Ok(rows) => rows.into_iter().map(Ok).collect(),
+                Err(e) => vec![Err(e)],
+            };
+            futures_util::stream::iter(items)
+        })
+        .boxed()
 }
