@@ -177,7 +177,7 @@ impl BatchTx<'_> {
 }
 
 /// How often the checkpointer copies the WAL into the database.
-const CHECKPOINT_EVERY: Duration = Duration::from_millis(100);
+const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
 /// The checkpointer holds the writers only for this many frames at most.
 const FRAMES_LEFT_FOR_THE_GATE: i64 = 256;
 /// Passes without the gate at most, should the writers outrun the copy.
