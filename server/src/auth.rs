@@ -105,14 +105,24 @@ pub async fn authorize_session(
     headers: &HeaderMap,
     id: &str,
 ) -> Result<SessionRow, ApiError> {
-    let token = bearer(headers)
-        .or_else(|| cookie(headers, SESSION_COOKIE))
-        .ok_or_else(ApiError::unauthorized)?;
-    let session = session_of_token(state, token)
+    let session = session_of_token(state, presented_token(headers)?)
         .await?
         .ok_or_else(ApiError::unauthorized)?;
-    if session.id == id {
-        Ok(session)
+    same_session(&session.id, id)?;
+    Ok(session)
+}
+
+/// The session token the request carries: bearer first, then the cookie.
+fn presented_token(headers: &HeaderMap) -> Result<&str, ApiError> {
+    bearer(headers)
+        .or_else(|| cookie(headers, SESSION_COOKIE))
+        .ok_or_else(ApiError::unauthorized)
+}
+
+/// Another session's token gets the same 404 as no session at all.
+fn same_session(token_session: &str, id: &str) -> Result<(), ApiError> {
+    if token_session == id {
+        Ok(())
     } else {
         Err(ApiError::NotFound(format!("no session `{id}` for this token")))
     }
@@ -125,19 +135,13 @@ pub async fn authorize_session_key(
     headers: &HeaderMap,
     id: &str,
 ) -> Result<SessionKey, ApiError> {
-    let token = bearer(headers)
-        .or_else(|| cookie(headers, SESSION_COOKIE))
-        .ok_or_else(ApiError::unauthorized)?;
-    let key = match SessionToken::parse(token) {
+    let key = match SessionToken::parse(presented_token(headers)?) {
         Some(token) => state.store.session_key_by_token_hash(&token.hash()).await?,
         None => None,
     }
     .ok_or_else(ApiError::unauthorized)?;
-    if key.id == id {
-        Ok(key)
-    } else {
-        Err(ApiError::NotFound(format!("no session `{id}` for this token")))
-    }
+    same_session(&key.id, id)?;
+    Ok(key)
 }
 
 /// Whether the request carries the admin token (bearer or login cookie).

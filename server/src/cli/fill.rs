@@ -17,18 +17,19 @@ use shared::{Condition, Variant, World};
 /// Events per batch: a few seconds of play, as the browser sends them.
 const BATCH: usize = 64;
 
+/// The answer to `POST /api/sessions`, as a bot reads it.
 #[derive(Debug, Deserialize)]
-struct Created {
-    session_id: String,
-    token: String,
-    condition: Condition,
-    variant: Variant,
-    config: CreatedConfig,
+pub(crate) struct Created {
+    pub session_id: String,
+    pub token: String,
+    pub condition: Condition,
+    pub variant: Variant,
+    pub config: CreatedConfig,
 }
 
 #[derive(Debug, Deserialize)]
-struct CreatedConfig {
-    seed: u64,
+pub(crate) struct CreatedConfig {
+    pub seed: u64,
 }
 
 /// What one simulated participant did.

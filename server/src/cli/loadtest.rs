@@ -25,10 +25,11 @@ use hdrhistogram::Histogram;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use shared::World;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
-use shared::{Condition, Variant, World};
 use tokio::sync::Mutex;
 
+use super::fill::Created;
 use crate::domain::sha256_hex;
 use crate::store::Store;
 
@@ -360,20 +361,6 @@ impl Shared {
         let mut first = self.first_error.lock().await;
         first.get_or_insert(what);
     }
-}
-
-#[derive(Debug, Deserialize)]
-struct Created {
-    session_id: String,
-    token: String,
-    condition: Condition,
-    variant: Variant,
-    config: CreatedConfig,
-}
-
-#[derive(Debug, Deserialize)]
-struct CreatedConfig {
-    seed: u64,
 }
 
 #[derive(Serialize)]
