@@ -87,7 +87,7 @@ impl BatchWriter {
         std::thread::Builder::new()
             .name("batch-writer".into())
             .spawn(move || run(&mut connection, jobs))
-            .map_err(|e| StoreError::Corrupt(format!("cannot start the batch writer: {e}")))?;
+            .map_err(StoreError::Thread)?;
         Ok(BatchWriter { queue })
     }
 

@@ -40,6 +40,8 @@ pub enum StoreError {
     Sqlite(#[from] rusqlite::Error),
     #[error("the batch writer has stopped (the server is shutting down)")]
     WriterStopped,
+    #[error("cannot start a database thread: {0}")]
+    Thread(std::io::Error),
 }
 
 /// Why the database cannot take a write now, though the request was fine:

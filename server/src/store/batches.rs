@@ -234,7 +234,7 @@ pub(super) fn start_checkpointer(
                 }
             }
         })
-        .map_err(|e| StoreError::Corrupt(format!("cannot start the checkpointer: {e}")))?;
+        .map_err(StoreError::Thread)?;
     Ok(())
 }
 
