@@ -5,7 +5,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -15,19 +15,8 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if !args.db.is_file() {
-        bail!("no study database at {}", args.db.display());
-    }
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    let token = runtime.block_on(async {
-        let store = crate::store::Store::open(&args.db)
-            .await
-            .with_context(|| format!("opening {}", args.db.display()))?;
-        let token = store.setting("admin_token").await;
-        store.close().await;
-        anyhow::Ok(token?)
+    let token = super::with_study_db(&args.db, |store| async move {
+        Ok(store.setting("admin_token").await?)
     })?;
     match token {
         Some(token) => {

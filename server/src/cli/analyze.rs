@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use shared::Condition;
 use shared::analysis::{Request, report};
 
@@ -42,20 +42,8 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    if !args.db.is_file() {
-        bail!("no study database at {}", args.db.display());
-    }
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
-    let (sessions, surveys) = runtime.block_on(async {
-        let store = crate::store::Store::open(&args.db)
-            .await
-            .with_context(|| format!("opening {}", args.db.display()))?;
-        let loaded = analysis::load(&store).await;
-        store.close().await;
-        loaded
-    })?;
+    let (sessions, surveys) =
+        super::with_study_db(&args.db, |store| async move { analysis::load(&store).await })?;
     let request = Request {
         pair: args.a.zip(args.b),
         include_unfinished: args.include_unfinished,

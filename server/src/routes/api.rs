@@ -75,10 +75,10 @@ pub struct SessionView {
     pub config: SessionConfig,
 }
 
-#[derive(Debug, Deserialize, ToSchema)]
+/// The documented shape of a batch (the handler reads it as [`SentBatch`]).
+#[derive(Debug, ToSchema)]
 pub struct EventBatch {
     /// 0, 1, 2, ...: the batch's number in the session.
-    #[serde(deserialize_with = "crate::routes::json::whole")]
     pub seq: u64,
     /// Events as in `api.md` (`type`, `step`, `t_ms`, ...).
     #[schema(value_type = Vec<Object>)]
