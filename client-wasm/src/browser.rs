@@ -133,12 +133,19 @@ async fn fetch(url: &str, body: Option<String>) -> Result<Reply, NetError> {
         .map_err(js_error)?;
     let answer: web_sys::Response = answer.dyn_into().map_err(js_error)?;
     let status = answer.status();
+    let retry_after_s = answer
+        .headers()
+        .get("Retry-After")
+        .ok()
+        .flatten()
+        .and_then(|v| v.trim().parse().ok());
     let text = JsFuture::from(answer.text().map_err(js_error)?)
         .await
         .map_err(js_error)?;
     Ok(Reply {
         status,
         body: text.as_string().unwrap_or_default(),
+        retry_after_s,
     })
 }
 

@@ -216,6 +216,10 @@ pub struct Game<C: Clock, S: Storage, N: Network> {
     trial: u32,
     start_t: Option<u64>,
     ready_t: Option<u64>,
+    /// Game time before which the next training action may not come: the
+    /// server refuses actions closer together than `action_ms`, also across
+    /// a reload that happened during an action's animation.
+    next_action_at: f64,
     result: Option<(TestResult, u32)>,
     drag: Option<Drag>,
     sent: Vec<Sent>,
@@ -261,6 +265,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             trial: 0,
             start_t: None,
             ready_t: None,
+            next_action_at: 0.0,
             result: None,
             drag: None,
             sent: Vec::new(),
@@ -517,7 +522,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         };
         self.phase = Phase::Wait {
             since: self.t,
-            until: self.t + least.max(pre_ms),
+            until: (self.t + least.max(pre_ms)).max(self.next_action_at),
             gaze,
             gazed: 0,
         };
@@ -608,6 +613,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         };
         let from = self.world.state(self.agent.state());
         self.log(EventKind::action(choice));
+        self.next_action_at = self.t + f64::from(self.page.config.action_ms);
         let step = match self.agent.execute(choice) {
             Ok(step) => step,
             Err(e) => {
@@ -765,6 +771,9 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         }
         let mut test_end = None;
         for event in &log {
+            if event.choice().is_some() {
+                self.next_action_at = event.t_ms as f64 + f64::from(self.page.config.action_ms);
+            }
             match event.kind {
                 EventKind::Start => self.start_t = Some(event.t_ms),
                 EventKind::Ready => self.ready_t = Some(event.t_ms),

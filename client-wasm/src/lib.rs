@@ -25,7 +25,7 @@
 //! assert_eq!(net.take(), vec![Request::GetSession]);
 //! game.push(Input::Response(Response {
 //!     to: RequestKind::GetSession,
-//!     result: Ok(Reply { status: 200, body: r#"{"next_seq": 0, "events": []}"#.into() }),
+//!     result: Ok(Reply { status: 200, body: r#"{"next_seq": 0, "events": []}"#.into(), retry_after_s: None }),
 //! }));
 //! game.frame();
 //! assert_eq!(game.stage(), Stage::Practice);

@@ -303,6 +303,14 @@ impl Outbox {
                 self.resync = Resync::Wanted;
                 self.fail(now);
             }
+            Ok(reply) if reply.status == 429 && current => {
+                // Too fast for the server's cap: the batch keeps its place
+                // and goes again when the server says, or after the backoff.
+                self.fail(now);
+                if let Some(secs) = reply.retry_after_s {
+                    self.retry_at = self.retry_at.max(now + f64::from(secs) * 1000.0);
+                }
+            }
             _ if current => self.fail(now),
             _ => {}
         }
@@ -395,6 +403,7 @@ mod tests {
         Reply {
             status,
             body: body.into(),
+            retry_after_s: None,
         }
     }
 
@@ -563,6 +572,23 @@ mod tests {
         out.on_session(Ok(0), 5001.0);
         out.tick(5002.0, &mut net);
         assert_eq!(posted(&net)[0].0, 0);
+    }
+
+    #[test]
+    fn too_many_batches_waits_as_told_and_keeps_the_batch() {
+        let (_storage, net, mut out) = sending_one();
+        let sent = posted(&net);
+        let mut slow_down = reply(429, r#"{"error":"too_many_batches"}"#);
+        slow_down.retry_after_s = Some(3);
+        out.on_posted(0, Ok(&slow_down), 1.0);
+        assert!(!out.all_acknowledged());
+        // Nothing before the server's three seconds, however short the backoff.
+        out.tick(2_900.0, &mut net.clone());
+        assert!(posted(&net).is_empty());
+        out.tick(3_002.0, &mut net.clone());
+        assert_eq!(posted(&net), sent, "the same batch, byte for byte");
+        out.on_posted(0, Ok(&ok()), 3_100.0);
+        assert!(out.all_acknowledged());
     }
 
     #[test]

@@ -55,10 +55,12 @@ pub struct Response {
 }
 
 /// An HTTP answer of any status.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Reply {
     pub status: u16,
     pub body: String,
+    /// `Retry-After` in seconds, when the answer has one (429, 503).
+    pub retry_after_s: Option<u32>,
 }
 
 /// The request did not reach the server or its answer did not come back.

@@ -31,11 +31,14 @@ fn reply(status: u16, body: impl ToString) -> Result<Reply, NetError> {
     Ok(Reply {
         status,
         body: body.to_string(),
+        retry_after_s: None,
     })
 }
 
 impl FakeServer {
-    fn new(condition: Condition, variant: Variant) -> Self {
+    /// Replays every batch with the session's own agent, as the real
+    /// server does: each choice the game logs must be the agent's.
+    fn new(condition: Condition, variant: Variant, config: &GameConfig) -> Self {
         let world = World::get(variant);
         Self {
             condition,
@@ -43,7 +46,7 @@ impl FakeServer {
             bodies: Vec::new(),
             events: Vec::new(),
             seen: Vec::new(),
-            replay: Replay::new(world, condition),
+            replay: Replay::verifying(world, condition, config),
             online: true,
             unavailable: false,
             duplicates: 0,
@@ -144,7 +147,7 @@ impl Harness {
     }
 
     fn with_page(page: PageData) -> Self {
-        let server = FakeServer::new(page.condition, page.variant);
+        let server = FakeServer::new(page.condition, page.variant, &page.config);
         let storage = MemoryStorage::new();
         Self::boot(page, storage, server)
     }

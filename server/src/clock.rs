@@ -60,6 +60,11 @@ impl Clock {
     }
 }
 
+/// A stored time read back.
+pub fn parse_timestamp(text: &str) -> Option<OffsetDateTime> {
+    OffsetDateTime::parse(text, &time::format_description::well_known::Rfc3339).ok()
+}
+
 /// A time as the database and the exports hold it.
 pub fn timestamp(t: OffsetDateTime) -> String {
     t.to_offset(time::UtcOffset::UTC)
@@ -78,5 +83,7 @@ mod tests {
         assert_eq!(clock.today(), "2026-12-15");
         clock.advance(Duration::minutes(90));
         assert_eq!(clock.minutes_ago(30), "2026-12-15T09:20:30.123Z");
+        let read = parse_timestamp(&clock.timestamp()).unwrap();
+        assert_eq!(timestamp(read), clock.timestamp());
     }
 }

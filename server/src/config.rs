@@ -227,6 +227,49 @@ pub struct StudyConfig {
     pub abandoned_after_minutes: u32,
     /// A session seen within this many minutes is shown as active now.
     pub active_within_minutes: u32,
+    /// A rehearsal accepts event times ahead of the server's clock, so that
+    /// simulated participants can play faster than real time; its admin
+    /// page, codebook and analysis say so. A real study never does.
+    pub rehearsal: bool,
+    /// Whether each batch is replayed with the session's own agent, so that
+    /// every choice must be the agent's. Only a rehearsal may turn it off
+    /// (to measure what it costs); a real study always verifies.
+    pub verify_choices: bool,
+    pub limits: SessionLimits,
+}
+
+/// What one session may send. The defaults are far above what an honest
+/// session produces (`docs/verification.md` gives the measured largest);
+/// they bound what a script can make the server store.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SessionLimits {
+    /// Events a session stores at most.
+    pub events_per_session: u32,
+    /// Events in one batch at most.
+    pub events_per_batch: u32,
+    /// Bytes of one batch's body at most.
+    pub batch_bytes: u32,
+    /// Batches of one session at once, then one more every `batch_replenish_ms`.
+    pub batch_burst: u32,
+    pub batch_replenish_ms: u64,
+    /// How far a session's latest `t_ms` may run ahead of the time the
+    /// server's clock has seen pass since the session was created.
+    pub clock_slack_ms: u64,
+}
+
+impl Default for SessionLimits {
+    fn default() -> Self {
+        Self {
+            events_per_session: 200_000,
+            events_per_batch: 2_000,
+            batch_bytes: 512 * 1024,
+            // 60 at once, then 10 a second: the game sends about one a second.
+            batch_burst: 60,
+            batch_replenish_ms: 100,
+            clock_slack_ms: 10_000,
+        }
+    }
 }
 
 impl Default for StudyConfig {
@@ -250,6 +293,9 @@ impl Default for StudyConfig {
             survey: default_survey(),
             abandoned_after_minutes: 30,
             active_within_minutes: 5,
+            rehearsal: false,
+            verify_choices: true,
+            limits: SessionLimits::default(),
         }
     }
 }
@@ -290,6 +336,8 @@ pub struct Overrides {
     pub secure_cookies: Option<bool>,
     /// `Some(false)` turns the rate limits off.
     pub rate_limits: Option<bool>,
+    /// `Some(true)`: the study is a rehearsal ([`StudyConfig::rehearsal`]).
+    pub rehearsal: Option<bool>,
 }
 
 impl Settings {
@@ -345,6 +393,9 @@ impl Settings {
         }
         if let Some(enabled) = flags.rate_limits {
             server.rate_limits.enabled = enabled;
+        }
+        if let Some(rehearsal) = flags.rehearsal {
+            settings.study.rehearsal = rehearsal;
         }
         settings.server.rate_limits.validate()?;
         settings.study.validate()?;
@@ -422,6 +473,8 @@ impl Settings {
             "SOPHIE_RAFFLE" => study.raffle.enabled = boolean(value)?,
             "SOPHIE_TICKETS_PER_ENTRY" => study.raffle.tickets_per_entry = parse(value)?,
             "SOPHIE_ABANDONED_AFTER_MINUTES" => study.abandoned_after_minutes = parse(value)?,
+            "SOPHIE_REHEARSAL" => study.rehearsal = boolean(value)?,
+            "SOPHIE_VERIFY_CHOICES" => study.verify_choices = boolean(value)?,
             // Other tools of the project may use their own SOPHIE_ variables.
             other => tracing::debug!("ignoring environment variable {other}"),
         }
@@ -461,6 +514,18 @@ impl StudyConfig {
         }
         if self.abandoned_after_minutes == 0 {
             return invalid("abandoned_after_minutes must be at least 1".into());
+        }
+        if !self.verify_choices && !self.rehearsal {
+            return invalid("verify_choices = false is only for a rehearsal (rehearsal = true)".into());
+        }
+        let l = self.limits;
+        if [l.events_per_session, l.events_per_batch, l.batch_bytes, l.batch_burst].contains(&0)
+            || l.batch_replenish_ms == 0
+        {
+            return invalid(
+                "limits.events_per_session, events_per_batch, batch_bytes, batch_burst and batch_replenish_ms must be at least 1"
+                    .into(),
+            );
         }
         Ok(())
     }

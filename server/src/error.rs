@@ -42,6 +42,9 @@ pub enum ApiError {
     /// 413.
     #[error("the request body is too large")]
     TooLarge,
+    /// 413 for a batch over the study's per-batch cap (events or bytes).
+    #[error("{0}")]
+    BatchTooLarge(String),
     /// 415: a body that says it is not JSON; the message names what is accepted.
     #[error("{0}")]
     UnsupportedMediaType(String),
@@ -49,6 +52,14 @@ pub enum ApiError {
     /// (set by the rate limiter) says when to try again.
     #[error("too many requests from this address: try again in {retry_after_secs} s")]
     TooManyRequests { retry_after_secs: u64 },
+    /// 429 with `Retry-After`: a session over one of its caps (batches per
+    /// second, events per session).
+    #[error("{message}")]
+    SessionLimit {
+        code: &'static str,
+        message: String,
+        retry_after_secs: u64,
+    },
     /// 422: well-formed, but not acceptable.
     #[error("{message}")]
     Unprocessable { code: &'static str, message: String },
@@ -119,6 +130,8 @@ impl IntoResponse for ApiError {
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
             ApiError::Conflict { code, .. } => (StatusCode::CONFLICT, *code, None, None),
             ApiError::TooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", None, None),
+            ApiError::BatchTooLarge(_) => (StatusCode::PAYLOAD_TOO_LARGE, "batch_too_large", None, None),
+            ApiError::SessionLimit { code, .. } => (StatusCode::TOO_MANY_REQUESTS, *code, None, None),
             ApiError::UnsupportedMediaType(_) => (
                 StatusCode::UNSUPPORTED_MEDIA_TYPE,
                 "unsupported_media_type",
@@ -155,6 +168,11 @@ impl IntoResponse for ApiError {
         };
         let mut response = (status, Json(body)).into_response();
         with_retry_after(&mut response);
+        if let ApiError::SessionLimit { retry_after_secs, .. } = self {
+            response
+                .headers_mut()
+                .insert(axum::http::header::RETRY_AFTER, retry_after_secs.into());
+        }
         response
     }
 }

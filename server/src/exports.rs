@@ -21,7 +21,8 @@ use crate::store::{EventExport, RaffleEntryRow, SessionExport, SurveyExport};
 /// meaning, order or type changes. Every export carries it in the
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
-pub const SCHEMA_VERSION: &str = "2";
+/// Version 3: `sessions.csv` ends with `rehearsal`.
+pub const SCHEMA_VERSION: &str = "3";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -169,6 +170,13 @@ pub fn sessions_columns() -> Vec<Column> {
             "integer",
             "",
             "The random draw: an index into assignment_candidates (0-based).",
+        ),
+        col(
+            "rehearsal",
+            "boolean",
+            "",
+            "Created while the study was a rehearsal: simulated participants whose event times \
+             may run ahead of the server's clock. Not data of a real study.",
         ),
     ]
 }
@@ -611,6 +619,7 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         opt(row.counts.as_ref()),
         opt(row.candidates.as_ref()),
         opt(row.draw),
+        boolean(s.rehearsal),
     ]
 }
 

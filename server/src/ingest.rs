@@ -13,7 +13,7 @@
 
 use std::collections::HashMap;
 
-use shared::{Condition, Replay, World};
+use shared::{Condition, Replay, SessionConfig, World};
 use tokio::sync::{mpsc, oneshot};
 
 use crate::domain::SessionStage;
@@ -34,8 +34,14 @@ pub struct Append {
     pub session_id: String,
     pub world: &'static World,
     pub condition: Condition,
+    /// The session's game: its seed drives the agent that replay re-runs.
+    pub config: SessionConfig,
+    /// Re-run the agent (always, but in a rehearsal that measures its cost).
+    pub verify_choices: bool,
     pub seq: i64,
     pub batch: Batch,
+    /// Events the session may store at most.
+    pub events_per_session: u32,
     /// The server's receive time (UTC, ISO 8601).
     pub now: String,
 }
@@ -62,6 +68,8 @@ pub enum AppendError {
     Gap { expected: i64, got: i64 },
     #[error("the session's log is complete")]
     Closed,
+    #[error("the session has stored {stored} events; {cap} is the most it may store")]
+    SessionFull { stored: i64, cap: u32 },
     #[error("the batch does not follow from the log")]
     Rejected(#[from] LogError),
 }
@@ -228,13 +236,22 @@ fn append_one(
             got: append.seq,
         });
     }
+    if head.event_count + append.batch.events.len() as i64 > i64::from(append.events_per_session) {
+        return Err(AppendError::SessionFull {
+            stored: head.event_count,
+            cap: append.events_per_session,
+        });
+    }
     let known = moved
         .get(id)
         .or_else(|| cache.get(id))
         .filter(|cached| cached.next_seq == head.next_seq);
     let mut replay = match known {
         Some(cached) => cached.replay.clone(),
-        None => log::replay_stored(append.world, append.condition, &tx.event_bodies(id)?)?,
+        None => {
+            let config = append.verify_choices.then_some(&append.config);
+            log::replay_stored(append.world, append.condition, config, &tx.event_bodies(id)?)?
+        }
     };
     let checked = log::check(&mut replay, &append.batch)?;
     tx.append(id, head, &append.batch.hash, &append.now, &checked)?;

@@ -10,6 +10,7 @@ pub mod cli;
 
 pub mod assign;
 pub mod auth;
+pub mod caps;
 pub mod clock;
 pub mod config;
 pub mod domain;

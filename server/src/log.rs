@@ -1,11 +1,12 @@
 //! The event log's rules, as the server applies them to a batch: parse
-//! event by event, replay through `shared` on top of the stored log, and
-//! derive what is stored beside each event (state, trial, transition, seen).
+//! event by event, replay through `shared` on top of the stored log with
+//! the session's own agent (every choice must be the agent's), and derive
+//! what is stored beside each event (state, trial, transition, seen).
 //! Pure: the batch writer (`ingest`) calls [`check`] inside the transaction
 //! that appends.
 
 use shared::replay::Replayed;
-use shared::{Condition, Event, Outcome, Replay, ReplayError, World};
+use shared::{Condition, Event, Outcome, Replay, ReplayError, SessionConfig, World};
 
 use sha2::{Digest, Sha256};
 
@@ -68,15 +69,20 @@ fn transition(outcome: Outcome) -> &'static str {
     }
 }
 
-/// The replay of a stored log (to check the next batch against).
+/// The replay of a stored log (to check the next batch against): with the
+/// session's agent when its `config` is given, else against the world only.
 pub fn replay_stored(
     world: &'static World,
     condition: Condition,
+    config: Option<&SessionConfig>,
     stored: &[String],
 ) -> Result<Replay<'static>, LogError> {
     let log = parse_stored(stored)?;
-    let (replay, _) = Replay::log(world, condition, &log)
-        .map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
+    let replayed = match config {
+        Some(config) => Replay::verified_log(world, condition, config, &log),
+        None => Replay::log(world, condition, &log),
+    };
+    let (replay, _) = replayed.map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
     Ok(replay)
 }
 
@@ -95,8 +101,8 @@ pub fn check(replay: &mut Replay<'_>, batch: &Batch) -> Result<CheckedBatch, Log
         .map(|((event, body), r): ((&Event, &String), &Replayed)| NewEvent {
             kind: event.kind.name(),
             step: i64::from(event.step),
-            // Replay takes any u64; the column is signed (past 2^63 ms, saturate).
-            t_ms: i64::try_from(event.t_ms).unwrap_or(i64::MAX),
+            // Replay refused any t_ms from 2^53 on.
+            t_ms: event.t_ms as i64,
             body: body.clone(),
             state: world.state(r.state).describe(variant),
             trial: i64::from(r.trial),
@@ -130,7 +136,8 @@ mod tests {
     fn a_batch_is_replayed_on_top_of_the_stored_log() {
         let world = World::get(Variant::Online);
         let start = Batch::new(vec![Event::new(0, 0, EventKind::Start)]);
-        let mut replay = replay_stored(world, Condition::Baseline, &[]).unwrap();
+        let config = SessionConfig::default();
+        let mut replay = replay_stored(world, Condition::Baseline, Some(&config), &[]).unwrap();
         let checked = check(&mut replay, &start).unwrap();
         assert_eq!(checked.stage, SessionStage::Training);
         assert_eq!(
@@ -138,7 +145,7 @@ mod tests {
             world.state(world.initial()).describe(Variant::Online)
         );
         // A second start does not follow from a log that has one.
-        let mut replay = replay_stored(world, Condition::Baseline, &start.bodies).unwrap();
+        let mut replay = replay_stored(world, Condition::Baseline, Some(&config), &start.bodies).unwrap();
         let err = check(&mut replay, &start).unwrap_err();
         assert!(
             matches!(err, LogError::Rejected(ReplayError { index: 0, .. })),

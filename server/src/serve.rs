@@ -33,6 +33,11 @@ pub struct ServeArgs {
     /// Turn the rate limits off, e.g. for a load test [env SOPHIE_RATE_LIMITS=false].
     #[arg(long)]
     pub no_rate_limits: bool,
+    /// A rehearsal: event times may run ahead of the server's clock, for simulated
+    /// participants (`simulate --into`, load tests); shown on the admin page and in the
+    /// codebook [env SOPHIE_REHEARSAL].
+    #[arg(long)]
+    pub rehearsal: bool,
 }
 
 /// Starts the server and serves until Ctrl-C or SIGTERM. Prints exactly
@@ -49,6 +54,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         admin_token: args.admin_token.map(SecretString::from),
         secure_cookies: args.secure_cookies.then_some(true),
         rate_limits: args.no_rate_limits.then_some(false),
+        rehearsal: args.rehearsal.then_some(true),
     };
     let settings = Settings::load(overrides, std::env::vars())?;
     let db = settings.server.db.display().to_string();

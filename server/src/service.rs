@@ -29,6 +29,7 @@ pub async fn create_session(state: &AppState) -> Result<Created, CreateError> {
         variant: study.variant,
         seed,
         now: state.clock.timestamp(),
+        rehearsal: study.rehearsal,
     };
     let id = new.id.clone();
     let since = state.clock.minutes_ago(study.abandoned_after_minutes);

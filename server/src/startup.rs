@@ -11,6 +11,7 @@ use secrecy::{ExposeSecret, SecretString};
 use shared::World;
 use tokio::net::TcpListener;
 
+use crate::caps::BatchRate;
 use crate::clock::Clock;
 use crate::config::{Settings, StudyConfig};
 use crate::domain::new_admin_token;
@@ -29,6 +30,8 @@ pub struct AppState {
     pub admin_token: Arc<SecretString>,
     /// The assignment draws (seeded by `assignment_seed`, else by the OS).
     pub assign_rng: Arc<Mutex<StdRng>>,
+    /// Batches per second per session (off with the rate limits).
+    pub batch_rate: Option<Arc<BatchRate>>,
 }
 
 /// Why the server did not start.
@@ -94,6 +97,10 @@ impl Application {
             batches: BatchWriter::start(&store)?,
             store,
             world: World::get(study.variant),
+            batch_rate: server
+                .rate_limits
+                .enabled
+                .then(|| Arc::new(BatchRate::new(&study.limits))),
             study: Arc::new(study),
             clock,
             admin_token: Arc::new(admin_token),

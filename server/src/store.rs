@@ -139,6 +139,11 @@ pub struct SessionKey {
     pub id: String,
     pub condition: Condition,
     pub variant: Variant,
+    /// Seeds the session's agent, which the server re-runs to check its log.
+    pub seed: u64,
+    /// When the session was created, on the server's clock: its events'
+    /// times cannot be later than the time passed since.
+    pub created_at: time::OffsetDateTime,
 }
 
 /// Session keys kept in memory at most; beyond, the map starts over.
@@ -165,6 +170,8 @@ pub struct SessionRow {
     pub excluded: bool,
     pub exclusion_reason: Option<String>,
     pub excluded_at: Option<String>,
+    /// Created while the study was a rehearsal.
+    pub rehearsal: bool,
 }
 
 impl SessionRow {
@@ -187,7 +194,7 @@ impl SessionRow {
 
 const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
      created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
-     exclusion_reason, excluded_at";
+     exclusion_reason, excluded_at, rehearsal";
 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
@@ -197,6 +204,7 @@ pub struct NewSession {
     pub variant: Variant,
     pub seed: u64,
     pub now: String,
+    pub rehearsal: bool,
 }
 
 /// Why a session was not created.
@@ -541,8 +549,8 @@ impl Store {
             .collect();
         let assignment = choose(counts);
         sqlx::query(
-            "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at) \
-             VALUES (?, ?, ?, ?, ?, 'consented', ?, ?)",
+            "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, rehearsal) \
+             VALUES (?, ?, ?, ?, ?, 'consented', ?, ?, ?)",
         )
         .bind(&new.id)
         .bind(&new.token_hash)
@@ -551,6 +559,7 @@ impl Store {
         .bind(new.seed as i64)
         .bind(&new.now)
         .bind(&new.now)
+        .bind(new.rehearsal)
         .execute(&mut *tx)
         .await
         .map_err(StoreError::from)?;
@@ -594,18 +603,22 @@ impl Store {
         if let Some(key) = self.keys.lock().expect("session keys lock").get(hash) {
             return Ok(Some(key.clone()));
         }
-        let row: Option<(String, String, String)> =
-            sqlx::query_as("SELECT id, condition, variant FROM sessions WHERE token_hash = ?")
-                .bind(hash)
-                .fetch_optional(&self.pool)
-                .await?;
-        let Some((id, condition, variant)) = row else {
+        let row: Option<(String, String, String, i64, String)> = sqlx::query_as(
+            "SELECT id, condition, variant, seed, created_at FROM sessions WHERE token_hash = ?",
+        )
+        .bind(hash)
+        .fetch_optional(&self.pool)
+        .await?;
+        let Some((id, condition, variant, seed, created_at)) = row else {
             return Ok(None);
         };
         let key = SessionKey {
             id,
             condition: Condition::from_str(&condition).map_err(|e| StoreError::Corrupt(e.to_string()))?,
             variant: Variant::from_str(&variant).map_err(|e| StoreError::Corrupt(e.to_string()))?,
+            seed: seed as u64,
+            created_at: crate::clock::parse_timestamp(&created_at)
+                .ok_or_else(|| StoreError::Corrupt(format!("created_at `{created_at}`")))?,
         };
         let mut keys = self.keys.lock().expect("session keys lock");
         if keys.len() >= CACHED_KEYS {

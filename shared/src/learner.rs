@@ -139,6 +139,16 @@ pub struct GazeObjects {
     len: usize,
 }
 
+impl Default for GazeObjects {
+    /// No object.
+    fn default() -> Self {
+        Self {
+            objects: [Object::Flour; 5],
+            len: 0,
+        }
+    }
+}
+
 impl GazeObjects {
     fn push_new(&mut self, object: Object) {
         if !self.as_slice().contains(&object) {
@@ -336,10 +346,7 @@ impl<'w> Agent<'w> {
             Condition::Baseline | Condition::Undo => PreActionPhase::None,
             Condition::Guidance => PreActionPhase::AwaitGuidance,
             Condition::GazeGuide => {
-                let mut objects = GazeObjects {
-                    objects: [Object::Flour; 5],
-                    len: 0,
-                };
+                let mut objects = GazeObjects::default();
                 let edges = self.world.edges(self.state);
                 for i in self.a_star(self.state).iter() {
                     if let Some(o) = self.world.action(edges[i].action).attention() {

@@ -31,6 +31,7 @@ pub mod replay;
 pub mod session;
 pub mod simulate;
 pub mod stats;
+pub mod verify;
 pub mod world;
 
 pub use config::KitchenConfig;

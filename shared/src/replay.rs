@@ -1,12 +1,15 @@
 //! Replay: checks a session's log against the world, event by event, and
 //! derives what the log does not say (states, trial ends, whether guidance
-//! was seen). The server replays every batch before it stores it; measures
-//! are computed from a replayed log.
+//! was seen). The server replays every batch before it stores it, with the
+//! session's own agent beside the world ([`Replay::verifying`]), so that
+//! every choice is the agent's; measures are computed from a replayed log.
 
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, ChosenBy, Condition, HumanReward, TestOutcome, TestResult, score};
+use crate::session::SessionConfig;
+use crate::verify::{AgentCheck, T_MS_LIMIT};
 use crate::world::{Object, Outcome, StateId, World};
 
 /// Where a session is, as far as its log goes.
@@ -72,6 +75,26 @@ pub enum Inconsistency {
     },
     #[error("`{kind}` does not match replay: {why}")]
     ClaimMismatch { kind: &'static str, why: &'static str },
+    #[error("t_ms is {got}; it must be below 2^53 = {}", T_MS_LIMIT)]
+    TimeOutOfRange { got: u64 },
+    #[error("the agent's own choice here is {own}; the event says {logged}")]
+    NotTheAgentsChoice { own: String, logged: String },
+    #[error(
+        "the agent gazes at {} here (this cycle's gaze: {gaze}), not `{got}`",
+        expected.map_or("nothing".to_owned(), |o| format!("`{o}`"))
+    )]
+    NotTheAgentsGaze {
+        got: Object,
+        expected: Option<Object>,
+        gaze: String,
+    },
+    #[error("a gaze lasts {expected} ms in this study, not {got}")]
+    GazeLength { expected: u32, got: u32 },
+    #[error(
+        "this action is at t_ms {got}, {} ms after the previous one at {previous}; training actions are at least {least} ms apart",
+        got - previous
+    )]
+    TooSoon { previous: u64, got: u64, least: u64 },
 }
 
 /// The first event of a log that does not follow from the world.
@@ -119,9 +142,14 @@ pub struct Replay<'w> {
     test_steps: u32,
     test_result: Option<TestResult>,
     events: usize,
+    /// The session's own agent, when choices are verified (boxed: the
+    /// Q-table is large, and most replays do without it).
+    agent: Option<Box<AgentCheck<'w>>>,
 }
 
 impl<'w> Replay<'w> {
+    /// A replay that checks the log against the world only: its choices are
+    /// taken as logged (measures, resume, tools).
     pub fn new(world: &'w World, condition: Condition) -> Self {
         Self {
             world,
@@ -139,7 +167,25 @@ impl<'w> Replay<'w> {
             test_steps: 0,
             test_result: None,
             events: 0,
+            agent: None,
         }
+    }
+
+    /// A replay that also re-runs the session's own agent (seeded by
+    /// `config.seed`): every `action`, `gaze` and test step must be exactly
+    /// what the agent does, and training actions at least `action_ms` apart
+    /// (less [`crate::verify::ACTION_GAP_TOLERANCE_MS`]). The server checks
+    /// every batch this way.
+    pub fn verifying(world: &'w World, condition: Condition, config: &SessionConfig) -> Self {
+        Self {
+            agent: Some(Box::new(AgentCheck::new(world, condition, config))),
+            ..Self::new(world, condition)
+        }
+    }
+
+    /// The verified agent, as the log has driven it so far.
+    pub fn agent(&self) -> Option<&Agent<'w>> {
+        self.agent.as_deref().map(AgentCheck::agent)
     }
 
     pub fn stage(&self) -> Stage {
@@ -180,6 +226,18 @@ impl<'w> Replay<'w> {
         events: &[Event],
     ) -> Result<(Self, Vec<Replayed>), ReplayError> {
         let mut replay = Replay::new(world, condition);
+        let replayed = replay.check_batch(events)?;
+        Ok((replay, replayed))
+    }
+
+    /// Replays a whole log with the session's agent ([`Replay::verifying`]).
+    pub fn verified_log(
+        world: &'w World,
+        condition: Condition,
+        config: &SessionConfig,
+        events: &[Event],
+    ) -> Result<(Self, Vec<Replayed>), ReplayError> {
+        let mut replay = Replay::verifying(world, condition, config);
         let replayed = replay.check_batch(events)?;
         Ok((replay, replayed))
     }
@@ -227,8 +285,13 @@ impl<'w> Replay<'w> {
         }
     }
 
-    /// Applies one event; on error nothing of the replay has changed.
+    /// Applies one event. On error nothing of a replay made by
+    /// [`Replay::new`] has changed; a [`Replay::verifying`] one may have
+    /// moved its agent, so use [`Replay::check_batch`], which is all or nothing.
     pub fn apply(&mut self, event: &Event) -> Result<Replayed, Inconsistency> {
+        if event.t_ms >= T_MS_LIMIT {
+            return Err(Inconsistency::TimeOutOfRange { got: event.t_ms });
+        }
         if event.step != self.actions {
             return Err(Inconsistency::StepOutOfOrder {
                 expected: self.actions,
@@ -299,6 +362,9 @@ impl<'w> Replay<'w> {
                         available,
                     });
                 }
+                if let (Some(agent), Some(choice)) = (self.agent.as_deref_mut(), event.choice()) {
+                    agent.action(choice, event.t_ms)?;
+                }
                 self.actions += 1;
                 self.shown = edge.next;
                 self.last_outcome = Some(edge.outcome);
@@ -323,10 +389,13 @@ impl<'w> Replay<'w> {
                     self.actions_in_trial += 1;
                 }
             }
-            EventKind::Reward { object, .. } => {
+            EventKind::Reward { object, value } => {
                 self.in_training(kind)?;
                 if let Some(o) = object {
                     self.check_object(*o)?;
+                }
+                if let Some(agent) = self.agent.as_deref_mut() {
+                    agent.reward(*value);
                 }
             }
             EventKind::Guidance { object } => {
@@ -335,8 +404,11 @@ impl<'w> Replay<'w> {
                 // A participant's message is a fact even where the agent
                 // cannot take guidance; there it is logged as not seen.
                 seen = Some(self.condition.has_guidance() && self.world.state(self.state).sees(*object));
+                if let Some(agent) = self.agent.as_deref_mut() {
+                    agent.guidance(*object);
+                }
             }
-            EventKind::Gaze { object, .. } => {
+            EventKind::Gaze { object, ms } => {
                 self.in_training(kind)?;
                 self.check_object(*object)?;
                 if self.condition != Condition::GazeGuide {
@@ -345,9 +417,15 @@ impl<'w> Replay<'w> {
                         condition: self.condition.name(),
                     });
                 }
+                if let Some(agent) = self.agent.as_deref_mut() {
+                    agent.gaze(*object, *ms)?;
+                }
             }
             EventKind::Ready => {
                 self.in_training(kind)?;
+                if let Some(agent) = self.agent.as_deref_mut() {
+                    agent.ready();
+                }
                 self.stage = Stage::Testing;
                 self.ready_t_ms = Some(event.t_ms);
                 self.state = self.world.initial();

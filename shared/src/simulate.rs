@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
+use crate::session::SessionConfig;
 use crate::world::{Object, Outcome, StateId, World};
 
 /// Who teaches the simulated agent.
@@ -72,6 +73,19 @@ impl Default for SimTiming {
             reward_window_ms: 800,
             guidance_wait_ms: 1500,
             gaze_ms_per_object: 1000,
+        }
+    }
+}
+
+impl From<&SessionConfig> for SimTiming {
+    /// A session's own timing: a bot that plays a real session's log keeps
+    /// the times the server checks (gaze lengths, the gap between actions).
+    fn from(config: &SessionConfig) -> Self {
+        Self {
+            action_ms: u64::from(config.action_ms),
+            reward_window_ms: u64::from(config.reward_window_ms),
+            guidance_wait_ms: u64::from(config.guidance_wait_ms),
+            gaze_ms_per_object: u64::from(config.gaze_ms_per_object),
         }
     }
 }

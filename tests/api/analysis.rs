@@ -13,12 +13,13 @@ use sophie_server::analysis::plots::{BAR, MARK, fill_of};
 use sophie_server::cli::fill;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::helpers::{Csv, TestApp, spawn_app};
+use crate::helpers::{Csv, TestApp, spawn_app, spawn_app_with};
 
 /// A study of 24 simulated participants (noisy teacher, object rewards
 /// included), one of them excluded, one that never finished training.
 async fn filled_study() -> (TestApp, String, String) {
-    let app = spawn_app().await;
+    // The bots play faster than real time: a rehearsal.
+    let app = spawn_app_with(|study| study.rehearsal = true).await;
     let players = fill::fill(&app.url, Teacher::Noisy, 24, 500)
         .await
         .expect("the bots play");

@@ -101,6 +101,21 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
     let events = format!("/api/sessions/{}/events", training.id);
     let survey = |id: &str| format!("/api/sessions/{id}/survey");
     let action = |a: &str, step: u32| json!({"type": "action", "step": step, "t_ms": 5, "action": a, "a_star": 1, "chosen_by": "default"});
+    let reward = json!({"type": "reward", "step": 0, "t_ms": 5, "value": 1});
+    // A legal first action, but not the one the session's agent chooses.
+    let not_the_agents = {
+        let world = training.world();
+        let own = shared::Agent::new(world, training.condition, training.seed())
+            .choose_now()
+            .expect("a first choice");
+        let other = world
+            .edges(world.initial())
+            .iter()
+            .map(|e| world.action(e.action))
+            .find(|a| *a != own.action)
+            .expect("s0 offers more than one action");
+        json!({"type": "action", "step": 0, "t_ms": 5, "action": other.to_string(), "a_star": own.a_star, "chosen_by": "default"})
+    };
     use Method as M;
     let cases = vec![
         case(
@@ -310,15 +325,61 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             409,
             "seq_conflict",
         ),
-        case("a gap", M::POST, &events, t, batch(5, json!([])), 409, "seq_gap"),
+        case("a gap", M::POST, &events, t, batch(5, json!([reward])), 409, "seq_gap"),
         case(
             "events after the test",
             M::POST,
             &format!("/api/sessions/{}/events", finished.id),
             Some(&finished.token),
-            batch(batches, json!([])),
+            batch(batches, json!([reward])),
             409,
             "log_complete",
+        ),
+        case("an empty batch", M::POST, &events, t, batch(1, json!([])), 422, "empty_batch"),
+        case(
+            "more events than a batch may hold",
+            M::POST,
+            &events,
+            t,
+            batch(1, json!(vec![reward.clone(); 2_001])),
+            413,
+            "batch_too_large",
+        ),
+        case(
+            "a choice the agent would not make",
+            M::POST,
+            &events,
+            t,
+            batch(1, json!([not_the_agents])),
+            422,
+            "invalid_event",
+        ),
+        case(
+            "a time the server's clock has not reached",
+            M::POST,
+            &events,
+            t,
+            batch(1, json!([{"type": "reward", "step": 0, "t_ms": 3_600_000, "value": 1}])),
+            422,
+            "time_in_future",
+        ),
+        case(
+            "t_ms of 2^53",
+            M::POST,
+            &events,
+            t,
+            batch(1, json!([{"type": "reward", "step": 0, "t_ms": 1u64 << 53, "value": 1}])),
+            422,
+            "time_in_future",
+        ),
+        case(
+            "t_ms beyond 64 bits",
+            M::POST,
+            &events,
+            t,
+            Body::Raw(r#"{"seq": 1, "events": [{"type": "reward", "step": 0, "t_ms": 18446744073709551616, "value": 1}]}"#.into()),
+            422,
+            "invalid_event",
         ),
         case(
             "too large a batch",

@@ -38,6 +38,8 @@ impl Served {
             ])
             .arg(db)
             .env("SOPHIE_RATE_LIMITS", "false")
+            // The bots send their simulated logs faster than real time.
+            .env("SOPHIE_REHEARSAL", "true")
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()

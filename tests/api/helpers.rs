@@ -271,11 +271,34 @@ impl TestApp {
     }
 
     pub async fn post_events_json(&self, session: &Session, body: Value) -> reqwest::Response {
+        self.keep_pace(&session.id, &body).await;
         self.session_api(Method::POST, session, "/events")
             .json(&body)
             .send()
             .await
             .unwrap()
+    }
+
+    /// Moves the server's (manual) clock on until the batch's latest `t_ms`
+    /// has passed since the session was created, as it would have for a
+    /// participant playing in real time: the server refuses times from the
+    /// future.
+    pub async fn keep_pace(&self, session_id: &str, body: &Value) {
+        let Some(latest) = body["events"]
+            .as_array()
+            .and_then(|events| events.iter().filter_map(|e| e["t_ms"].as_u64()).max())
+        else {
+            return;
+        };
+        let Ok(Some(row)) = self.store.session(session_id).await else {
+            return;
+        };
+        let created = sophie_server::clock::parse_timestamp(&row.created_at).expect("a stored time");
+        let due = created + time::Duration::milliseconds(latest.min(1 << 53) as i64);
+        let now = self.clock.now();
+        if due > now {
+            self.clock.advance(due - now);
+        }
     }
 
     /// Sends a whole log in batches of `size`; returns the number of batches.
@@ -383,8 +406,10 @@ impl TestApp {
         events: &[Event],
     ) -> reqwest::Response {
         let path = format!("/api/sessions/{}/events", session.id);
+        let body = json!({"seq": seq, "events": events});
+        self.keep_pace(&session.id, &body).await;
         self.with_cookie(Method::POST, &path, cookie)
-            .json(&json!({"seq": seq, "events": events}))
+            .json(&body)
             .send()
             .await
             .unwrap()

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use serde_json::json;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
-use shared::{Condition, Variant, World};
+use shared::{Condition, SessionConfig, Variant, World};
 
 /// Events per batch: a few seconds of play, as the browser sends them.
 const BATCH: usize = 64;
@@ -24,12 +24,7 @@ pub(crate) struct Created {
     pub token: String,
     pub condition: Condition,
     pub variant: Variant,
-    pub config: CreatedConfig,
-}
-
-#[derive(Debug, Deserialize)]
-pub(crate) struct CreatedConfig {
-    pub seed: u64,
+    pub config: SessionConfig,
 }
 
 /// What one simulated participant did.
@@ -92,19 +87,38 @@ pub async fn participant(
         condition: created.condition,
         teacher,
         seed: created.config.seed,
-        timing: SimTiming::default(),
+        // The session's own timing: the server checks gaze lengths and the
+        // time between actions.
+        timing: SimTiming::from(&created.config),
         stop: StopRule::default(),
     };
     let log = play(world, &plan);
     let auth = format!("Bearer {}", created.token);
     let session = format!("{base}/api/sessions/{}", created.session_id);
     for (seq, batch) in log.chunks(BATCH).enumerate() {
-        let response = client
-            .post(format!("{session}/events"))
-            .header("Authorization", &auth)
-            .json(&json!({"seq": seq, "events": batch}))
-            .send()
-            .await?;
+        let response = loop {
+            let response = client
+                .post(format!("{session}/events"))
+                .header("Authorization", &auth)
+                .json(&json!({"seq": seq, "events": batch}))
+                .send()
+                .await?;
+            // A session's batches per second are capped: wait as told.
+            match retry_after(&response) {
+                Some(wait) => tokio::time::sleep(wait).await,
+                None => break response,
+            }
+        };
+        if response.status() == reqwest::StatusCode::UNPROCESSABLE_ENTITY {
+            let body = response.text().await.unwrap_or_default();
+            if body.contains("time_in_future") {
+                bail!(
+                    "batch {seq} refused: simulated participants play faster than real time, and the study \
+                     at {base} is not a rehearsal (start it with `sophie serve --rehearsal`): {body}"
+                );
+            }
+            bail!("batch {seq} refused: 422 {body}");
+        }
         accepted(response, &format!("batch {seq}")).await?;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(survey_seed);
@@ -157,6 +171,8 @@ pub async fn fill_database(
         secure_cookies: None,
         // Only these bots reach this server: no limit to keep them apart.
         rate_limits: Some(false),
+        // Bots play faster than real time.
+        rehearsal: Some(true),
     };
     let settings = crate::config::Settings::load(overrides, std::env::vars())?;
     let app = crate::Application::build(settings).await?;

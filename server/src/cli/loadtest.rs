@@ -79,6 +79,10 @@ pub struct Args {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Start the server without choice verification (a rehearsal's setting), to
+    /// measure what verification costs against a run without this flag.
+    #[arg(long)]
+    pub unverified: bool,
 }
 
 /// What a run measured and checked.
@@ -195,7 +199,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     let admin_token = sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes());
     let mut server = match &args.url {
         Some(_) => None,
-        None => Some(OwnServer::start(&db, &admin_token, None)?),
+        None => Some(OwnServer::start(&db, &admin_token, None, !args.unverified)?),
     };
     let base = match (&args.url, &server) {
         (Some(url), _) => url.trim_end_matches('/').to_owned(),
@@ -224,7 +228,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
             tokio::time::sleep(Duration::from_secs_f64(after)).await;
             own.kill()?;
             let down = Instant::now();
-            let restarted = OwnServer::start(&db, &admin_token, Some(own.port))?;
+            let restarted = OwnServer::start(&db, &admin_token, Some(own.port), !args.unverified)?;
             *own = restarted;
             Some(Kill {
                 at_seconds: after,
@@ -467,7 +471,7 @@ impl Bot {
             condition: created.condition,
             teacher: self.shared.teacher,
             seed: created.config.seed,
-            timing: SimTiming::default(),
+            timing: SimTiming::from(&created.config),
             stop: StopRule::default(),
         };
         let log = play(World::get(created.variant), &plan);
@@ -634,7 +638,7 @@ struct OwnServer {
 impl OwnServer {
     /// Starts the server on `port` (or a free one), rate limits off, and
     /// waits for its `listening on` line.
-    fn start(db: &Path, admin_token: &str, port: Option<u16>) -> anyhow::Result<OwnServer> {
+    fn start(db: &Path, admin_token: &str, port: Option<u16>, verify_choices: bool) -> anyhow::Result<OwnServer> {
         let exe = std::env::current_exe().context("finding this executable")?;
         let addr = format!("127.0.0.1:{}", port.unwrap_or(0));
         let deadline = Instant::now() + Duration::from_secs(30);
@@ -643,6 +647,9 @@ impl OwnServer {
                 .args(["serve", "--addr", &addr, "--admin-token", admin_token, "--db"])
                 .arg(db)
                 .env("SOPHIE_RATE_LIMITS", "false")
+                // The bots play faster than real time.
+                .env("SOPHIE_REHEARSAL", "true")
+                .env("SOPHIE_VERIFY_CHOICES", if verify_choices { "true" } else { "false" })
                 .env("SOPHIE_LOG", "warn")
                 .stdout(Stdio::piped())
                 .stderr(Stdio::inherit())

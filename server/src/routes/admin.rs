@@ -224,6 +224,8 @@ async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Res
             overview => minijinja::value::Serde(&overview),
             comments => minijinja::value::Serde(&comments),
             comments_shown => COMMENTS_SHOWN,
+            rehearsal => study.rehearsal,
+            verify_choices => study.verify_choices,
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;

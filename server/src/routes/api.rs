@@ -13,6 +13,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use crate::auth::{self, authorize_session};
+use crate::caps;
 use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
 use crate::error::{ApiError, ErrorBody};
 use crate::ingest::{Append, AppendError};
@@ -163,6 +164,9 @@ pub struct StudyInfo {
     pub conditions: Vec<String>,
     pub variant: String,
     pub raffle: bool,
+    /// A rehearsal accepts event times ahead of the server's clock (simulated
+    /// participants); a real study does not.
+    pub rehearsal: bool,
 }
 
 pub(crate) fn create_error(e: CreateError) -> ApiError {
@@ -329,8 +333,14 @@ async fn post_events(
     Path(id): Path<String>,
     JsonBytes(bytes): JsonBytes,
 ) -> Result<Response, ApiError> {
+    let limits = &state.study.limits;
+    caps::check_bytes(limits, bytes.len())?;
     let body: SentBatch = json::parse(&bytes)?;
     let session = auth::authorize_session_key(&state, &headers, &id).await?;
+    if let Some(rate) = &state.batch_rate {
+        rate.check(&session.id)?;
+    }
+    caps::check_events(limits, body.events.len())?;
     let seq =
         i64::try_from(body.seq).map_err(|_| ApiError::unprocessable("invalid_body", "seq is too large"))?;
     let events = body
@@ -348,13 +358,20 @@ async fn post_events(
             })
         })
         .collect::<Result<Vec<Event>, ApiError>>()?;
+    let now = state.clock.now();
+    if !state.study.rehearsal {
+        caps::check_clock(&events, now - session.created_at, limits.clock_slack_ms)?;
+    }
     let append = Append {
         world: World::get(session.variant),
         condition: session.condition,
+        config: state.study.session_config(session.seed),
+        verify_choices: state.study.verify_choices,
         session_id: id,
         seq,
         batch: Batch::new(events),
-        now: state.clock.timestamp(),
+        events_per_session: limits.events_per_session,
+        now: crate::clock::timestamp(now),
     };
     let id = append.session_id.clone();
     let appended = state.batches.append(append).await.map_err(|e| match e {
@@ -372,6 +389,12 @@ async fn post_events(
             "log_complete",
             "the session's log is complete: the test has ended",
         ),
+        e @ AppendError::SessionFull { .. } => ApiError::SessionLimit {
+            code: "session_full",
+            message: e.to_string(),
+            // It will not take more later either; a client should stop sending.
+            retry_after_secs: 3600,
+        },
         AppendError::Rejected(LogError::Rejected(e)) => ApiError::BadEvent {
             code: "invalid_event",
             message: format!(
@@ -536,5 +559,6 @@ async fn get_study(State(state): State<AppState>) -> Result<Json<StudyInfo>, Api
         conditions: study.conditions.iter().map(|c| c.name().to_owned()).collect(),
         variant: study.variant.name().to_owned(),
         raffle: study.raffle.enabled,
+        rehearsal: study.rehearsal,
     }))
 }

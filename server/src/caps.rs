@@ -1,0 +1,159 @@
+//! What one session may send, as the study's `[limits]` set it: bytes and
+//! events per batch, batches per second, and how far its clock may run
+//! ahead of the server's. (Events per session are counted by the batch
+//! writer, inside the transaction that appends.) An honest session never
+//! meets any of them; they bound what a script can make the server store.
+
+use std::num::NonZeroU32;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use governor::clock::Clock as _;
+use shared::Event;
+
+use crate::config::SessionLimits;
+use crate::error::ApiError;
+
+/// After this many checks, the buckets that filled up again are dropped.
+const FORGET_EVERY: u64 = 4096;
+
+/// A token bucket of batches per session.
+#[derive(Debug)]
+pub struct BatchRate {
+    limiter: governor::DefaultKeyedRateLimiter<String>,
+    checks: AtomicU64,
+}
+
+impl BatchRate {
+    pub fn new(limits: &SessionLimits) -> Self {
+        // `StudyConfig::validate` made both at least 1.
+        let burst = NonZeroU32::new(limits.batch_burst.max(1)).expect("at least 1");
+        let quota = governor::Quota::with_period(Duration::from_millis(limits.batch_replenish_ms.max(1)))
+            .expect("a positive period")
+            .allow_burst(burst);
+        BatchRate {
+            limiter: governor::RateLimiter::keyed(quota),
+            checks: AtomicU64::new(0),
+        }
+    }
+
+    /// Takes one of the session's batch tokens: a 429 with `Retry-After`
+    /// when there is none (the game's outbox waits as told and loses nothing).
+    pub fn check(&self, session_id: &str) -> Result<(), ApiError> {
+        let result = self.limiter.check_key(&session_id.to_owned()).map_err(|not_until| {
+            let wait = not_until.wait_time_from(self.limiter.clock().now());
+            let secs = (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1);
+            ApiError::SessionLimit {
+                code: "too_many_batches",
+                message: format!("this session sent batches too fast: send the next in {secs} s"),
+                retry_after_secs: secs,
+            }
+        });
+        if self.checks.fetch_add(1, Ordering::Relaxed) % FORGET_EVERY == FORGET_EVERY - 1 {
+            self.limiter.retain_recent();
+            self.limiter.shrink_to_fit();
+        }
+        result
+    }
+}
+
+/// A batch's body must fit the cap on bytes (checked before parsing).
+pub fn check_bytes(limits: &SessionLimits, bytes: usize) -> Result<(), ApiError> {
+    if bytes > limits.batch_bytes as usize {
+        return Err(ApiError::BatchTooLarge(format!(
+            "the batch is {bytes} bytes; a batch has at most {} (send its events in smaller batches)",
+            limits.batch_bytes
+        )));
+    }
+    Ok(())
+}
+
+/// A batch holds at least one event and at most the cap.
+pub fn check_events(limits: &SessionLimits, events: usize) -> Result<(), ApiError> {
+    if events == 0 {
+        return Err(ApiError::unprocessable(
+            "empty_batch",
+            "the batch has no events: send a batch when there is something to send",
+        ));
+    }
+    if events > limits.events_per_batch as usize {
+        return Err(ApiError::BatchTooLarge(format!(
+            "the batch has {events} events; a batch has at most {} (send them in smaller batches)",
+            limits.events_per_batch
+        )));
+    }
+    Ok(())
+}
+
+/// No event's `t_ms` may be later than the time that has passed on the
+/// server's clock since the session was created, plus the slack: a
+/// session's training minutes, and so its score, rest on its times.
+pub fn check_clock(events: &[Event], elapsed: time::Duration, slack_ms: u64) -> Result<(), ApiError> {
+    let elapsed_ms = u64::try_from(elapsed.whole_milliseconds()).unwrap_or(0);
+    let latest = elapsed_ms.saturating_add(slack_ms);
+    match events.iter().position(|e| e.t_ms > latest) {
+        None => Ok(()),
+        Some(index) => Err(ApiError::BadEvent {
+            code: "time_in_future",
+            message: format!(
+                "event {index} of the batch has t_ms {}, but only {elapsed_ms} ms have passed on the \
+                 server's clock since the session began (at most {slack_ms} ms ahead are accepted)",
+                events[index].t_ms
+            ),
+            index,
+            event_type: Some(events[index].kind.name().to_owned()),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::EventKind;
+
+    #[test]
+    fn an_empty_or_oversized_batch_is_refused() {
+        let limits = SessionLimits {
+            events_per_batch: 3,
+            batch_bytes: 100,
+            ..SessionLimits::default()
+        };
+        assert!(matches!(
+            check_events(&limits, 0),
+            Err(ApiError::Unprocessable { code: "empty_batch", .. })
+        ));
+        assert!(check_events(&limits, 3).is_ok());
+        assert!(matches!(check_events(&limits, 4), Err(ApiError::BatchTooLarge(_))));
+        assert!(check_bytes(&limits, 100).is_ok());
+        assert!(matches!(check_bytes(&limits, 101), Err(ApiError::BatchTooLarge(_))));
+    }
+
+    #[test]
+    fn time_may_not_run_ahead_of_the_server_by_more_than_the_slack() {
+        let events = [
+            Event::new(0, 1_000, EventKind::Start),
+            Event::new(0, 12_001, EventKind::Ready),
+        ];
+        assert!(check_clock(&events, time::Duration::seconds(3), 10_000).is_ok());
+        let err = check_clock(&events, time::Duration::seconds(2), 10_000).unwrap_err();
+        assert!(matches!(err, ApiError::BadEvent { index: 1, .. }), "{err}");
+        assert!(check_clock(&events, time::Duration::milliseconds(2_001), 10_000).is_ok());
+    }
+
+    #[test]
+    fn a_session_beyond_its_burst_waits() {
+        let rate = BatchRate::new(&SessionLimits {
+            batch_burst: 2,
+            batch_replenish_ms: 60_000,
+            ..SessionLimits::default()
+        });
+        assert!(rate.check("a").is_ok());
+        assert!(rate.check("a").is_ok());
+        let Err(ApiError::SessionLimit { retry_after_secs, .. }) = rate.check("a") else {
+            panic!("the third batch at once is over the burst");
+        };
+        assert!((1..=60).contains(&retry_after_secs));
+        // Another session has its own bucket.
+        assert!(rate.check("b").is_ok());
+    }
+}
