@@ -40,15 +40,18 @@ impl BatchRate {
     /// Takes one of the session's batch tokens: a 429 with `Retry-After`
     /// when there is none (the game's outbox waits as told and loses nothing).
     pub fn check(&self, session_id: &str) -> Result<(), ApiError> {
-        let result = self.limiter.check_key(&session_id.to_owned()).map_err(|not_until| {
-            let wait = not_until.wait_time_from(self.limiter.clock().now());
-            let secs = (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1);
-            ApiError::SessionLimit {
-                code: "too_many_batches",
-                message: format!("this session sent batches too fast: send the next in {secs} s"),
-                retry_after_secs: secs,
-            }
-        });
+        let result = self
+            .limiter
+            .check_key(&session_id.to_owned())
+            .map_err(|not_until| {
+                let wait = not_until.wait_time_from(self.limiter.clock().now());
+                let secs = (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1);
+                ApiError::SessionLimit {
+                    code: "too_many_batches",
+                    message: format!("this session sent batches too fast: send the next in {secs} s"),
+                    retry_after_secs: secs,
+                }
+            });
         if self.checks.fetch_add(1, Ordering::Relaxed) % FORGET_EVERY == FORGET_EVERY - 1 {
             self.limiter.retain_recent();
             self.limiter.shrink_to_fit();
@@ -120,12 +123,21 @@ mod tests {
         };
         assert!(matches!(
             check_events(&limits, 0),
-            Err(ApiError::Unprocessable { code: "empty_batch", .. })
+            Err(ApiError::Unprocessable {
+                code: "empty_batch",
+                ..
+            })
         ));
         assert!(check_events(&limits, 3).is_ok());
-        assert!(matches!(check_events(&limits, 4), Err(ApiError::BatchTooLarge(_))));
+        assert!(matches!(
+            check_events(&limits, 4),
+            Err(ApiError::BatchTooLarge(_))
+        ));
         assert!(check_bytes(&limits, 100).is_ok());
-        assert!(matches!(check_bytes(&limits, 101), Err(ApiError::BatchTooLarge(_))));
+        assert!(matches!(
+            check_bytes(&limits, 101),
+            Err(ApiError::BatchTooLarge(_))
+        ));
     }
 
     #[test]
@@ -138,6 +150,53 @@ mod tests {
         let err = check_clock(&events, time::Duration::seconds(2), 10_000).unwrap_err();
         assert!(matches!(err, ApiError::BadEvent { index: 1, .. }), "{err}");
         assert!(check_clock(&events, time::Duration::milliseconds(2_001), 10_000).is_ok());
+    }
+
+    /// The largest honest session the simulator makes (every condition and
+    /// teacher, the longest training it allows), for the defaults to be
+    /// measured against.
+    fn largest_simulated_session() -> (usize, usize) {
+        use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
+        let world = shared::World::get(shared::Variant::Online);
+        let config = crate::config::StudyConfig::default().session_config(0);
+        let mut largest = (0, 0);
+        for condition in shared::Condition::ALL {
+            for teacher in [Teacher::Expert, Teacher::Noisy, Teacher::None] {
+                for seed in 0..8 {
+                    let log = play(
+                        world,
+                        &Plan {
+                            condition,
+                            teacher,
+                            seed,
+                            timing: SimTiming::from(&config),
+                            stop: StopRule::default(),
+                        },
+                    );
+                    let bytes: usize = log
+                        .iter()
+                        .map(|e| serde_json::to_string(e).unwrap().len() + 1)
+                        .sum();
+                    largest = (largest.0.max(log.len()), largest.1.max(bytes / log.len()));
+                }
+            }
+        }
+        largest
+    }
+
+    #[test]
+    fn the_default_caps_are_far_above_an_honest_session() {
+        let (events, bytes_per_event) = largest_simulated_session();
+        let limits = SessionLimits::default();
+        println!("largest simulated session: {events} events, at most {bytes_per_event} bytes per event");
+        assert!(
+            u64::from(limits.events_per_session) >= 4 * events as u64,
+            "{events}"
+        );
+        // The game seals a batch at 200 events at most.
+        let game_batch = 200;
+        assert!(limits.events_per_batch as usize >= 10 * game_batch);
+        assert!(limits.batch_bytes as usize >= 10 * game_batch * bytes_per_event);
     }
 
     #[test]

@@ -519,7 +519,13 @@ impl StudyConfig {
             return invalid("verify_choices = false is only for a rehearsal (rehearsal = true)".into());
         }
         let l = self.limits;
-        if [l.events_per_session, l.events_per_batch, l.batch_bytes, l.batch_burst].contains(&0)
+        if [
+            l.events_per_session,
+            l.events_per_batch,
+            l.batch_bytes,
+            l.batch_burst,
+        ]
+        .contains(&0)
             || l.batch_replenish_ms == 0
         {
             return invalid(

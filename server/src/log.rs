@@ -82,7 +82,8 @@ pub fn replay_stored(
         Some(config) => Replay::verified_log(world, condition, config, &log),
         None => Replay::log(world, condition, &log),
     };
-    let (replay, _) = replayed.map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
+    let (replay, _) =
+        replayed.map_err(|e| LogError::Corrupt(format!("the stored log does not replay: {e}")))?;
     Ok(replay)
 }
 

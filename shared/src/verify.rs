@@ -92,7 +92,11 @@ impl<'w> AgentCheck<'w> {
             return Err(Inconsistency::NotTheAgentsGaze {
                 got: object,
                 expected: objects.get(self.gazed).or(objects.first()).copied(),
-                gaze: objects.iter().map(|o| o.to_string()).collect::<Vec<_>>().join(", "),
+                gaze: objects
+                    .iter()
+                    .map(|o| o.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
             });
         }
         Ok(())

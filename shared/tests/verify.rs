@@ -6,7 +6,8 @@ use shared::replay::Inconsistency;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::verify::{ACTION_GAP_TOLERANCE_MS, T_MS_LIMIT};
 use shared::{
-    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, Stage, TestOutcome, Variant, World,
+    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, Stage, TestOutcome, Variant,
+    World,
 };
 
 fn config(seed: u64) -> SessionConfig {
@@ -234,7 +235,10 @@ fn gaze_is_the_agents_and_may_start_over_after_a_reload() {
     // out an object of the kitchen, the first gaze names that object.
     let world = World::get(Variant::Online);
     let cycle_of = |at: usize| -> Vec<shared::Object> {
-        let begin = honest[..at].iter().rposition(|e| e.choice().is_some()).map_or(0, |i| i + 1);
+        let begin = honest[..at]
+            .iter()
+            .rposition(|e| e.choice().is_some())
+            .map_or(0, |i| i + 1);
         let end = begin + honest[begin..].iter().position(|e| e.choice().is_some()).unwrap();
         honest[begin..end]
             .iter()
@@ -289,7 +293,10 @@ fn training_actions_keep_the_action_time_apart() {
     let actions: Vec<usize> = log
         .iter()
         .enumerate()
-        .filter(|(_, e)| e.choice().is_some_and(|c| c.chosen_by != shared::ChosenBy::Greedy))
+        .filter(|(_, e)| {
+            e.choice()
+                .is_some_and(|c| c.chosen_by != shared::ChosenBy::Greedy)
+        })
         .map(|(i, _)| i)
         .collect();
     let (first, second) = (actions[0], actions[1]);
@@ -308,7 +315,11 @@ fn training_actions_keep_the_action_time_apart() {
     }
     let err = verify(Condition::Baseline, 8, &early).unwrap_err();
     assert_eq!(err.index, second);
-    assert!(matches!(err.reason, Inconsistency::TooSoon { .. }), "{}", err.reason);
+    assert!(
+        matches!(err.reason, Inconsistency::TooSoon { .. }),
+        "{}",
+        err.reason
+    );
     // Exactly the least gap is fine.
     let mut on_time = log;
     for e in &mut on_time[second..] {

@@ -2,10 +2,10 @@
 //! killed with SIGKILL under load, a full disk, a read-only database, and a
 //! SIGTERM while a request is on the wire.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::PathBuf;
+use std::process::Command;
 use std::time::Duration;
 
 use axum::response::IntoResponse;
@@ -17,60 +17,7 @@ use sophie_server::cli::loadtest::Report;
 use sophie_server::error::ApiError;
 use sophie_server::store::{Store, StoreError, Unavailable};
 
-const ADMIN_TOKEN: &str = "faults-test-admin-token-0123456789abcdef";
-
-/// `sophie serve` as a child process on a free loopback port.
-struct Served {
-    child: Child,
-    url: String,
-}
-
-impl Served {
-    fn start(db: &Path) -> Served {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sophie"))
-            .args([
-                "serve",
-                "--addr",
-                "127.0.0.1:0",
-                "--admin-token",
-                ADMIN_TOKEN,
-                "--db",
-            ])
-            .arg(db)
-            .env("SOPHIE_RATE_LIMITS", "false")
-            // The bots send their simulated logs faster than real time.
-            .env("SOPHIE_REHEARSAL", "true")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("the binary starts");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut first = String::new();
-        stdout.read_line(&mut first).unwrap();
-        std::thread::spawn(move || for _ in stdout.lines() {});
-        let url = first
-            .trim()
-            .strip_prefix("listening on ")
-            .expect(&first)
-            .to_owned();
-        Served { child, url }
-    }
-
-    fn signal(&self, name: &str) {
-        let status = Command::new("kill")
-            .args([&format!("-{name}"), &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-    }
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
+use crate::helpers::Served;
 
 /// A consented session and its real log (the expert teacher).
 struct Participant {
@@ -248,7 +195,10 @@ fn rand_suffix() -> u64 {
 #[tokio::test]
 async fn a_full_disk_gives_503_stores_nothing_and_the_same_batch_succeeds_once_there_is_room() {
     let disk = SmallDisk::mount("8m");
-    let server = Served::start(&disk.path.join("study.db"));
+    let server = Served::start(
+        &disk.path.join("study.db"),
+        &[("SOPHIE_RATE_LIMITS", "false"), ("SOPHIE_REHEARSAL", "true")],
+    );
     let client = reqwest::Client::new();
     let p = consent(&client, &server.url).await;
     let batches: Vec<&[Event]> = p.log.chunks(50).collect();
@@ -326,7 +276,10 @@ async fn a_read_only_database_is_a_503_with_a_clear_message() {
 async fn sigterm_finishes_the_request_in_flight_then_stops() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("study.db");
-    let mut server = Served::start(&db);
+    let mut server = Served::start(
+        &db,
+        &[("SOPHIE_RATE_LIMITS", "false"), ("SOPHIE_REHEARSAL", "true")],
+    );
     let client = reqwest::Client::new();
     let p = consent(&client, &server.url).await;
     let body = json!({"seq": 0, "events": &p.log[..30]}).to_string();

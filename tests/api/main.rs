@@ -9,6 +9,7 @@ mod cli;
 mod contract;
 mod events;
 mod faults;
+mod forgery;
 mod helpers;
 mod openapi;
 mod pages;

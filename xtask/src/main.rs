@@ -352,8 +352,19 @@ fn random_hex(bytes: usize) -> Result<String> {
 }
 
 /// Starts `target/debug/sophie serve` on a free port with a fresh database
-/// and returns it with its base URL.
+/// and returns it with its base URL. A real study (the browser tests play in
+/// real time); see [`start_rehearsal`].
 fn start_server(admin_token: &str) -> Result<(Server, String)> {
+    start_server_with(admin_token, &[])
+}
+
+/// As [`start_server`], for a rehearsal: simulated participants play into it
+/// faster than real time.
+fn start_rehearsal(admin_token: &str) -> Result<(Server, String)> {
+    start_server_with(admin_token, &["--rehearsal"])
+}
+
+fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, String)> {
     let root = root();
     let nanos = SystemTime::now().duration_since(UNIX_EPOCH)?.as_nanos();
     let db = std::env::temp_dir().join(format!("sophie-browser-{}-{nanos}.db", std::process::id()));
@@ -364,6 +375,7 @@ fn start_server(admin_token: &str) -> Result<(Server, String)> {
         .args(["serve", "--addr", "127.0.0.1:0", "--db"])
         .arg(&db)
         .args(["--admin-token", admin_token, "--static-dir", "static"])
+        .args(flags)
         .current_dir(&root)
         .stdout(Stdio::piped())
         .stderr(log)

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 
-use crate::{check, path_str, random_hex, root, run_cmd, start_server, step};
+use crate::{check, path_str, random_hex, root, run_cmd, start_rehearsal, step};
 
 /// Pinned exactly: a new release may add checks or change what they accept.
 const VERSION: &str = "4.32.5";
@@ -258,7 +258,7 @@ pub fn run() -> Result<()> {
     }
     step("schemathesis: against /api/openapi.json");
     let admin_token = random_hex(24)?;
-    let (server, base_url) = start_server(&admin_token)?;
+    let (server, base_url) = start_rehearsal(&admin_token)?;
     println!("server at {base_url}");
     let root = root();
     check(

@@ -638,7 +638,12 @@ struct OwnServer {
 impl OwnServer {
     /// Starts the server on `port` (or a free one), rate limits off, and
     /// waits for its `listening on` line.
-    fn start(db: &Path, admin_token: &str, port: Option<u16>, verify_choices: bool) -> anyhow::Result<OwnServer> {
+    fn start(
+        db: &Path,
+        admin_token: &str,
+        port: Option<u16>,
+        verify_choices: bool,
+    ) -> anyhow::Result<OwnServer> {
         let exe = std::env::current_exe().context("finding this executable")?;
         let addr = format!("127.0.0.1:{}", port.unwrap_or(0));
         let deadline = Instant::now() + Duration::from_secs(30);
@@ -649,7 +654,10 @@ impl OwnServer {
                 .env("SOPHIE_RATE_LIMITS", "false")
                 // The bots play faster than real time.
                 .env("SOPHIE_REHEARSAL", "true")
-                .env("SOPHIE_VERIFY_CHOICES", if verify_choices { "true" } else { "false" })
+                .env(
+                    "SOPHIE_VERIFY_CHOICES",
+                    if verify_choices { "true" } else { "false" },
+                )
                 .env("SOPHIE_LOG", "warn")
                 .stdout(Stdio::piped())
                 .stderr(Stdio::inherit())
