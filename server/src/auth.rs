@@ -1,15 +1,28 @@
 //! Who is calling: a participant's session (bearer token or cookie) or the
-//! researcher (admin bearer token or login cookie). Tokens are compared by
-//! hash, the admin token in constant time.
+//! researcher (admin bearer token, or the cookie of a sign-in). Tokens are
+//! compared by hash, the admin token in constant time.
+//!
+//! The admin side is checked in one place, [`admin_gate`], a middleware on
+//! every path under `/admin`: a valid credential puts [`Admin`] in the
+//! request, which the handlers extract; a wrong one (a bearer token, an
+//! unknown, signed-out, expired or revoked cookie) takes a token of the
+//! client's sign-in bucket, so guesses on any admin route are rate limited
+//! as on the sign-in form.
 
-use axum::extract::FromRequestParts;
-use axum::http::header::{AUTHORIZATION, COOKIE};
+use std::net::SocketAddr;
+use std::sync::Arc;
+
+use axum::extract::{ConnectInfo, FromRequestParts, OptionalFromRequestParts, Request, State};
+use axum::http::header::{AUTHORIZATION, COOKIE, SET_COOKIE};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
 use secrecy::ExposeSecret;
 
-use crate::domain::{SessionToken, secrets_equal};
+use crate::domain::{AdminSessionId, SessionToken, secrets_equal};
 use crate::error::ApiError;
+use crate::routes::security::{self, RateLimiter};
 use crate::startup::AppState;
 use crate::store::{SessionKey, SessionRow, StoreError};
 
@@ -63,8 +76,12 @@ pub fn finished_cookie() -> HeaderValue {
     set_cookie(FINISHED_COOKIE, "1", FINISHED_MAX_AGE, "/", "Lax")
 }
 
-pub fn admin_cookie(token: &str) -> HeaderValue {
-    set_cookie(ADMIN_COOKIE, token, 12 * 3600, "/admin", "Strict")
+/// How long a sign-in lasts (the cookie's `Max-Age`; the server refuses it
+/// after this too): a working day.
+pub const ADMIN_SESSION_SECS: u32 = 12 * 3600;
+
+pub fn admin_cookie(id: &AdminSessionId) -> HeaderValue {
+    set_cookie(ADMIN_COOKIE, id.as_str(), ADMIN_SESSION_SECS, "/admin", "Strict")
 }
 
 pub fn clear_admin_cookie() -> HeaderValue {
@@ -144,31 +161,130 @@ pub async fn authorize_session_key(
     Ok(key)
 }
 
-/// Whether the request carries the admin token (bearer or login cookie).
-pub fn is_admin(state: &AppState, headers: &HeaderMap) -> bool {
-    let expected = state.admin_token.expose_secret();
-    bearer(headers)
-        .into_iter()
-        .chain(cookie(headers, ADMIN_COOKIE))
-        .any(|token| secrets_equal(token, expected))
-}
-
 /// What a 401 of the admin side says.
 pub const ADMIN_NEEDED: &str =
     "the admin token is needed: `Authorization: Bearer <admin token>` or sign in at /admin/login";
 
-/// An extractor that lets only the researcher through (401 otherwise).
-#[derive(Debug, Clone, Copy)]
-pub struct Admin;
+/// The researcher, as [`admin_gate`] found them: by the bearer token or by
+/// the cookie of a sign-in. As an extractor, it lets only the researcher
+/// through (401 otherwise); `Option<Admin>` tells whether they are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Admin {
+    Bearer,
+    SignedIn,
+}
 
-impl FromRequestParts<AppState> for Admin {
+impl<S: Send + Sync> FromRequestParts<S> for Admin {
     type Rejection = ApiError;
 
-    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
-        if is_admin(state, &parts.headers) {
-            Ok(Admin)
-        } else {
-            Err(ApiError::Unauthorized(ADMIN_NEEDED.into()))
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        parts
+            .extensions
+            .get::<Admin>()
+            .copied()
+            .ok_or_else(|| ApiError::Unauthorized(ADMIN_NEEDED.into()))
+    }
+}
+
+impl<S: Send + Sync> OptionalFromRequestParts<S> for Admin {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Option<Self>, Self::Rejection> {
+        Ok(parts.extensions.get::<Admin>().copied())
+    }
+}
+
+/// What the admin credentials of a request are worth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AdminCheck {
+    Valid(Admin),
+    /// Neither a bearer token nor the admin cookie.
+    Missing,
+    /// Something was presented and none of it is valid; `cookie`: the
+    /// admin cookie was among it (it is then cleared).
+    Failed {
+        cookie: bool,
+    },
+}
+
+async fn check_admin(state: &AppState, headers: &HeaderMap) -> Result<AdminCheck, StoreError> {
+    let token = state.admin_token.expose_secret();
+    let bearer = bearer(headers);
+    if bearer.is_some_and(|presented| secrets_equal(presented, token)) {
+        return Ok(AdminCheck::Valid(Admin::Bearer));
+    }
+    let cookie = cookie(headers, ADMIN_COOKIE).filter(|value| !value.is_empty());
+    if let Some(id) = cookie.and_then(AdminSessionId::parse)
+        && state
+            .store
+            .admin_session_valid(&id.hash(token), &state.clock.timestamp())
+            .await?
+    {
+        return Ok(AdminCheck::Valid(Admin::SignedIn));
+    }
+    Ok(match (bearer, cookie) {
+        (None, None) => AdminCheck::Missing,
+        (_, cookie) => AdminCheck::Failed {
+            cookie: cookie.is_some(),
+        },
+    })
+}
+
+/// Whether [`admin_gate`] guards `path`: everything under `/admin` but the
+/// sign-in form and the sign-out, which need no credential (the sign-in
+/// has a rate limit of its own; signing out only ends what the cookie names).
+fn gated(path: &str) -> bool {
+    security::is_admin_path(path) && !matches!(path, "/admin/login" | "/admin/logout")
+}
+
+/// What [`admin_gate`] needs: the state and the rate limiter (`None`: the
+/// limits are off).
+#[derive(Clone)]
+pub struct AdminGate {
+    pub state: AppState,
+    pub limiter: Option<Arc<RateLimiter>>,
+}
+
+/// The middleware of the admin side (see the module's documentation). A
+/// failed authentication past the sign-in bucket is a 429 with
+/// `Retry-After` (a page for a browser, else JSON) and reaches no handler;
+/// below it, the handler gives its 401. A cookie that failed is cleared, so
+/// a browser holding a revoked one stops sending it.
+pub async fn admin_gate(State(gate): State<AdminGate>, mut request: Request, next: Next) -> Response {
+    if !gated(request.uri().path()) {
+        return next.run(request).await;
+    }
+    let check = match check_admin(&gate.state, request.headers()).await {
+        Ok(check) => check,
+        Err(e) => return ApiError::from(e).into_response(),
+    };
+    match check {
+        AdminCheck::Valid(admin) => {
+            request.extensions_mut().insert(admin);
+            next.run(request).await
+        }
+        AdminCheck::Missing => next.run(request).await,
+        AdminCheck::Failed { cookie } => {
+            let peer = request
+                .extensions()
+                .get::<ConnectInfo<SocketAddr>>()
+                .map(|ConnectInfo(peer)| peer.ip());
+            let refused = match (&gate.limiter, peer) {
+                (Some(limiter), Some(ip)) => limiter.check_admin_failure(ip).err(),
+                _ => None,
+            };
+            let mut response = match refused {
+                Some(wait) => {
+                    tracing::info!("failed admin authentication: rate limited");
+                    let page = crate::routes::accepts_html(request.headers());
+                    security::too_many(page, wait)
+                }
+                None => next.run(request).await,
+            };
+            if cookie {
+                response.headers_mut().append(SET_COOKIE, clear_admin_cookie());
+            }
+            response
         }
     }
 }

@@ -7,6 +7,7 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use secrecy::SecretString;
 use serde::{Deserialize, Serialize};
@@ -33,6 +34,8 @@ pub struct ServerSettings {
     pub secure_cookies: bool,
     /// Per client address, on the routes that create something or check the admin token.
     pub rate_limits: RateLimits,
+    /// Timeouts and the bound on open connections (`connections`).
+    pub connections: ConnectionLimits,
 }
 
 impl Default for ServerSettings {
@@ -44,6 +47,7 @@ impl Default for ServerSettings {
             admin_token: None,
             secure_cookies: false,
             rate_limits: RateLimits::default(),
+            connections: ConnectionLimits::default(),
         }
     }
 }
@@ -107,6 +111,74 @@ impl RateLimits {
             }
         }
         Ok(())
+    }
+}
+
+/// How long a client may take, and how many may be connected at once: a
+/// slow or half-open client is cut instead of holding a connection forever.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConnectionLimits {
+    /// From the accept (or the first byte of a later request on a kept-alive
+    /// connection) to the end of the request's headers. 10 s: a browser sends
+    /// its headers in one packet; only a slow-loris client needs longer.
+    pub header_read_timeout_ms: u64,
+    /// From the end of the headers to the end of the body, in all (not
+    /// between bytes, so a body trickled a byte at a time is cut too); then a
+    /// 408. 30 s: a batch is a few kB, the largest body 1 MiB (35 kB/s).
+    pub request_body_timeout_ms: u64,
+    /// How long a kept-alive connection may wait for its next request. 60 s:
+    /// the game sends a batch every second; a browser that went away should
+    /// not hold a connection for minutes.
+    pub idle_timeout_ms: u64,
+    /// Open connections at most; one more is answered with a 503 (JSON,
+    /// `Retry-After`) and closed. 10,000: far above a class playing at once
+    /// (a browser opens up to 6), well below what a small server can hold.
+    /// The process's open-file limit (`ulimit -n`) must be higher, or the
+    /// accept fails before the bound is reached.
+    pub max_connections: u32,
+}
+
+impl Default for ConnectionLimits {
+    fn default() -> Self {
+        Self {
+            header_read_timeout_ms: 10_000,
+            request_body_timeout_ms: 30_000,
+            idle_timeout_ms: 60_000,
+            max_connections: 10_000,
+        }
+    }
+}
+
+impl ConnectionLimits {
+    pub fn header_read_timeout(&self) -> Duration {
+        Duration::from_millis(self.header_read_timeout_ms)
+    }
+
+    pub fn request_body_timeout(&self) -> Duration {
+        Duration::from_millis(self.request_body_timeout_ms)
+    }
+
+    pub fn idle_timeout(&self) -> Duration {
+        Duration::from_millis(self.idle_timeout_ms)
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let all_positive = [
+            self.header_read_timeout_ms,
+            self.request_body_timeout_ms,
+            self.idle_timeout_ms,
+            u64::from(self.max_connections),
+        ]
+        .iter()
+        .all(|&v| v > 0);
+        if all_positive {
+            Ok(())
+        } else {
+            Err(ConfigError::Invalid(
+                "server.connections: every timeout and max_connections must be at least 1".into(),
+            ))
+        }
     }
 }
 
@@ -277,6 +349,7 @@ struct ServerFile {
     admin_token: Option<String>,
     secure_cookies: Option<bool>,
     rate_limits: Option<RateLimits>,
+    connections: Option<ConnectionLimits>,
 }
 
 /// What the command line gives (all optional: the layers below fill in).
@@ -290,6 +363,10 @@ pub struct Overrides {
     pub secure_cookies: Option<bool>,
     /// `Some(false)` turns the rate limits off.
     pub rate_limits: Option<bool>,
+    pub header_read_timeout_ms: Option<u64>,
+    pub request_body_timeout_ms: Option<u64>,
+    pub idle_timeout_ms: Option<u64>,
+    pub max_connections: Option<u32>,
 }
 
 impl Settings {
@@ -346,7 +423,21 @@ impl Settings {
         if let Some(enabled) = flags.rate_limits {
             server.rate_limits.enabled = enabled;
         }
+        let connections = &mut server.connections;
+        if let Some(ms) = flags.header_read_timeout_ms {
+            connections.header_read_timeout_ms = ms;
+        }
+        if let Some(ms) = flags.request_body_timeout_ms {
+            connections.request_body_timeout_ms = ms;
+        }
+        if let Some(ms) = flags.idle_timeout_ms {
+            connections.idle_timeout_ms = ms;
+        }
+        if let Some(n) = flags.max_connections {
+            connections.max_connections = n;
+        }
         settings.server.rate_limits.validate()?;
+        settings.server.connections.validate()?;
         settings.study.validate()?;
         Ok(settings)
     }
@@ -372,6 +463,7 @@ impl Settings {
                 admin_token: server_file.admin_token.map(SecretString::from),
                 secure_cookies: server_file.secure_cookies.unwrap_or(defaults.secure_cookies),
                 rate_limits: server_file.rate_limits.unwrap_or(defaults.rate_limits),
+                connections: server_file.connections.unwrap_or(defaults.connections),
             },
             study,
         })
@@ -400,6 +492,12 @@ impl Settings {
             "SOPHIE_ADMIN_TOKEN" => self.server.admin_token = Some(SecretString::from(value)),
             "SOPHIE_SECURE_COOKIES" => self.server.secure_cookies = boolean(value)?,
             "SOPHIE_RATE_LIMITS" => self.server.rate_limits.enabled = boolean(value)?,
+            "SOPHIE_HEADER_READ_TIMEOUT_MS" => self.server.connections.header_read_timeout_ms = parse(value)?,
+            "SOPHIE_REQUEST_BODY_TIMEOUT_MS" => {
+                self.server.connections.request_body_timeout_ms = parse(value)?
+            }
+            "SOPHIE_IDLE_TIMEOUT_MS" => self.server.connections.idle_timeout_ms = parse(value)?,
+            "SOPHIE_MAX_CONNECTIONS" => self.server.connections.max_connections = parse(value)?,
             "SOPHIE_TITLE" => study.title = value.to_owned(),
             "SOPHIE_DESCRIPTION" => study.description = value.to_owned(),
             "SOPHIE_VARIANT" => study.variant = parse(value)?,
@@ -673,6 +771,7 @@ mod tests {
         assert_eq!(s.server.db, ServerSettings::default().db);
         assert_eq!(s.server.secure_cookies, ServerSettings::default().secure_cookies);
         assert_eq!(s.server.rate_limits, RateLimits::default());
+        assert_eq!(s.server.connections, ConnectionLimits::default());
     }
 
     #[test]
@@ -735,6 +834,32 @@ mod tests {
         };
         let err = Settings::load(flags, Vec::new()).unwrap_err();
         assert!(err.to_string().contains("consent"), "{err}");
+    }
+
+    #[test]
+    fn connection_limits_come_from_the_file_the_environment_or_the_flags() {
+        let file = Settings::from_toml("[server.connections]\nidle_timeout_ms = 5000\n").unwrap();
+        assert_eq!(file.server.connections.idle_timeout_ms, 5000);
+        assert_eq!(file.server.connections.max_connections, 10_000);
+        let flags = Overrides {
+            max_connections: Some(7),
+            ..Default::default()
+        };
+        let s = Settings::load(
+            flags,
+            env(&[
+                ("SOPHIE_HEADER_READ_TIMEOUT_MS", "250"),
+                ("SOPHIE_MAX_CONNECTIONS", "9"),
+            ]),
+        )
+        .unwrap();
+        assert_eq!(
+            s.server.connections.header_read_timeout(),
+            Duration::from_millis(250)
+        );
+        assert_eq!(s.server.connections.max_connections, 7, "the flag wins");
+        let zero = Settings::load(Overrides::default(), env(&[("SOPHIE_IDLE_TIMEOUT_MS", "0")]));
+        assert!(zero.unwrap_err().to_string().contains("server.connections"));
     }
 
     #[test]

@@ -59,6 +59,59 @@ impl std::fmt::Debug for SessionToken {
     }
 }
 
+/// The researcher's sign-in: 128 random bits, hex-encoded, held by the
+/// admin cookie. The server stores only [`AdminSessionId::hash`], which is
+/// bound to the admin token the sign-in used: once the token changes, no
+/// stored hash matches any cookie, so every sign-in is revoked.
+#[derive(Clone, PartialEq, Eq)]
+pub struct AdminSessionId(String);
+
+impl AdminSessionId {
+    pub fn generate() -> Self {
+        AdminSessionId(hex(&os_bytes::<16>()))
+    }
+
+    /// What a cookie holds, if it can be an id at all.
+    pub fn parse(text: &str) -> Option<Self> {
+        let text = text.trim();
+        (text.len() == 32 && text.bytes().all(|b| b.is_ascii_hexdigit()))
+            .then(|| AdminSessionId(text.to_ascii_lowercase()))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The form kept in the database: SHA-256 of the id and the admin token.
+    /// Not a hash of the token alone, which a copy of the database would let
+    /// anyone test guesses of a chosen token against; this one needs the id
+    /// too, which only the cookie holds.
+    pub fn hash(&self, admin_token: &str) -> String {
+        let keyed = format!(
+            "sophie-admin-session:{}:{admin_token}:{}",
+            admin_token.len(),
+            self.0
+        );
+        sha256_hex(keyed.as_bytes())
+    }
+}
+
+/// A short tag of the admin token, kept to tell at start that the token
+/// changed (then every sign-in is deleted). 16 bits: a change goes unseen
+/// once in 65,536 (and its sign-ins are still refused, by
+/// [`AdminSessionId::hash`]), while a copy of the database tells almost
+/// nothing about a chosen token.
+pub fn admin_token_tag(admin_token: &str) -> String {
+    let digest = Sha256::digest(format!("sophie-admin-token-tag:{admin_token}").as_bytes());
+    hex(&digest[..2])
+}
+
+impl std::fmt::Debug for AdminSessionId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("AdminSessionId([REDACTED])")
+    }
+}
+
 /// A public session id (appears in exports and URLs): 64 random bits, hex.
 pub fn new_session_id() -> String {
     hex(&os_bytes::<8>())
@@ -362,6 +415,25 @@ mod tests {
                 "{token}"
             );
         }
+    }
+
+    #[test]
+    fn an_admin_session_hash_depends_on_the_admin_token() {
+        let id = AdminSessionId::generate();
+        assert_eq!(
+            AdminSessionId::parse(&id.as_str().to_uppercase()),
+            Some(id.clone())
+        );
+        assert_eq!(id.hash("token-a"), id.hash("token-a"));
+        assert_ne!(
+            id.hash("token-a"),
+            id.hash("token-b"),
+            "a new token revokes every sign-in"
+        );
+        assert_ne!(id.hash("token-a"), AdminSessionId::generate().hash("token-a"));
+        assert_eq!(AdminSessionId::parse("not an id"), None);
+        assert_eq!(admin_token_tag("token-a").len(), 4);
+        assert_eq!(admin_token_tag("token-a"), admin_token_tag("token-a"));
     }
 
     #[test]

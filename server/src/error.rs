@@ -33,12 +33,18 @@ pub enum ApiError {
     /// 401: no valid credential.
     #[error("{0}")]
     Unauthorized(String),
+    /// 403: a browser sent this state-changing request from another site.
+    #[error("{0}")]
+    CrossSite(String),
     /// 404.
     #[error("{0}")]
     NotFound(String),
     /// 409: the request conflicts with what is stored.
     #[error("{message}")]
     Conflict { code: &'static str, message: String },
+    /// 408: the body did not arrive whole in time; the connection is closed.
+    #[error("the request body did not arrive in time; nothing was stored")]
+    BodyTimeout,
     /// 413.
     #[error("the request body is too large")]
     TooLarge,
@@ -116,7 +122,9 @@ impl IntoResponse for ApiError {
         let (status, code, index, event_type) = match &self {
             ApiError::BadRequest { code, .. } => (StatusCode::BAD_REQUEST, *code, None, None),
             ApiError::Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", None, None),
+            ApiError::CrossSite(_) => (StatusCode::FORBIDDEN, "cross_site", None, None),
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
+            ApiError::BodyTimeout => (StatusCode::REQUEST_TIMEOUT, "body_timeout", None, None),
             ApiError::Conflict { code, .. } => (StatusCode::CONFLICT, *code, None, None),
             ApiError::TooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", None, None),
             ApiError::UnsupportedMediaType(_) => (
@@ -155,6 +163,7 @@ impl IntoResponse for ApiError {
         };
         let mut response = (status, Json(body)).into_response();
         with_retry_after(&mut response);
+        close_after_timeout(&mut response);
         response
     }
 }
@@ -228,7 +237,18 @@ impl IntoResponse for PageError {
             }
         };
         with_retry_after(&mut response);
+        close_after_timeout(&mut response);
         response
+    }
+}
+
+/// After a 408 the rest of the body is not awaited: the connection closes.
+fn close_after_timeout(response: &mut Response) {
+    if response.status() == StatusCode::REQUEST_TIMEOUT {
+        response.headers_mut().insert(
+            axum::http::header::CONNECTION,
+            axum::http::HeaderValue::from_static("close"),
+        );
     }
 }
 

@@ -33,6 +33,18 @@ pub struct ServeArgs {
     /// Turn the rate limits off, e.g. for a load test [env SOPHIE_RATE_LIMITS=false].
     #[arg(long)]
     pub no_rate_limits: bool,
+    /// Time for a request's headers, in ms [default: 10000; env SOPHIE_HEADER_READ_TIMEOUT_MS].
+    #[arg(long)]
+    pub header_read_timeout_ms: Option<u64>,
+    /// Time for a whole request body after its headers, in ms [default: 30000; env SOPHIE_REQUEST_BODY_TIMEOUT_MS].
+    #[arg(long)]
+    pub request_body_timeout_ms: Option<u64>,
+    /// How long a kept-alive connection may wait for its next request, in ms [default: 60000; env SOPHIE_IDLE_TIMEOUT_MS].
+    #[arg(long)]
+    pub idle_timeout_ms: Option<u64>,
+    /// Open connections at most; beyond, a 503 [default: 10000; env SOPHIE_MAX_CONNECTIONS].
+    #[arg(long)]
+    pub max_connections: Option<u32>,
 }
 
 /// Starts the server and serves until Ctrl-C or SIGTERM. Prints exactly
@@ -49,6 +61,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         admin_token: args.admin_token.map(SecretString::from),
         secure_cookies: args.secure_cookies.then_some(true),
         rate_limits: args.no_rate_limits.then_some(false),
+        header_read_timeout_ms: args.header_read_timeout_ms,
+        request_body_timeout_ms: args.request_body_timeout_ms,
+        idle_timeout_ms: args.idle_timeout_ms,
+        max_connections: args.max_connections,
     };
     let settings = Settings::load(overrides, std::env::vars())?;
     let db = settings.server.db.display().to_string();

@@ -12,8 +12,8 @@ use shared::World;
 use tokio::net::TcpListener;
 
 use crate::clock::Clock;
-use crate::config::{Settings, StudyConfig};
-use crate::domain::new_admin_token;
+use crate::config::{ConnectionLimits, Settings, StudyConfig};
+use crate::domain::{admin_token_tag, new_admin_token};
 use crate::ingest::BatchWriter;
 use crate::store::{Store, StoreError};
 
@@ -61,6 +61,7 @@ pub struct Application {
     router: axum::Router,
     state: AppState,
     admin_token_source: AdminTokenSource,
+    connections: ConnectionLimits,
 }
 
 impl Application {
@@ -86,6 +87,15 @@ impl Application {
                 (SecretString::from(stored), source)
             }
         };
+        // A new admin token revokes every sign-in; old ones expire here too.
+        let tag = admin_token_tag(admin_token.expose_secret());
+        match store.settle_admin_sessions(&tag, &clock.timestamp()).await {
+            Ok((deleted, true)) => tracing::info!("the admin token changed: {deleted} sign-ins revoked"),
+            Ok(_) => {}
+            // Not fatal (a read-only database still serves); a sign-in of
+            // another token is refused anyway (`AdminSessionId::hash`).
+            Err(e) => tracing::warn!("cannot tidy the admin sign-ins: {e}"),
+        }
         let assign_rng = match study.assignment_seed {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),
@@ -114,6 +124,7 @@ impl Application {
             router,
             state,
             admin_token_source,
+            connections: server.connections,
         })
     }
 
@@ -142,16 +153,13 @@ impl Application {
         self.state.clock.clone()
     }
 
-    /// Serves until `shutdown` resolves, then finishes the open requests.
+    /// Serves until `shutdown` resolves, then finishes the open requests
+    /// (`connections`: timeouts and the bound on open connections).
     pub async fn run_until(self, shutdown: impl Future<Output = ()> + Send + 'static) -> std::io::Result<()> {
         let store = self.state.store.clone();
-        // The peer's address reaches the rate limiter (never the store).
-        let service = self.router.into_make_service_with_connect_info::<SocketAddr>();
-        let result = axum::serve(self.listener, service)
-            .with_graceful_shutdown(shutdown)
-            .await;
+        crate::connections::serve(self.listener, self.router, self.connections, shutdown).await;
         store.close().await;
-        result
+        Ok(())
     }
 
     /// Serves until the process is stopped (Ctrl-C or SIGTERM).

@@ -374,6 +374,9 @@ pub struct DrawRecord {
     pub winners: Vec<String>,
 }
 
+/// The setting that holds `domain::admin_token_tag` of the token in use.
+const ADMIN_TOKEN_TAG: &str = "admin_token_tag";
+
 /// Completed participants: sessions that answered the questionnaire.
 const COUNT_COMPLETED: &str = "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'";
 
@@ -963,6 +966,84 @@ impl Store {
     pub fn stream_session_rows(&self) -> BoxStream<'_, Result<SessionRow, StoreError>> {
         let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions ORDER BY id");
         rows(sqlx::query_as(AssertSqlSafe(sql)).fetch(&self.pool))
+    }
+
+    // ---- admin sessions (the researcher's sign-ins) ----
+
+    /// Stores a sign-in (`id_hash` of `domain::AdminSessionId`), deleting
+    /// the ones that have expired by `now` in the same transaction.
+    pub async fn create_admin_session(
+        &self,
+        id_hash: &str,
+        now: &str,
+        expires_at: &str,
+    ) -> Result<(), StoreError> {
+        let mut tx = self.begin_immediate().await?;
+        sqlx::query("DELETE FROM admin_sessions WHERE expires_at <= ?")
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("INSERT INTO admin_sessions (id_hash, created_at, expires_at) VALUES (?, ?, ?)")
+            .bind(id_hash)
+            .bind(now)
+            .bind(expires_at)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Whether `id_hash` is a sign-in that has not expired by `now`.
+    pub async fn admin_session_valid(&self, id_hash: &str, now: &str) -> Result<bool, StoreError> {
+        let found: Option<i64> =
+            sqlx::query_scalar("SELECT 1 FROM admin_sessions WHERE id_hash = ? AND expires_at > ?")
+                .bind(id_hash)
+                .bind(now)
+                .fetch_optional(&self.pool)
+                .await?;
+        Ok(found.is_some())
+    }
+
+    /// Signs out: deletes the sign-in, if it is stored.
+    pub async fn delete_admin_session(&self, id_hash: &str) -> Result<(), StoreError> {
+        let turn = self.write_turn().await;
+        sqlx::query("DELETE FROM admin_sessions WHERE id_hash = ?")
+            .bind(id_hash)
+            .execute(&self.writer)
+            .await?;
+        drop(turn);
+        Ok(())
+    }
+
+    /// At start: deletes every sign-in if the admin token's tag is not the
+    /// stored one (the token changed), else the expired ones; stores the
+    /// tag. Returns how many were deleted, and whether the token changed.
+    pub async fn settle_admin_sessions(&self, token_tag: &str, now: &str) -> Result<(u64, bool), StoreError> {
+        let mut tx = self.begin_immediate().await?;
+        let stored: Option<String> = sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
+            .bind(ADMIN_TOKEN_TAG)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let changed = stored.as_deref().is_some_and(|stored| stored != token_tag);
+        let deleted = if changed {
+            sqlx::query("DELETE FROM admin_sessions")
+                .execute(&mut *tx)
+                .await?
+        } else {
+            sqlx::query("DELETE FROM admin_sessions WHERE expires_at <= ?")
+                .bind(now)
+                .execute(&mut *tx)
+                .await?
+        };
+        sqlx::query(
+            "INSERT INTO settings (key, value) VALUES (?, ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+        )
+        .bind(ADMIN_TOKEN_TAG)
+        .bind(token_tag)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok((deleted.rows_affected(), changed))
     }
 
     // ---- inspection (tests and audits) ----

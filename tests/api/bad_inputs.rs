@@ -682,39 +682,40 @@ async fn a_json_body_declared_as_another_type_is_415_and_changes_nothing() {
 }
 
 #[tokio::test]
-async fn json_of_any_json_type_or_of_no_declared_type_is_accepted() {
+async fn json_of_any_json_type_is_accepted_and_a_body_of_no_declared_type_is_415() {
     let app = spawn_app().await;
     for content_type in [
-        Some("application/json"),
-        Some("application/json; charset=utf-8"),
-        Some("APPLICATION/JSON;charset=UTF-8"),
-        Some("application/vnd.sophie+json"),
-        None,
+        "application/json",
+        "application/json; charset=utf-8",
+        "APPLICATION/JSON;charset=UTF-8",
+        "application/vnd.sophie+json",
     ] {
-        let mut request = app
+        let response = app
             .request(Method::POST, "/api/sessions")
-            .body(r#"{"consent": true}"#);
-        if let Some(content_type) = content_type {
-            request = request.header(CONTENT_TYPE, content_type);
-        }
-        let response = request.send().await.unwrap();
-        assert_eq!(response.status(), StatusCode::CREATED, "{content_type:?}");
+            .header(CONTENT_TYPE, content_type)
+            .body(r#"{"consent": true}"#)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::CREATED, "{content_type}");
+    }
+    // A body that does not say it is JSON is refused: a page of another site
+    // can send one without asking (the hardening issue).
+    for body in [r#"{"consent": true}"#, "{\"consent\": tru"] {
+        let untyped = app.request(Method::POST, "/api/sessions").body(body);
+        check_request(&app, "a body of no type", untyped, 415, "unsupported_media_type").await;
     }
     // No body is no body, whatever the header says: `{}`, so no consent.
     let empty = app
         .request(Method::POST, "/api/sessions")
         .header(CONTENT_TYPE, "text/plain");
     check_request(&app, "no body as text/plain", empty, 422, "consent_required").await;
-    // Malformed JSON that says it is JSON, or says nothing, is a 400.
-    for content_type in [Some("application/json"), None] {
-        let mut request = app
-            .request(Method::POST, "/api/sessions")
-            .body("{\"consent\": tru");
-        if let Some(content_type) = content_type {
-            request = request.header(CONTENT_TYPE, content_type);
-        }
-        check_request(&app, "malformed JSON", request, 400, "invalid_json").await;
-    }
+    // Malformed JSON that says it is JSON is a 400.
+    let malformed = app
+        .request(Method::POST, "/api/sessions")
+        .header(CONTENT_TYPE, "application/json")
+        .body("{\"consent\": tru");
+    check_request(&app, "malformed JSON", malformed, 400, "invalid_json").await;
 }
 
 /// One request over a raw connection: `head` (with its blank line), then

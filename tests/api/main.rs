@@ -9,6 +9,7 @@ mod cli;
 mod contract;
 mod events;
 mod faults;
+mod hardening;
 mod helpers;
 mod openapi;
 mod pages;

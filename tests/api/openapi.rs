@@ -163,6 +163,18 @@ fn every_operation_documents_the_errors_of_its_kind() {
             if path.contains('{') {
                 error("404", "application/json");
             }
+            if !["get", "head", "options"].contains(&method.as_str()) {
+                let page = sophie_server::routes::security::refusal_is_a_page(path);
+                error("403", if page { "text/html" } else { "application/json" });
+            }
+            if secured && path.starts_with("/admin") {
+                // A failed admin authentication takes the sign-in bucket.
+                error("429", "application/json");
+                assert_eq!(
+                    responses["429"]["headers"]["Retry-After"]["required"], true,
+                    "{name}: 429 without Retry-After"
+                );
+            }
             if RATE_LIMITED.contains(&(method.as_str(), path.as_str())) {
                 let json = path.starts_with("/api/");
                 error("429", if json { "application/json" } else { "text/html" });

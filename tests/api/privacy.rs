@@ -5,7 +5,7 @@ use reqwest::header::{CONTENT_TYPE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
-use crate::helpers::{attribute, set_cookies, short_plan, spawn_app};
+use crate::helpers::{attribute, set_cookies, short_plan, spawn_app, spawn_app_with_server};
 
 #[tokio::test]
 async fn withdrawal_leaves_no_row_of_the_session_anywhere() {
@@ -78,7 +78,13 @@ async fn the_raffle_table_has_no_column_or_order_relating_an_entry_to_a_session(
 
 #[tokio::test]
 async fn admin_routes_without_the_token_are_401() {
-    let app = spawn_app().await;
+    // Every wrong token takes the sign-in bucket (`hardening.rs`): room for
+    // all of this test's.
+    let app = spawn_app_with_server(
+        |s| s.rate_limits.admin_login = sophie_server::config::RateLimit::new(100, 1000),
+        |_| {},
+    )
+    .await;
     let session = app.consent().await;
     let routes = [
         (Method::GET, "/admin".to_owned()),

@@ -904,7 +904,10 @@ async fn the_admin_token_reaches_no_log_and_a_given_one_is_never_printed() {
         .unwrap();
     assert_eq!(login.status(), StatusCode::SEE_OTHER);
     let cookie = set_cookies(&login).join("; ");
-    assert!(cookie.contains(token), "the login cookie holds the token");
+    assert!(
+        !cookie.contains(token),
+        "the login cookie holds a random id, not the token"
+    );
     let json_login = client
         .post(url("/admin/login"))
         .json(&json!({"token": token}))

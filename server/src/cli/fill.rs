@@ -157,6 +157,7 @@ pub async fn fill_database(
         secure_cookies: None,
         // Only these bots reach this server: no limit to keep them apart.
         rate_limits: Some(false),
+        ..Default::default()
     };
     let settings = crate::config::Settings::load(overrides, std::env::vars())?;
     let app = crate::Application::build(settings).await?;

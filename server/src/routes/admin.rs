@@ -1,6 +1,7 @@
 //! The researcher's side: overview, login, exclusions, exports, raffle.
-//! Every route needs the admin token (bearer or login cookie); without it
-//! the answer is 401 and nothing else.
+//! Every route needs the admin token (bearer, or the cookie of a sign-in;
+//! checked by `auth::admin_gate`); without it the answer is 401 and nothing
+//! else. Every answer under `/admin` is `Cache-Control: no-store`.
 
 use axum::Json;
 use axum::extract::{Path, State};
@@ -17,7 +18,10 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use crate::auth::{self, Admin};
-use crate::domain::{ExclusionReason, SEED_LIMIT, SessionStage, new_random_id, secrets_equal};
+use crate::clock::timestamp;
+use crate::domain::{
+    AdminSessionId, ExclusionReason, SEED_LIMIT, SessionStage, new_random_id, secrets_equal,
+};
 use crate::error::{ApiError, ErrorBody};
 use crate::exports::{self, CsvSink};
 use crate::raffle;
@@ -203,10 +207,14 @@ const COMMENTS_SHOWN: i64 = 50;
         (status = 401, description = "No admin token: a sign-in form for a browser, else the JSON error; nothing else",
             content((ErrorBody = "application/json"), ("text/html"))),
     ))]
-async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, ApiError> {
-    if !auth::is_admin(&state, &headers) {
+async fn overview_page(
+    admin: Option<Admin>,
+    State(state): State<AppState>,
+    headers: HeaderMap,
+) -> Result<Response, ApiError> {
+    let Some(admin) = admin else {
         return Ok(not_signed_in(&state, &headers, None));
-    }
+    };
     let overview = overview(&state).await?;
     let comments = state.store.recent_comments(COMMENTS_SHOWN).await?;
     let study = &state.study;
@@ -227,9 +235,11 @@ async fn overview_page(State(state): State<AppState>, headers: HeaderMap) -> Res
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
-    if auth::cookie(&headers, auth::ADMIN_COOKIE).is_some() {
-        // Renewed, so that the page a sign-in leads to carries the cookie too.
-        let cookie = auth::admin_cookie(state.admin_token.expose_secret());
+    let signed_in = auth::cookie(&headers, auth::ADMIN_COOKIE).and_then(AdminSessionId::parse);
+    if let (Admin::SignedIn, Some(id)) = (admin, signed_in) {
+        // Sent again, so that the page a sign-in leads to carries the cookie
+        // too; the sign-in still ends when it was stored to end.
+        let cookie = auth::admin_cookie(&id);
         return Ok((AppendHeaders([(SET_COOKIE, cookie)]), Html(html)).into_response());
     }
     Ok(Html(html).into_response())
@@ -249,12 +259,13 @@ pub struct LoginForm {
     pub token: String,
 }
 
-/// Signs in with the admin token: sets an HttpOnly cookie for `/admin`.
+/// Signs in with the admin token: stores a sign-in and sets an HttpOnly
+/// cookie for `/admin` holding its random id (12 hours).
 #[utoipa::path(post, path = "/admin/login", tag = "admin",
     request_body(content = LoginForm, content_type = "application/x-www-form-urlencoded",
         description = "`token` (also `admin_token` or `password`); a JSON object `{\"token\": \"...\"}` works too"),
     responses(
-        (status = 303, description = "Signed in: the cookie is set; on to /admin"),
+        (status = 303, description = "Signed in: the cookie (a random id, not the token) is set; on to /admin"),
         (status = 401, description = "Wrong token: the form again for a browser, else the JSON error",
             content((ErrorBody = "application/json"), ("text/html"))),
     ))]
@@ -264,21 +275,38 @@ async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFiel
         .unwrap_or_default()
         .trim();
     let expected = state.admin_token.expose_secret();
-    if !token.is_empty() && secrets_equal(token, expected) {
-        (
-            AppendHeaders([(SET_COOKIE, auth::admin_cookie(expected))]),
-            Redirect::to("/admin"),
-        )
-            .into_response()
-    } else {
-        not_signed_in(&state, &headers, Some("That is not the admin token."))
+    if token.is_empty() || !secrets_equal(token, expected) {
+        return not_signed_in(&state, &headers, Some("That is not the admin token."));
     }
+    let id = AdminSessionId::generate();
+    let now = state.clock.now();
+    let expires = now + time::Duration::seconds(i64::from(auth::ADMIN_SESSION_SECS));
+    let stored = state
+        .store
+        .create_admin_session(&id.hash(expected), &timestamp(now), &timestamp(expires))
+        .await;
+    if let Err(e) = stored {
+        return ApiError::from(e).into_response();
+    }
+    (
+        AppendHeaders([(SET_COOKIE, auth::admin_cookie(&id))]),
+        Redirect::to("/admin"),
+    )
+        .into_response()
 }
 
-/// Signs out.
+/// Signs out: the sign-in the cookie names is deleted (that cookie is then
+/// refused everywhere) and the cookie cleared.
 #[utoipa::path(post, path = "/admin/logout", tag = "admin",
     responses((status = 303, description = "Signed out: on to the sign-in form")))]
-async fn logout() -> Response {
+async fn logout(State(state): State<AppState>, headers: HeaderMap) -> Response {
+    if let Some(id) = auth::cookie(&headers, auth::ADMIN_COOKIE).and_then(AdminSessionId::parse) {
+        let token = state.admin_token.expose_secret();
+        if let Err(e) = state.store.delete_admin_session(&id.hash(token)).await {
+            // Not signed out: the answer must not say so.
+            return ApiError::from(e).into_response();
+        }
+    }
     (
         AppendHeaders([(SET_COOKIE, auth::clear_admin_cookie())]),
         Redirect::to("/admin/login"),

@@ -1,9 +1,10 @@
 //! The error answers that operations give by what they are, added to the
 //! OpenAPI document in one place ([`CommonErrors`]) rather than repeated in
 //! every `#[utoipa::path]`, so that no operation can forget one: a JSON body
-//! can be unreadable, too large or of another type; a credential can be
-//! missing; an id can name nothing; a rate-limited route can refuse; the
-//! database can be unavailable. An operation's own attribute documents what
+//! can be unreadable, too large, too slow or of another type; a credential
+//! can be missing (and on the admin side, wrong too often); an id can name
+//! nothing; a rate-limited route can refuse; a state-changing request can
+//! come from another site; the database can be unavailable. An operation's own attribute documents what
 //! is particular to it (and wins where both name a status).
 
 use axum::http::StatusCode;
@@ -26,13 +27,8 @@ pub const RATE_LIMITED: &[(&str, &str)] = &[
 ];
 
 /// The operations that never reach the database (so never answer 503).
-pub const NO_DATABASE: &[(&str, &str)] = &[
-    ("get", "/api/openapi.json"),
-    ("get", "/admin/login"),
-    ("post", "/admin/login"),
-    ("post", "/admin/logout"),
-    ("get", "/admin/export/codebook"),
-];
+/// (Every other admin operation may read a sign-in.)
+pub const NO_DATABASE: &[(&str, &str)] = &[("get", "/api/openapi.json"), ("get", "/admin/login")];
 
 /// See the module's documentation.
 pub struct CommonErrors;
@@ -158,11 +154,19 @@ impl Modify for CommonErrors {
                     );
                     add("413", error(Face::Json, "too_large", "the body is over 1 MiB"));
                     add(
+                        "408",
+                        error(
+                            Face::Json,
+                            "body_timeout",
+                            "the body did not arrive whole in time; nothing was stored",
+                        ),
+                    );
+                    add(
                         "415",
                         error(
                             Face::Json,
                             "unsupported_media_type",
-                            "the body is declared as something other than JSON",
+                            "the body is not declared as JSON (another type, or none)",
                         ),
                     );
                     add(
@@ -172,6 +176,10 @@ impl Modify for CommonErrors {
                 } else if form_body {
                     // A form is read as a browser sends it, as JSON or untyped;
                     // these are a page, also on the admin's sign-in.
+                    add(
+                        "408",
+                        error(Face::Page, "", "The form did not arrive whole in time"),
+                    );
                     add("413", error(Face::Page, "", "The form is over 1 MiB"));
                     add(
                         "415",
@@ -191,6 +199,36 @@ impl Modify for CommonErrors {
                 // A page without its session cookie sends the browser on (303) instead.
                 if secured && face == Face::Json {
                     add("401", error(face, "unauthorized", "no valid credential"));
+                }
+                if secured && path.starts_with("/admin") {
+                    // `auth::admin_gate`: wrong credentials take the sign-in bucket.
+                    let mut response = error(
+                        Face::Json,
+                        "rate_limited",
+                        "too many failed admin authentications from this address (a page for a browser)",
+                    );
+                    let page = Content::new(None::<RefOr<utoipa::openapi::schema::Schema>>);
+                    response.content.insert("text/html".to_owned(), RefOr::T(page));
+                    response
+                        .headers
+                        .insert("Retry-After".to_owned(), RefOr::T(retry_after(true)));
+                    add("429", response);
+                }
+                if !matches!(method, "get" | "head" | "options") {
+                    // `routes::security::refuse_cross_site`.
+                    let face = if crate::routes::security::refusal_is_a_page(path) {
+                        Face::Page
+                    } else {
+                        Face::Json
+                    };
+                    add(
+                        "403",
+                        error(
+                            face,
+                            "cross_site",
+                            "a browser sent this request from another site (`Sec-Fetch-Site`, `Origin`); nothing was done",
+                        ),
+                    );
                 }
                 if path.contains('{') {
                     add(

@@ -2,13 +2,16 @@
 //! answers are plain text), and the pages' form fields.
 //!
 //! Content types: a JSON body must say it is JSON (`application/json` or
-//! `application/<x>+json`, with parameters such as `charset`) or say nothing
-//! at all (scripts forget the header, and a JSON body is JSON); a body that
-//! declares any other type is a 415 naming the accepted ones. No body is no
-//! body whatever the header says. The pages' forms take what a browser sends
+//! `application/<x>+json`, with parameters such as `charset`); a body that
+//! declares any other type, or none, is a 415 naming the accepted ones (a
+//! browser can send a body without a JSON type from any site without asking,
+//! so only a JSON type shows the request was meant). No body is no body
+//! whatever the header says. The pages' forms take what a browser sends
 //! (`application/x-www-form-urlencoded`), JSON, or no type; other types get
-//! a 415 page. A body over the limit is a 413, also when `Content-Length`
-//! announces it before it is sent.
+//! a 415 page (a form from another site is refused by its `Origin` or
+//! `Sec-Fetch-Site`, `routes::security`). A body over the limit is a 413, also
+//! when `Content-Length` announces it before it is sent; a body not received
+//! whole within `request_body_timeout` a 408.
 
 use std::collections::HashMap;
 
@@ -78,6 +81,8 @@ async fn body_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, Ap
     Bytes::from_request(req, state).await.map_err(|e| {
         if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::TooLarge
+        } else if crate::connections::is_body_timeout(&e) {
+            ApiError::BodyTimeout
         } else {
             ApiError::BadRequest {
                 code: "unreadable_body",
@@ -99,7 +104,12 @@ async fn json_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Option<By
         return Ok(None);
     }
     match declared {
-        Declared::Nothing | Declared::Json => Ok(Some(bytes)),
+        Declared::Json => Ok(Some(bytes)),
+        Declared::Nothing => Err(ApiError::UnsupportedMediaType(
+            "the body has no Content-Type; this route takes JSON: send `Content-Type: application/json` \
+             (or application/<type>+json)"
+                .into(),
+        )),
         Declared::Form => Err(not_json("application/x-www-form-urlencoded")),
         Declared::Other(other) => Err(not_json(&other)),
     }
@@ -108,7 +118,7 @@ async fn json_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Option<By
 fn not_json(declared: &str) -> ApiError {
     ApiError::UnsupportedMediaType(format!(
         "the body is declared as `{declared}`; this route takes JSON: send `Content-Type: application/json` \
-         (or application/<type>+json), or no Content-Type"
+         (or application/<type>+json)"
     ))
 }
 
@@ -258,6 +268,13 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
                     StatusCode::PAYLOAD_TOO_LARGE,
                     "The form is too large",
                     "What was sent is far larger than this form can be. Please go back and try again.",
+                ));
+            }
+            Err(ApiError::BodyTimeout) => {
+                return Err(PageError::new(
+                    StatusCode::REQUEST_TIMEOUT,
+                    "The form took too long to arrive",
+                    "The connection was too slow to send this form. Please go back and try again.",
                 ));
             }
             Err(_) => return Ok(FormFields::default()),

@@ -14,7 +14,7 @@ pub mod security;
 use std::sync::{Arc, LazyLock};
 
 use axum::Json;
-use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::header::ACCEPT;
 use axum::http::{HeaderMap, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
@@ -101,9 +101,9 @@ async fn openapi_json() -> Json<serde_json::Value> {
 /// Unknown paths: JSON under the API and admin prefixes, a page elsewhere.
 /// Under `/admin` without the admin token the answer is the 401 of every
 /// admin route: nothing about which paths exist.
-async fn fallback(State(state): State<AppState>, headers: HeaderMap, uri: Uri) -> Response {
+async fn fallback(admin: Option<crate::auth::Admin>, uri: Uri) -> Response {
     let path = uri.path();
-    if path.starts_with("/admin/") && !crate::auth::is_admin(&state, &headers) {
+    if path.starts_with("/admin/") && admin.is_none() {
         return ApiError::Unauthorized(crate::auth::ADMIN_NEEDED.into()).into_response();
     }
     if path.starts_with("/api/") || path.starts_with("/admin/") {
@@ -156,9 +156,10 @@ async fn trim_trailing_slash(mut request: Request) -> Request {
 }
 
 /// The whole application's router: the areas, then (from the inside out)
-/// the rate limits (on the trimmed path), the trailing-slash trim, `Secure`
-/// cookies if configured, the security headers (`routes::security`) and the
-/// request log.
+/// the rate limits, the admin side's gate (`auth::admin_gate`), the refusal
+/// of cross-site requests, `Cache-Control: no-store` under `/admin` (these
+/// on the trimmed path), the trailing-slash trim, `Secure` cookies if
+/// configured, the security headers (`routes::security`) and the request log.
 pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let (router, _) = areas().split_for_parts();
     let routes = router
@@ -166,17 +167,28 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
-        .with_state(state);
+        .with_state(state.clone());
     // A layer of the outer router runs before the inner one routes.
     let mut app = axum::Router::new().fallback_service(routes);
-    if server.rate_limits.enabled {
-        let limiter = Arc::new(security::RateLimiter::new(&server.rate_limits));
+    let limiter = server
+        .rate_limits
+        .enabled
+        .then(|| Arc::new(security::RateLimiter::new(&server.rate_limits)));
+    if let Some(limiter) = &limiter {
         app = app.layer(axum::middleware::from_fn_with_state(
-            limiter,
+            limiter.clone(),
             security::rate_limit,
         ));
     }
-    app = app.layer(axum::middleware::map_request(trim_trailing_slash));
+    let gate = crate::auth::AdminGate { state, limiter };
+    app = app
+        .layer(axum::middleware::from_fn_with_state(
+            gate,
+            crate::auth::admin_gate,
+        ))
+        .layer(axum::middleware::from_fn(security::refuse_cross_site))
+        .layer(axum::middleware::from_fn(security::no_store_under_admin))
+        .layer(axum::middleware::map_request(trim_trailing_slash));
     if server.secure_cookies {
         app = app.layer(axum::middleware::map_response(security::secure_cookies));
     }

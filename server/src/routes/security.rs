@@ -2,8 +2,11 @@
 //! browser what a page may do (a Content-Security-Policy without inline
 //! scripts or styles, no MIME sniffing, no referrer, no framing), the
 //! `Secure` attribute on every cookie when the server is reached over HTTPS,
-//! and rate limits per client address on the routes that create something
-//! (consent, raffle) or check the admin token (sign-in).
+//! `Cache-Control: no-store` on everything under `/admin`, the refusal of
+//! state-changing requests that a browser sent from another site, and rate
+//! limits per client address on the routes that create something (consent,
+//! raffle) or check the admin token (sign-in, and any failed admin
+//! authentication: `auth::admin_gate`).
 //!
 //! The rate limits keep one token bucket per client address in memory only
 //! (never stored, never logged); a bucket that has filled up again is
@@ -18,10 +21,10 @@ use std::time::Duration;
 
 use axum::extract::{ConnectInfo, Request, State};
 use axum::http::header::{
-    CONTENT_SECURITY_POLICY, REFERRER_POLICY, RETRY_AFTER, SET_COOKIE, X_CONTENT_TYPE_OPTIONS,
-    X_FRAME_OPTIONS,
+    CACHE_CONTROL, CONTENT_SECURITY_POLICY, HOST, ORIGIN, REFERRER_POLICY, RETRY_AFTER, SET_COOKIE,
+    X_CONTENT_TYPE_OPTIONS, X_FRAME_OPTIONS,
 };
-use axum::http::{HeaderValue, Method, StatusCode};
+use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, Uri};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use governor::clock::Clock;
@@ -88,6 +91,91 @@ fn with_secure(cookie: HeaderValue) -> HeaderValue {
         return cookie;
     }
     HeaderValue::from_str(&format!("{text}; Secure")).unwrap_or(cookie)
+}
+
+/// Whether `path` is the admin side's (after the trailing slash is trimmed).
+pub fn is_admin_path(path: &str) -> bool {
+    path == "/admin" || path.starts_with("/admin/")
+}
+
+/// `Cache-Control: no-store` on every answer under `/admin` (pages, JSON,
+/// exports, figures, refusals): what the researcher sees stays out of
+/// browser and proxy caches. By path, so the fallback's answers get it too.
+pub async fn no_store_under_admin(request: Request, next: Next) -> Response {
+    let admin = is_admin_path(request.uri().path());
+    let mut response = next.run(request).await;
+    if admin {
+        response
+            .headers_mut()
+            .insert(CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    }
+    response
+}
+
+/// Whether a browser says this request came from another site, as Go
+/// 1.25's `http.CrossOriginProtection` decides: safe methods (GET, HEAD,
+/// OPTIONS) always pass; else `Sec-Fetch-Site` (every current browser sends
+/// it) must be `same-origin` or `none` (typed in, a bookmark); without it,
+/// an `Origin` must name this host (the `Host` header, port included; the
+/// scheme is not compared, since behind a TLS proxy the server sees
+/// `http`). Neither header (scripts, bots, curl) passes: they carry no
+/// browser's cookies, and their credentials are their own.
+fn cross_site(method: &Method, headers: &HeaderMap, uri: &Uri) -> bool {
+    if matches!(*method, Method::GET | Method::HEAD | Method::OPTIONS) {
+        return false;
+    }
+    if let Some(site) = headers.get("sec-fetch-site").filter(|v| !v.is_empty()) {
+        return !matches!(site.as_bytes(), b"same-origin" | b"none");
+    }
+    let Some(origin) = headers.get(ORIGIN) else {
+        return false;
+    };
+    let origin_host = origin
+        .to_str()
+        .ok()
+        .and_then(|origin| origin.split_once("://"))
+        .map(|(_, host)| host);
+    let host = headers
+        .get(HOST)
+        .and_then(|host| host.to_str().ok())
+        .or_else(|| uri.authority().map(|authority| authority.as_str()));
+    match (origin_host, host) {
+        (Some(origin_host), Some(host)) => !origin_host.eq_ignore_ascii_case(host),
+        _ => true,
+    }
+}
+
+/// Whether a refusal on `path` is a page rather than JSON: the
+/// participant's pages and the admin's sign-in and sign-out forms.
+pub fn refusal_is_a_page(path: &str) -> bool {
+    !(path.starts_with("/api/") || path.starts_with("/admin/"))
+        || matches!(path, "/admin/login" | "/admin/logout")
+}
+
+/// The middleware: a state-changing request that a browser sent from
+/// another site gets a 403 (a page or JSON, `refusal_is_a_page`) and reaches
+/// no handler, so nothing of it is stored.
+pub async fn refuse_cross_site(request: Request, next: Next) -> Response {
+    if !cross_site(request.method(), request.headers(), request.uri()) {
+        return next.run(request).await;
+    }
+    tracing::info!(method = %request.method(), path = %request.uri().path(), "cross-site request refused");
+    if refusal_is_a_page(request.uri().path()) {
+        PageError::new(
+            StatusCode::FORBIDDEN,
+            "This came from another site",
+            "This form was sent from another website, so nothing was done. To take part, please use the \
+             study's own pages.",
+        )
+        .with_link("/", "To the study's start page")
+        .into_response()
+    } else {
+        ApiError::CrossSite(
+            "a browser sent this request from another site (`Origin`, `Sec-Fetch-Site`); nothing was done"
+                .into(),
+        )
+        .into_response()
+    }
 }
 
 /// The routes that share a bucket.
@@ -171,6 +259,12 @@ impl RateLimiter {
         }
         result
     }
+
+    /// A failed admin authentication takes a token of the client's sign-in
+    /// bucket: guessing the token is as slow on any admin route as on the form.
+    pub fn check_admin_failure(&self, client: IpAddr) -> Result<(), Duration> {
+        self.check(Bucket::AdminLogin, client)
+    }
 }
 
 /// Whom a bucket belongs to: an IPv4 address (also when mapped into IPv6),
@@ -201,7 +295,7 @@ pub async fn rate_limit(State(limiter): State<Arc<RateLimiter>>, request: Reques
         Ok(()) => next.run(request).await,
         Err(wait) => {
             tracing::info!(?bucket, "rate limited");
-            too_many(request.uri().path(), wait)
+            too_many(!request.uri().path().starts_with("/api/"), wait)
         }
     }
 }
@@ -212,9 +306,10 @@ fn retry_after_secs(wait: Duration) -> u64 {
     (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1)
 }
 
-fn too_many(path: &str, wait: Duration) -> Response {
+/// A 429 with `Retry-After`: a page, or JSON.
+pub fn too_many(page: bool, wait: Duration) -> Response {
     let secs = retry_after_secs(wait);
-    let mut response = if path.starts_with("/api/") {
+    let mut response = if !page {
         ApiError::TooManyRequests {
             retry_after_secs: secs,
         }
@@ -291,6 +386,61 @@ mod tests {
         assert_eq!(retry_after_secs(Duration::ZERO), 1);
         assert_eq!(retry_after_secs(Duration::from_millis(5200)), 6);
         assert_eq!(retry_after_secs(Duration::from_secs(6)), 6);
+    }
+
+    fn headers(pairs: &[(&str, &str)]) -> HeaderMap {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.parse().unwrap(), v.parse().unwrap()))
+            .collect()
+    }
+
+    #[test]
+    fn a_request_from_another_site_is_told_by_sec_fetch_site_then_by_origin() {
+        let uri: Uri = "/withdraw".parse().unwrap();
+        let post = |pairs: &[(&str, &str)]| cross_site(&Method::POST, &headers(pairs), &uri);
+        let host = ("host", "study.example:8080");
+        assert!(!post(&[host]), "neither header: a script");
+        assert!(!post(&[host, ("sec-fetch-site", "same-origin")]));
+        assert!(!post(&[host, ("sec-fetch-site", "none")]));
+        assert!(post(&[host, ("sec-fetch-site", "cross-site")]));
+        assert!(post(&[host, ("sec-fetch-site", "same-site")]));
+        assert!(
+            !post(&[
+                host,
+                ("sec-fetch-site", "same-origin"),
+                ("origin", "https://evil.example")
+            ]),
+            "Sec-Fetch-Site decides"
+        );
+        assert!(!post(&[host, ("origin", "http://study.example:8080")]));
+        assert!(
+            !post(&[host, ("origin", "https://STUDY.example:8080")]),
+            "any scheme and case"
+        );
+        assert!(post(&[host, ("origin", "https://evil.example")]));
+        assert!(
+            post(&[host, ("origin", "http://study.example:9090")]),
+            "another port"
+        );
+        assert!(post(&[host, ("origin", "null")]));
+        assert!(
+            post(&[("origin", "http://study.example:8080")]),
+            "no host to match"
+        );
+        let evil = headers(&[host, ("sec-fetch-site", "cross-site")]);
+        assert!(!cross_site(&Method::GET, &evil, &uri), "a safe method");
+        assert!(cross_site(&Method::DELETE, &evil, &uri));
+    }
+
+    #[test]
+    fn a_cross_site_refusal_is_a_page_for_the_forms_and_json_for_the_api() {
+        for page in ["/withdraw", "/consent", "/admin/login", "/admin/logout"] {
+            assert!(refusal_is_a_page(page), "{page}");
+        }
+        for json in ["/api/sessions", "/admin/raffle/draw", "/admin/sessions/x/exclude"] {
+            assert!(!refusal_is_a_page(json), "{json}");
+        }
     }
 
     #[test]
