@@ -13,6 +13,7 @@ pub mod auth;
 pub mod caps;
 pub mod clock;
 pub mod config;
+pub mod connections;
 pub mod domain;
 pub mod error;
 pub mod exports;

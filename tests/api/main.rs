@@ -10,6 +10,7 @@ mod contract;
 mod events;
 mod faults;
 mod forgery;
+mod hardening;
 mod helpers;
 mod openapi;
 mod pages;

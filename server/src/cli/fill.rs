@@ -173,6 +173,7 @@ pub async fn fill_database(
         rate_limits: Some(false),
         // Bots play faster than real time.
         rehearsal: Some(true),
+        ..Default::default()
     };
     let settings = crate::config::Settings::load(overrides, std::env::vars())?;
     let app = crate::Application::build(settings).await?;
