@@ -21,8 +21,8 @@ use shared::learner::score;
 use shared::replay::{Inconsistency, Replayed, rebuild_agent, reward};
 use shared::world::all_actions;
 use shared::{
-    ChosenBy, Condition, Event, EventKind, Object, Outcome, Replay, Stage, StateId, TestOutcome, TestResult,
-    Variant, World, measures,
+    ChosenBy, Condition, Event, EventKind, Object, Outcome, Replay, SessionConfig, Stage, StateId, TestOutcome,
+    TestResult, Variant, World, measures,
 };
 
 use crate::{body, parse_stored};
@@ -436,6 +436,16 @@ fn check_accepted(
     assert_eq!(stored, log, "the stored log differs from the accepted one");
     assert_eq!(measures(world, condition, &stored).as_ref(), Ok(&m));
     rebuild_agent(world, condition, 7, log).expect("an accepted log rebuilds an agent");
+    // The server's replay also re-runs the session's agent: it may refuse
+    // the script's choices (they are rarely the agent's), but it never
+    // panics, and what it accepts is what the world accepts.
+    let config = SessionConfig {
+        seed: 7,
+        ..SessionConfig::default()
+    };
+    if let Ok((verified, _)) = Replay::verified_log(world, condition, &config, log) {
+        assert_eq!(Snapshot::of(&verified), Snapshot::of(live));
+    }
 }
 
 /// Writes the script of a valid log (a simulated session, say), batches

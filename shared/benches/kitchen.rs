@@ -1,11 +1,13 @@
 //! Speed goals of the kitchen core (figures in BENCHMARKS.md):
 //! a learning cycle under 100 ns; 100,000 simulated expert sessions of the
-//! online kitchen per second on one core; world-stats for the lab under 1 s.
+//! online kitchen per second on one core; world-stats for the lab under 1 s;
+//! the server's replay with the session's agent re-run beside the world
+//! against the world alone.
 
 use criterion::{BatchSize, Criterion, Throughput, black_box, criterion_group, criterion_main};
 use shared::replay::reward;
 use shared::simulate::{Plan, Teacher, play_into};
-use shared::{Agent, Condition, KitchenConfig, Variant, World, measures};
+use shared::{Agent, Condition, KitchenConfig, Replay, SessionConfig, Variant, World, measures};
 
 const CYCLES: u64 = 10_000;
 
@@ -80,5 +82,41 @@ fn world_stats(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, learning_cycle, expert_sessions, world_stats);
+/// A batch of 25 events replayed on top of a session, as the batch writer
+/// does: against the world only, and with the session's agent verified.
+fn batch_replay(c: &mut Criterion) {
+    let world = World::get(Variant::Online);
+    let mut group = c.benchmark_group("batch_replay");
+    let config = SessionConfig {
+        seed: 3,
+        ..SessionConfig::default()
+    };
+    let mut log = Vec::new();
+    let sim = Plan {
+        teacher: Teacher::Noisy,
+        timing: (&config).into(),
+        ..plan(Condition::GazeGuide, 3)
+    };
+    play_into(world, &sim, &mut log);
+    let events = log.len() as u64;
+    group.throughput(Throughput::Elements(events));
+    let unverified = Replay::new(world, Condition::GazeGuide);
+    let verified = Replay::verifying(world, Condition::GazeGuide, &config);
+    for (name, start) in [("world_only", unverified), ("verified", verified)] {
+        group.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || start.clone(),
+                |replay| {
+                    for batch in log.chunks(25) {
+                        black_box(replay.check_batch(batch).unwrap());
+                    }
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, learning_cycle, expert_sessions, world_stats, batch_replay);
 criterion_main!(benches);

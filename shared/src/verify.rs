@@ -115,10 +115,13 @@ impl<'w> AgentCheck<'w> {
                 least: self.least_gap_ms,
             });
         }
-        let own = self.agent.choose_now().ok_or(Inconsistency::NotTheAgentsChoice {
-            own: "none (the test is over)".to_owned(),
-            logged: describe(logged),
-        })?;
+        let own = self
+            .agent
+            .choose_now()
+            .ok_or_else(|| Inconsistency::NotTheAgentsChoice {
+                own: "none (the test is over)".to_owned(),
+                logged: describe(logged),
+            })?;
         if own != logged {
             return Err(Inconsistency::NotTheAgentsChoice {
                 own: describe(own),

@@ -313,8 +313,9 @@ async fn delete_session(
 }
 
 /// Appends a batch of events: idempotent per (session, seq), stored whole or
-/// not at all, replayed against the stored log first. The body is JSON
-/// (`Content-Type: application/json`, or none); another declared type is a 415.
+/// not at all, replayed against the stored log first, with the session's
+/// own agent re-run so that every logged choice is the agent's. The body is
+/// JSON (`Content-Type: application/json`); another declared type is a 415.
 #[utoipa::path(post, path = "/api/sessions/{id}/events", tag = "sessions",
     params(("id" = String, Path, description = "The session id")),
     request_body = EventBatch,
@@ -325,7 +326,10 @@ async fn delete_session(
         (status = 401, body = ErrorBody),
         (status = 404, body = ErrorBody),
         (status = 409, description = "`seq_conflict`: same seq, other content; `seq_gap`: a batch is missing; `log_complete`", body = ErrorBody),
-        (status = 422, description = "The first event that does not follow from the world (`event_index`, `event_type`)", body = ErrorBody),
+        (status = 413, description = "`batch_too_large`: more events or bytes than a batch may hold (the study's `[limits]`); `too_large`: a body over 1 MiB", body = ErrorBody),
+        (status = 422, description = "`invalid_event`: the first event that does not follow from the log: not the world's, or not the choice, gaze or test step of the session's own agent (re-run from its seed), or a training action sooner than `action_ms` after the previous one (`event_index`, `event_type`); `time_in_future`: a `t_ms` later than the server's clock allows since the session began (plus the slack), refused but in a rehearsal; `empty_batch`; `invalid_body`", body = ErrorBody),
+        (status = 429, description = "`too_many_batches`: the session sent batches faster than its cap allows; `session_full`: the session has stored the most events it may", body = ErrorBody,
+            headers(("Retry-After" = u64, description = "Seconds to wait before sending the batch again"))),
     ))]
 async fn post_events(
     State(state): State<AppState>,

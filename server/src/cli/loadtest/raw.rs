@@ -12,8 +12,8 @@ use anyhow::Context;
 use rusqlite::{Connection, params};
 use serde::{Deserialize, Serialize};
 
-/// The schema the server's migrations create.
-const SCHEMA: &str = include_str!("../../../../migrations/0001_study.sql");
+/// The server's migrations, each one's SQL applied in order: the same schema.
+static MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RawInsert {
@@ -55,7 +55,9 @@ fn insert_blocking(source: &Path, per_transaction: usize, limit: u64) -> anyhow:
     db.pragma_update(None, "journal_mode", "WAL")?;
     db.pragma_update(None, "synchronous", "NORMAL")?;
     db.pragma_update(None, "foreign_keys", true)?;
-    db.execute_batch(SCHEMA)?;
+    for migration in MIGRATIONS.iter() {
+        db.execute_batch(migration.sql.as_str())?;
+    }
     db.execute("ATTACH DATABASE ?1 AS src", params![source.display().to_string()])?;
     db.execute_batch("INSERT INTO sessions SELECT * FROM src.sessions")?;
     let rows: Vec<Row> = {
