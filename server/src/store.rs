@@ -128,6 +128,8 @@ pub struct Store {
     /// Held by every write, of this pool and of the batch writer's
     /// connection: writers queue here, in order.
     gate: Arc<tokio::sync::Mutex<()>>,
+    /// Empties the WAL after the writes that must leave nothing behind.
+    wal: Arc<batches::WalEmptier>,
     /// Token hash -> the session's unchanging facts, for the batch route,
     /// which would otherwise read the session row for every batch.
     keys: Arc<Mutex<HashMap<String, SessionKey>>>,
@@ -394,6 +396,45 @@ const EVENT_BODIES: &str = "SELECT body FROM events WHERE session_id = ? ORDER B
 /// The raffle entries in the order of their random ids.
 const RAFFLE_ENTRIES: &str = "SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id";
 
+/// Rows of one statement when the raffle entries are written anew (four
+/// parameters each, well under SQLite's limit of 32,766).
+const RAFFLE_ENTRIES_PER_INSERT: usize = 500;
+
+/// The setting that says the database's free space holds no deleted data:
+/// it has been written with `secure_delete` since it was created or rewritten.
+const WITHOUT_DELETED_DATA: &str = "free_space_zeroed";
+
+/// A database written before `secure_delete` was on keeps old copies of
+/// rows (of withdrawn sessions too) in the free space of its pages; `VACUUM`
+/// rewrites it from the live rows, once. Returns whether it did. A database
+/// that cannot take the write now (full, read-only) is left for the next start.
+async fn rewrite_once_without_deleted_data(writer: &SqlitePool) -> Result<bool, StoreError> {
+    let done: Option<String> = sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
+        .bind(WITHOUT_DELETED_DATA)
+        .fetch_optional(writer)
+        .await?;
+    if done.is_some() {
+        return Ok(false);
+    }
+    tracing::info!("rewriting the database once (VACUUM) so that its free space holds no deleted data");
+    let rewrite = async {
+        sqlx::query("VACUUM").execute(writer).await?;
+        sqlx::query("INSERT INTO settings (key, value) VALUES (?, 'yes')")
+            .bind(WITHOUT_DELETED_DATA)
+            .execute(writer)
+            .await?;
+        Ok::<_, StoreError>(())
+    };
+    match rewrite.await {
+        Ok(()) => Ok(true),
+        Err(e) if e.unavailable().is_some() => {
+            tracing::warn!("not rewriting the database now: {e}");
+            Ok(false)
+        }
+        Err(e) => Err(e),
+    }
+}
+
 /// A query's rows as a stream of the store's results.
 fn rows<'a, T: Send + 'a>(
     rows: BoxStream<'a, Result<T, sqlx::Error>>,
@@ -425,6 +466,9 @@ impl Store {
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
             .busy_timeout(Duration::from_secs(30))
+            // Deleted rows and freed pages are overwritten with zeros, so that
+            // a withdrawal leaves nothing readable in the file (per connection).
+            .pragma("secure_delete", "ON")
             // The checkpointer thread checkpoints (`store::batches`), never a commit.
             .pragma("wal_autocheckpoint", "0");
         // The writer keeps the tables' upper B-tree pages in its own cache
@@ -435,19 +479,27 @@ impl Store {
             .connect_with(options.clone().pragma("cache_size", "-65536"))
             .await?;
         sqlx::migrate!("../migrations").run(&writer).await?;
+        let rewritten = rewrite_once_without_deleted_data(&writer).await?;
         let pool = SqlitePoolOptions::new()
             .max_connections(8)
             .connect_with(options)
             .await?;
         let alive = Arc::new(());
         let gate = Arc::new(tokio::sync::Mutex::new(()));
-        batches::start_checkpointer(path, gate.clone(), Arc::downgrade(&alive))?;
+        let wal = Arc::new(batches::WalEmptier::open(path)?);
+        if rewritten {
+            // The rewrite went through the WAL. Blocking, but at the start,
+            // before anything reads or waits.
+            wal.empty(1)?;
+        }
+        batches::start_checkpointer(path, gate.clone(), wal.clone(), Arc::downgrade(&alive))?;
         Ok(Store {
             _alive: alive,
             path: path.to_owned(),
             pool,
             writer,
             gate,
+            wal,
             keys: Arc::default(),
         })
     }
@@ -464,14 +516,43 @@ impl Store {
     async fn begin_immediate(&self) -> Result<WriteTx, StoreError> {
         let gate = self.gate.clone().lock_owned().await;
         Ok(WriteTx {
-            tx: self.writer.begin_with("BEGIN IMMEDIATE").await?,
+            tx: self.begin_immediate_in_turn(&gate).await?,
             _gate: gate,
         })
+    }
+
+    /// As [`Store::begin_immediate`], for a caller that holds the turn to
+    /// write for more than one transaction.
+    async fn begin_immediate_in_turn(
+        &self,
+        _turn: &tokio::sync::OwnedMutexGuard<()>,
+    ) -> Result<Transaction<'static, Sqlite>, StoreError> {
+        Ok(self.writer.begin_with("BEGIN IMMEDIATE").await?)
     }
 
     /// The turn to write, for a write that is one statement.
     async fn write_turn(&self) -> tokio::sync::OwnedMutexGuard<()> {
         self.gate.clone().lock_owned().await
+    }
+
+    /// Empties the WAL after a write whose old data must not stay in the
+    /// files (with `secure_delete`, the database file keeps none), still in
+    /// the writer's `_turn`, so that no other write comes in between. The
+    /// write is committed either way: when readers keep the WAL from being
+    /// emptied for long, this logs it and the checkpointer empties it later,
+    /// rather than failing a request whose data is already stored.
+    async fn empty_wal(&self, _turn: &tokio::sync::OwnedMutexGuard<()>, after: &str) {
+        /// Tries before leaving it to the checkpointer (about half a second).
+        const ATTEMPTS: usize = 5;
+        let wal = self.wal.clone();
+        match tokio::task::spawn_blocking(move || wal.empty(ATTEMPTS)).await {
+            Ok(Ok(true)) => {}
+            Ok(Ok(false)) => {
+                tracing::warn!("after {after}: readers keep the WAL from being emptied; the checkpointer will")
+            }
+            Ok(Err(e)) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
+            Err(e) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
+        }
     }
 
     /// A connection of its own for the batch writer's thread.
@@ -739,7 +820,8 @@ impl Store {
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
     pub async fn delete_session(&self, session_id: &str) -> Result<bool, StoreError> {
-        let mut tx = self.begin_immediate().await?;
+        let turn = self.write_turn().await;
+        let mut tx = self.begin_immediate_in_turn(&turn).await?;
         for sql in [
             "DELETE FROM events WHERE session_id = ?",
             "DELETE FROM batches WHERE session_id = ?",
@@ -754,6 +836,11 @@ impl Store {
             .await?
             .rows_affected();
         tx.commit().await?;
+        if deleted > 0 {
+            // The WAL still holds the session's rows as they were written.
+            self.empty_wal(&turn, "a withdrawal").await;
+        }
+        drop(turn);
         self.keys
             .lock()
             .expect("session keys lock")
@@ -785,6 +872,16 @@ impl Store {
 
     /// Enters a surveyed session's participant into the raffle: the entry
     /// gets its own random id and the day only; the session only a flag.
+    ///
+    /// Nothing in the files pairs the two. The flag is set in a transaction
+    /// of its own, after the entry's: a crash in between leaves an entry
+    /// whose session may enter once more (with another address), where the
+    /// other order would lose a participant's entry for good. The entry's
+    /// transaction writes the whole table anew in a random order, since
+    /// SQLite places the cells of a page in the order they were written (the
+    /// old cells are zeroed, `secure_delete`). Then the WAL, which holds both
+    /// transactions one after the other, is emptied. All in one turn of the
+    /// writers, so no other entry comes in between.
     pub async fn enter_raffle(
         &self,
         session_id: &str,
@@ -793,7 +890,8 @@ impl Store {
         tickets: u32,
         today: &str,
     ) -> Result<(), RaffleError> {
-        let mut tx = self.begin_immediate().await?;
+        let turn = self.write_turn().await;
+        let mut tx = self.begin_immediate_in_turn(&turn).await?;
         let row: Option<(String, bool)> =
             sqlx::query_as("SELECT stage, raffle_entered FROM sessions WHERE id = ?")
                 .bind(session_id)
@@ -816,20 +914,41 @@ impl Store {
         if taken.is_some() {
             return Err(RaffleError::EmailEntered);
         }
-        sqlx::query("INSERT INTO raffle_entries (id, email, tickets, entered_on) VALUES (?, ?, ?, ?)")
-            .bind(entry_id)
-            .bind(email.as_str())
-            .bind(i64::from(tickets))
-            .bind(today)
+        let mut entries: Vec<RaffleEntryRow> = sqlx::query_as(RAFFLE_ENTRIES)
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
+        entries.push(RaffleEntryRow {
+            id: entry_id.to_owned(),
+            email: email.as_str().to_owned(),
+            tickets: i64::from(tickets),
+            entered_on: today.to_owned(),
+        });
+        rand::seq::SliceRandom::shuffle(entries.as_mut_slice(), &mut rand::rng());
+        sqlx::query("DELETE FROM raffle_entries")
             .execute(&mut *tx)
             .await
             .map_err(StoreError::from)?;
+        for chunk in entries.chunks(RAFFLE_ENTRIES_PER_INSERT) {
+            let rows = vec!["(?, ?, ?, ?)"; chunk.len()].join(", ");
+            let sql = format!("INSERT INTO raffle_entries (id, email, tickets, entered_on) VALUES {rows}");
+            let mut insert = sqlx::query(AssertSqlSafe(sql));
+            for entry in chunk {
+                insert = insert
+                    .bind(&entry.id)
+                    .bind(&entry.email)
+                    .bind(entry.tickets)
+                    .bind(&entry.entered_on);
+            }
+            insert.execute(&mut *tx).await.map_err(StoreError::from)?;
+        }
+        tx.commit().await.map_err(StoreError::from)?;
         sqlx::query("UPDATE sessions SET raffle_entered = TRUE WHERE id = ?")
             .bind(session_id)
-            .execute(&mut *tx)
+            .execute(&self.writer)
             .await
             .map_err(StoreError::from)?;
-        tx.commit().await.map_err(StoreError::from)?;
+        self.empty_wal(&turn, "a raffle entry").await;
         Ok(())
     }
 

@@ -249,6 +249,11 @@ impl TestApp {
         self.store.dump().await.expect("a dump")
     }
 
+    /// The SQLite file (its WAL is beside it, `study.db-wal`).
+    pub fn db_path(&self) -> std::path::PathBuf {
+        self._dir.path().join("db").join("study.db")
+    }
+
     pub async fn consent(&self) -> Session {
         let response = self
             .request(Method::POST, "/api/sessions")

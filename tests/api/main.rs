@@ -9,6 +9,7 @@ mod cli;
 mod contract;
 mod events;
 mod faults;
+mod forensics;
 mod forgery;
 mod hardening;
 mod helpers;

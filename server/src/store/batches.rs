@@ -8,6 +8,7 @@
 
 use std::path::Path;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
@@ -45,6 +46,8 @@ impl BatchConnection {
         conn.pragma_update(None, "journal_mode", "WAL")?;
         conn.pragma_update(None, "synchronous", "NORMAL")?;
         conn.pragma_update(None, "foreign_keys", true)?;
+        // As the store's pool: deleted content is overwritten with zeros.
+        conn.pragma_update(None, "secure_delete", true)?;
         // The upper B-tree pages of a large log stay in memory (64 MiB).
         conn.pragma_update(None, "cache_size", -65536)?;
         // Checkpoints are the checkpointer's (below), never a commit's.
@@ -182,6 +185,64 @@ const CHECKPOINT_EVERY: Duration = Duration::from_millis(500);
 const FRAMES_LEFT_FOR_THE_GATE: i64 = 256;
 /// Passes without the gate at most, should the writers outrun the copy.
 const MAX_PASSES: usize = 8;
+/// How long one attempt to empty the WAL waits for readers of an older
+/// snapshot (the writers are held meanwhile, so briefly).
+const READERS_WAIT: Duration = Duration::from_millis(100);
+
+/// Empties the WAL: copies every frame into the database and truncates the
+/// file to nothing. The WAL keeps old versions of pages (the rows of a
+/// withdrawn session, a raffle entry's transaction next to its session's)
+/// until they are overwritten, so the writes that must leave nothing behind
+/// empty it before they answer, holding the write gate. A reader of an older
+/// snapshot (a long export) keeps it from being emptied; then the
+/// checkpointer tries again each round, holding the gate, until it is.
+#[derive(Debug)]
+pub(super) struct WalEmptier {
+    conn: std::sync::Mutex<Connection>,
+    /// The WAL may still hold what an emptying was for.
+    pending: AtomicBool,
+}
+
+impl WalEmptier {
+    pub(super) fn open(path: &Path) -> Result<WalEmptier, StoreError> {
+        let conn = Connection::open(path)?;
+        // `TRUNCATE` waits for the readers in the busy handler.
+        conn.busy_timeout(READERS_WAIT)?;
+        Ok(WalEmptier {
+            conn: std::sync::Mutex::new(conn),
+            pending: AtomicBool::new(false),
+        })
+    }
+
+    /// Empties the WAL in at most `attempts` tries; whether it is empty now.
+    /// Call it holding the write gate, so that no write comes in between.
+    pub(super) fn empty(&self, attempts: usize) -> Result<bool, StoreError> {
+        self.pending.store(true, Ordering::SeqCst);
+        let conn = self.conn.lock().expect("WAL emptier lock");
+        for _ in 0..attempts {
+            // The first column is 1 when readers (or a checkpoint running
+            // elsewhere) kept the WAL from being copied whole and truncated.
+            match conn.query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |r| r.get::<_, i64>(0)) {
+                Ok(0) => {
+                    self.pending.store(false, Ordering::SeqCst);
+                    return Ok(true);
+                }
+                Ok(_) => std::thread::sleep(READERS_WAIT / 10),
+                Err(e) => {
+                    let e = StoreError::from(e);
+                    if e.unavailable() != Some(super::Unavailable::Busy) {
+                        return Err(e);
+                    }
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    fn pending(&self) -> bool {
+        self.pending.load(Ordering::SeqCst)
+    }
+}
 
 /// Starts the checkpointer: a thread with a connection of its own that
 /// copies the WAL back into the database every [`CHECKPOINT_EVERY`], so
@@ -192,11 +253,15 @@ const MAX_PASSES: usize = 8;
 /// write gate, so that the whole WAL is copied and the next write starts it
 /// over from the beginning (under steady writes a passive checkpoint never
 /// catches the last frames, and the WAL would only grow; letting it grow
-/// and starting over now and then measured slower). The thread ends once
-/// `alive` can no longer be upgraded (the last `Store` is gone).
+/// and starting over now and then measured slower). Starting over leaves
+/// the old frames in the file until they are overwritten; when an emptying
+/// of the WAL ([`WalEmptier`]) could not finish, the gated step empties it
+/// instead. The thread ends once `alive` can no longer be upgraded (the last
+/// `Store` is gone).
 pub(super) fn start_checkpointer(
     path: &Path,
     gate: Arc<tokio::sync::Mutex<()>>,
+    emptier: Arc<WalEmptier>,
     alive: std::sync::Weak<()>,
 ) -> Result<(), StoreError> {
     let conn = Connection::open(path)?;
@@ -212,7 +277,7 @@ pub(super) fn start_checkpointer(
             };
             while alive.upgrade().is_some() {
                 std::thread::sleep(CHECKPOINT_EVERY);
-                let round = (|| {
+                let round = (|| -> Result<(), StoreError> {
                     // Copy while the writers go on, each pass the frames the
                     // last one left (fewer each time), until few are left...
                     let mut copied_before = 0;
@@ -227,7 +292,14 @@ pub(super) fn start_checkpointer(
                     // ...then copy the rest with the writers held, so that the
                     // whole WAL is copied and the next write starts it over.
                     let _turn = gate.blocking_lock();
-                    checkpoint().map(|_| ())
+                    if emptier.pending() {
+                        if emptier.empty(1)? {
+                            tracing::info!("the WAL is emptied (readers had kept it)");
+                        }
+                        return Ok(());
+                    }
+                    checkpoint()?;
+                    Ok(())
                 })();
                 if let Err(e) = round {
                     tracing::warn!("WAL checkpoint: {e}");
