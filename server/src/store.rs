@@ -548,7 +548,9 @@ impl Store {
         match tokio::task::spawn_blocking(move || wal.empty(ATTEMPTS)).await {
             Ok(Ok(true)) => {}
             Ok(Ok(false)) => {
-                tracing::warn!("after {after}: readers keep the WAL from being emptied; the checkpointer will")
+                tracing::warn!(
+                    "after {after}: readers keep the WAL from being emptied; the checkpointer will"
+                )
             }
             Ok(Err(e)) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
             Err(e) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),

@@ -276,3 +276,16 @@ async fn the_figures_are_svg_with_a_bar_per_condition_and_a_mark_per_participant
         .unwrap();
     assert_eq!(missing.status(), StatusCode::NOT_FOUND);
 }
+
+#[tokio::test]
+async fn the_analysis_ignores_query_parameters_it_does_not_know() {
+    let app = spawn_app().await;
+    let response = app
+        .admin(Method::GET, "/admin/analysis?format=json&colour=blue&a=&b=")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let report: Value = response.json().await.unwrap();
+    assert!(report.is_object());
+}

@@ -96,15 +96,24 @@ async fn a_withdrawn_session_leaves_no_trace_in_the_database_file_or_its_wal() {
     // The search finds them before the withdrawal.
     let files = RawFiles::read(&app);
     for trace in &traces {
-        assert!(files.hold(trace), "before the withdrawal, `{trace}` is in the files");
+        assert!(
+            files.hold(trace),
+            "before the withdrawal, `{trace}` is in the files"
+        );
     }
 
     let response = app.session_api(Method::DELETE, &gone, "").send().await.unwrap();
     assert_eq!(response.status(), StatusCode::NO_CONTENT);
     let files = RawFiles::read(&app);
     for trace in &traces {
-        assert!(!files.db.contains(trace.as_str()), "the database file still holds `{trace}`");
-        assert!(!files.wal.contains(trace.as_str()), "the WAL still holds `{trace}`");
+        assert!(
+            !files.db.contains(trace.as_str()),
+            "the database file still holds `{trace}`"
+        );
+        assert!(
+            !files.wal.contains(trace.as_str()),
+            "the WAL still holds `{trace}`"
+        );
     }
     assert!(files.hold(&keep.id), "the other session stays");
 }
@@ -129,21 +138,31 @@ fn visible_orders(files: &RawFiles, copy: &Path, emails: &[String]) -> Vec<(Stri
         let keys: Option<Vec<(usize, &String)>> = emails.iter().map(|e| Some((key(e)?, e))).collect();
         if let Some(mut keys) = keys {
             keys.sort();
-            orders.push((name.to_owned(), keys.into_iter().map(|(_, e)| e.clone()).collect()));
+            orders.push((
+                name.to_owned(),
+                keys.into_iter().map(|(_, e)| e.clone()).collect(),
+            ));
         }
     };
     let (db, wal) = (&files.db, &files.wal);
-    by_key("first offset in the database", &|e| offsets(db, e).first().copied());
+    by_key("first offset in the database", &|e| {
+        offsets(db, e).first().copied()
+    });
     by_key("last offset in the database", &|e| offsets(db, e).last().copied());
     by_key("first offset in the WAL", &|e| offsets(wal, e).first().copied());
     by_key("last offset in the WAL", &|e| offsets(wal, e).last().copied());
-    by_key("first WAL frame", &|e| offsets(wal, e).first().map(|&o| files.wal_frame(o)));
+    by_key("first WAL frame", &|e| {
+        offsets(wal, e).first().map(|&o| files.wal_frame(o))
+    });
     // The rows as SQLite reads them from the files, unsorted and by the
     // e-mails' index.
     let conn = rusqlite::Connection::open(copy).unwrap();
     for (name, sql) in [
         ("SELECT * FROM raffle_entries", "SELECT email FROM raffle_entries"),
-        ("the e-mail index", "SELECT email FROM raffle_entries ORDER BY email"),
+        (
+            "the e-mail index",
+            "SELECT email FROM raffle_entries ORDER BY email",
+        ),
     ] {
         let rows: Vec<String> = conn
             .prepare(sql)
@@ -156,7 +175,12 @@ fn visible_orders(files: &RawFiles, copy: &Path, emails: &[String]) -> Vec<(Stri
     }
     let backwards: Vec<(String, Vec<String>)> = orders
         .iter()
-        .map(|(name, order)| (format!("{name}, backwards"), order.iter().rev().cloned().collect()))
+        .map(|(name, order)| {
+            (
+                format!("{name}, backwards"),
+                order.iter().rev().cloned().collect(),
+            )
+        })
         .collect();
     orders.extend(backwards);
     orders
@@ -195,11 +219,18 @@ async fn raffle_e_mails_cannot_be_paired_with_sessions_from_the_files() {
             .unwrap()
     };
     let truth: Vec<&String> = entered.iter().map(|(id, _)| id).collect();
-    assert_eq!(sessions.iter().collect::<Vec<_>>(), truth, "the attacker knows the order of the sessions");
+    assert_eq!(
+        sessions.iter().collect::<Vec<_>>(),
+        truth,
+        "the attacker knows the order of the sessions"
+    );
     let emails: Vec<String> = entered.iter().map(|(_, e)| e.clone()).collect();
 
     let orders = visible_orders(&files, &copy, &emails);
-    assert!(orders.len() >= 8, "the attacker sees the database's orders at least");
+    assert!(
+        orders.len() >= 8,
+        "the attacker sees the database's orders at least"
+    );
     // The k-th e-mail of an order is paired with the k-th session.
     let right: Vec<(String, usize)> = orders
         .iter()
@@ -276,9 +307,15 @@ async fn a_database_written_without_secure_delete_is_rewritten_once_at_the_start
         ))
         .unwrap();
     }
-    assert!(RawFiles::of(&path).hold(secret), "the old server left it in the file");
+    assert!(
+        RawFiles::of(&path).hold(secret),
+        "the old server left it in the file"
+    );
     let store = Store::open(&path).await.unwrap();
-    assert!(!RawFiles::of(&path).hold(secret), "the start rewrote the file without it");
+    assert!(
+        !RawFiles::of(&path).hold(secret),
+        "the start rewrote the file without it"
+    );
     // Once: the rewrite is noted.
     assert!(store.setting("free_space_zeroed").await.unwrap().is_some());
 }

@@ -126,8 +126,8 @@ fn create_session(base_url: &str) -> Result<(String, String)> {
 /// Secrets stay in the environment (`${...}` is read by Schemathesis).
 const CONFIG: &str = r#"# Written by `cargo xtask schemathesis` (xtask/src/schemathesis.rs).
 
-# Every check Schemathesis has (`--checks all` on the command line would
-# override the exceptions per operation below).
+# Every check Schemathesis has, on every operation: the document says what
+# each operation answers (one exception per operation below, and why).
 [checks]
 enabled = true
 
@@ -154,33 +154,14 @@ parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
 include-operation-id = "figure"
 parameters = { name = "measure-trials.svg" }
 
-# Where the contract (api.md) says otherwise than a check, the check is
-# changed for those operations only; every other check runs everywhere.
-
-# A page that needs the session sends a browser without one on to /consent
-# (303): that is how the participant's flow refuses, as a sign-in redirect.
-[[operations]]
-include-tag = "participant"
-checks.negative_data_rejection.expected-statuses = [
-    "303", "400", "401", "403", "404", "405", "406", "409", "415", "422", "428", "429", "5xx",
-]
-
-# A batch is stored only if its events follow from the world by replay
-# (otherwise 422 naming the event): no schema can say which batches do, so
-# schema-valid batches are refused by design.
+# The one exception. A batch is stored only if it follows from the stored
+# log by replay and its times from the server's clock (else a 422 naming the
+# event, as the document says): acceptance depends on state that no schema
+# can hold, so schema-valid batches are refused by design. Every other check
+# runs on it (a 5xx, an undocumented answer or an accepted invalid body fail).
 [[operations]]
 include-operation-id = "post_events"
 checks.positive_data_acceptance.enabled = false
-
-# The analysis compares a pair, `?a=<cond>&b=<cond>`: both or neither, two
-# different conditions of the study, else 422 (a schema of independent
-# query parameters cannot say so). And it reads the analysis form's
-# spellings too (any case, `_` for `-`, `on`/`yes`/`1` for true), more than
-# the schema's values.
-[[operations]]
-include-operation-id = ["analysis_page", "figure"]
-checks.positive_data_acceptance.enabled = false
-checks.negative_data_rejection.enabled = false
 "#;
 
 /// One Schemathesis run against the server: `name` names its reports,
@@ -261,13 +242,17 @@ pub fn run() -> Result<()> {
     let (server, base_url) = start_rehearsal(&admin_token)?;
     println!("server at {base_url}");
     let root = root();
+    // Into the server's database file: `--db` plays them through a rehearsal
+    // server of its own (simulated participants play faster than real time,
+    // which the server under test, a real study, refuses).
     check(
         Command::new(root.join("target/debug/sophie"))
-            .args(["simulate", "--sessions", SIMULATED, "--into", &base_url])
+            .args(["simulate", "--sessions", SIMULATED, "--db"])
+            .arg(&server.db)
             .current_dir(&root)
             .stdout(Stdio::null()),
     )
-    .context("playing simulated participants into the server")?;
+    .context("playing simulated participants into the server's database")?;
     let out_dir = root.join(OUT_DIR);
     fs::create_dir_all(&out_dir)?;
     fs::write(out_dir.join("schemathesis.toml"), CONFIG)?;

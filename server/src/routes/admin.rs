@@ -586,11 +586,15 @@ async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
     })
 }
 
+/// The most winners a draw asks for: the largest `int32`, the document's
+/// format of `winners` (a draw gives at most every entry anyway).
+pub const MAX_WINNERS: u32 = i32::MAX as u32;
+
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct DrawRequest {
     /// How many winners (at most the number of entries are drawn).
     #[serde(deserialize_with = "crate::routes::json::whole")]
-    #[schema(minimum = 1, maximum = 4294967295_u64)]
+    #[schema(minimum = 1, maximum = 2147483647)]
     pub winners: u32,
     /// Repeat a draw with its seed; without one a seed is drawn and shown.
     #[serde(default, deserialize_with = "whole_or_null")]
@@ -627,16 +631,18 @@ pub struct DrawResult {
 #[utoipa::path(post, path = "/admin/raffle/draw", tag = "raffle",
     request_body = DrawRequest,
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, body = DrawResult), (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = DrawResult), (status = 401, body = ErrorBody),
+        (status = 422, description = "`invalid_winners`: `winners` is not from 1 to 2147483647; `invalid_body`: \
+            not of this shape", body = ErrorBody)))]
 async fn raffle_draw(
     _: Admin,
     State(state): State<AppState>,
     JsonBody(body): JsonBody<DrawRequest>,
 ) -> Result<Json<DrawResult>, ApiError> {
-    if body.winners == 0 {
+    if !(1..=MAX_WINNERS).contains(&body.winners) {
         return Err(ApiError::unprocessable(
             "invalid_winners",
-            "winners must be at least 1",
+            format!("winners must be from 1 to {MAX_WINNERS}"),
         ));
     }
     let seed = match body.seed {

@@ -6,10 +6,14 @@ use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
 use axum::response::{Html, IntoResponse, Response};
 use minijinja::context;
 use serde::Deserialize;
+use serde_json::json;
 use shared::Condition;
 use shared::analysis::{Report, Request, SessionInput, report};
 use utoipa::IntoParams;
 use utoipa::openapi::ObjectBuilder;
+use utoipa::openapi::Required;
+use utoipa::openapi::extensions::Extensions;
+use utoipa::openapi::path::{Parameter, ParameterBuilder, ParameterIn, ParameterStyle};
 use utoipa::openapi::schema::Type;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -27,64 +31,129 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(figure))
 }
 
-/// Which analysis to compute.
-#[derive(Debug, Deserialize, IntoParams)]
-#[into_params(parameter_in = Query)]
+/// Which analysis to compute (documented by hand, as one object of
+/// query parameters: see [`AnalysisQuery::into_params`]).
+#[derive(Debug, Deserialize)]
 pub struct AnalysisQuery {
-    // (The descriptions of the parameters with a `schema_with` are in their schemas.)
-    #[param(schema_with = condition_a)]
     pub a: Option<String>,
-    #[param(schema_with = condition_b)]
     pub b: Option<String>,
-    #[param(schema_with = analysis_format)]
     pub format: Option<String>,
-    #[param(schema_with = include_unfinished)]
     pub include_unfinished: Option<String>,
-    /// Directions of the hypotheses for a pair, per measure, in place of the
-    /// defaults: `trials:greater,score:less`.
-    #[param(value_type = String, required = false)]
     pub directions: Option<String>,
 }
 
-// The query's values as a script sends them (none is `null`: a query has
-// no null); the handler also reads the analysis form's spellings.
+const FORMATS: [&str; 3] = ["html", "json", "csv"];
+const TRUE: [&str; 4] = ["true", "1", "yes", "on"];
+const FALSE: [&str; 4] = ["false", "0", "no", "off"];
 
-fn condition(description: &str) -> utoipa::openapi::Object {
-    ObjectBuilder::new()
-        .schema_type(Type::String)
-        .enum_values(Some(Condition::ALL.map(|c| c.name())))
-        .description(Some(description))
-        .build()
+/// The query's parameters as one object (`style: form, explode: true`:
+/// each property is a parameter of its own), so that its schema can say
+/// what the handler refuses with 422: `a` without `b` or `b` without `a`,
+/// and `a` = `b`. Unknown parameters are ignored. The values are the
+/// canonical spellings (the empty one where the analysis form sends it); the
+/// handler also reads them in any case, trimmed, with `_` for `-`.
+impl IntoParams for AnalysisQuery {
+    fn into_params(_: impl Fn() -> Option<ParameterIn>) -> Vec<Parameter> {
+        let string = |values: Vec<&str>, description: &str| {
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some(values))
+                .description(Some(description))
+        };
+        let conditions = || Condition::ALL.map(|c| c.name()).to_vec();
+        let with_none = |mut values: Vec<&'static str>| {
+            values.insert(0, "");
+            values
+        };
+        // Two different conditions, or neither (absent or empty).
+        let pairs: Vec<serde_json::Value> = Condition::ALL
+            .iter()
+            .map(|a| {
+                let others: Vec<&str> = Condition::ALL
+                    .iter()
+                    .filter(|b| *b != a)
+                    .map(|b| b.name())
+                    .collect();
+                json!({"properties": {"a": {"const": a.name()}, "b": {"enum": others}}})
+            })
+            .collect();
+        let pair_or_none = json!([
+            {"properties": {"a": {"const": ""}, "b": {"const": ""}}},
+            {"required": ["a", "b"], "anyOf": pairs},
+        ]);
+        let mut rules = Extensions::default();
+        rules.insert("anyOf".to_owned(), pair_or_none);
+        let schema = ObjectBuilder::new()
+            .schema_type(Type::Object)
+            .property(
+                "a",
+                string(
+                    with_none(conditions()),
+                    "Condition A (with `b`, another one): compare B against A on every measure. \
+                     Without both (or empty), the source's three tables. Any case; `_` for `-`.",
+                ),
+            )
+            .property(
+                "b",
+                string(with_none(conditions()), "Condition B (with `a`, another one)."),
+            )
+            .property(
+                "format",
+                string(
+                    FORMATS.to_vec(),
+                    "`html` (default), `json` or `csv`, in any case.",
+                ),
+            )
+            .property(
+                "include_unfinished",
+                string(
+                    [&[""][..], &TRUE, &FALSE].concat(),
+                    "Count sessions that never finished training too: `true` (or `1`, `yes`, `on`) or \
+                     `false` (or `0`, `no`, `off`, empty), in any case.",
+                ),
+            )
+            .property(
+                "directions",
+                ObjectBuilder::new()
+                    .schema_type(Type::String)
+                    .pattern(Some(directions_pattern()))
+                    .description(Some(
+                        "Directions of the hypotheses for a pair, per measure column, in place of the \
+                         defaults: `trials:greater,score:less`.",
+                    )),
+            )
+            .extensions(Some(rules))
+            .description(Some(
+                "Which analysis: a pair of conditions or none, the format, and more.",
+            ))
+            .build();
+        vec![
+            ParameterBuilder::new()
+                .name("analysis")
+                .parameter_in(ParameterIn::Query)
+                .required(Required::False)
+                .style(Some(ParameterStyle::Form))
+                .explode(Some(true))
+                .schema(Some(schema))
+                .build(),
+        ]
+    }
 }
 
-fn condition_a() -> utoipa::openapi::Object {
-    condition(
-        "Condition A (with `b`): compare B against A on every measure. Without both, the source's \
-         three tables. Any case; `_` for `-`.",
-    )
+/// `directions` as `parse_directions` reads it: `<measure>:<less|greater>`
+/// parts, separated by commas, spaces around the parts and their colon and
+/// empty parts allowed.
+fn directions_pattern() -> String {
+    let measures = shared::Measure::ALL.map(|m| m.column()).join("|");
+    let part = format!(r"[ \t]*(({measures})[ \t]*:[ \t]*(less|greater)[ \t]*)?");
+    format!("^{part}(,{part})*$")
 }
 
-fn condition_b() -> utoipa::openapi::Object {
-    condition("Condition B (with `a`, another condition).")
-}
-
-fn analysis_format() -> utoipa::openapi::Object {
-    ObjectBuilder::new()
-        .schema_type(Type::String)
-        .enum_values(Some(["html", "json", "csv"]))
-        .description(Some("`html` (default), `json` or `csv`, in any case."))
-        .build()
-}
-
-fn include_unfinished() -> utoipa::openapi::Object {
-    ObjectBuilder::new()
-        .schema_type(Type::Boolean)
-        .description(Some(
-            "Count sessions that never finished training too (`true`/`false`; `1`/`0`, `yes`/`no`, \
-             `on`/`off` too).",
-        ))
-        .build()
-}
+/// The 422 of the analysis and its figures: a query outside the schema.
+const QUERY_REFUSED: &str = "The query is not an analysis: `incomplete_pair` (`a` without `b`, or `b` without \
+     `a`), `same_condition`, `unknown_condition`, `condition_not_enabled` (not a condition of this study), \
+     `unknown_format`, `bad_directions`, `invalid_query` (`include_unfinished` not true or false, a parameter \
+     given twice)";
 
 fn unprocessable(code: &'static str, message: String) -> ApiError {
     ApiError::Unprocessable { code, message }
@@ -108,8 +177,9 @@ impl AnalysisQuery {
             .map(|v| v.trim().to_ascii_lowercase())
             .as_deref()
         {
-            None | Some("" | "false" | "0" | "no" | "off") => Ok(false),
-            Some("true" | "1" | "yes" | "on") => Ok(true),
+            None | Some("") => Ok(false),
+            Some(v) if FALSE.contains(&v) => Ok(false),
+            Some(v) if TRUE.contains(&v) => Ok(true),
             Some(other) => Err(unprocessable(
                 "invalid_query",
                 format!("include_unfinished must be true or false, not `{other}`"),
@@ -125,15 +195,12 @@ impl AnalysisQuery {
             .unwrap_or("html")
             .trim()
             .to_ascii_lowercase();
-        ["html", "json", "csv"]
-            .into_iter()
-            .find(|f| *f == format)
-            .ok_or_else(|| {
-                unprocessable(
-                    "unknown_format",
-                    format!("format `{format}` is not one of html, json, csv"),
-                )
-            })
+        FORMATS.into_iter().find(|f| *f == format).ok_or_else(|| {
+            unprocessable(
+                "unknown_format",
+                format!("format `{format}` is not one of html, json, csv"),
+            )
+        })
     }
 
     fn request(&self, enabled: &[Condition]) -> Result<Request, ApiError> {
@@ -218,7 +285,7 @@ fn query_string(query: &AnalysisQuery) -> String {
     responses(
         (status = 200, description = "The analysis: HTML, or JSON with `format=json`, or CSV with `format=csv`",
             content(("text/html"), ("application/json"), ("text/csv"))),
-        (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
+        (status = 401, body = ErrorBody), (status = 422, description = QUERY_REFUSED, body = ErrorBody)))]
 async fn analysis_page(
     _: Admin,
     State(state): State<AppState>,
@@ -268,7 +335,8 @@ async fn analysis_page(
     params(("name" = String, Path, description = "`<figure>.svg`, as listed on the analysis page"), AnalysisQuery),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses((status = 200, description = "The figure", content_type = "image/svg+xml"),
-        (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+        (status = 401, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 422, description = QUERY_REFUSED, body = ErrorBody)))]
 async fn figure(
     _: Admin,
     State(state): State<AppState>,

@@ -270,16 +270,18 @@ fn consent_choice(form: &FormFields) -> Option<Choice> {
     }
 }
 
+/// A page of the flow without a session sends the browser to /consent: the
+/// document therefore offers "no cookie" too (`security((), ...)`), with its 303.
 fn no_session() -> Response {
     Redirect::to("/consent").into_response()
 }
 
 /// The condition's instructions, then the game's mount point.
 #[utoipa::path(get, path = "/play", tag = "participant",
-    security(("session_cookie" = [])),
+    security((), ("session_cookie" = [])),
     responses(
         (status = 200, description = "Instructions and `<div id=\"game\" data-session-id data-condition data-variant data-config>`", content_type = "text/html"),
-        (status = 303, description = "No session: to /consent; game over: onwards"),
+        (status = 303, description = "No session (no cookie, or not a session's): to /consent; game over: onwards"),
     ))]
 async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     let Some((session, stage)) = current(&state, &headers).await? else {
@@ -369,10 +371,10 @@ async fn session_for_survey(
 
 /// The 18 seven-point statements and an optional comment (only once tested).
 #[utoipa::path(get, path = "/survey", tag = "participant",
-    security(("session_cookie" = [])),
+    security((), ("session_cookie" = [])),
     responses(
         (status = 200, description = "The questionnaire", content_type = "text/html"),
-        (status = 303, description = "No session, or already answered"),
+        (status = 303, description = "No session (no cookie, or not a session's): to /consent; already answered: onwards"),
         (status = 409, description = "The game is not over", content_type = "text/html"),
     ))]
 async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
@@ -384,11 +386,11 @@ async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 
 /// Stores the questionnaire; missing answers are named and the form kept.
 #[utoipa::path(post, path = "/survey", tag = "participant",
-    security(("session_cookie" = [])),
+    security((), ("session_cookie" = [])),
     request_body(content = SurveyForm, content_type = "application/x-www-form-urlencoded",
         description = "`q1`..`q18` (1..7) and `comment`"),
     responses(
-        (status = 303, description = "Stored: on to the raffle or the thanks; no session: to /consent"),
+        (status = 303, description = "Stored (or already answered): on to the raffle or the thanks; no session (no cookie, or not a session's), whatever the form: to /consent"),
         (status = 409, description = "The game is not over", content_type = "text/html"),
         (status = 422, description = "Missing or invalid answers, named on the page", content_type = "text/html"),
     ))]
@@ -487,10 +489,10 @@ async fn session_for_raffle(
 
 /// An email address for the raffle (only once surveyed).
 #[utoipa::path(get, path = "/raffle", tag = "participant",
-    security(("session_cookie" = [])),
+    security((), ("session_cookie" = [])),
     responses(
         (status = 200, description = "The raffle form", content_type = "text/html"),
-        (status = 303, description = "Not yet surveyed, already entered, or no raffle"),
+        (status = 303, description = "No session (no cookie, or not a session's): to /consent; not yet surveyed, already entered, or no raffle: onwards"),
         (status = 409, description = "The game is not over", content_type = "text/html"),
     ))]
 async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
@@ -502,10 +504,10 @@ async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 
 /// Enters the raffle, then /thanks.
 #[utoipa::path(post, path = "/raffle", tag = "participant",
-    security(("session_cookie" = [])),
+    security((), ("session_cookie" = [])),
     request_body(content = RaffleForm, content_type = "application/x-www-form-urlencoded", description = "`email`"),
     responses(
-        (status = 303, description = "Entered: on to /thanks (no session: to /consent; not yet surveyed: to /survey)"),
+        (status = 303, description = "Entered (or already entered, or no raffle): on to /thanks; no session (no cookie, or not a session's), whatever the form: to /consent; not yet surveyed: to /survey"),
         (status = 409, description = "This address has already entered, or the game is not over", content_type = "text/html"),
         (status = 422, description = "Not an email address", content_type = "text/html"),
     ))]
