@@ -13,7 +13,7 @@ use sophie_server::analysis::plots::{BAR, MARK, fill_of};
 use sophie_server::cli::fill;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::helpers::{Csv, TestApp, spawn_app_with};
+use crate::helpers::{Csv, TestApp, spawn_app, spawn_app_with};
 
 /// A study of 24 simulated participants (noisy teacher, object rewards
 /// included), one of them excluded, one that never finished training.

@@ -124,7 +124,7 @@ const ENTRANTS: usize = 16;
 /// The most correct pairings any one order may give. A random pairing of 16
 /// has k right with probability about e^-1/k! (its fixed points are close to
 /// Poisson(1)): 1 right on average, 8 or more with probability 1.0e-5. The
-/// attacker tries 14 orders, so a storage that keeps no order fails this
+/// attacker tries at most 14 orders, so a storage that keeps no order fails this
 /// test about once in 7,000 runs at worst (the union bound), while an order
 /// that follows the sessions' gives 16 of 16.
 const MOST_RIGHT_BY_CHANCE: usize = 7;

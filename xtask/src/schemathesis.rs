@@ -242,17 +242,13 @@ pub fn run() -> Result<()> {
     let (server, base_url) = start_rehearsal(&admin_token)?;
     println!("server at {base_url}");
     let root = root();
-    // Into the server's database file: `--db` plays them through a rehearsal
-    // server of its own (simulated participants play faster than real time,
-    // which the server under test, a real study, refuses).
     check(
         Command::new(root.join("target/debug/sophie"))
-            .args(["simulate", "--sessions", SIMULATED, "--db"])
-            .arg(&server.db)
+            .args(["simulate", "--sessions", SIMULATED, "--into", &base_url])
             .current_dir(&root)
             .stdout(Stdio::null()),
     )
-    .context("playing simulated participants into the server's database")?;
+    .context("playing simulated participants into the server")?;
     let out_dir = root.join(OUT_DIR);
     fs::create_dir_all(&out_dir)?;
     fs::write(out_dir.join("schemathesis.toml"), CONFIG)?;
