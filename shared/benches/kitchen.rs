@@ -118,5 +118,11 @@ fn batch_replay(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, learning_cycle, expert_sessions, world_stats, batch_replay);
+criterion_group!(
+    benches,
+    learning_cycle,
+    expert_sessions,
+    world_stats,
+    batch_replay
+);
 criterion_main!(benches);

@@ -358,10 +358,13 @@ fn start_server(admin_token: &str) -> Result<(Server, String)> {
     start_server_with(admin_token, &[])
 }
 
-/// As [`start_server`], for a rehearsal: simulated participants play into it
-/// faster than real time.
+/// As [`start_server`], for Schemathesis: a rehearsal, since simulated
+/// participants play into it faster than real time, and without the rate
+/// limits, since its probes with wrong credentials would otherwise spend the
+/// admin sign-in allowance and meet a (documented) 429 where they test the
+/// 401 (the API tests cover the limits).
 fn start_rehearsal(admin_token: &str) -> Result<(Server, String)> {
-    start_server_with(admin_token, &["--rehearsal"])
+    start_server_with(admin_token, &["--rehearsal", "--no-rate-limits"])
 }
 
 fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, String)> {

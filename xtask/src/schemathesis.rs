@@ -126,10 +126,19 @@ fn create_session(base_url: &str) -> Result<(String, String)> {
 /// Secrets stay in the environment (`${...}` is read by Schemathesis).
 const CONFIG: &str = r#"# Written by `cargo xtask schemathesis` (xtask/src/schemathesis.rs).
 
-# Every check Schemathesis has, on every operation: the document says what
-# each operation answers (one exception per operation below, and why).
+# Every check Schemathesis has, on every operation, with no exception per
+# operation: the document says what each operation answers.
 [checks]
 enabled = true
+
+# Schema-valid input that the server refuses for what the input means, not
+# its shape, is a 422 (RFC 9110: well-formed, but unprocessable), as the
+# document says: a batch must follow from the stored log by replay, every
+# choice must be the session's own agent's, and its times must be times that
+# could have passed. No schema can hold that state, so a valid-by-schema
+# request may be answered 422 as well as the defaults.
+[checks.positive_data_acceptance]
+expected-statuses = ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
 
 # The document's security schemes: a participant's session (its token as
 # bearer for the JSON API, as cookie for the pages) and the admin token for
@@ -154,14 +163,6 @@ parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
 include-operation-id = "figure"
 parameters = { name = "measure-trials.svg" }
 
-# The one exception. A batch is stored only if it follows from the stored
-# log by replay and its times from the server's clock (else a 422 naming the
-# event, as the document says): acceptance depends on state that no schema
-# can hold, so schema-valid batches are refused by design. Every other check
-# runs on it (a 5xx, an undocumented answer or an accepted invalid body fail).
-[[operations]]
-include-operation-id = "post_events"
-checks.positive_data_acceptance.enabled = false
 "#;
 
 /// One Schemathesis run against the server: `name` names its reports,
