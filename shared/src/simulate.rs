@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
-use crate::learner::{Agent, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
+use crate::learner::{Agent, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
 use crate::session::SessionConfig;
 use crate::world::{Object, Outcome, StateId, World};
 
@@ -266,4 +266,39 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         actions += 1;
         t += timing.action_ms;
     }
+}
+
+/// The forgery the server must refuse: Start, Ready at once, a shortest
+/// solution marked greedy, and a perfect score, after no training at all.
+/// Every action is legal in the world; none need be the agent's choice, so
+/// only a replay that re-runs the session's agent tells it from a real test
+/// (`Replay::verifying`, and the tests that prove it refuses this).
+pub fn forged_perfect_session(world: &World) -> Vec<Event> {
+    let mut log = vec![
+        Event::new(0, 0, EventKind::Start),
+        Event::new(0, 1, EventKind::Ready),
+    ];
+    let mut state = world.initial();
+    let mut step = 0;
+    while let Some(edge) = world.edges(state).iter().find(|e| world.brings_closer(state, e)) {
+        let a_star = world.edges(state).len() as u32;
+        let action = EventKind::Action {
+            action: world.action(edge.action),
+            a_star,
+            chosen_by: ChosenBy::Greedy,
+        };
+        log.push(Event::new(step, 1, action));
+        step += 1;
+        if world.is_terminal(edge.next) {
+            break;
+        }
+        state = edge.next;
+    }
+    let end = EventKind::TestEnd {
+        outcome: TestOutcome::Goal,
+        steps: step,
+        score: 100,
+    };
+    log.push(Event::new(step, 1, end));
+    log
 }

@@ -3,11 +3,10 @@
 #![cfg(not(target_arch = "wasm32"))]
 
 use shared::replay::Inconsistency;
-use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
+use shared::simulate::{Plan, SimTiming, StopRule, Teacher, forged_perfect_session, play};
 use shared::verify::{ACTION_GAP_TOLERANCE_MS, T_MS_LIMIT};
 use shared::{
-    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, Stage, TestOutcome, Variant,
-    World,
+    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, Stage, Variant, World,
 };
 
 fn config(seed: u64) -> SessionConfig {
@@ -72,39 +71,8 @@ fn the_same_log_under_another_seed_is_refused() {
 #[test]
 fn a_perfect_test_after_no_training_is_refused() {
     let world = World::get(Variant::Online);
-    let mut log = vec![
-        Event::new(0, 0, EventKind::Start),
-        Event::new(0, 1, EventKind::Ready),
-    ];
-    let mut state = world.initial();
-    let mut step = 0;
-    while !world.is_terminal(state) {
-        let edge = *world
-            .edges(state)
-            .iter()
-            .find(|e| world.brings_closer(state, e))
-            .expect("a shortest path");
-        log.push(Event::new(
-            step,
-            1,
-            EventKind::Action {
-                action: world.action(edge.action),
-                a_star: world.edges(state).len() as u32,
-                chosen_by: shared::ChosenBy::Greedy,
-            },
-        ));
-        step += 1;
-        state = edge.next;
-    }
-    log.push(Event::new(
-        step,
-        1,
-        EventKind::TestEnd {
-            outcome: TestOutcome::Goal,
-            steps: step,
-            score: 100,
-        },
-    ));
+    let log = forged_perfect_session(world);
+    assert_eq!(log.len(), 19);
     // The world alone accepts it: every action is legal.
     assert!(Replay::log(world, Condition::Baseline, &log).is_ok());
     let err = verify(Condition::Baseline, 1, &log).expect_err("the agent would not have walked that path");

@@ -6,7 +6,7 @@
 use reqwest::StatusCode;
 use serde_json::{Value, json};
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
-use shared::{ChosenBy, Condition, Event, EventKind, SessionConfig, TestOutcome, Variant, World};
+use shared::{Condition, Event, SessionConfig, Variant, World};
 
 use crate::helpers::{ADMIN_TOKEN, Served};
 
@@ -78,41 +78,7 @@ async fn admin_text(client: &reqwest::Client, url: &str, path: &str) -> String {
 /// The attack: Start at 0, Ready at 1, the 16 optimal actions marked
 /// greedy, and a perfect `test_end`, with no training at all.
 fn forged_perfect_session() -> Vec<Event> {
-    let world = World::get(Variant::Online);
-    let mut log = vec![
-        Event::new(0, 0, EventKind::Start),
-        Event::new(0, 1, EventKind::Ready),
-    ];
-    let mut state = world.initial();
-    let mut step = 0;
-    while !world.is_terminal(state) {
-        let edge = *world
-            .edges(state)
-            .iter()
-            .find(|e| world.brings_closer(state, e))
-            .expect("a shortest path");
-        log.push(Event::new(
-            step,
-            1,
-            EventKind::Action {
-                action: world.action(edge.action),
-                a_star: world.edges(state).len() as u32,
-                chosen_by: ChosenBy::Greedy,
-            },
-        ));
-        step += 1;
-        state = edge.next;
-    }
-    log.push(Event::new(
-        step,
-        1,
-        EventKind::TestEnd {
-            outcome: TestOutcome::Goal,
-            steps: step,
-            score: 100,
-        },
-    ));
-    log
+    shared::simulate::forged_perfect_session(World::get(Variant::Online))
 }
 
 #[tokio::test]
@@ -154,15 +120,20 @@ async fn a_forged_perfect_session_is_refused_and_stores_nothing() {
     );
 }
 
+/// The real server on a study file in `dir` whose `[limits]` are `limits`.
+fn served_with_limits(dir: &tempfile::TempDir, limits: &str) -> Served {
+    let study = dir.path().join("study.toml");
+    std::fs::write(&study, format!("[limits]\n{limits}\n")).unwrap();
+    Served::start(
+        &dir.path().join("study.db"),
+        &[("SOPHIE_STUDY", study.to_str().unwrap())],
+    )
+}
+
 #[tokio::test]
 async fn one_session_cannot_flood_the_server() {
     let dir = tempfile::tempdir().unwrap();
-    let study = dir.path().join("study.toml");
-    std::fs::write(&study, "[limits]\nbatch_burst = 20\nbatch_replenish_ms = 60000\n").unwrap();
-    let server = Served::start(
-        &dir.path().join("study.db"),
-        &[("SOPHIE_STUDY", study.to_str().unwrap())],
-    );
+    let server = served_with_limits(&dir, "batch_burst = 20\nbatch_replenish_ms = 60000");
     let client = reqwest::Client::new();
     let s = consent(&client, &server.url).await;
     let reward = json!({"type": "reward", "step": 0, "t_ms": 1, "value": 1});
@@ -208,12 +179,7 @@ async fn one_session_cannot_flood_the_server() {
 #[tokio::test]
 async fn a_session_stops_at_its_cap_of_events() {
     let dir = tempfile::tempdir().unwrap();
-    let study = dir.path().join("study.toml");
-    std::fs::write(&study, "[limits]\nevents_per_session = 50\n").unwrap();
-    let server = Served::start(
-        &dir.path().join("study.db"),
-        &[("SOPHIE_STUDY", study.to_str().unwrap())],
-    );
+    let server = served_with_limits(&dir, "events_per_session = 50");
     let client = reqwest::Client::new();
     let s = consent(&client, &server.url).await;
     let start = json!({"type": "start", "step": 0, "t_ms": 0});
