@@ -4,15 +4,14 @@
 //! writer, inside the transaction that appends.) An honest session never
 //! meets any of them; they bound what a script can make the server store.
 
-use std::num::NonZeroU32;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
 
 use governor::clock::Clock as _;
 use shared::Event;
 
-use crate::config::SessionLimits;
+use crate::config::{RateLimit, SessionLimits};
 use crate::error::ApiError;
+use crate::routes::security::{keyed, retry_after_secs};
 
 /// After this many checks, the buckets that filled up again are dropped.
 const FORGET_EVERY: u64 = 4096;
@@ -26,13 +25,8 @@ pub struct BatchRate {
 
 impl BatchRate {
     pub fn new(limits: &SessionLimits) -> Self {
-        // `StudyConfig::validate` made both at least 1.
-        let burst = NonZeroU32::new(limits.batch_burst.max(1)).expect("at least 1");
-        let quota = governor::Quota::with_period(Duration::from_millis(limits.batch_replenish_ms.max(1)))
-            .expect("a positive period")
-            .allow_burst(burst);
         BatchRate {
-            limiter: governor::RateLimiter::keyed(quota),
+            limiter: keyed(RateLimit::new(limits.batch_burst, limits.batch_replenish_ms)),
             checks: AtomicU64::new(0),
         }
     }
@@ -44,8 +38,7 @@ impl BatchRate {
             .limiter
             .check_key(&session_id.to_owned())
             .map_err(|not_until| {
-                let wait = not_until.wait_time_from(self.limiter.clock().now());
-                let secs = (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1);
+                let secs = retry_after_secs(not_until.wait_time_from(self.limiter.clock().now()));
                 ApiError::SessionLimit {
                     code: "too_many_batches",
                     message: format!("this session sent batches too fast: send the next in {secs} s"),

@@ -406,9 +406,11 @@ const WITHOUT_DELETED_DATA: &str = "free_space_zeroed";
 
 /// A database written before `secure_delete` was on keeps old copies of
 /// rows (of withdrawn sessions too) in the free space of its pages; `VACUUM`
-/// rewrites it from the live rows, once. Returns whether it did. A database
-/// that cannot take the write now (full, read-only) is left for the next start.
-async fn rewrite_once_without_deleted_data(writer: &SqlitePool) -> Result<bool, StoreError> {
+/// rewrites it from the live rows, once. A database `created` by this start
+/// has been written with `secure_delete` from its first page and is only
+/// marked. Returns whether it rewrote. A database that cannot take the write
+/// now (full, read-only) is left for the next start.
+async fn rewrite_once_without_deleted_data(writer: &SqlitePool, created: bool) -> Result<bool, StoreError> {
     let done: Option<String> = sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
         .bind(WITHOUT_DELETED_DATA)
         .fetch_optional(writer)
@@ -416,9 +418,13 @@ async fn rewrite_once_without_deleted_data(writer: &SqlitePool) -> Result<bool, 
     if done.is_some() {
         return Ok(false);
     }
-    tracing::info!("rewriting the database once (VACUUM) so that its free space holds no deleted data");
+    if !created {
+        tracing::info!("rewriting the database once (VACUUM) so that its free space holds no deleted data");
+    }
     let rewrite = async {
-        sqlx::query("VACUUM").execute(writer).await?;
+        if !created {
+            sqlx::query("VACUUM").execute(writer).await?;
+        }
         sqlx::query("INSERT INTO settings (key, value) VALUES (?, 'yes')")
             .bind(WITHOUT_DELETED_DATA)
             .execute(writer)
@@ -426,7 +432,7 @@ async fn rewrite_once_without_deleted_data(writer: &SqlitePool) -> Result<bool, 
         Ok::<_, StoreError>(())
     };
     match rewrite.await {
-        Ok(()) => Ok(true),
+        Ok(()) => Ok(!created),
         Err(e) if e.unavailable().is_some() => {
             tracing::warn!("not rewriting the database now: {e}");
             Ok(false)
@@ -459,6 +465,7 @@ impl Store {
                 source,
             })?;
         }
+        let created = !path.exists();
         let options = SqliteConnectOptions::new()
             .filename(path)
             .create_if_missing(true)
@@ -479,7 +486,7 @@ impl Store {
             .connect_with(options.clone().pragma("cache_size", "-65536"))
             .await?;
         sqlx::migrate!("../migrations").run(&writer).await?;
-        let rewritten = rewrite_once_without_deleted_data(&writer).await?;
+        let rewritten = rewrite_once_without_deleted_data(&writer, created).await?;
         let pool = SqlitePoolOptions::new()
             .max_connections(8)
             .connect_with(options)
@@ -553,7 +560,7 @@ impl Store {
                 )
             }
             Ok(Err(e)) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
-            Err(e) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
+            Err(e) => tracing::warn!("after {after}: the WAL emptier stopped: {e}; the checkpointer will"),
         }
     }
 

@@ -17,7 +17,7 @@ use sophie_server::cli::loadtest::Report;
 use sophie_server::error::ApiError;
 use sophie_server::store::{Store, StoreError, Unavailable};
 
-use crate::helpers::Served;
+use crate::helpers::{Served, get_json};
 
 /// A consented session and its real log (the expert teacher).
 struct Participant {
@@ -68,15 +68,7 @@ async fn post_batch(
 }
 
 async fn next_seq(client: &reqwest::Client, url: &str, p: &Participant) -> u64 {
-    let session: Value = client
-        .get(format!("{url}/api/sessions/{}", p.id))
-        .header("Authorization", &p.auth)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let session = get_json(client, &format!("{url}/api/sessions/{}", p.id), &p.auth).await;
     session["next_seq"].as_u64().unwrap()
 }
 

@@ -8,7 +8,7 @@ use serde_json::{Value, json};
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::{Condition, Event, SessionConfig, Variant, World};
 
-use crate::helpers::{ADMIN_TOKEN, Served};
+use crate::helpers::{ADMIN_TOKEN, Served, get_json};
 
 /// A session of the served study: its id, bearer header and game.
 struct Consented {
@@ -53,15 +53,7 @@ async fn post(client: &reqwest::Client, url: &str, s: &Consented, body: &Value) 
 }
 
 async fn view(client: &reqwest::Client, url: &str, s: &Consented) -> Value {
-    client
-        .get(format!("{url}/api/sessions/{}", s.id))
-        .header("Authorization", &s.auth)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
+    get_json(client, &format!("{url}/api/sessions/{}", s.id), &s.auth).await
 }
 
 async fn admin_text(client: &reqwest::Client, url: &str, path: &str) -> String {

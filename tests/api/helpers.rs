@@ -167,6 +167,12 @@ pub async fn fetch_json(request: reqwest::RequestBuilder) -> Value {
     request.send().await.unwrap().json().await.unwrap()
 }
 
+/// `GET url` with the `Authorization` header `auth`, its body as JSON
+/// (for tests that talk to a served binary without a [`TestApp`]).
+pub async fn get_json(client: &reqwest::Client, url: &str, auth: &str) -> Value {
+    fetch_json(client.get(url).header(AUTHORIZATION, auth)).await
+}
+
 /// Sends a request and reads its body as text, whatever the status.
 pub async fn fetch_text(request: reqwest::RequestBuilder) -> String {
     request.send().await.unwrap().text().await.unwrap()

@@ -217,8 +217,12 @@ pub struct RateLimiter {
     checks: AtomicU64,
 }
 
-fn keyed(limit: RateLimit) -> Keyed {
-    // `RateLimits::validate` made both at least 1.
+/// A token bucket per key: `limit.burst` at once, then one every
+/// `limit.replenish_ms` (also the per-session batch rate, `caps`).
+pub(crate) fn keyed<K: Clone + Eq + std::hash::Hash>(
+    limit: RateLimit,
+) -> governor::DefaultKeyedRateLimiter<K> {
+    // The settings' `validate` made both at least 1.
     let burst = NonZeroU32::new(limit.burst.max(1)).expect("at least 1");
     let quota = governor::Quota::with_period(Duration::from_millis(limit.replenish_ms.max(1)))
         .expect("a positive period")
@@ -302,7 +306,7 @@ pub async fn rate_limit(State(limiter): State<Arc<RateLimiter>>, request: Reques
 
 /// The wait in whole seconds, rounded up and at least 1 (`Retry-After: 0`
 /// would invite an immediate retry).
-fn retry_after_secs(wait: Duration) -> u64 {
+pub(crate) fn retry_after_secs(wait: Duration) -> u64 {
     (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1)
 }
 
