@@ -7,6 +7,7 @@
 //! cargo xtask build-wasm  the client into static/pkg, optimised with wasm-opt -Oz
 //! cargo xtask run         setup, build-wasm, then the release server on 127.0.0.1:8080
 //! cargo xtask test        setup, fmt, clippy, unit and API tests, wasm builds, browser tests
+//! cargo xtask test --quick  fmt, clippy, unit, tidy and API tests only: the inner loop
 //! cargo xtask ci          the same as test
 //! cargo xtask browser-tests  setup, build-wasm and only the browser tests
 //! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
@@ -26,10 +27,34 @@ use anyhow::{Context, Result, bail};
 
 mod fuzz;
 mod schemathesis;
+#[cfg(test)]
+mod tidy;
 
 const WASM_TARGET: &str = "wasm32-unknown-unknown";
 const BROWSER_TESTS: &str = "tests/browser";
 const CHROMIUM: &str = "/usr/bin/chromium";
+
+const TEST_USAGE: &str = "\
+usage: cargo xtask test [--quick]
+
+  (no option)  every check, as CI runs it (.ci/run): setup (installs), fmt,
+               clippy (workspace, and the client for wasm32), the workspace's
+               unit, tidy and API tests, fuzz smoke, Schemathesis, shared's
+               wasm32 test under Node, the WASM build and the browser tests
+  --quick      the developers' inner loop: fmt --check, clippy (workspace,
+               all targets, -D warnings) and cargo test --workspace only;
+               installs nothing";
+
+/// What `cargo xtask test --quick` leaves out of the full run.
+const QUICK_SKIPS: &[&str] = &[
+    "setup (wasm32 target, wasm-bindgen CLI, Chromium, npm, Schemathesis and cargo-fuzz installs)",
+    "clippy of the client for wasm32",
+    "fuzz smoke",
+    "Schemathesis",
+    "shared's wasm32 test under Node",
+    "the WASM build",
+    "the browser tests",
+];
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -37,14 +62,26 @@ fn main() -> ExitCode {
         Some("setup") => setup(),
         Some("build-wasm") => build_wasm(),
         Some("run") => run(),
-        Some("test") | Some("ci") => test(),
+        Some("test") => match args.get(1).map(String::as_str) {
+            None => test(),
+            Some("--quick") if args.len() == 2 => test_quick(),
+            Some("--help" | "-h") => {
+                println!("{TEST_USAGE}");
+                Ok(())
+            }
+            _ => {
+                eprintln!("{TEST_USAGE}");
+                return ExitCode::from(2);
+            }
+        },
+        Some("ci") => test(),
         Some("browser-tests") => setup().and_then(|()| build_wasm()).and_then(|()| browser_tests()),
         Some("measure") => measure(),
         Some("schemathesis") => schemathesis::install().and_then(|()| schemathesis::run()),
         Some("fuzz") => fuzz::command(args.get(1).map(String::as_str)),
         _ => {
             eprintln!(
-                "usage: cargo xtask <setup | build-wasm | run | test | ci | browser-tests | measure | schemathesis | fuzz [seconds]>"
+                "usage: cargo xtask <setup | build-wasm | run | test [--quick] | ci | browser-tests | measure | schemathesis | fuzz [seconds]>"
             );
             return ExitCode::from(2);
         }
@@ -293,13 +330,8 @@ fn exec(mut command: Command) -> Result<()> {
 
 fn test() -> Result<()> {
     setup()?;
-    step("test: cargo fmt --check");
-    run_cmd("cargo", &["fmt", "--all", "--", "--check"])?;
-    step("test: cargo clippy (workspace)");
-    run_cmd(
-        "cargo",
-        &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
-    )?;
+    fmt_check("test")?;
+    clippy_workspace("test")?;
     step("test: cargo clippy (client, wasm32)");
     run_cmd(
         "cargo",
@@ -314,8 +346,7 @@ fn test() -> Result<()> {
             "warnings",
         ],
     )?;
-    step("test: cargo test --workspace");
-    run_cmd("cargo", &["test", "--workspace"])?;
+    workspace_tests("test")?;
     // Event-log parsing and replay under libFuzzer, 20 s per target.
     fuzz::smoke(20)?;
     schemathesis::run()?;
@@ -325,6 +356,44 @@ fn test() -> Result<()> {
     run_cmd("cargo", &["test", "-p", "sophie-shared", "--target", WASM_TARGET])?;
     build_wasm()?;
     browser_tests()
+}
+
+/// `cargo xtask test --quick`: the developers' inner loop, the steps of the
+/// full run that need nothing installed (the same fmt, clippy and workspace
+/// tests, so that a quick pass is not a weaker pass of those).
+fn test_quick() -> Result<()> {
+    let task = "test --quick";
+    let started = Instant::now();
+    let result = fmt_check(task)
+        .and_then(|()| clippy_workspace(task))
+        .and_then(|()| workspace_tests(task));
+    let outcome = if result.is_ok() { "passed" } else { "failed" };
+    step(&format!("{task}: {outcome} in {:.0?}", started.elapsed()));
+    println!("skipped:");
+    for skip in QUICK_SKIPS {
+        println!("  - {skip}");
+    }
+    println!("the full `cargo xtask test` runs them all, and is the one CI runs (.ci/run)");
+    result
+}
+
+fn fmt_check(task: &str) -> Result<()> {
+    step(&format!("{task}: cargo fmt --check"));
+    run_cmd("cargo", &["fmt", "--all", "--", "--check"])
+}
+
+fn clippy_workspace(task: &str) -> Result<()> {
+    step(&format!("{task}: cargo clippy (workspace)"));
+    run_cmd(
+        "cargo",
+        &["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"],
+    )
+}
+
+/// Unit, property, tidy (xtask) and API tests.
+fn workspace_tests(task: &str) -> Result<()> {
+    step(&format!("{task}: cargo test --workspace"));
+    run_cmd("cargo", &["test", "--workspace"])
 }
 
 /// Kills the server when the browser tests end, however they end.
