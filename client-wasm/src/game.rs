@@ -23,7 +23,7 @@ use shared::learner::score;
 use shared::replay::rebuild_agent;
 use shared::{
     Action, Agent, Event, EventKind, HumanReward, Mode, Object, Outcome, PreActionPhase, Replay,
-    Stage as LogStage, State, TestOutcome, TestResult, World, parse_events,
+    LogStage, State, TestOutcome, TestResult, World, parse_events,
 };
 
 use crate::outbox::{Outbox, Policy};

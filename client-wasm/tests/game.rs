@@ -320,7 +320,7 @@ fn a_session_runs_from_start_to_the_score_and_its_log_replays() {
     let replay = Replay::log(h.server.world, h.server.condition, &h.server.events)
         .unwrap()
         .0;
-    assert_eq!(replay.stage(), shared::Stage::Tested);
+    assert_eq!(replay.stage(), shared::LogStage::Tested);
     let last = h.server.events.last().unwrap();
     let EventKind::TestEnd { score, .. } = last.kind else {
         panic!("the log ends with test_end: {last:?}")

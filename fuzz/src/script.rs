@@ -21,7 +21,7 @@ use shared::learner::score;
 use shared::replay::{Inconsistency, Replayed, rebuild_agent, reward};
 use shared::world::all_actions;
 use shared::{
-    ChosenBy, Condition, Event, EventKind, Object, Outcome, Replay, SessionConfig, Stage, StateId, TestOutcome,
+    ChosenBy, Condition, Event, EventKind, Object, Outcome, Replay, SessionConfig, LogStage, StateId, TestOutcome,
     TestResult, Variant, World, measures,
 };
 
@@ -77,7 +77,7 @@ pub const NICE_REWARDS: [f64; 7] = [-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0];
 /// replays as far as the next batch can tell.
 #[derive(Debug, Clone, PartialEq)]
 struct Snapshot {
-    stage: Stage,
+    stage: LogStage,
     next_step: u32,
     events: usize,
     state: StateId,
@@ -131,9 +131,9 @@ impl Reader<'_> {
         let mut step = r.next_step();
         let mut dt = u64::from(dt) * 16;
         let kind = match opcode {
-            o if r.stage() == Stage::Consented && o < op::EXPERT => EventKind::Start,
+            o if r.stage() == LogStage::Consented && o < op::EXPERT => EventKind::Start,
             o if o < op::ACTION => EventKind::Start,
-            o if r.stage() == Stage::Testing && r.test_result().is_some() && o >= op::REWARD => {
+            o if r.stage() == LogStage::Testing && r.test_result().is_some() && o >= op::REWARD => {
                 self.test_end(r, own(6), own(7), index, b4, raw)
             }
             o if o < op::REWARD => self.action(r, o >= op::EXPERT, own(6), own(7), index, b4, b5),
@@ -214,7 +214,7 @@ impl Reader<'_> {
             self.world.action(edge.action)
         };
         let available = edges.len() as u32;
-        let testing = r.stage() == Stage::Testing;
+        let testing = r.stage() == LogStage::Testing;
         let (a_star, chosen_by) = if odd_fields {
             (
                 pick(&[0, available + 1, u32::MAX, 1], b4),
@@ -305,7 +305,7 @@ pub struct Run {
     pub variant: Variant,
     /// The accepted log.
     pub log: Vec<Event>,
-    pub stage: Stage,
+    pub stage: LogStage,
     pub batches_accepted: usize,
     pub batches_refused: usize,
 }
@@ -427,7 +427,7 @@ fn check_accepted(
     let training_actions = log
         .iter()
         .zip(outputs)
-        .filter(|(e, r)| matches!(e.kind, EventKind::Action { .. }) && r.stage == Stage::Training)
+        .filter(|(e, r)| matches!(e.kind, EventKind::Action { .. }) && r.stage == LogStage::Training)
         .count();
     assert_eq!(m.actions as usize, training_actions);
     assert!(m.failures_before_goal <= m.failures && m.failures <= m.trials);
@@ -550,7 +550,7 @@ mod tests {
                 assert_eq!((run.condition, run.variant), (condition, variant));
                 assert_eq!(run.batches_refused, 0);
                 assert_eq!(run.batches_accepted, log.len().div_ceil(10));
-                assert_eq!(run.stage, Stage::Tested);
+                assert_eq!(run.stage, LogStage::Tested);
                 let kinds = |log: &[Event]| -> Vec<EventKind> {
                     log.iter()
                         .map(|e| match e.kind.clone() {

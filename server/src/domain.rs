@@ -242,56 +242,7 @@ impl SurveyAnswers {
     }
 }
 
-/// Where a session is: the log's stage (`shared::Stage`), then `surveyed`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, utoipa::ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum SessionStage {
-    Consented,
-    Training,
-    Testing,
-    Tested,
-    Surveyed,
-}
-
-impl SessionStage {
-    pub const ALL: [SessionStage; 5] = [
-        SessionStage::Consented,
-        SessionStage::Training,
-        SessionStage::Testing,
-        SessionStage::Tested,
-        SessionStage::Surveyed,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            SessionStage::Consented => "consented",
-            SessionStage::Training => "training",
-            SessionStage::Testing => "testing",
-            SessionStage::Tested => "tested",
-            SessionStage::Surveyed => "surveyed",
-        }
-    }
-
-    pub fn parse(text: &str) -> Option<SessionStage> {
-        SessionStage::ALL.into_iter().find(|s| s.name() == text)
-    }
-
-    /// The game is over: the server holds the whole log.
-    pub fn finished(self) -> bool {
-        self >= SessionStage::Tested
-    }
-}
-
-impl From<shared::Stage> for SessionStage {
-    fn from(stage: shared::Stage) -> Self {
-        match stage {
-            shared::Stage::Consented => SessionStage::Consented,
-            shared::Stage::Training => SessionStage::Training,
-            shared::Stage::Testing => SessionStage::Testing,
-            shared::Stage::Tested => SessionStage::Tested,
-        }
-    }
-}
+pub use shared::api::SessionStage;
 
 /// The longest comment kept.
 pub const COMMENT_LIMIT: usize = 5000;

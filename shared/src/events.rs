@@ -1,4 +1,4 @@
-//! The event log of `api.md`: what a session sends, one JSON object per event.
+//! The event log of `docs/api.md`: what a session sends, one JSON object per event.
 
 use serde::{Deserialize, Serialize};
 
@@ -87,23 +87,38 @@ impl EventKind {
 
 /// An event that is not of the log's format.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("event {index}: {message}")]
+#[error("event {index} of the batch is not a valid event: {message}")]
 pub struct MalformedEvent {
     /// Position of the event in its batch.
     pub index: usize,
+    /// The event's `type`, when it has a string one.
+    pub event_type: Option<String>,
     pub message: String,
 }
 
-/// Parses a batch event by event, so that the first bad one can be named.
+impl MalformedEvent {
+    /// The event at `index`, whose JSON text is `text`, did not parse.
+    pub fn new(index: usize, text: &str, error: &serde_json::Error) -> MalformedEvent {
+        #[derive(Deserialize)]
+        struct Tagged {
+            r#type: String,
+        }
+        MalformedEvent {
+            index,
+            event_type: serde_json::from_str::<Tagged>(text).ok().map(|t| t.r#type),
+            message: error.to_string(),
+        }
+    }
+}
+
+/// Parses events already read as JSON values (a stored log read back, a
+/// fake server's), naming the first bad one as [`crate::api::parse_batch`] does.
 pub fn parse_events(values: &[serde_json::Value]) -> Result<Vec<Event>, MalformedEvent> {
     values
         .iter()
         .enumerate()
         .map(|(index, value)| {
-            Event::deserialize(value).map_err(|e| MalformedEvent {
-                index,
-                message: e.to_string(),
-            })
+            Event::deserialize(value).map_err(|e| MalformedEvent::new(index, &value.to_string(), &e))
         })
         .collect()
 }

@@ -23,6 +23,7 @@
 //! ```
 
 pub mod analysis;
+pub mod api;
 pub mod config;
 pub mod events;
 pub mod learner;
@@ -40,6 +41,6 @@ pub use learner::{
     Agent, Choice, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult,
 };
 pub use measures::{Measure, Measures, measures};
-pub use replay::{Replay, ReplayError, Stage};
+pub use replay::{LogStage, Replay, ReplayError};
 pub use session::SessionConfig;
 pub use world::{Action, Dir, Kitchen, Object, Outcome, Place, State, StateId, Step, Variant, World};

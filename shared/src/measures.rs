@@ -8,14 +8,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, Condition, TestOutcome};
-use crate::replay::{Replay, ReplayError, Stage};
+use crate::replay::{Replay, ReplayError, LogStage};
 use crate::world::{BowlState, Location, Object, Outcome, Place, TrayState, World};
 
 /// One session's measures. `None` is an undefined value (an empty cell),
 /// never zero. Percentages are 0 to 100.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Measures {
-    pub stage: Stage,
+    pub stage: LogStage,
     /// Training trials with at least one action.
     pub trials: u32,
     /// Training actions.
@@ -100,7 +100,7 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
     let training_actions = events
         .iter()
         .zip(&replayed)
-        .filter(|(e, r)| matches!(e.kind, EventKind::Action { .. }) && r.stage == Stage::Training)
+        .filter(|(e, r)| matches!(e.kind, EventKind::Action { .. }) && r.stage == LogStage::Training)
         .count() as u32;
 
     let mut visited = HashSet::new();
@@ -129,7 +129,7 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
             EventKind::Start => {
                 visited.insert(world.initial());
             }
-            EventKind::Action { action, .. } if r.stage == Stage::Training => {
+            EventKind::Action { action, .. } if r.stage == LogStage::Training => {
                 let a_star = learner.a_star_size_at_choice();
                 let choice = event.choice().expect("an action event");
                 learner
@@ -172,7 +172,7 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
                 }
             }
             EventKind::Guidance { .. } if r.seen == Some(true) => guided_this_phase = true,
-            EventKind::Reward { value, object } if r.stage == Stage::Training => {
+            EventKind::Reward { value, object } if r.stage == LogStage::Training => {
                 learner.reward_arrived(*value);
                 rewards += 1;
                 if value.value() > 0.0 {

@@ -15,7 +15,7 @@ use crate::world::{Object, Outcome, StateId, World};
 /// Where a session is, as far as its log goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Stage {
+pub enum LogStage {
     /// No `start` yet.
     Consented,
     Training,
@@ -24,13 +24,13 @@ pub enum Stage {
     Tested,
 }
 
-impl Stage {
+impl LogStage {
     pub fn name(self) -> &'static str {
         match self {
-            Stage::Consented => "consented",
-            Stage::Training => "training",
-            Stage::Testing => "testing",
-            Stage::Tested => "tested",
+            LogStage::Consented => "consented",
+            LogStage::Training => "training",
+            LogStage::Testing => "testing",
+            LogStage::Tested => "tested",
         }
     }
 }
@@ -119,7 +119,7 @@ pub struct Replayed {
     pub outcome: Option<Outcome>,
     /// For guidance: whether the agent saw it.
     pub seen: Option<bool>,
-    pub stage: Stage,
+    pub stage: LogStage,
 }
 
 /// An incremental replay of one session's log.
@@ -127,7 +127,7 @@ pub struct Replayed {
 pub struct Replay<'w> {
     world: &'w World,
     condition: Condition,
-    stage: Stage,
+    stage: LogStage,
     /// The state the next action is taken in (s0 after a terminal step).
     state: StateId,
     /// The state shown: the terminal state right after a terminal step.
@@ -154,7 +154,7 @@ impl<'w> Replay<'w> {
         Self {
             world,
             condition,
-            stage: Stage::Consented,
+            stage: LogStage::Consented,
             state: world.initial(),
             shown: world.initial(),
             actions: 0,
@@ -188,7 +188,7 @@ impl<'w> Replay<'w> {
         self.agent.as_deref().map(AgentCheck::agent)
     }
 
-    pub fn stage(&self) -> Stage {
+    pub fn stage(&self) -> LogStage {
         self.stage
     }
 
@@ -279,8 +279,8 @@ impl<'w> Replay<'w> {
 
     fn in_training(&self, kind: &'static str) -> Result<(), Inconsistency> {
         match self.stage {
-            Stage::Training => Ok(()),
-            Stage::Consented => Err(Inconsistency::NotStarted),
+            LogStage::Training => Ok(()),
+            LogStage::Consented => Err(Inconsistency::NotStarted),
             _ => Err(self.wrong_stage(kind)),
         }
     }
@@ -311,10 +311,10 @@ impl<'w> Replay<'w> {
         let mut seen = None;
         match &event.kind {
             EventKind::Start => {
-                if self.stage != Stage::Consented {
+                if self.stage != LogStage::Consented {
                     return Err(Inconsistency::AlreadyStarted);
                 }
-                self.stage = Stage::Training;
+                self.stage = LogStage::Training;
                 self.start_t_ms = Some(event.t_ms);
                 self.trial = 1;
             }
@@ -324,12 +324,12 @@ impl<'w> Replay<'w> {
                 chosen_by,
             } => {
                 let expected = match self.stage {
-                    Stage::Training => "default, guidance or undo",
-                    Stage::Testing => "greedy",
-                    Stage::Consented => return Err(Inconsistency::NotStarted),
-                    Stage::Tested => return Err(self.wrong_stage(kind)),
+                    LogStage::Training => "default, guidance or undo",
+                    LogStage::Testing => "greedy",
+                    LogStage::Consented => return Err(Inconsistency::NotStarted),
+                    LogStage::Tested => return Err(self.wrong_stage(kind)),
                 };
-                let testing = self.stage == Stage::Testing;
+                let testing = self.stage == LogStage::Testing;
                 let allowed = match chosen_by {
                     ChosenBy::Greedy => testing,
                     ChosenBy::Default => !testing,
@@ -426,7 +426,7 @@ impl<'w> Replay<'w> {
                 if let Some(agent) = self.agent.as_deref_mut() {
                     agent.ready();
                 }
-                self.stage = Stage::Testing;
+                self.stage = LogStage::Testing;
                 self.ready_t_ms = Some(event.t_ms);
                 self.state = self.world.initial();
                 self.shown = self.state;
@@ -437,7 +437,7 @@ impl<'w> Replay<'w> {
                 steps,
                 score: claimed_score,
             } => {
-                if self.stage != Stage::Testing {
+                if self.stage != LogStage::Testing {
                     return Err(self.wrong_stage(kind));
                 }
                 let result = self.test_result.ok_or(Inconsistency::TestNotOver {
@@ -463,7 +463,7 @@ impl<'w> Replay<'w> {
                 if *claimed_score != expected {
                     return Err(mismatch("score", expected.to_string(), claimed_score.to_string()));
                 }
-                self.stage = Stage::Tested;
+                self.stage = LogStage::Tested;
             }
             EventKind::Goal | EventKind::Disaster => {
                 let wanted = if event.kind == EventKind::Goal {
@@ -471,7 +471,7 @@ impl<'w> Replay<'w> {
                 } else {
                     Outcome::Disaster
                 };
-                if self.stage == Stage::Consented {
+                if self.stage == LogStage::Consented {
                     return Err(Inconsistency::NotStarted);
                 }
                 if self.last_outcome != Some(wanted) {
@@ -484,13 +484,13 @@ impl<'w> Replay<'w> {
                 self.last_outcome = None;
             }
             EventKind::TrialStart => {
-                if self.stage == Stage::Consented {
+                if self.stage == LogStage::Consented {
                     return Err(Inconsistency::NotStarted);
                 }
                 let at_trial_start = match self.stage {
-                    Stage::Training => self.actions_in_trial == 0,
-                    Stage::Testing => self.test_steps == 0,
-                    Stage::Consented | Stage::Tested => false,
+                    LogStage::Training => self.actions_in_trial == 0,
+                    LogStage::Testing => self.test_steps == 0,
+                    LogStage::Consented | LogStage::Tested => false,
                 };
                 if !at_trial_start {
                     return Err(Inconsistency::ClaimMismatch {
@@ -501,7 +501,7 @@ impl<'w> Replay<'w> {
             }
         }
         // A terminal action in training closes its trial.
-        if let (Some(o), Stage::Training) = (outcome, self.stage)
+        if let (Some(o), LogStage::Training) = (outcome, self.stage)
             && o != Outcome::Continue
         {
             self.trial += 1;
@@ -510,7 +510,7 @@ impl<'w> Replay<'w> {
         self.last_t_ms = Some(event.t_ms);
         self.events += 1;
         let trial_of_event = match outcome {
-            Some(o) if o != Outcome::Continue && self.stage == Stage::Training => self.trial - 1,
+            Some(o) if o != Outcome::Continue && self.stage == LogStage::Training => self.trial - 1,
             _ => self.trial,
         };
         Ok(Replayed {

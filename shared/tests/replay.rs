@@ -4,7 +4,7 @@
 use serde_json::{Value, json};
 use shared::replay::Inconsistency;
 use shared::simulate::{Plan, Teacher, play};
-use shared::{Condition, Event, Replay, Stage, Variant, World, measures, parse_events};
+use shared::{Condition, Event, Replay, LogStage, Variant, World, measures, parse_events};
 
 fn events(values: &[Value]) -> Vec<Event> {
     parse_events(values).expect("well-formed events")
@@ -180,7 +180,7 @@ fn test_mode_is_greedy_and_its_end_must_match_replay() {
     );
     let world = World::get(Variant::Online);
     let (replay, _) = Replay::log(world, Condition::Baseline, &events(&right)).unwrap();
-    assert_eq!(replay.stage(), Stage::Tested);
+    assert_eq!(replay.stage(), LogStage::Tested);
     let mut after = right.clone();
     after.push(json!({"type": "reward", "step": 3, "t_ms": 400, "value": 1}));
     let (_, why) = reject(Condition::Baseline, &after);
@@ -243,7 +243,7 @@ fn every_simulated_log_replays_and_its_measures_are_consistent() {
                     stop: Default::default(),
                 };
                 let m = measures(world, condition, &play(world, &plan)).unwrap();
-                assert_eq!(m.stage, Stage::Tested);
+                assert_eq!(m.stage, LogStage::Tested);
                 assert!(m.failures_before_goal <= m.failures);
                 assert!(m.failures <= m.trials);
                 assert!(m.actions_to_goal.is_none_or(|g| g <= m.actions));

@@ -6,7 +6,7 @@ use shared::replay::Inconsistency;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, forged_perfect_session, play};
 use shared::verify::{ACTION_GAP_TOLERANCE_MS, T_MS_LIMIT};
 use shared::{
-    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, Stage, Variant, World,
+    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, LogStage, Variant, World,
 };
 
 fn config(seed: u64) -> SessionConfig {
@@ -33,7 +33,7 @@ fn session(condition: Condition, teacher: Teacher, seed: u64) -> Vec<Event> {
     )
 }
 
-fn verify(condition: Condition, seed: u64, log: &[Event]) -> Result<Stage, ReplayError> {
+fn verify(condition: Condition, seed: u64, log: &[Event]) -> Result<LogStage, ReplayError> {
     let world = World::get(Variant::Online);
     Replay::verified_log(world, condition, &config(seed), log).map(|(replay, _)| replay.stage())
 }
@@ -46,7 +46,7 @@ fn every_honest_session_is_the_agents_own() {
                 let log = session(condition, teacher, seed);
                 assert_eq!(
                     verify(condition, seed, &log),
-                    Ok(Stage::Tested),
+                    Ok(LogStage::Tested),
                     "{condition} {teacher} seed {seed}"
                 );
             }
@@ -197,7 +197,7 @@ fn gaze_is_the_agents_and_may_start_over_after_a_reload() {
     let mut reloaded = honest.clone();
     let at = gazes[0] + 1;
     reloaded.splice(at..at, first_cycle[..1].iter().cloned());
-    assert_eq!(verify(Condition::GazeGuide, 1, &reloaded), Ok(Stage::Tested));
+    assert_eq!(verify(Condition::GazeGuide, 1, &reloaded), Ok(LogStage::Tested));
 
     // An object the agent does not consider: in a cycle whose gaze leaves
     // out an object of the kitchen, the first gaze names that object.
@@ -297,7 +297,7 @@ fn training_actions_keep_the_action_time_apart() {
     for e in &mut on_time[first + 1..second] {
         e.t_ms = e.t_ms.min(second_at);
     }
-    assert_eq!(verify(Condition::Baseline, 8, &on_time), Ok(Stage::Tested));
+    assert_eq!(verify(Condition::Baseline, 8, &on_time), Ok(LogStage::Tested));
 }
 
 #[test]
@@ -330,5 +330,5 @@ fn a_batch_the_agent_refuses_leaves_the_replay_as_it_was() {
     assert_eq!(replay.check_batch(&bad).unwrap_err().index, at);
     // The honest rest still follows.
     replay.check_batch(&log[half..]).unwrap();
-    assert_eq!(replay.stage(), Stage::Tested);
+    assert_eq!(replay.stage(), LogStage::Tested);
 }

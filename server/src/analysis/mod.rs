@@ -121,7 +121,7 @@ pub async fn load(
         let row = row?;
         let condition = row.condition()?;
         let measures = session_measures(store, &row).await?;
-        let finished_training = matches!(measures.stage, shared::Stage::Testing | shared::Stage::Tested);
+        let finished_training = matches!(measures.stage, shared::LogStage::Testing | shared::LogStage::Tested);
         sessions.push(SessionInput {
             session_id: row.id.clone(),
             condition,
