@@ -22,8 +22,8 @@ use serde_json::{Value, json};
 use shared::learner::score;
 use shared::replay::rebuild_agent;
 use shared::{
-    Action, Agent, Event, EventKind, HumanReward, Mode, Object, Outcome, PreActionPhase, Replay,
-    LogStage, State, TestOutcome, TestResult, World, parse_events,
+    Action, Agent, Event, EventKind, HumanReward, LogStage, Mode, Object, Outcome, PreActionPhase, Replay,
+    State, TestOutcome, TestResult, World, parse_events,
 };
 
 use crate::outbox::{Outbox, Policy};

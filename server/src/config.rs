@@ -266,7 +266,7 @@ pub struct SurveyItem {
 }
 
 /// The number of questionnaire items; the exports have `q1`..`q18`.
-pub const SURVEY_ITEMS: usize = 18;
+pub use shared::api::SURVEY_ITEMS;
 
 /// The design of one study.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

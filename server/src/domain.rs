@@ -244,9 +244,6 @@ impl SurveyAnswers {
 
 pub use shared::api::SessionStage;
 
-/// The longest comment kept.
-pub const COMMENT_LIMIT: usize = 5000;
-
 /// Why a session is excluded from analyses: a non-empty sentence.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ExclusionReason(String);

@@ -1,30 +1,32 @@
 //! The study server and the `sophie` command line.
 //!
 //! `sophie serve` runs [`startup::Application`]: the participant pages, the
-//! JSON API of `api.md` (the WASM client and researchers' bots), and the
+//! JSON API of `docs/api.md` (the WASM client and researchers' bots), and the
 //! admin side with its exports. World logic lives in `shared`; this crate
-//! adds storage, HTTP and the study's configuration. Only [`store`] knows SQL.
+//! adds storage, HTTP and the study's configuration.
+//!
+//! The layers, each importing only those below it:
+//! - [`http`]: the router, extractors, sign-in, security headers, the
+//!   pages and the JSON API; errors become responses here, in one place.
+//! - [`service`]: every participant and admin rule, once, with its own error.
+//! - [`ingest`]: the batch writer (group commit, replays kept in memory).
+//! - [`store`]: all SQL, typed rows.
+//! - [`domain`], [`assign`], [`config`], [`clock`]: values and pure rules.
+//!
+//! [`startup`] only wires them; [`cli`] holds the commands, `serve` among them.
 
-pub mod analysis;
 pub mod cli;
+pub mod startup;
+
+pub mod http;
+pub mod service;
+
+pub mod ingest;
+pub mod store;
 
 pub mod assign;
-pub mod auth;
-pub mod caps;
 pub mod clock;
 pub mod config;
-pub mod connections;
 pub mod domain;
-pub mod error;
-pub mod exports;
-pub mod ingest;
-pub mod log;
-pub mod raffle;
-pub mod routes;
-pub mod serve;
-pub mod service;
-pub mod startup;
-pub mod store;
-pub mod templates;
 
 pub use startup::Application;

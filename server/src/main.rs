@@ -24,7 +24,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run the study server: participant pages, JSON API, admin and exports.
-    Serve(sophie_server::serve::ServeArgs),
+    Serve(cli::serve::ServeArgs),
     /// Facts about a variant's world: states, shortest solution, Good states.
     WorldStats(cli::world_stats::Args),
     /// Simulated sessions with a scripted teacher, and the comparison tables.
@@ -39,7 +39,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
-        Command::Serve(args) => sophie_server::serve::run(args),
+        Command::Serve(args) => cli::serve::run(args),
         Command::WorldStats(args) => cli::world_stats::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Analyze(args) => cli::analyze::run(&args),

@@ -1,38 +1,25 @@
-//! Building the application: open the store (migrations run here), settle
-//! the admin token, bind the listener (port 0 works: the bound port is
-//! reported), and assemble the router.
+//! Wiring only: open the store (migrations run here), settle the admin
+//! token, start the batch writer, bind the listener (port 0 works: the
+//! bound port is reported), and hand the state to the router.
 
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use secrecy::{ExposeSecret, SecretString};
+use secrecy::ExposeSecret;
 use shared::World;
 use tokio::net::TcpListener;
 
-use crate::caps::BatchRate;
 use crate::clock::Clock;
-use crate::config::{ConnectionLimits, Settings, StudyConfig};
-use crate::domain::{admin_token_tag, new_admin_token};
+use crate::config::{ConnectionLimits, Settings};
+use crate::http::AppState;
 use crate::ingest::BatchWriter;
+use crate::service::Services;
+pub use crate::service::admin::AdminTokenSource;
+use crate::service::admin::settle_admin_token;
+use crate::service::caps::BatchRate;
 use crate::store::{Store, StoreError};
-
-/// What every handler can reach.
-#[derive(Clone)]
-pub struct AppState {
-    pub store: Store,
-    /// Appends every event batch (group commit, replays kept in memory).
-    pub batches: BatchWriter,
-    pub study: Arc<StudyConfig>,
-    pub world: &'static World,
-    pub clock: Clock,
-    pub admin_token: Arc<SecretString>,
-    /// The assignment draws (seeded by `assignment_seed`, else by the OS).
-    pub assign_rng: Arc<Mutex<StdRng>>,
-    /// Batches per second per session (off with the rate limits).
-    pub batch_rate: Option<Arc<BatchRate>>,
-}
 
 /// Why the server did not start.
 #[derive(Debug, thiserror::Error)]
@@ -44,17 +31,6 @@ pub enum StartError {
         addr: SocketAddr,
         source: std::io::Error,
     },
-}
-
-/// Where the admin token in use came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AdminTokenSource {
-    /// `--admin-token`, `SOPHIE_ADMIN_TOKEN` or the study file.
-    Configured,
-    /// Generated at this start and stored in the database.
-    Generated,
-    /// Generated at an earlier start, read from the database.
-    Stored,
 }
 
 /// A built, bound, not yet running server.
@@ -76,34 +52,13 @@ impl Application {
     pub async fn build_with_clock(settings: Settings, clock: Clock) -> Result<Application, StartError> {
         let Settings { server, study } = settings;
         let store = Store::open(&server.db).await?;
-        let (admin_token, admin_token_source) = match server.admin_token.clone() {
-            Some(token) => (token, AdminTokenSource::Configured),
-            None => {
-                let fresh = new_admin_token();
-                let stored = store.setting_or_insert("admin_token", || fresh.clone()).await?;
-                // 192 random bits: the stored token is the fresh one only if it was stored now.
-                let source = if stored == fresh {
-                    AdminTokenSource::Generated
-                } else {
-                    AdminTokenSource::Stored
-                };
-                (SecretString::from(stored), source)
-            }
-        };
-        // A new admin token revokes every sign-in; old ones expire here too.
-        let tag = admin_token_tag(admin_token.expose_secret());
-        match store.settle_admin_sessions(&tag, &clock.timestamp()).await {
-            Ok((deleted, true)) => tracing::info!("the admin token changed: {deleted} sign-ins revoked"),
-            Ok(_) => {}
-            // Not fatal (a read-only database still serves); a sign-in of
-            // another token is refused anyway (`AdminSessionId::hash`).
-            Err(e) => tracing::warn!("cannot tidy the admin sign-ins: {e}"),
-        }
+        let (admin_token, admin_token_source) =
+            settle_admin_token(&store, server.admin_token.clone(), &clock.timestamp()).await?;
         let assign_rng = match study.assignment_seed {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),
         };
-        let state = AppState {
+        let services = Services {
             batches: BatchWriter::start(&store)?,
             store,
             world: World::get(study.variant),
@@ -113,8 +68,11 @@ impl Application {
                 .then(|| Arc::new(BatchRate::new(&study.limits))),
             study: Arc::new(study),
             clock,
-            admin_token: Arc::new(admin_token),
             assign_rng: Arc::new(Mutex::new(assign_rng)),
+        };
+        let state = AppState {
+            services,
+            admin_token: Arc::new(admin_token),
         };
         let listener = listen(server.addr).map_err(|source| StartError::Bind {
             addr: server.addr,
@@ -124,7 +82,7 @@ impl Application {
             addr: server.addr,
             source,
         })?;
-        let router = crate::routes::router(state.clone(), &server);
+        let router = crate::http::router(state.clone(), &server);
         Ok(Application {
             listener,
             addr,
@@ -164,7 +122,7 @@ impl Application {
     /// (`connections`: timeouts and the bound on open connections).
     pub async fn run_until(self, shutdown: impl Future<Output = ()> + Send + 'static) -> std::io::Result<()> {
         let store = self.state.store.clone();
-        crate::connections::serve(self.listener, self.router, self.connections, shutdown).await;
+        crate::http::connections::serve(self.listener, self.router, self.connections, shutdown).await;
         store.close().await;
         Ok(())
     }

@@ -119,7 +119,7 @@ pub struct SessionView {
 /// batch to send or a parsed one, and the event's JSON text in [`RawBatch`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[cfg_attr(feature = "openapi", schema(as = EventBatch))]
+#[cfg_attr(feature = "openapi", schema(as = EventBatch, bound = ""))]
 pub struct EventBatch<E = Event> {
     /// 0, 1, 2, ...: the batch's number in the session.
     #[serde(deserialize_with = "whole")]
@@ -304,7 +304,9 @@ mod openapi {
         ObjectBuilder::new()
             .schema_type(Type::Boolean)
             .enum_values(Some([true]))
-            .description(Some("Must be `true`: the participant agreed to the consent form."))
+            .description(Some(
+                "Must be `true`: the participant agreed to the consent form.",
+            ))
             .build()
     }
 
@@ -341,8 +343,14 @@ mod tests {
     #[test]
     fn each_refusal_says_what_is_wrong() {
         assert!(matches!(parse_batch(b"{"), Err(BatchError::NotJson(_))));
-        assert!(matches!(parse_batch(b"{\"seq\": -1, \"events\": []}"), Err(BatchError::Shape(_))));
-        assert!(matches!(parse_batch(b"{\"seq\": 1.5, \"events\": []}"), Err(BatchError::Shape(_))));
+        assert!(matches!(
+            parse_batch(b"{\"seq\": -1, \"events\": []}"),
+            Err(BatchError::Shape(_))
+        ));
+        assert!(matches!(
+            parse_batch(b"{\"seq\": 1.5, \"events\": []}"),
+            Err(BatchError::Shape(_))
+        ));
         let too_large = format!("{{\"seq\": {}, \"events\": []}}", SEQ_LIMIT + 1);
         assert_eq!(
             parse_batch(too_large.as_bytes()),

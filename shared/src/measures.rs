@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, Condition, TestOutcome};
-use crate::replay::{Replay, ReplayError, LogStage};
+use crate::replay::{LogStage, Replay, ReplayError};
 use crate::world::{BowlState, Location, Object, Outcome, Place, TrayState, World};
 
 /// One session's measures. `None` is an undefined value (an empty cell),

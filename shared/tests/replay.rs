@@ -4,7 +4,7 @@
 use serde_json::{Value, json};
 use shared::replay::Inconsistency;
 use shared::simulate::{Plan, Teacher, play};
-use shared::{Condition, Event, Replay, LogStage, Variant, World, measures, parse_events};
+use shared::{Condition, Event, LogStage, Replay, Variant, World, measures, parse_events};
 
 fn events(values: &[Value]) -> Vec<Event> {
     parse_events(values).expect("well-formed events")

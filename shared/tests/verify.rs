@@ -6,7 +6,7 @@ use shared::replay::Inconsistency;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, forged_perfect_session, play};
 use shared::verify::{ACTION_GAP_TOLERANCE_MS, T_MS_LIMIT};
 use shared::{
-    Action, Condition, Event, EventKind, Replay, ReplayError, SessionConfig, LogStage, Variant, World,
+    Action, Condition, Event, EventKind, LogStage, Replay, ReplayError, SessionConfig, Variant, World,
 };
 
 fn config(seed: u64) -> SessionConfig {

@@ -7,7 +7,7 @@ use anyhow::Context;
 use shared::Condition;
 use shared::analysis::{Request, report};
 
-use crate::analysis::{self, render};
+use crate::service::analysis::{self, render};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
@@ -43,7 +43,7 @@ pub struct Args {
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (sessions, surveys) =
-        super::with_study_db(&args.db, |store| async move { analysis::load(&store).await })?;
+        super::with_study_db(&args.db, |store| async move { Ok(analysis::load(&store).await?) })?;
     let request = Request {
         pair: args.a.zip(args.b),
         include_unfinished: args.include_unfinished,

@@ -536,7 +536,7 @@ impl Bot {
 
 /// The content hash the server keeps for a batch (`log::Batch`).
 fn content_hash(events: &[shared::Event]) -> String {
-    crate::log::Batch::new(events.to_vec()).hash
+    crate::ingest::batch::Batch::new(events.to_vec()).hash
 }
 
 /// Checks the database against the acknowledgements: each acknowledged

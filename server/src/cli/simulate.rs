@@ -10,7 +10,7 @@ use shared::measures::MEASURE_COLUMNS;
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::{Condition, Measures, Variant, World, measures};
 
-use crate::analysis::render::render;
+use crate::service::analysis::render::render;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

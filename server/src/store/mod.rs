@@ -209,13 +209,13 @@ pub struct NewSession {
     pub rehearsal: bool,
 }
 
-/// Why a session was not created.
-#[derive(Debug, thiserror::Error)]
-pub enum CreateError {
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    #[error("the study has all the participants it needs")]
-    StudyComplete,
+/// What a raffle entry is decided on, inside its transaction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RaffleCheck {
+    /// The session's stage and whether it has entered; `None`: no session.
+    pub session: Option<(Option<SessionStage>, bool)>,
+    /// The address has entered already.
+    pub email_taken: bool,
 }
 
 /// One event to append, with what replay derived for it.
@@ -251,34 +251,6 @@ pub struct BatchRecord {
     pub seq: i64,
     pub content_hash: String,
     pub event_count: i64,
-}
-
-/// Why a survey was not stored.
-#[derive(Debug, thiserror::Error)]
-pub enum SurveyError {
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    #[error("no such session")]
-    NoSession,
-    #[error("the game is not finished")]
-    NotTested,
-    #[error("the questionnaire was already answered")]
-    AlreadyAnswered,
-}
-
-/// Why a raffle entry was not stored.
-#[derive(Debug, thiserror::Error)]
-pub enum RaffleError {
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    #[error("no such session")]
-    NoSession,
-    #[error("the questionnaire is not answered yet")]
-    NotSurveyed,
-    #[error("this session has already entered the raffle")]
-    SessionEntered,
-    #[error("this address has already entered the raffle")]
-    EmailEntered,
 }
 
 /// Sessions of one condition and stage, for the overview.
@@ -611,7 +583,7 @@ impl Store {
         counting_since: &str,
         close_at: Option<u32>,
         choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
-    ) -> Result<Assignment, CreateError> {
+    ) -> Result<Option<Assignment>, StoreError> {
         let mut tx = self.begin_immediate().await?;
         if let Some(target) = close_at {
             let completed: i64 = sqlx::query_scalar(COUNT_COMPLETED)
@@ -619,7 +591,7 @@ impl Store {
                 .await
                 .map_err(StoreError::from)?;
             if completed >= i64::from(target) {
-                return Err(CreateError::StudyComplete);
+                return Ok(None);
             }
         }
         let rows: Vec<(String, i64)> = sqlx::query_as(
@@ -671,7 +643,7 @@ impl Store {
         .await
         .map_err(StoreError::from)?;
         tx.commit().await.map_err(StoreError::from)?;
-        Ok(assignment)
+        Ok(Some(assignment))
     }
 
     pub async fn session(&self, id: &str) -> Result<Option<SessionRow>, StoreError> {
@@ -782,25 +754,21 @@ impl Store {
     }
 
     /// Stores the questionnaire of a tested session, once.
-    pub async fn submit_survey(
+    pub async fn submit_survey<E: From<StoreError>>(
         &self,
         session_id: &str,
         answers: &SurveyAnswers,
         comment: &str,
         now: &str,
-    ) -> Result<(), SurveyError> {
+        admit: impl FnOnce(Option<SessionStage>) -> Result<(), E>,
+    ) -> Result<(), E> {
         let mut tx = self.begin_immediate().await?;
         let stage: Option<String> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = ?")
             .bind(session_id)
             .fetch_optional(&mut *tx)
             .await
             .map_err(StoreError::from)?;
-        match stage.as_deref().and_then(SessionStage::parse) {
-            None => return Err(SurveyError::NoSession),
-            Some(SessionStage::Surveyed) => return Err(SurveyError::AlreadyAnswered),
-            Some(SessionStage::Tested) => {}
-            Some(_) => return Err(SurveyError::NotTested),
-        }
+        admit(stage.as_deref().and_then(SessionStage::parse))?;
         let columns = survey_columns();
         let marks = vec!["?"; crate::config::SURVEY_ITEMS].join(", ");
         let sql = format!(
@@ -891,14 +859,15 @@ impl Store {
     /// old cells are zeroed, `secure_delete`). Then the WAL, which holds both
     /// transactions one after the other, is emptied. All in one turn of the
     /// writers, so no other entry comes in between.
-    pub async fn enter_raffle(
+    pub async fn enter_raffle<E: From<StoreError>>(
         &self,
         session_id: &str,
         email: &Email,
         entry_id: &str,
         tickets: u32,
         today: &str,
-    ) -> Result<(), RaffleError> {
+        admit: impl FnOnce(RaffleCheck) -> Result<(), E>,
+    ) -> Result<(), E> {
         let turn = self.write_turn().await;
         let mut tx = self.begin_immediate_in_turn(&turn).await?;
         let row: Option<(String, bool)> =
@@ -907,22 +876,15 @@ impl Store {
                 .fetch_optional(&mut *tx)
                 .await
                 .map_err(StoreError::from)?;
-        match row {
-            None => return Err(RaffleError::NoSession),
-            Some((_, true)) => return Err(RaffleError::SessionEntered),
-            Some((stage, false)) if stage != SessionStage::Surveyed.name() => {
-                return Err(RaffleError::NotSurveyed);
-            }
-            Some(_) => {}
-        }
         let taken: Option<i64> = sqlx::query_scalar("SELECT 1 FROM raffle_entries WHERE email = ?")
             .bind(email.as_str())
             .fetch_optional(&mut *tx)
             .await
             .map_err(StoreError::from)?;
-        if taken.is_some() {
-            return Err(RaffleError::EmailEntered);
-        }
+        admit(RaffleCheck {
+            session: row.map(|(stage, entered)| (SessionStage::parse(&stage), entered)),
+            email_taken: taken.is_some(),
+        })?;
         let mut entries: Vec<RaffleEntryRow> = sqlx::query_as(RAFFLE_ENTRIES)
             .fetch_all(&mut *tx)
             .await

@@ -11,14 +11,16 @@
 //! not a task, because its work is all database and replay: no await
 //! between statements, and the async runtime's threads stay free for HTTP.
 
+pub mod batch;
+
 use std::collections::HashMap;
 
 use shared::{Condition, Replay, SessionConfig, World};
 use tokio::sync::{mpsc, oneshot};
 
 use crate::domain::SessionStage;
-use crate::log::{self, Batch, LogError};
 use crate::store::{BatchConnection, BatchTx, Store, StoreError};
+use batch::{Batch, LogError};
 
 /// Batches written in one transaction at most.
 const MAX_GROUP: usize = 256;
@@ -47,13 +49,7 @@ pub struct Append {
 }
 
 /// A batch the store holds: just appended, or recognised as a re-send.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Appended {
-    pub accepted: usize,
-    pub duplicate: bool,
-    pub next_seq: i64,
-    pub stage: SessionStage,
-}
+pub use shared::api::BatchAccepted as Appended;
 
 /// Why a batch was not appended; nothing of it was stored.
 #[derive(Debug, thiserror::Error)]
@@ -220,7 +216,7 @@ fn append_one(
             Ok(Appended {
                 accepted: count as usize,
                 duplicate: true,
-                next_seq: head.next_seq,
+                next_seq: head.next_seq as u64,
                 stage: head.stage,
             })
         } else {
@@ -250,17 +246,17 @@ fn append_one(
         Some(cached) => cached.replay.clone(),
         None => {
             let config = append.verify_choices.then_some(&append.config);
-            log::replay_stored(append.world, append.condition, config, &tx.event_bodies(id)?)?
+            batch::replay_stored(append.world, append.condition, config, &tx.event_bodies(id)?)?
         }
     };
-    let checked = log::check(&mut replay, &append.batch)?;
+    let checked = batch::check(&mut replay, &append.batch)?;
     tx.append(id, head, &append.batch.hash, &append.now, &checked)?;
     let next_seq = head.next_seq + 1;
     moved.insert(id.to_owned(), Cached { next_seq, replay });
     Ok(Appended {
         accepted: checked.events.len(),
         duplicate: false,
-        next_seq,
+        next_seq: next_seq as u64,
         stage: checked.stage,
     })
 }

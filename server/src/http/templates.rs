@@ -11,7 +11,7 @@ use minijinja::{AutoEscape, Environment, Value};
 
 macro_rules! templates {
     ($($name:literal),* $(,)?) => {
-        [$(($name, include_str!(concat!("../templates/", $name)))),*]
+        [$(($name, include_str!(concat!("../../templates/", $name)))),*]
     };
 }
 

@@ -21,9 +21,9 @@ use axum::response::{IntoResponse, Response};
 use secrecy::ExposeSecret;
 
 use crate::domain::{AdminSessionId, SessionToken, secrets_equal};
-use crate::error::ApiError;
-use crate::routes::security::{self, RateLimiter};
-use crate::startup::AppState;
+use crate::http::AppState;
+use crate::http::error::ApiError;
+use crate::http::security::{self, RateLimiter};
 use crate::store::{SessionKey, SessionRow, StoreError};
 
 /// The participant's session: a random 128-bit token.
@@ -104,9 +104,14 @@ pub async fn cookie_session(state: &AppState, headers: &HeaderMap) -> Result<Opt
     }
 }
 
+/// Whether this browser carries the mark of a finished session.
+pub fn finished_cookie_set(headers: &HeaderMap) -> bool {
+    cookie(headers, FINISHED_COOKIE).is_some()
+}
+
 /// Whether this browser has finished a session before.
 pub async fn has_finished(state: &AppState, headers: &HeaderMap) -> Result<bool, StoreError> {
-    if cookie(headers, FINISHED_COOKIE).is_some() {
+    if finished_cookie_set(headers) {
         return Ok(true);
     }
     Ok(match cookie_session(state, headers).await? {
@@ -276,7 +281,7 @@ pub async fn admin_gate(State(gate): State<AdminGate>, mut request: Request, nex
             let mut response = match refused {
                 Some(wait) => {
                     tracing::info!("failed admin authentication: rate limited");
-                    let page = crate::routes::accepts_html(request.headers());
+                    let page = crate::http::json::accepts_html(request.headers());
                     security::too_many(page, wait)
                 }
                 None => next.run(request).await,

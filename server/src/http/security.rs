@@ -14,7 +14,6 @@
 //! usually holds whole.
 
 use std::net::{IpAddr, Ipv6Addr, SocketAddr};
-use std::num::NonZeroU32;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -30,8 +29,9 @@ use axum::response::{IntoResponse, Response};
 use governor::clock::Clock;
 use tower_http::set_header::SetResponseHeaderLayer;
 
-use crate::config::{RateLimit, RateLimits};
-use crate::error::{ApiError, PageError};
+use crate::config::RateLimits;
+use crate::http::error::{ApiError, PageError};
+use crate::service::rate::{keyed, retry_after_secs};
 
 /// Scripts only from this origin (`static/game.js`, `static/admin.js`, the
 /// wasm-bindgen glue), plus `'wasm-unsafe-eval'`, which
@@ -217,19 +217,6 @@ pub struct RateLimiter {
     checks: AtomicU64,
 }
 
-/// A token bucket per key: `limit.burst` at once, then one every
-/// `limit.replenish_ms` (also the per-session batch rate, `caps`).
-pub(crate) fn keyed<K: Clone + Eq + std::hash::Hash>(
-    limit: RateLimit,
-) -> governor::DefaultKeyedRateLimiter<K> {
-    // The settings' `validate` made both at least 1.
-    let burst = NonZeroU32::new(limit.burst.max(1)).expect("at least 1");
-    let quota = governor::Quota::with_period(Duration::from_millis(limit.replenish_ms.max(1)))
-        .expect("a positive period")
-        .allow_burst(burst);
-    governor::RateLimiter::keyed(quota)
-}
-
 impl RateLimiter {
     pub fn new(limits: &RateLimits) -> Self {
         RateLimiter {
@@ -302,12 +289,6 @@ pub async fn rate_limit(State(limiter): State<Arc<RateLimiter>>, request: Reques
             too_many(!request.uri().path().starts_with("/api/"), wait)
         }
     }
-}
-
-/// The wait in whole seconds, rounded up and at least 1 (`Retry-After: 0`
-/// would invite an immediate retry).
-pub(crate) fn retry_after_secs(wait: Duration) -> u64 {
-    (wait.as_secs() + u64::from(wait.subsec_nanos() > 0)).max(1)
 }
 
 /// A 429 with `Retry-After`: a page, or JSON.

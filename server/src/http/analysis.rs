@@ -18,12 +18,12 @@ use utoipa::openapi::schema::Type;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use crate::analysis::{self, render};
-use crate::auth::Admin;
-use crate::error::{ApiError, ErrorBody};
-use crate::routes::json::QueryParams;
-use crate::startup::AppState;
-use crate::templates;
+use crate::http::AppState;
+use crate::http::auth::Admin;
+use crate::http::error::{ApiError, ErrorBody};
+use crate::http::json::QueryParams;
+use crate::http::templates;
+use crate::service::analysis::{self, render};
 
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
@@ -238,7 +238,7 @@ impl AnalysisQuery {
             }
         };
         let directions = match &self.directions {
-            Some(text) => crate::analysis::parse_directions(text)
+            Some(text) => crate::service::analysis::parse_directions(text)
                 .map_err(|message| unprocessable("bad_directions", message))?,
             None => Vec::new(),
         };

@@ -130,7 +130,7 @@ pub fn render(a: Condition, b: Condition, rows: &[Row]) -> String {
 
 /// The CSV of a whole report: every comparison row (measures and survey
 /// items) in one tidy table, `kind` telling which.
-pub fn report_csv(report: &shared::analysis::Report) -> anyhow::Result<String> {
+pub fn report_csv(report: &shared::analysis::Report) -> Result<String, csv::Error> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     writer.write_record(std::iter::once("kind").chain(CSV_HEADER))?;
     for table in &report.tables {
@@ -164,7 +164,9 @@ pub fn report_csv(report: &shared::analysis::Report) -> anyhow::Result<String> {
             writer.write_record(std::iter::once("survey".to_owned()).chain(cells))?;
         }
     }
-    Ok(String::from_utf8(writer.into_inner()?)?)
+    let bytes = writer.into_inner().map_err(|e| e.into_error())?;
+    // Every cell was a `String`: the bytes are UTF-8.
+    Ok(String::from_utf8(bytes).expect("CSV of strings is UTF-8"))
 }
 
 fn summary_text(s: &Option<shared::stats::Summary>) -> String {

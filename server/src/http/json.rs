@@ -23,7 +23,7 @@ use axum::http::{HeaderMap, StatusCode};
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 
-use crate::error::{ApiError, PageError};
+use crate::http::error::{ApiError, PageError};
 
 /// A request body parsed as JSON into `T`.
 #[derive(Debug)]
@@ -81,7 +81,7 @@ async fn body_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, Ap
     Bytes::from_request(req, state).await.map_err(|e| {
         if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::TooLarge
-        } else if crate::connections::is_body_timeout(&e) {
+        } else if crate::http::connections::is_body_timeout(&e) {
             ApiError::BodyTimeout
         } else {
             ApiError::BadRequest {
@@ -355,4 +355,13 @@ mod tests {
     fn a_body_that_is_no_form_has_no_fields() {
         assert!(FormFields::parse(b"{not json").0.is_empty());
     }
+}
+
+/// Whether the client reads HTML (a browser's navigation says so in `Accept`).
+pub fn accepts_html(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(axum::http::header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.contains("text/html"))
 }

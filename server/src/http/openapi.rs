@@ -216,7 +216,7 @@ impl Modify for CommonErrors {
                 }
                 if !matches!(method, "get" | "head" | "options") {
                     // `routes::security::refuse_cross_site`.
-                    let face = if crate::routes::security::refusal_is_a_page(path) {
+                    let face = if crate::http::security::refusal_is_a_page(path) {
                         Face::Page
                     } else {
                         Face::Json

@@ -10,26 +10,23 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, Html, IntoResponse, Redirect, Response};
 use futures_util::{Stream, StreamExt, stream};
 use minijinja::context;
-use rand::TryRngCore;
 use serde::{Deserialize, Serialize};
-use shared::Condition;
 use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use crate::auth::{self, Admin};
 use crate::clock::timestamp;
-use crate::domain::{
-    AdminSessionId, ExclusionReason, SEED_LIMIT, SessionStage, new_random_id, secrets_equal,
-};
-use crate::error::{ApiError, ErrorBody};
-use crate::exports::{self, CsvSink};
-use crate::raffle;
-use crate::routes::accepts_html;
-use crate::routes::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
-use crate::startup::AppState;
-use crate::store::{AssignmentRow, DrawRecord, SessionRow, StageCount, Store, StoreError};
-use crate::templates;
+use crate::domain::{AdminSessionId, ExclusionReason, SessionStage, secrets_equal};
+use crate::http::AppState;
+use crate::http::auth::{self, Admin};
+use crate::http::csv::{self, CsvSink};
+use crate::http::error::{ApiError, ErrorBody};
+use crate::http::json::accepts_html;
+use crate::http::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
+use crate::http::templates;
+use crate::service::admin::{self, DrawResult, Overview};
+use crate::service::exports;
+use crate::store::{SessionRow, Store, StoreError};
 use secrecy::ExposeSecret;
 
 pub fn router() -> OpenApiRouter<AppState> {
@@ -46,128 +43,6 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(export_codebook))
         .routes(routes!(raffle_export))
         .routes(routes!(raffle_draw))
-}
-
-#[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
-pub struct Funnel {
-    /// All sessions (consent given).
-    pub consented: i64,
-    /// Reached training (pressed Start).
-    pub started: i64,
-    /// Finished the test: the server holds the whole log.
-    pub tested: i64,
-    /// Answered the questionnaire.
-    pub surveyed: i64,
-}
-
-/// Unfinished sessions not seen within the abandonment timeout, by the stage where they stopped.
-#[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
-pub struct DropOff {
-    pub consented: i64,
-    pub training: i64,
-    pub testing: i64,
-}
-
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct ConditionOverview {
-    pub condition: String,
-    /// Sessions per stage, in the order consented, training, testing, tested, surveyed.
-    pub by_stage: Vec<i64>,
-    pub total: i64,
-    pub funnel: Funnel,
-    /// Unfinished sessions seen within the "active now" window.
-    pub active: i64,
-    pub abandoned: DropOff,
-    /// Surveyed / consented, as a percentage.
-    pub completion: String,
-}
-
-#[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct Overview {
-    pub now: String,
-    pub completed: i64,
-    pub target: u32,
-    pub active_now: i64,
-    pub stages: Vec<SessionStage>,
-    pub conditions: Vec<ConditionOverview>,
-    pub recent_assignments: Vec<AssignmentRow>,
-}
-
-/// Folds the per-(condition, stage) counts into the overview's rows.
-pub fn condition_rows(enabled: &[Condition], counts: &[StageCount]) -> Vec<ConditionOverview> {
-    let mut names: Vec<String> = enabled.iter().map(|c| c.name().to_owned()).collect();
-    for c in counts {
-        if !names.contains(&c.condition) {
-            names.push(c.condition.clone());
-        }
-    }
-    names
-        .into_iter()
-        .map(|condition| {
-            let mut row = ConditionOverview {
-                by_stage: vec![0; SessionStage::ALL.len()],
-                total: 0,
-                funnel: Funnel::default(),
-                active: 0,
-                abandoned: DropOff::default(),
-                completion: String::new(),
-                condition,
-            };
-            for c in counts.iter().filter(|c| c.condition == row.condition) {
-                let Some(stage) = SessionStage::parse(&c.stage) else {
-                    continue;
-                };
-                row.by_stage[stage as usize] += c.sessions;
-                row.total += c.sessions;
-                if stage >= SessionStage::Training {
-                    row.funnel.started += c.sessions;
-                }
-                if stage >= SessionStage::Tested {
-                    row.funnel.tested += c.sessions;
-                }
-                if stage == SessionStage::Surveyed {
-                    row.funnel.surveyed += c.sessions;
-                }
-                if !stage.finished() {
-                    row.active += c.active;
-                    let gone = c.sessions - c.recent;
-                    match stage {
-                        SessionStage::Consented => row.abandoned.consented += gone,
-                        SessionStage::Training => row.abandoned.training += gone,
-                        _ => row.abandoned.testing += gone,
-                    }
-                }
-            }
-            row.funnel.consented = row.total;
-            row.completion = if row.total > 0 {
-                format!("{:.0}%", 100.0 * row.funnel.surveyed as f64 / row.total as f64)
-            } else {
-                "–".to_owned()
-            };
-            row
-        })
-        .collect()
-}
-
-async fn overview(state: &AppState) -> Result<Overview, ApiError> {
-    let study = &state.study;
-    let counts = state
-        .store
-        .stage_counts(
-            &state.clock.minutes_ago(study.active_within_minutes),
-            &state.clock.minutes_ago(study.abandoned_after_minutes),
-        )
-        .await?;
-    let conditions = condition_rows(&study.conditions, &counts);
-    Ok(Overview {
-        now: state.clock.timestamp(),
-        completed: state.store.completed().await?,
-        target: study.target,
-        active_now: conditions.iter().map(|c| c.active).sum(),
-        stages: SessionStage::ALL.to_vec(),
-        conditions,
-        recent_assignments: state.store.recent_assignments(20).await?,
-    })
 }
 
 fn login_form(state: &AppState, status: StatusCode, error: Option<&str>) -> Response {
@@ -215,7 +90,7 @@ async fn overview_page(
     let Some(admin) = admin else {
         return Ok(not_signed_in(&state, &headers, None));
     };
-    let overview = overview(&state).await?;
+    let overview = admin::overview(&state).await?;
     let comments = state.store.recent_comments(COMMENTS_SHOWN).await?;
     let study = &state.study;
     let html = templates::render(
@@ -321,7 +196,7 @@ async fn logout(State(state): State<AppState>, headers: HeaderMap) -> Response {
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses((status = 200, body = Overview), (status = 401, body = ErrorBody)))]
 async fn overview_json(_: Admin, State(state): State<AppState>) -> Result<Json<Overview>, ApiError> {
-    Ok(Json(overview(&state).await?))
+    Ok(Json(admin::overview(&state).await?))
 }
 
 #[derive(Debug, Default, Deserialize, ToSchema)]
@@ -421,7 +296,7 @@ async fn produce<T>(
 async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::sessions_columns());
     let cutoff = state.clock.minutes_ago(state.study.abandoned_after_minutes);
-    exports::csv_response("sessions.csv", header, move |sink| async move {
+    csv::csv_response("sessions.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_sessions(), |row| {
             let stage = SessionStage::parse(&row.session.stage);
@@ -438,7 +313,7 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
 async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::events_columns());
-    exports::csv_response("events.csv", header, move |sink| async move {
+    csv::csv_response("events.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_events(), |row| exports::event_row(&row)).await
     })
@@ -450,7 +325,7 @@ async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
     responses((status = 200, description = "CSV, streamed; undefined values are empty cells", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
 async fn export_measures(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::measures_columns());
-    exports::csv_response("measures.csv", header, move |sink| async move {
+    csv::csv_response("measures.csv", header, move |sink| async move {
         let store = state.store.clone();
         let records = store
             .stream_session_rows()
@@ -465,7 +340,7 @@ async fn measures_record(
     session: Result<SessionRow, StoreError>,
 ) -> Result<Vec<String>, String> {
     let session = session.map_err(|e| format!("measures: {e}"))?;
-    let measures = crate::analysis::session_measures(store, &session)
+    let measures = crate::service::analysis::session_measures(store, &session)
         .await
         .map_err(|e| format!("measures: {e:#}"))?;
     let mut record = vec![
@@ -485,7 +360,7 @@ async fn measures_record(
     responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
 async fn export_surveys(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::surveys_columns(&state.study));
-    exports::csv_response("surveys.csv", header, move |sink| async move {
+    csv::csv_response("surveys.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_surveys(), |row| Ok(exports::survey_row(&row))).await
     })
@@ -551,7 +426,7 @@ async fn export_codebook(
             let header = ["schema_version", "file", "column", "type", "unit", "meaning"]
                 .map(str::to_owned)
                 .to_vec();
-            Ok(exports::csv_response("codebook.csv", header, move |sink| {
+            Ok(csv::csv_response("codebook.csv", header, move |sink| {
                 sink.write_all(stream::iter(entries.into_iter().map(|e| {
                     Ok(vec![
                         e.schema_version.to_owned(),
@@ -577,7 +452,7 @@ async fn export_codebook(
     responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
 async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::raffle_columns());
-    exports::csv_response("raffle.csv", header, move |sink| async move {
+    csv::csv_response("raffle.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_raffle_entries(), |row| {
             Ok(exports::raffle_row(&row))
@@ -586,14 +461,10 @@ async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
     })
 }
 
-/// The most winners a draw asks for: the largest `int32`, the document's
-/// format of `winners` (a draw gives at most every entry anyway).
-pub const MAX_WINNERS: u32 = i32::MAX as u32;
-
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct DrawRequest {
     /// How many winners (at most the number of entries are drawn).
-    #[serde(deserialize_with = "crate::routes::json::whole")]
+    #[serde(deserialize_with = "crate::http::json::whole")]
     #[schema(minimum = 1, maximum = 2147483647)]
     pub winners: u32,
     /// Repeat a draw with its seed; without one a seed is drawn and shown.
@@ -604,27 +475,8 @@ pub struct DrawRequest {
 
 fn whole_or_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u64>, D::Error> {
     #[derive(Deserialize)]
-    struct Whole(#[serde(deserialize_with = "crate::routes::json::whole")] u64);
+    struct Whole(#[serde(deserialize_with = "crate::http::json::whole")] u64);
     Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(v)| v))
-}
-
-#[derive(Debug, Serialize, ToSchema)]
-pub struct Winner {
-    pub id: String,
-    pub email: String,
-    pub tickets: i64,
-}
-
-#[derive(Debug, Serialize, ToSchema)]
-pub struct DrawResult {
-    /// The seed used: the same entries and seed give the same winners.
-    #[schema(maximum = 18446744073709551615_u64)]
-    pub seed: u64,
-    pub winners: Vec<Winner>,
-    pub entries: usize,
-    pub tickets: i64,
-    /// The stored draw's id.
-    pub draw_id: String,
 }
 
 /// Draws winners weighted by tickets from a seed that is stored and shown.
@@ -639,57 +491,8 @@ async fn raffle_draw(
     State(state): State<AppState>,
     JsonBody(body): JsonBody<DrawRequest>,
 ) -> Result<Json<DrawResult>, ApiError> {
-    if !(1..=MAX_WINNERS).contains(&body.winners) {
-        return Err(ApiError::unprocessable(
-            "invalid_winners",
-            format!("winners must be from 1 to {MAX_WINNERS}"),
-        ));
-    }
-    let seed = match body.seed {
-        Some(seed) => seed,
-        None => {
-            let mut bytes = [0u8; 8];
-            rand::rngs::OsRng
-                .try_fill_bytes(&mut bytes)
-                .map_err(|e| ApiError::internal("random seed", e))?;
-            u64::from_le_bytes(bytes) % SEED_LIMIT
-        }
-    };
-    let rows = state.store.raffle_entries().await?;
-    let entries: Vec<raffle::Entry> = rows
-        .iter()
-        .map(|r| raffle::Entry {
-            id: r.id.clone(),
-            tickets: u32::try_from(r.tickets).unwrap_or(0),
-        })
-        .collect();
-    let drawn = raffle::draw(&entries, body.winners as usize, seed);
-    let winners: Vec<Winner> = drawn
-        .iter()
-        .filter_map(|d| rows.iter().find(|r| r.id == d.id))
-        .map(|r| Winner {
-            id: r.id.clone(),
-            email: r.email.clone(),
-            tickets: r.tickets,
-        })
-        .collect();
-    let record = DrawRecord {
-        id: new_random_id(),
-        drawn_at: state.clock.timestamp(),
-        seed,
-        requested: i64::from(body.winners),
-        entries: rows.len() as i64,
-        tickets: rows.iter().map(|r| r.tickets).sum(),
-        winners: winners.iter().map(|w| w.id.clone()).collect(),
-    };
-    state.store.record_draw(&record).await?;
-    Ok(Json(DrawResult {
-        seed,
-        entries: rows.len(),
-        tickets: record.tickets,
-        draw_id: record.id,
-        winners,
-    }))
+    let drawn = admin::draw_raffle(&state, body.winners, body.seed).await?;
+    Ok(Json(drawn))
 }
 
 #[cfg(test)]

@@ -5,24 +5,16 @@
 use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{Html, IntoResponse, Response};
-use serde::Serialize;
 
+use crate::ingest::AppendError;
+use crate::ingest::batch::LogError;
+use crate::service::admin::DrawError;
+use crate::service::batches::{BatchRefused, ViewError};
+use crate::service::caps::CapExceeded;
+use crate::service::participant::{CreateError, RaffleError, SurveyError};
 use crate::store::{StoreError, Unavailable};
 
-/// The body of every API error: `{"error": "<machine code>", "message": "..."}`.
-#[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct ErrorBody {
-    /// A stable machine-readable code, e.g. `seq_conflict`.
-    pub error: &'static str,
-    /// What is wrong, for a person.
-    pub message: String,
-    /// For a refused batch: the position in the batch of the first bad event.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub event_index: Option<usize>,
-    /// For a refused batch: that event's type.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub event_type: Option<String>,
-}
+pub use shared::api::ErrorBody;
 
 /// An error of the JSON API.
 #[derive(Debug, thiserror::Error)]
@@ -169,7 +161,7 @@ impl IntoResponse for ApiError {
             other => other.to_string(),
         };
         let body = ErrorBody {
-            error: code,
+            error: code.to_owned(),
             message,
             event_index: index,
             event_type,
@@ -183,6 +175,171 @@ impl IntoResponse for ApiError {
         }
         close_after_timeout(&mut response);
         response
+    }
+}
+
+// ---- the use cases' errors, as the JSON API says them ----
+
+impl From<CreateError> for ApiError {
+    fn from(e: CreateError) -> Self {
+        match e {
+            CreateError::Store(e) => e.into(),
+            CreateError::AlreadyPlayed => ApiError::conflict(
+                "already_played",
+                "this browser has already played: each person plays once",
+            ),
+            CreateError::HasSession(id) => ApiError::conflict(
+                "session_exists",
+                format!("this browser already has session {id}: resume it with GET /api/sessions/{id}"),
+            ),
+            CreateError::StudyComplete => ApiError::conflict(
+                "study_complete",
+                "the study has all the participants it needs; thank you for your interest",
+            ),
+        }
+    }
+}
+
+impl From<SurveyError> for ApiError {
+    fn from(e: SurveyError) -> Self {
+        match e {
+            SurveyError::Store(e) => e.into(),
+            SurveyError::InvalidAnswers(problems) => {
+                ApiError::unprocessable("invalid_answers", problems.message())
+            }
+            e @ SurveyError::CommentTooLong => ApiError::unprocessable("comment_too_long", e.to_string()),
+            SurveyError::NoSession => ApiError::NotFound("no such session".into()),
+            SurveyError::NotTested => ApiError::conflict(
+                "not_tested",
+                "the questionnaire opens once the game is over and its log is complete",
+            ),
+            SurveyError::AlreadyAnswered => {
+                ApiError::conflict("survey_exists", "the questionnaire was already answered")
+            }
+        }
+    }
+}
+
+impl From<RaffleError> for ApiError {
+    fn from(e: RaffleError) -> Self {
+        match e {
+            RaffleError::Store(e) => e.into(),
+            RaffleError::Disabled => ApiError::conflict("raffle_disabled", "this study has no raffle"),
+            RaffleError::InvalidEmail(message) => ApiError::unprocessable("invalid_email", message),
+            RaffleError::NoSession => ApiError::unauthorized(),
+            RaffleError::NotSurveyed => ApiError::conflict(
+                "not_surveyed",
+                "the raffle opens once the questionnaire is answered",
+            ),
+            RaffleError::SessionEntered => {
+                ApiError::conflict("already_entered", "this session has already entered the raffle")
+            }
+            RaffleError::EmailEntered => {
+                ApiError::conflict("email_entered", "this address has already entered the raffle")
+            }
+        }
+    }
+}
+
+impl From<BatchRefused> for ApiError {
+    fn from(e: BatchRefused) -> Self {
+        match e {
+            BatchRefused::Cap(e) => e.into(),
+            BatchRefused::Body(shared::api::BatchError::NotJson(e)) => ApiError::BadRequest {
+                code: "invalid_json",
+                message: format!("the body is not JSON: {e}"),
+            },
+            BatchRefused::Body(shared::api::BatchError::Shape(e)) => {
+                ApiError::unprocessable("invalid_body", format!("the body is not as expected: {e}"))
+            }
+            BatchRefused::Body(shared::api::BatchError::Event(e)) => ApiError::BadEvent {
+                code: "invalid_event",
+                message: e.to_string(),
+                index: e.index,
+                event_type: e.event_type,
+            },
+            BatchRefused::Append(e) => e.into(),
+        }
+    }
+}
+
+impl From<CapExceeded> for ApiError {
+    fn from(e: CapExceeded) -> Self {
+        match e {
+            CapExceeded::TooLarge(message) => ApiError::BatchTooLarge(message),
+            e @ CapExceeded::Empty => ApiError::unprocessable("empty_batch", e.to_string()),
+            e @ CapExceeded::TooFast { retry_after_secs } => ApiError::SessionLimit {
+                code: "too_many_batches",
+                message: e.to_string(),
+                retry_after_secs,
+            },
+            CapExceeded::TimeInFuture {
+                message,
+                index,
+                event_type,
+            } => ApiError::BadEvent {
+                code: "time_in_future",
+                message,
+                index,
+                event_type: Some(event_type.to_owned()),
+            },
+        }
+    }
+}
+
+impl From<AppendError> for ApiError {
+    fn from(e: AppendError) -> Self {
+        match e {
+            AppendError::Store(e) => e.into(),
+            AppendError::NoSession => ApiError::NotFound("no such session".into()),
+            AppendError::Conflict { seq } => ApiError::conflict(
+                "seq_conflict",
+                format!("batch {seq} was already stored with other content"),
+            ),
+            AppendError::Gap { expected, got } => ApiError::conflict(
+                "seq_gap",
+                format!("the next batch must have seq {expected}, not {got}: send the missing batches first"),
+            ),
+            AppendError::Closed => ApiError::conflict(
+                "log_complete",
+                "the session's log is complete: the test has ended",
+            ),
+            e @ AppendError::SessionFull { .. } => ApiError::SessionLimit {
+                code: "session_full",
+                message: e.to_string(),
+                // It will not take more later either; a client should stop sending.
+                retry_after_secs: 3600,
+            },
+            AppendError::Rejected(LogError::Rejected(e)) => ApiError::BadEvent {
+                code: "invalid_event",
+                message: format!(
+                    "event {} of the batch does not follow from the log: {}",
+                    e.index, e.reason
+                ),
+                index: e.index,
+                event_type: Some(e.event_type.to_owned()),
+            },
+            AppendError::Rejected(LogError::Corrupt(e)) => ApiError::internal("stored log", e),
+        }
+    }
+}
+
+impl From<ViewError> for ApiError {
+    fn from(e: ViewError) -> Self {
+        match e {
+            ViewError::Store(e) => e.into(),
+            ViewError::Corrupt(e) => ApiError::internal("stored event", e),
+        }
+    }
+}
+
+impl From<DrawError> for ApiError {
+    fn from(e: DrawError) -> Self {
+        match e {
+            DrawError::Store(e) => e.into(),
+            e @ DrawError::InvalidWinners => ApiError::unprocessable("invalid_winners", e.to_string()),
+            DrawError::NoRandomness(e) => ApiError::internal("random seed", e),
+        }
     }
 }
 
@@ -237,9 +394,30 @@ impl From<StoreError> for PageError {
     }
 }
 
+// ---- the use cases' errors, as a page says them (where the page does
+// not handle them itself) ----
+
+impl From<CreateError> for PageError {
+    fn from(e: CreateError) -> Self {
+        match e {
+            CreateError::Store(e) => e.into(),
+            CreateError::AlreadyPlayed | CreateError::HasSession(_) => PageError::new(
+                StatusCode::CONFLICT,
+                "You have already taken part",
+                "Thank you! This browser has already played. Each person plays once.",
+            ),
+            CreateError::StudyComplete => PageError::new(
+                StatusCode::CONFLICT,
+                "The study is complete",
+                "Thank you for your interest: the study already has all the participants it needs.",
+            ),
+        }
+    }
+}
+
 impl IntoResponse for PageError {
     fn into_response(self) -> Response {
-        let html = crate::templates::render(
+        let html = crate::http::templates::render(
             "message.html",
             minijinja::context! {
                 title => &self.title,

@@ -99,20 +99,37 @@ pub fn figures(report: &Report, sessions: &[SessionInput]) -> Vec<Figure> {
 pub async fn session_measures(
     store: &crate::store::Store,
     row: &crate::store::SessionRow,
-) -> anyhow::Result<shared::Measures> {
-    use anyhow::Context;
+) -> Result<shared::Measures, AnalysisError> {
     let world = shared::World::get(row.variant()?);
     let bodies = store.event_bodies(&row.id).await?;
-    let events = crate::log::parse_stored(&bodies).with_context(|| format!("session {}", row.id))?;
-    shared::measures(world, row.condition()?, &events)
-        .with_context(|| format!("replaying session {}", row.id))
+    let events = crate::ingest::batch::parse_stored(&bodies).map_err(|e| AnalysisError::StoredLog {
+        session: row.id.clone(),
+        reason: e.to_string(),
+    })?;
+    shared::measures(world, row.condition()?, &events).map_err(|e| AnalysisError::StoredLog {
+        session: row.id.clone(),
+        reason: format!("it does not replay: {e}"),
+    })
+}
+
+/// Why the analysis could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
+    /// A stored log that does not read back or replay: the database was
+    /// changed behind the server's back.
+    #[error("the stored log of session {session} cannot be used: {reason}")]
+    StoredLog { session: String, reason: String },
+    #[error("a stored questionnaire names an unknown condition: {0}")]
+    Survey(#[from] shared::world::ParseError),
 }
 
 /// Loads every session (with its measures, by replay of its stored log) and
 /// every survey of a study.
 pub async fn load(
     store: &crate::store::Store,
-) -> anyhow::Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>)> {
+) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
     let mut sessions = Vec::new();
@@ -121,7 +138,10 @@ pub async fn load(
         let row = row?;
         let condition = row.condition()?;
         let measures = session_measures(store, &row).await?;
-        let finished_training = matches!(measures.stage, shared::LogStage::Testing | shared::LogStage::Tested);
+        let finished_training = matches!(
+            measures.stage,
+            shared::LogStage::Testing | shared::LogStage::Tested
+        );
         sessions.push(SessionInput {
             session_id: row.id.clone(),
             condition,
@@ -140,10 +160,7 @@ pub async fn load(
     while let Some(row) = rows.next().await {
         let row = row?;
         surveys.push(shared::analysis::SurveyInput {
-            condition: row
-                .condition
-                .parse()
-                .map_err(|e: shared::world::ParseError| anyhow::anyhow!(e))?,
+            condition: row.condition.parse()?,
             session_id: row.session_id,
             answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
         });

@@ -10,8 +10,27 @@ use governor::clock::Clock as _;
 use shared::Event;
 
 use crate::config::{RateLimit, SessionLimits};
-use crate::error::ApiError;
-use crate::routes::security::{keyed, retry_after_secs};
+use crate::service::rate::{keyed, retry_after_secs};
+
+/// A cap a batch went over.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CapExceeded {
+    /// More bytes or events than a batch may hold.
+    #[error("{0}")]
+    TooLarge(String),
+    #[error("the batch has no events: send a batch when there is something to send")]
+    Empty,
+    /// The session's batches came faster than its bucket refills.
+    #[error("this session sent batches too fast: send the next in {retry_after_secs} s")]
+    TooFast { retry_after_secs: u64 },
+    /// An event's time is later than the server's clock allows.
+    #[error("{message}")]
+    TimeInFuture {
+        message: String,
+        index: usize,
+        event_type: &'static str,
+    },
+}
 
 /// After this many checks, the buckets that filled up again are dropped.
 const FORGET_EVERY: u64 = 4096;
@@ -33,17 +52,13 @@ impl BatchRate {
 
     /// Takes one of the session's batch tokens: a 429 with `Retry-After`
     /// when there is none (the game's outbox waits as told and loses nothing).
-    pub fn check(&self, session_id: &str) -> Result<(), ApiError> {
+    pub fn check(&self, session_id: &str) -> Result<(), CapExceeded> {
         let result = self
             .limiter
             .check_key(&session_id.to_owned())
             .map_err(|not_until| {
-                let secs = retry_after_secs(not_until.wait_time_from(self.limiter.clock().now()));
-                ApiError::SessionLimit {
-                    code: "too_many_batches",
-                    message: format!("this session sent batches too fast: send the next in {secs} s"),
-                    retry_after_secs: secs,
-                }
+                let retry_after_secs = retry_after_secs(not_until.wait_time_from(self.limiter.clock().now()));
+                CapExceeded::TooFast { retry_after_secs }
             });
         if self.checks.fetch_add(1, Ordering::Relaxed) % FORGET_EVERY == FORGET_EVERY - 1 {
             self.limiter.retain_recent();
@@ -54,9 +69,9 @@ impl BatchRate {
 }
 
 /// A batch's body must fit the cap on bytes (checked before parsing).
-pub fn check_bytes(limits: &SessionLimits, bytes: usize) -> Result<(), ApiError> {
+pub fn check_bytes(limits: &SessionLimits, bytes: usize) -> Result<(), CapExceeded> {
     if bytes > limits.batch_bytes as usize {
-        return Err(ApiError::BatchTooLarge(format!(
+        return Err(CapExceeded::TooLarge(format!(
             "the batch is {bytes} bytes; a batch has at most {} (send its events in smaller batches)",
             limits.batch_bytes
         )));
@@ -65,15 +80,12 @@ pub fn check_bytes(limits: &SessionLimits, bytes: usize) -> Result<(), ApiError>
 }
 
 /// A batch holds at least one event and at most the cap.
-pub fn check_events(limits: &SessionLimits, events: usize) -> Result<(), ApiError> {
+pub fn check_events(limits: &SessionLimits, events: usize) -> Result<(), CapExceeded> {
     if events == 0 {
-        return Err(ApiError::unprocessable(
-            "empty_batch",
-            "the batch has no events: send a batch when there is something to send",
-        ));
+        return Err(CapExceeded::Empty);
     }
     if events > limits.events_per_batch as usize {
-        return Err(ApiError::BatchTooLarge(format!(
+        return Err(CapExceeded::TooLarge(format!(
             "the batch has {events} events; a batch has at most {} (send them in smaller batches)",
             limits.events_per_batch
         )));
@@ -84,20 +96,19 @@ pub fn check_events(limits: &SessionLimits, events: usize) -> Result<(), ApiErro
 /// No event's `t_ms` may be later than the time that has passed on the
 /// server's clock since the session was created, plus the slack: a
 /// session's training minutes, and so its score, rest on its times.
-pub fn check_clock(events: &[Event], elapsed: time::Duration, slack_ms: u64) -> Result<(), ApiError> {
+pub fn check_clock(events: &[Event], elapsed: time::Duration, slack_ms: u64) -> Result<(), CapExceeded> {
     let elapsed_ms = u64::try_from(elapsed.whole_milliseconds()).unwrap_or(0);
     let latest = elapsed_ms.saturating_add(slack_ms);
     match events.iter().position(|e| e.t_ms > latest) {
         None => Ok(()),
-        Some(index) => Err(ApiError::BadEvent {
-            code: "time_in_future",
+        Some(index) => Err(CapExceeded::TimeInFuture {
             message: format!(
                 "event {index} of the batch has t_ms {}, but only {elapsed_ms} ms have passed on the \
                  server's clock since the session began (at most {slack_ms} ms ahead are accepted)",
                 events[index].t_ms
             ),
             index,
-            event_type: Some(events[index].kind.name().to_owned()),
+            event_type: events[index].kind.name(),
         }),
     }
 }
@@ -114,23 +125,11 @@ mod tests {
             batch_bytes: 100,
             ..SessionLimits::default()
         };
-        assert!(matches!(
-            check_events(&limits, 0),
-            Err(ApiError::Unprocessable {
-                code: "empty_batch",
-                ..
-            })
-        ));
+        assert!(matches!(check_events(&limits, 0), Err(CapExceeded::Empty)));
         assert!(check_events(&limits, 3).is_ok());
-        assert!(matches!(
-            check_events(&limits, 4),
-            Err(ApiError::BatchTooLarge(_))
-        ));
+        assert!(matches!(check_events(&limits, 4), Err(CapExceeded::TooLarge(_))));
         assert!(check_bytes(&limits, 100).is_ok());
-        assert!(matches!(
-            check_bytes(&limits, 101),
-            Err(ApiError::BatchTooLarge(_))
-        ));
+        assert!(matches!(check_bytes(&limits, 101), Err(CapExceeded::TooLarge(_))));
     }
 
     #[test]
@@ -141,7 +140,7 @@ mod tests {
         ];
         assert!(check_clock(&events, time::Duration::seconds(3), 10_000).is_ok());
         let err = check_clock(&events, time::Duration::seconds(2), 10_000).unwrap_err();
-        assert!(matches!(err, ApiError::BadEvent { index: 1, .. }), "{err}");
+        assert!(matches!(err, CapExceeded::TimeInFuture { index: 1, .. }), "{err}");
         assert!(check_clock(&events, time::Duration::milliseconds(2_001), 10_000).is_ok());
     }
 
@@ -201,7 +200,7 @@ mod tests {
         });
         assert!(rate.check("a").is_ok());
         assert!(rate.check("a").is_ok());
-        let Err(ApiError::SessionLimit { retry_after_secs, .. }) = rate.check("a") else {
+        let Err(CapExceeded::TooFast { retry_after_secs }) = rate.check("a") else {
             panic!("the third batch at once is over the burst");
         };
         assert!((1..=60).contains(&retry_after_secs));

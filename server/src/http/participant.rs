@@ -10,15 +10,15 @@ use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use crate::auth;
-use crate::config::SURVEY_ITEMS;
-use crate::domain::{COMMENT_LIMIT, Email, SessionStage, SurveyAnswers};
-use crate::error::PageError;
-use crate::routes::json::FormFields;
-use crate::service;
-use crate::startup::AppState;
-use crate::store::{CreateError, RaffleError, SessionRow, SurveyError};
-use crate::templates::{self, json_attribute};
+use crate::http::auth;
+use shared::api::{COMMENT_LIMIT, SURVEY_ITEMS, SessionStage};
+
+use crate::http::AppState;
+use crate::http::error::PageError;
+use crate::http::json::FormFields;
+use crate::http::templates::{self, json_attribute};
+use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, Starter, SurveyError};
+use crate::store::SessionRow;
 
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
@@ -99,12 +99,7 @@ fn message_page(state: &AppState, title: &str, message: &str) -> Result<Html<Str
 }
 
 fn already_played() -> PageError {
-    PageError::new(
-        StatusCode::CONFLICT,
-        "You have already taken part",
-        "Thank you! This browser has already played Sophie's Kitchen. Each person plays only once, so that we \
-         learn from first encounters with Sophie.",
-    )
+    CreateError::AlreadyPlayed.into()
 }
 
 /// Where a session belongs once its game is over.
@@ -234,17 +229,15 @@ async fn consent_submit(
             );
         }
     }
-    if let Some(elsewhere) = not_for_consent(&state, &headers).await? {
-        return Ok(elsewhere);
-    }
-    let created = service::create_session(&state).await.map_err(|e| match e {
-        CreateError::Store(e) => e.into(),
-        CreateError::StudyComplete => PageError::new(
-            StatusCode::CONFLICT,
-            "The study is complete",
-            "Thank you for your interest: the study already has all the participants it needs.",
-        ),
-    })?;
+    let starter = Starter::Browser {
+        finished: auth::finished_cookie_set(&headers),
+        session: auth::cookie_session(&state, &headers).await?,
+    };
+    let created = match participant::create_session(&state, starter).await {
+        Ok(created) => created,
+        Err(CreateError::HasSession(_)) => return Ok(Redirect::to("/play").into_response()),
+        Err(e) => return Err(e.into()),
+    };
     Ok((
         AppendHeaders([(SET_COOKIE, auth::session_cookie(&created.token))]),
         Redirect::to("/play"),
@@ -410,28 +403,28 @@ async fn survey_submit(
         })
         .collect();
     let comment = form.get("comment").unwrap_or_default().to_owned();
-    let answers: Vec<Option<f64>> = values.iter().map(|v| v.map(f64::from)).collect();
-    let answers = match SurveyAnswers::parse(&answers) {
-        Ok(a) => a,
-        Err(problems) => {
+    let form = Questionnaire {
+        answers: values.iter().map(|v| v.map(f64::from)).collect(),
+        comment: comment.clone(),
+    };
+    match participant::submit_survey(&state, &session.id, &form).await {
+        Ok(()) | Err(SurveyError::AlreadyAnswered) => {}
+        Err(SurveyError::InvalidAnswers(problems)) => {
             let mut bad = problems.missing.clone();
             bad.extend(&problems.out_of_range);
             let view = survey_view(&state, &values, &bad, &comment, Some(problems.message()));
             return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
         }
-    };
-    if comment.chars().count() > COMMENT_LIMIT {
-        let view = survey_view(
-            &state,
-            &values,
-            &[],
-            &comment,
-            Some(format!("The comment is longer than {COMMENT_LIMIT} characters.")),
-        );
-        return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
-    }
-    match service::submit_survey(&state, &session.id, &answers, &comment).await {
-        Ok(()) | Err(SurveyError::AlreadyAnswered) => {}
+        Err(SurveyError::CommentTooLong) => {
+            let view = survey_view(
+                &state,
+                &values,
+                &[],
+                &comment,
+                Some(format!("The comment is longer than {COMMENT_LIMIT} characters.")),
+            );
+            return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
+        }
         Err(SurveyError::Store(e)) => return Err(e.into()),
         Err(SurveyError::NoSession) => return Ok(no_session()),
         Err(SurveyError::NotTested) => {
@@ -521,15 +514,12 @@ async fn raffle_submit(
         Err(response) => return Ok(response),
     };
     let typed = form.get("email").unwrap_or_default().to_owned();
-    let email = match Email::parse(&typed) {
-        Ok(e) => e,
-        Err(message) => {
+    match participant::enter_raffle(&state, &session.id, &typed).await {
+        Ok(_) | Err(RaffleError::SessionEntered) => Ok(Redirect::to("/thanks").into_response()),
+        Err(RaffleError::InvalidEmail(message)) => {
             let view = raffle_view(&state, &typed, Some(capitalise(&message)));
-            return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "raffle.html", view);
+            page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "raffle.html", view)
         }
-    };
-    match service::enter_raffle(&state, &session.id, &email).await {
-        Ok(()) | Err(RaffleError::SessionEntered) => Ok(Redirect::to("/thanks").into_response()),
         Err(RaffleError::EmailEntered) => {
             let view = raffle_view(
                 &state,
@@ -540,6 +530,7 @@ async fn raffle_submit(
         }
         Err(RaffleError::NotSurveyed) => Ok(Redirect::to("/survey").into_response()),
         Err(RaffleError::NoSession) => Ok(no_session()),
+        Err(RaffleError::Disabled) => Ok(Redirect::to("/thanks").into_response()),
         Err(RaffleError::Store(e)) => Err(e.into()),
     }
 }
@@ -610,7 +601,7 @@ async fn withdraw_submit(
     let Some((session, _)) = current(&state, &headers).await? else {
         return Ok(withdraw_form(&state, false)?.into_response());
     };
-    state.store.delete_session(&session.id).await?;
+    participant::withdraw(&state, &session.id).await?;
     tracing::info!(session = %session.id, "session withdrawn");
     let cleared: HeaderValue = auth::clear_session_cookie();
     Ok((

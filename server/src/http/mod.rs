@@ -6,17 +6,24 @@
 pub mod admin;
 pub mod analysis;
 pub mod api;
-pub mod docs;
+pub mod auth;
+pub mod connections;
+pub mod csv;
+pub mod error;
 pub mod json;
+pub mod openapi;
 pub mod participant;
 pub mod security;
+pub mod state;
+pub mod templates;
+
+pub use state::AppState;
 
 use std::sync::{Arc, LazyLock};
 
 use axum::Json;
 use axum::extract::{DefaultBodyLimit, Request};
-use axum::http::header::ACCEPT;
-use axum::http::{HeaderMap, StatusCode, Uri};
+use axum::http::{StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
 use tower_http::services::ServeDir;
 use tower_http::trace::TraceLayer;
@@ -26,8 +33,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use crate::config::ServerSettings;
-use crate::error::{ApiError, PageError};
-use crate::startup::AppState;
+use crate::http::error::{ApiError, PageError};
 
 /// The largest request body (a batch of events is far smaller).
 pub(crate) const BODY_LIMIT: usize = 1024 * 1024;
@@ -61,12 +67,14 @@ impl Modify for Security {
         components.add_security_scheme("bearer", bearer());
         components.add_security_scheme(
             "session_cookie",
-            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::SESSION_COOKIE))),
+            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(
+                crate::http::auth::SESSION_COOKIE,
+            ))),
         );
         components.add_security_scheme("admin_bearer", bearer());
         components.add_security_scheme(
             "admin_cookie",
-            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::ADMIN_COOKIE))),
+            SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::http::auth::ADMIN_COOKIE))),
         );
     }
 }
@@ -81,10 +89,10 @@ fn areas() -> OpenApiRouter<AppState> {
 }
 
 /// The OpenAPI 3 document of every route, with the error answers common to
-/// operations of a kind (`docs::CommonErrors`).
+/// operations of a kind (`openapi::CommonErrors`).
 pub fn openapi() -> utoipa::openapi::OpenApi {
     let mut doc = areas().into_openapi();
-    docs::CommonErrors.modify(&mut doc);
+    openapi::CommonErrors.modify(&mut doc);
     doc
 }
 
@@ -101,10 +109,10 @@ async fn openapi_json() -> Json<serde_json::Value> {
 /// Unknown paths: JSON under the API and admin prefixes, a page elsewhere.
 /// Under `/admin` without the admin token the answer is the 401 of every
 /// admin route: nothing about which paths exist.
-async fn fallback(admin: Option<crate::auth::Admin>, uri: Uri) -> Response {
+async fn fallback(admin: Option<crate::http::auth::Admin>, uri: Uri) -> Response {
     let path = uri.path();
     if path.starts_with("/admin/") && admin.is_none() {
-        return ApiError::Unauthorized(crate::auth::ADMIN_NEEDED.into()).into_response();
+        return ApiError::Unauthorized(crate::http::auth::ADMIN_NEEDED.into()).into_response();
     }
     if path.starts_with("/api/") || path.starts_with("/admin/") {
         ApiError::NotFound(format!("no route {path}")).into_response()
@@ -118,23 +126,14 @@ async fn fallback(admin: Option<crate::auth::Admin>, uri: Uri) -> Response {
 async fn method_not_allowed() -> Response {
     (
         StatusCode::METHOD_NOT_ALLOWED,
-        Json(crate::error::ErrorBody {
-            error: "method_not_allowed",
+        Json(crate::http::error::ErrorBody {
+            error: "method_not_allowed".into(),
             message: "this path does not take this method".into(),
             event_index: None,
             event_type: None,
         }),
     )
         .into_response()
-}
-
-/// Whether the client reads HTML (a browser's navigation says so in `Accept`).
-pub fn accepts_html(headers: &HeaderMap) -> bool {
-    headers
-        .get_all(ACCEPT)
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .any(|v| v.contains("text/html"))
 }
 
 /// `/api/study/` is `/api/study`: a trailing slash is dropped before routing
@@ -180,11 +179,11 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
             security::rate_limit,
         ));
     }
-    let gate = crate::auth::AdminGate { state, limiter };
+    let gate = crate::http::auth::AdminGate { state, limiter };
     app = app
         .layer(axum::middleware::from_fn_with_state(
             gate,
-            crate::auth::admin_gate,
+            crate::http::auth::admin_gate,
         ))
         .layer(axum::middleware::from_fn(security::refuse_cross_site))
         .layer(axum::middleware::from_fn(security::no_store_under_admin))

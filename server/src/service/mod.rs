@@ -1,0 +1,39 @@
+//! The study's rules, each written once: the participant's use cases
+//! (consent, the session, its batches, the questionnaire, the raffle) and
+//! the researcher's (the overview, exclusions, exports, the analysis, the
+//! draw). Each use case returns a domain value or its own error enum; the
+//! HTTP layer turns both into JSON or a page (`http::error`).
+
+pub mod admin;
+pub mod analysis;
+pub mod batches;
+pub mod caps;
+pub mod exports;
+pub mod participant;
+pub mod raffle;
+pub mod rate;
+
+use std::sync::{Arc, Mutex};
+
+use rand::rngs::StdRng;
+use shared::World;
+
+use crate::clock::Clock;
+use crate::config::StudyConfig;
+use crate::ingest::BatchWriter;
+use crate::store::Store;
+
+/// What every use case can reach.
+#[derive(Clone)]
+pub struct Services {
+    pub store: Store,
+    /// Appends every event batch (group commit, replays kept in memory).
+    pub batches: BatchWriter,
+    pub study: Arc<StudyConfig>,
+    pub world: &'static World,
+    pub clock: Clock,
+    /// The assignment draws (seeded by `assignment_seed`, else by the OS).
+    pub assign_rng: Arc<Mutex<StdRng>>,
+    /// Batches per second per session (off with the rate limits).
+    pub batch_rate: Option<Arc<caps::BatchRate>>,
+}

@@ -1,0 +1,223 @@
+//! The participant's use cases, one rule each, shared by the JSON API and
+//! the pages: consent (one play per browser, the study's target), the
+//! questionnaire (its answers, the comment's length), the raffle and
+//! withdrawal. Each returns a domain value or its own error; the caller
+//! turns it into JSON or a page.
+
+use shared::api::{COMMENT_LIMIT, SessionStage};
+use shared::{Condition, SessionConfig, Variant};
+
+use crate::assign::assign;
+use crate::domain::{
+    Email, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, new_session_id,
+};
+use crate::service::Services;
+use crate::store::{NewSession, RaffleCheck, SessionRow, StoreError};
+
+/// Who asks to start a session. One play per browser is a browser's
+/// matter: a script that keeps the cookies it was sent still starts as many
+/// sessions as it likes.
+#[derive(Debug, Clone)]
+pub enum Starter {
+    /// An HTTP library or a command-line tool.
+    Script,
+    /// A page in a browser, with what its cookies say.
+    Browser {
+        /// It finished a session before.
+        finished: bool,
+        /// The session its cookie names, if any.
+        session: Option<SessionRow>,
+    },
+}
+
+/// A new session, with the only copy of its token.
+#[derive(Debug, Clone)]
+pub struct Created {
+    pub id: String,
+    pub token: SessionToken,
+    pub condition: Condition,
+    pub variant: Variant,
+    pub config: SessionConfig,
+}
+
+/// Why no session was created.
+#[derive(Debug, thiserror::Error)]
+pub enum CreateError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("this browser has already played")]
+    AlreadyPlayed,
+    #[error("this browser already has session {0}")]
+    HasSession(String),
+    #[error("the study has all the participants it needs")]
+    StudyComplete,
+}
+
+/// Consent given: creates the session and assigns its condition atomically.
+pub async fn create_session(services: &Services, starter: Starter) -> Result<Created, CreateError> {
+    if let Starter::Browser { finished, session } = starter {
+        if finished
+            || session
+                .as_ref()
+                .is_some_and(|s| s.stage().is_ok_and(SessionStage::finished))
+        {
+            return Err(CreateError::AlreadyPlayed);
+        }
+        if let Some(session) = session {
+            return Err(CreateError::HasSession(session.id));
+        }
+    }
+    let study = &services.study;
+    let token = SessionToken::generate();
+    let seed = new_seed();
+    let new = NewSession {
+        id: new_session_id(),
+        token_hash: token.hash(),
+        variant: study.variant,
+        seed,
+        now: services.clock.timestamp(),
+        rehearsal: study.rehearsal,
+    };
+    let id = new.id.clone();
+    let since = services.clock.minutes_ago(study.abandoned_after_minutes);
+    let close_at = study.close_at_target.then_some(study.target);
+    let assignment = services
+        .store
+        .create_session(new, &study.conditions, &since, close_at, |counts| {
+            let mut rng = services.assign_rng.lock().expect("assignment rng lock");
+            assign(study.assignment, counts, &mut *rng)
+        })
+        .await?
+        .ok_or(CreateError::StudyComplete)?;
+    tracing::info!(session = %id, condition = %assignment.condition, "session created");
+    Ok(Created {
+        id,
+        token,
+        condition: assignment.condition,
+        variant: study.variant,
+        config: study.session_config(seed),
+    })
+}
+
+/// Why a questionnaire was not stored.
+#[derive(Debug, thiserror::Error)]
+pub enum SurveyError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("{}", .0.message())]
+    InvalidAnswers(SurveyProblems),
+    #[error("the comment is longer than {COMMENT_LIMIT} characters")]
+    CommentTooLong,
+    #[error("no such session")]
+    NoSession,
+    #[error("the game is not finished")]
+    NotTested,
+    #[error("the questionnaire was already answered")]
+    AlreadyAnswered,
+}
+
+/// The questionnaire as sent: each answer a number, or missing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Questionnaire {
+    pub answers: Vec<Option<f64>>,
+    pub comment: String,
+}
+
+impl Questionnaire {
+    /// From the JSON API's answers: a number, `null` (missing), or anything
+    /// else (out of range).
+    pub fn from_json(answers: &[serde_json::Value], comment: Option<String>) -> Questionnaire {
+        let answers = answers
+            .iter()
+            .map(|v| match v {
+                serde_json::Value::Null => None,
+                serde_json::Value::Number(n) => n.as_f64(),
+                _ => Some(f64::NAN),
+            })
+            .collect();
+        Questionnaire {
+            answers,
+            comment: comment.unwrap_or_default(),
+        }
+    }
+}
+
+/// Stores the questionnaire of a tested session, once.
+pub async fn submit_survey(
+    services: &Services,
+    session_id: &str,
+    form: &Questionnaire,
+) -> Result<(), SurveyError> {
+    let answers = SurveyAnswers::parse(&form.answers).map_err(SurveyError::InvalidAnswers)?;
+    if form.comment.chars().count() > COMMENT_LIMIT {
+        return Err(SurveyError::CommentTooLong);
+    }
+    let comment = form.comment.trim();
+    let now = services.clock.timestamp();
+    services
+        .store
+        .submit_survey(session_id, &answers, comment, &now, |stage| match stage {
+            None => Err(SurveyError::NoSession),
+            Some(SessionStage::Surveyed) => Err(SurveyError::AlreadyAnswered),
+            Some(SessionStage::Tested) => Ok(()),
+            Some(_) => Err(SurveyError::NotTested),
+        })
+        .await
+}
+
+/// Why a raffle entry was not stored.
+#[derive(Debug, thiserror::Error)]
+pub enum RaffleError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("this study has no raffle")]
+    Disabled,
+    #[error("{0}")]
+    InvalidEmail(String),
+    #[error("no such session")]
+    NoSession,
+    #[error("the questionnaire is not answered yet")]
+    NotSurveyed,
+    #[error("this session has already entered the raffle")]
+    SessionEntered,
+    #[error("this address has already entered the raffle")]
+    EmailEntered,
+}
+
+/// Enters a surveyed session's participant into the raffle, once per
+/// session and once per address.
+pub async fn enter_raffle(services: &Services, session_id: &str, email: &str) -> Result<u32, RaffleError> {
+    let raffle = &services.study.raffle;
+    if !raffle.enabled {
+        return Err(RaffleError::Disabled);
+    }
+    let email = Email::parse(email).map_err(RaffleError::InvalidEmail)?;
+    let today = services.clock.today();
+    services
+        .store
+        .enter_raffle(
+            session_id,
+            &email,
+            &new_random_id(),
+            raffle.tickets_per_entry,
+            &today,
+            |check: RaffleCheck| match check.session {
+                None => Err(RaffleError::NoSession),
+                Some((_, true)) => Err(RaffleError::SessionEntered),
+                Some((stage, false)) if stage != Some(SessionStage::Surveyed) => {
+                    Err(RaffleError::NotSurveyed)
+                }
+                Some(_) if check.email_taken => Err(RaffleError::EmailEntered),
+                Some(_) => Ok(()),
+            },
+        )
+        .await?;
+    Ok(raffle.tickets_per_entry)
+}
+
+/// Withdrawal: the session and everything of it are deleted.
+pub async fn withdraw(services: &Services, session_id: &str) -> Result<bool, StoreError> {
+    let deleted = services.store.delete_session(session_id).await?;
+    tracing::info!("a session was withdrawn");
+    Ok(deleted)
+}
