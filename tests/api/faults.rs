@@ -1,23 +1,50 @@
 //! Faults real studies meet, against the real `sophie` binary: the server
 //! killed with SIGKILL under load, a full disk, a read-only database, and a
 //! SIGTERM while a request is on the wire.
+//!
+//! Root-only tests: the full disk and the read-only database are a small
+//! tmpfs this process mounts (and remounts read-only), which needs root.
+//! Each such test starts with `if !needs_root("<test>") { return; }`: as
+//! another user it prints `skipped: <test> needs root (mounts a tmpfs); the
+//! full test command runs it as root` to stderr and passes; as root (this
+//! machine, CI, the full test command) it runs.
+//!
+//! Waits are on events: a line the server logs, the listener closing.
 
-use std::io::{Read, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
 use std::time::Duration;
 
-use axum::response::IntoResponse;
 use reqwest::StatusCode;
 use serde_json::{Value, json};
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::{Condition, Event, Replay, World};
 use sophie_server::cli::loadtest::Report;
-use sophie_server::error::ApiError;
-use sophie_server::store::{Store, StoreError, Unavailable};
+use sophie_server::store::Store;
 
-use crate::helpers::{Served, get_json};
+use crate::helpers::{ADMIN_TOKEN, Served, eventually, get_json};
+
+/// Whether this process runs as root (its effective uid, the second of
+/// `/proc/self/status`'s `Uid:` line, is 0), as `test` needs: when not,
+/// says on stderr that `test` is skipped, and the test returns at once.
+fn needs_root(test: &str) -> bool {
+    let effective_uid = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|status| {
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix("Uid:"))
+                .and_then(|ids| ids.split_whitespace().nth(1).map(str::to_owned))
+        });
+    let root = effective_uid.as_deref() == Some("0");
+    if !root {
+        eprintln!("skipped: {test} needs root (mounts a tmpfs); the full test command runs it as root");
+    }
+    root
+}
 
 /// A consented session and its real log (the expert teacher).
 struct Participant {
@@ -140,8 +167,8 @@ async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
     assert_eq!(stored_events, report.events_acknowledged, "stored = acknowledged");
 }
 
-/// A tmpfs of `size` at a new folder, unmounted on drop (needs root, as
-/// the test command runs here).
+/// A tmpfs of `size` at a new folder, unmounted on drop (needs root:
+/// see [`needs_root`]).
 struct SmallDisk {
     path: PathBuf,
 }
@@ -157,6 +184,17 @@ impl SmallDisk {
             .expect("mount runs");
         assert!(status.success(), "mounting a tmpfs (this test needs root)");
         SmallDisk { path }
+    }
+
+    /// Remounts it read-only, as the kernel does a disk with errors (only
+    /// once no file on it is open for writing: else `mount` says it is busy).
+    fn remount_read_only(&self) {
+        let status = Command::new("mount")
+            .args(["-o", "remount,ro"])
+            .arg(&self.path)
+            .status()
+            .expect("mount runs");
+        assert!(status.success(), "remounting the tmpfs read-only");
     }
 
     /// Writes a file until the disk is full; returns it.
@@ -186,6 +224,9 @@ fn rand_suffix() -> u64 {
 
 #[tokio::test]
 async fn a_full_disk_gives_503_stores_nothing_and_the_same_batch_succeeds_once_there_is_room() {
+    if !needs_root("a_full_disk_gives_503_stores_nothing_and_the_same_batch_succeeds_once_there_is_room") {
+        return;
+    }
     let disk = SmallDisk::mount("8m");
     let server = Served::start(
         &disk.path.join("study.db"),
@@ -238,37 +279,170 @@ async fn a_full_disk_gives_503_stores_nothing_and_the_same_batch_succeeds_once_t
     assert_eq!(next_seq(&client, &server.url, &p).await, batches.len() as u64);
 }
 
-#[tokio::test]
-async fn a_read_only_database_is_a_503_with_a_clear_message() {
-    // A real SQLITE_READONLY: a write through a read-only connection.
-    let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("study.db");
-    Store::open(&db).await.unwrap().close().await;
-    let options = sqlx::sqlite::SqliteConnectOptions::new()
-        .filename(&db)
-        .read_only(true);
-    let pool = sqlx::SqlitePool::connect_with(options).await.unwrap();
-    let error = sqlx::query("INSERT INTO settings (key, value) VALUES ('k', 'v')")
-        .execute(&pool)
-        .await
-        .unwrap_err();
-    let error = StoreError::from(error);
-    assert_eq!(error.unavailable(), Some(Unavailable::ReadOnly), "{error}");
+/// The files of the database beside `db` (its WAL and shared memory too),
+/// by name.
+fn database_files(db: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(db.parent().unwrap())
+        .unwrap()
+        .map(|entry| {
+            let entry = entry.unwrap();
+            (
+                entry.file_name().to_string_lossy().into_owned(),
+                std::fs::read(entry.path()).unwrap(),
+            )
+        })
+        .collect();
+    files.sort();
+    files
+}
 
-    let response = ApiError::from(error).into_response();
-    assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE);
-    assert!(response.headers().contains_key("retry-after"));
-    let bytes = axum::body::to_bytes(response.into_body(), 1 << 16).await.unwrap();
-    let body: Value = serde_json::from_slice(&bytes).unwrap();
-    assert_eq!(body["error"], "unavailable");
-    assert!(body["message"].as_str().unwrap().contains("read-only"), "{body}");
+#[tokio::test]
+async fn a_read_only_database_is_served_and_a_write_is_a_503_that_says_read_only() {
+    if !needs_root("a_read_only_database_is_served_and_a_write_is_a_503_that_says_read_only") {
+        return;
+    }
+    let disk = SmallDisk::mount("32m");
+    let db = disk.path.join("study.db");
+    let env = [("SOPHIE_RATE_LIMITS", "false"), ("SOPHIE_REHEARSAL", "true")];
+    let client = reqwest::Client::new();
+    // A study under way: a session with its first batch stored. The server
+    // is killed, not stopped: a clean stop removes the WAL and its shared
+    // memory, without which SQLite cannot open a WAL database on a
+    // read-only disk at all; a disk that goes read-only under a running
+    // server leaves them too.
+    let (p, batches) = {
+        let server = Served::start(&db, &env);
+        let p = consent(&client, &server.url).await;
+        let batches: Vec<Vec<Event>> = p.log.chunks(50).map(<[Event]>::to_vec).collect();
+        assert!(batches.len() > 2);
+        assert_eq!(
+            post_batch(&client, &server.url, &p, 0, &batches[0])
+                .await
+                .status(),
+            200
+        );
+        server.signal("KILL");
+        (p, batches)
+    };
+    // Mounted read-only once no process holds a file on it for writing.
+    disk.remount_read_only();
+    let before = database_files(&db);
+
+    let server = Served::start(&db, &env);
+    // It serves what is stored.
+    let session = get_json(&client, &format!("{}/api/sessions/{}", server.url, p.id), &p.auth).await;
+    assert_eq!(session["next_seq"], 1, "{session}");
+    assert_eq!(session["events"].as_array().unwrap().len(), batches[0].len());
+    // A write is refused with a 503 that says why and when to try again.
+    let check_refused = |response: reqwest::Response, what: &'static str| async move {
+        assert_eq!(response.status(), StatusCode::SERVICE_UNAVAILABLE, "{what}");
+        assert!(
+            response.headers().contains_key("retry-after"),
+            "{what}: 503 says when to retry"
+        );
+        let body: Value = response.json().await.unwrap();
+        assert_eq!(body["error"], "unavailable", "{what}: {body}");
+        assert!(
+            body["message"].as_str().unwrap().contains("read-only"),
+            "{what}: {body}"
+        );
+    };
+    for _ in 0..2 {
+        check_refused(
+            post_batch(&client, &server.url, &p, 1, &batches[1]).await,
+            "the next batch",
+        )
+        .await;
+    }
+    let consent = client
+        .post(format!("{}/api/sessions", server.url))
+        .json(&json!({"consent": true}))
+        .send()
+        .await
+        .unwrap();
+    check_refused(consent, "a new session").await;
+    // Nothing changed: as the server says, and in the files.
+    assert_eq!(
+        next_seq(&client, &server.url, &p).await,
+        1,
+        "the batch is not stored"
+    );
+    let sessions = client
+        .get(format!("{}/admin/export/sessions.csv", server.url))
+        .bearer_auth(ADMIN_TOKEN)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(sessions.status(), 200, "the exports are served");
+    let sessions = crate::helpers::Csv::parse(&sessions.text().await.unwrap());
+    assert_eq!(sessions.rows.len(), 1, "no new session");
+    drop(server);
+    assert!(
+        database_files(&db) == before,
+        "the database's files are unchanged"
+    );
+}
+
+/// `sophie serve` on `db` as [`Served::start`] starts it, with its log of
+/// requests (`tower_http` and its `request` span at debug) sent line by line
+/// to the receiver.
+fn start_with_request_log(db: &Path, env: &[(&str, &str)]) -> (Served, mpsc::Receiver<String>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args([
+            "serve",
+            "--addr",
+            "127.0.0.1:0",
+            "--admin-token",
+            ADMIN_TOKEN,
+            "--db",
+        ])
+        .arg(db)
+        .envs(env.iter().copied())
+        .env("SOPHIE_LOG", "warn,tower_http=debug,sophie_server=debug")
+        .env("NO_COLOR", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    std::thread::spawn(move || for _ in stdout.lines() {});
+    let (lines, log) = mpsc::channel();
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(Result::ok) {
+            if lines.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let url = first
+        .trim()
+        .strip_prefix("listening on ")
+        .expect(&first)
+        .to_owned();
+    (Served { child, url }, log)
+}
+
+/// Waits for the log line that contains every one of `parts`.
+fn wait_for_line(log: &mpsc::Receiver<String>, parts: &[&str], within: Duration) -> String {
+    let deadline = std::time::Instant::now() + within;
+    loop {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match log.recv_timeout(left) {
+            Ok(line) if parts.iter().all(|p| line.contains(p)) => return line,
+            Ok(_) => {}
+            Err(e) => panic!("no log line with {parts:?} within {within:?}: {e}"),
+        }
+    }
 }
 
 #[tokio::test]
 async fn sigterm_finishes_the_request_in_flight_then_stops() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("study.db");
-    let mut server = Served::start(
+    let (mut server, log) = start_with_request_log(
         &db,
         &[("SOPHIE_RATE_LIMITS", "false"), ("SOPHIE_REHEARSAL", "true")],
     );
@@ -282,16 +456,34 @@ async fn sigterm_finishes_the_request_in_flight_then_stops() {
     let mut wire = TcpStream::connect(&addr).unwrap();
     write!(
         wire,
-        "POST /api/sessions/{}/events HTTP/1.1\r\nHost: {addr}\r\nAuthorization: {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{head}",
+        "POST /api/sessions/{}/events HTTP/1.1\r\nHost: {addr}\r\nAuthorization: {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{head}",
         p.id,
         p.auth,
         body.len()
     )
     .unwrap();
     wire.flush().unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    // The request is in flight once the router has its headers (and waits
+    // for the rest of its body).
+    wait_for_line(
+        &log,
+        &[
+            "started processing request",
+            &format!("/api/sessions/{}/events", p.id),
+        ],
+        Duration::from_secs(30),
+    );
     server.signal("TERM");
-    std::thread::sleep(Duration::from_millis(300));
+    // The shutdown has begun once the listener is closed.
+    eventually(
+        "the listener closes after SIGTERM",
+        Duration::from_secs(30),
+        || {
+            let addr = addr.clone();
+            async move { tokio::net::TcpStream::connect(&addr).await.is_err() }
+        },
+    )
+    .await;
     wire.write_all(tail.as_bytes()).unwrap();
     let mut answer = String::new();
     wire.set_read_timeout(Some(Duration::from_secs(10))).unwrap();

@@ -9,7 +9,7 @@ use serde_json::json;
 
 use sophie_server::store::Store;
 
-use crate::helpers::{TestApp, answers, short_plan, spawn_app};
+use crate::helpers::{TestApp, answers, eventually, short_plan, spawn_app};
 
 /// The database file and its WAL (a missing WAL is empty) as text of the
 /// same length: ASCII stays, every other byte is a NUL (SQLite stores text
@@ -280,14 +280,13 @@ async fn a_reader_holding_the_wal_delays_its_emptying_but_not_the_withdrawal() {
     );
     reader.execute_batch("COMMIT").unwrap();
     // The checkpointer empties the WAL at its next round (every 0.5 s).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-    while RawFiles::read(&app).hold(&gone.id) {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the files still hold the withdrawn session 10 s after the reader ended"
-        );
-        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
-    }
+    let (app, gone) = (&app, &gone);
+    eventually(
+        "the files no longer hold the withdrawn session once the reader ended",
+        std::time::Duration::from_secs(10),
+        || async move { !RawFiles::read(app).hold(&gone.id) },
+    )
+    .await;
 }
 
 #[tokio::test]

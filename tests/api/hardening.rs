@@ -19,7 +19,7 @@ use sophie_server::config::{RateLimit, ServerSettings, Settings, StudyConfig};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-use crate::helpers::{TestApp, set_cookies, spawn_app, spawn_app_with_server};
+use crate::helpers::{TestApp, eventually, set_cookies, spawn_app, spawn_app_with_server};
 
 const EVIL: &str = "https://evil.example";
 const HOUR: u64 = 3600 * 1000;
@@ -105,6 +105,7 @@ async fn a_slow_loris_is_cut_at_the_header_timeout_while_others_get_answers() {
             if writer.write_all(&[byte]).await.is_err() {
                 return;
             }
+            // The behaviour under test: a client this slow is cut.
             tokio::time::sleep(Duration::from_secs(1)).await;
         }
     });
@@ -112,15 +113,12 @@ async fn a_slow_loris_is_cut_at_the_header_timeout_while_others_get_answers() {
     let closed = read_until_closed(&mut reader, 30 * timeout);
     let others = async {
         let mut answered = 0;
-        loop {
+        while answered < 3 {
             let response = app.request(Method::GET, "/api/study").send().await.unwrap();
             assert_eq!(response.status(), StatusCode::OK);
             answered += 1;
-            tokio::time::sleep(Duration::from_millis(100)).await;
-            if answered >= 3 {
-                return answered;
-            }
         }
+        answered
     };
     let (closed, answered) = tokio::join!(closed, others);
     let answer = closed.expect("the slow client is cut");
@@ -153,6 +151,7 @@ async fn a_body_sent_a_byte_a_second_is_cut_at_the_body_timeout() {
             if writer.write_all(&[byte]).await.is_err() {
                 return;
             }
+            // The behaviour under test: a body this slow is cut.
             tokio::time::sleep(Duration::from_secs(1)).await;
         }
     });
@@ -223,20 +222,17 @@ async fn a_connection_beyond_the_bound_gets_a_503_and_is_closed() {
     assert_eq!(body["error"], "too_many_connections");
     // The bound counts open connections: once one closes, a new one is served.
     drop(open.pop());
-    let served = async {
-        loop {
-            let mut stream = TcpStream::connect(&host).await.unwrap();
-            stream.write_all(get_study(&host).as_bytes()).await.unwrap();
-            let answer = read_until_closed_or_answer(&mut stream).await;
-            if status_of(&answer) == 200 {
-                return;
-            }
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    };
-    tokio::time::timeout(Duration::from_secs(30), served)
-        .await
-        .expect("a place frees up");
+    let host = &host;
+    eventually(
+        "a place frees up once a connection closes",
+        Duration::from_secs(30),
+        || async move {
+            let mut stream = TcpStream::connect(host).await.unwrap();
+            stream.write_all(get_study(host).as_bytes()).await.unwrap();
+            status_of(&read_until_closed_or_answer(&mut stream).await) == 200
+        },
+    )
+    .await;
 }
 
 /// One answer, whether the connection stays open (200) or is closed (503).

@@ -493,3 +493,20 @@ impl Drop for Served {
         let _ = self.child.wait();
     }
 }
+
+/// Waits for an event the test cannot be told of directly (a socket
+/// closing, a file emptied, a bucket filling up): polls `check` every 20 ms
+/// until it holds, and fails naming `what` if it has not within `deadline`.
+/// A fixed sleep instead would be too short on a loaded machine and slow on
+/// an idle one.
+pub async fn eventually<F, Fut>(what: &str, deadline: std::time::Duration, mut check: F)
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = bool>,
+{
+    let started = std::time::Instant::now();
+    while !check().await {
+        assert!(started.elapsed() < deadline, "{what}: not within {deadline:?}");
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+}

@@ -9,7 +9,7 @@ use std::net::IpAddr;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use reqwest::header::{
     ACCEPT, CONTENT_SECURITY_POLICY, CONTENT_TYPE, COOKIE, REFERRER_POLICY, RETRY_AFTER, SET_COOKIE,
@@ -20,7 +20,7 @@ use serde_json::{Value, json};
 use sophie_server::config::RateLimit;
 
 use crate::helpers::{
-    TestApp, answers, attribute, set_cookies, short_plan, spawn_app, spawn_app_with_server,
+    TestApp, answers, attribute, eventually, set_cookies, short_plan, spawn_app, spawn_app_with_server,
 };
 
 // ---- security headers and the Content-Security-Policy ----
@@ -512,16 +512,20 @@ async fn an_empty_bucket_fills_up_again() {
     let refused = api_consent(&client, &app).await;
     assert_eq!(refused.status(), StatusCode::TOO_MANY_REQUESTS);
     assert_eq!(retry_after(&refused), 1, "200 ms, rounded up");
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        let response = api_consent(&client, &app).await;
-        if response.status() == StatusCode::CREATED {
-            break;
-        }
-        assert_eq!(response.status(), StatusCode::TOO_MANY_REQUESTS);
-        assert!(Instant::now() < deadline, "the bucket never filled up");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let (client, app) = (&client, &app);
+    eventually(
+        "the bucket fills up again",
+        Duration::from_secs(10),
+        || async move {
+            let response = api_consent(client, app).await;
+            if response.status() == StatusCode::CREATED {
+                return true;
+            }
+            assert_eq!(response.status(), StatusCode::TOO_MANY_REQUESTS);
+            false
+        },
+    )
+    .await;
 }
 
 #[tokio::test]
