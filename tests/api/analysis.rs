@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 use shared::simulate::Teacher;
-use sophie_server::analysis::plots::{BAR, MARK, fill_of};
+use sophie_server::service::analysis::plots::{BAR, MARK, fill_of};
 use sophie_server::cli::fill;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 

@@ -726,7 +726,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
     assert_eq!(answers["minItems"], sophie_server::config::SURVEY_ITEMS);
     assert_eq!(answers["maxItems"], sophie_server::config::SURVEY_ITEMS);
     let comment = &schemas["SurveySubmission"]["properties"]["comment"];
-    assert_eq!(comment["maxLength"], sophie_server::domain::COMMENT_LIMIT);
+    assert_eq!(comment["maxLength"], shared::api::COMMENT_LIMIT);
     assert_eq!(schemas["CreateSession"]["required"], json!(["consent"]));
 }
 

@@ -404,7 +404,8 @@ impl From<CreateError> for PageError {
             CreateError::AlreadyPlayed | CreateError::HasSession(_) => PageError::new(
                 StatusCode::CONFLICT,
                 "You have already taken part",
-                "Thank you! This browser has already played. Each person plays once.",
+                "Thank you! This browser has already played Sophie's Kitchen. Each person plays only once, so that we \
+                 learn from first encounters with Sophie.",
             ),
             CreateError::StudyComplete => PageError::new(
                 StatusCode::CONFLICT,

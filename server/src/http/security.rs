@@ -347,7 +347,7 @@ mod tests {
     #[test]
     fn a_bucket_allows_its_burst_then_refuses_with_the_wait() {
         let limits = RateLimits {
-            consent: RateLimit::new(2, 60_000),
+            consent: crate::config::RateLimit::new(2, 60_000),
             ..RateLimits::default()
         };
         let limiter = RateLimiter::new(&limits);
