@@ -18,7 +18,7 @@ use web_sys::{
     Performance, PointerEvent, RequestCache, RequestCredentials, RequestInit, Window,
 };
 
-use crate::game::{Button, Game, Input, Stage, Ui};
+use crate::game::{Button, Game, GameStage, Input, Ui};
 use crate::ports::{Clock, NetError, Network, Reply, Request, Response, Storage};
 use crate::scene::{self, Align, Cmd, Rgba};
 use crate::session::PageData;
@@ -411,7 +411,7 @@ impl App {
         stats.total_ms += end - begin;
         stats.max_ms = stats.max_ms.max(end - begin);
         stats.first_frame_ms.get_or_insert(end);
-        if stats.ready_ms.is_none() && self.game.stage() != Stage::Loading {
+        if stats.ready_ms.is_none() && self.game.stage() != GameStage::Loading {
             stats.ready_ms = Some(end);
             let w = window();
             js_sys::Reflect::set(

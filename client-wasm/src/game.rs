@@ -17,8 +17,9 @@
 
 use std::collections::VecDeque;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use serde_json::{Value, json};
+use shared::api::SessionView;
 use shared::learner::score;
 use shared::replay::rebuild_agent;
 use shared::{
@@ -82,7 +83,7 @@ pub enum Input {
 
 /// Where the participant is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stage {
+pub enum GameStage {
     /// Waiting for the server's log of this session.
     Loading,
     /// Before Start: messages can be tried and reach no agent.
@@ -96,15 +97,15 @@ pub enum Stage {
     Broken,
 }
 
-impl Stage {
+impl GameStage {
     pub fn name(self) -> &'static str {
         match self {
-            Stage::Loading => "loading",
-            Stage::Practice => "practice",
-            Stage::Training => "training",
-            Stage::Testing => "testing",
-            Stage::Finished => "finished",
-            Stage::Broken => "broken",
+            GameStage::Loading => "loading",
+            GameStage::Practice => "practice",
+            GameStage::Training => "training",
+            GameStage::Testing => "testing",
+            GameStage::Finished => "finished",
+            GameStage::Broken => "broken",
         }
     }
 }
@@ -187,13 +188,6 @@ struct GuidanceNote {
     practice: bool,
 }
 
-/// `GET /api/sessions/{id}`, the parts the game needs.
-#[derive(Deserialize)]
-struct SessionView {
-    next_seq: u64,
-    events: Vec<Value>,
-}
-
 /// The participant's game.
 pub struct Game<C: Clock, S: Storage, N: Network> {
     clock: C,
@@ -204,7 +198,7 @@ pub struct Game<C: Clock, S: Storage, N: Network> {
     agent: Agent<'static>,
     outbox: Outbox,
     inputs: VecDeque<Input>,
-    stage: Stage,
+    stage: GameStage,
     phase: Phase,
     /// Game time: milliseconds since the session began, on the log's clock.
     t: f64,
@@ -255,7 +249,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             world,
             outbox,
             inputs: VecDeque::new(),
-            stage: Stage::Loading,
+            stage: GameStage::Loading,
             phase: Phase::Idle,
             t: 0.0,
             last_frame: None,
@@ -286,7 +280,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.inputs.push_back(input);
     }
 
-    pub fn stage(&self) -> Stage {
+    pub fn stage(&self) -> GameStage {
         self.stage
     }
 
@@ -383,17 +377,17 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             Input::PointerCancel => self.drag = None,
             Input::PointerLeave => self.pointer = None,
             Input::Start => {
-                if self.stage == Stage::Practice {
+                if self.stage == GameStage::Practice {
                     self.start();
                 }
             }
             Input::Ready => {
-                if self.stage == Stage::Training {
+                if self.stage == GameStage::Training {
                     self.ready();
                 }
             }
             Input::PageHidden => {
-                if self.stage != Stage::Loading {
+                if self.stage != GameStage::Loading {
                     self.outbox.beacon_all(self.t, &mut self.net);
                 }
                 self.outbox.persist(&mut self.storage);
@@ -403,7 +397,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     }
 
     fn takes_messages(&self) -> bool {
-        matches!(self.stage, Stage::Practice | Stage::Training)
+        matches!(self.stage, GameStage::Practice | GameStage::Training)
     }
 
     fn reward(&mut self, drag: Drag) {
@@ -418,7 +412,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             about: drag.about,
             at: self.t,
         });
-        let practice = self.stage == Stage::Practice;
+        let practice = self.stage == GameStage::Practice;
         if !practice {
             self.agent.reward_arrived(reward);
             self.log(EventKind::Reward {
@@ -436,7 +430,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
 
     fn guide(&mut self, object: Object) {
         self.marks.push(Mark { object, at: self.t });
-        let practice = self.stage == Stage::Practice;
+        let practice = self.stage == GameStage::Practice;
         let seen = if practice {
             false
         } else {
@@ -455,7 +449,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     fn start(&mut self) {
         self.log(EventKind::Start);
         self.start_t = Some(self.t_ms());
-        self.stage = Stage::Training;
+        self.stage = GameStage::Training;
         self.trial = 1;
         self.drag = None;
         self.marks.clear();
@@ -468,7 +462,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.log(EventKind::Ready);
         self.ready_t = Some(self.t_ms());
         self.agent.start_test();
-        self.stage = Stage::Testing;
+        self.stage = GameStage::Testing;
         self.shown = self.world.state(self.agent.state());
         self.drag = None;
         self.marks.clear();
@@ -532,15 +526,15 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     fn update(&mut self) {
         self.updates += 1;
         match self.stage {
-            Stage::Loading => {
+            GameStage::Loading => {
                 if !self.boot_asked && self.t >= self.boot_retry_at {
                     self.boot_asked = true;
                     self.net.send(Request::GetSession);
                 }
                 return;
             }
-            Stage::Training | Stage::Testing | Stage::Finished => self.update_phase(),
-            Stage::Practice | Stage::Broken => {}
+            GameStage::Training | GameStage::Testing | GameStage::Finished => self.update_phase(),
+            GameStage::Practice | GameStage::Broken => {}
         }
         let t = self.t;
         self.sent.retain(|s| t - s.at < teach::AFTERGLOW_MS);
@@ -601,7 +595,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     /// "Choose now": the agent picks, the action is logged and executed,
     /// and its animation starts.
     fn act(&mut self) {
-        if self.stage == Stage::Testing
+        if self.stage == GameStage::Testing
             && let Mode::Tested(result) = self.agent.mode()
         {
             self.finish(result);
@@ -639,7 +633,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             Outcome::Goal => Some(Flash::Goal),
             Outcome::Disaster => Some(Flash::Disaster),
         };
-        if self.stage == Stage::Testing {
+        if self.stage == GameStage::Testing {
             self.test_goes_on(TEST_GAP_MS);
             return;
         }
@@ -659,7 +653,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     }
 
     fn after_flash(&mut self) {
-        if self.stage != Stage::Training {
+        if self.stage != GameStage::Training {
             self.phase = Phase::Idle;
             return;
         }
@@ -688,7 +682,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
 
     fn finished(&mut self, result: TestResult, points: u32) {
         self.result = Some((result, points));
-        self.stage = Stage::Finished;
+        self.stage = GameStage::Finished;
         match result.outcome {
             TestOutcome::Goal => self.show_flash(Flash::Goal, TEST_FLASH_MS),
             TestOutcome::Disaster => self.show_flash(Flash::Disaster, TEST_FLASH_MS),
@@ -698,7 +692,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
 
     fn broken(&mut self, why: String) {
         self.problem = Some(why);
-        self.stage = Stage::Broken;
+        self.stage = GameStage::Broken;
         self.phase = Phase::Idle;
     }
 
@@ -710,7 +704,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     .ok()
                     .filter(|reply| reply.status == 200)
                     .and_then(|reply| serde_json::from_str::<SessionView>(&reply.body).ok());
-                if self.stage == Stage::Loading {
+                if self.stage == GameStage::Loading {
                     self.boot_asked = false;
                     match view {
                         Some(view) => self.resume(view),
@@ -787,13 +781,13 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         }
         self.shown = self.world.state(self.agent.state());
         match replay.stage() {
-            LogStage::Consented => self.stage = Stage::Practice,
+            LogStage::Consented => self.stage = GameStage::Practice,
             LogStage::Training => {
-                self.stage = Stage::Training;
+                self.stage = GameStage::Training;
                 self.start_wait(true);
             }
             LogStage::Testing => {
-                self.stage = Stage::Testing;
+                self.stage = GameStage::Testing;
                 self.test_goes_on(TEST_PAUSE_MS);
             }
             LogStage::Tested => {
@@ -859,7 +853,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             header_left,
             header_right,
             footer,
-            practice: self.stage == Stage::Practice,
+            practice: self.stage == GameStage::Practice,
         };
         if self.page.config.object_rewards && self.takes_messages() {
             view.hover = self.pointer.and_then(|(x, y)| scene::object_at(&view, x, y));
@@ -874,12 +868,12 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     fn texts(&self) -> (String, String, String) {
         let guidance = self.page.condition.has_guidance();
         match self.stage {
-            Stage::Loading => (
+            GameStage::Loading => (
                 "Loading".into(),
                 String::new(),
                 "Getting the kitchen ready...".into(),
             ),
-            Stage::Practice => (
+            GameStage::Practice => (
                 "Practice".into(),
                 "Sophie is not learning yet".into(),
                 if guidance {
@@ -888,7 +882,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     "Try it: drag up or down on the kitchen to give feedback. Then press Start.".into()
                 },
             ),
-            Stage::Training => {
+            GameStage::Training => {
                 let footer = match &self.phase {
                     Phase::Act { action, .. } => format!("Sophie {}", scene::action_words(*action)),
                     Phase::Flash {
@@ -907,7 +901,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     footer,
                 )
             }
-            Stage::Testing => {
+            GameStage::Testing => {
                 let steps = match self.agent.mode() {
                     Mode::Testing { steps } => steps,
                     Mode::Tested(r) => r.steps,
@@ -923,7 +917,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     footer,
                 )
             }
-            Stage::Finished => {
+            GameStage::Finished => {
                 let (result, points) = self.result.expect("finished with a result");
                 let how = match result.outcome {
                     TestOutcome::Goal => format!("Sophie baked the cake in {} steps.", result.steps),
@@ -936,7 +930,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     format!("{how} Your score: {points}."),
                 )
             }
-            Stage::Broken => (
+            GameStage::Broken => (
                 "Sorry".into(),
                 String::new(),
                 "Something went wrong. Please reload the page.".into(),
@@ -953,13 +947,13 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     /// What the page around the canvas should show.
     pub fn ui(&self) -> Ui {
         let start = match self.stage {
-            Stage::Practice => Button::Enabled,
-            Stage::Loading => Button::Disabled,
+            GameStage::Practice => Button::Enabled,
+            GameStage::Loading => Button::Disabled,
             _ => Button::Hidden,
         };
         let ready = match self.stage {
-            Stage::Training => Button::Enabled,
-            Stage::Loading | Stage::Practice => Button::Disabled,
+            GameStage::Training => Button::Enabled,
+            GameStage::Loading | GameStage::Practice => Button::Disabled,
             _ => Button::Hidden,
         };
         let score = self.result.map(|(result, points)| match result.outcome {
@@ -970,14 +964,14 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             _ => format!("Score: {points} (Sophie did not bake the cake)"),
         });
         let mut description = match self.stage {
-            Stage::Loading => "Loading the kitchen.".to_owned(),
-            Stage::Practice => "Practice, Sophie is not learning yet. ".to_owned(),
-            Stage::Training => format!("Trial {}. ", self.trial),
-            Stage::Testing => "Test. ".to_owned(),
-            Stage::Finished => "The test is over. ".to_owned(),
-            Stage::Broken => String::new(),
+            GameStage::Loading => "Loading the kitchen.".to_owned(),
+            GameStage::Practice => "Practice, Sophie is not learning yet. ".to_owned(),
+            GameStage::Training => format!("Trial {}. ", self.trial),
+            GameStage::Testing => "Test. ".to_owned(),
+            GameStage::Finished => "The test is over. ".to_owned(),
+            GameStage::Broken => String::new(),
         };
-        if self.stage != Stage::Loading {
+        if self.stage != GameStage::Loading {
             description.push_str(&scene::describe(self.page.variant, &self.shown));
         }
         if let Phase::Flash { flash, .. } = self.phase {
@@ -1000,7 +994,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             ready,
             score,
             description,
-            survey: self.stage == Stage::Finished && self.outbox.all_acknowledged(),
+            survey: self.stage == GameStage::Finished && self.outbox.all_acknowledged(),
             problem: self.problem.clone().or_else(|| self.delay_notice()),
         }
     }
@@ -1008,10 +1002,10 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     /// A calm word when the server has not answered for a while: nothing
     /// is lost, the game keeps trying.
     fn delay_notice(&self) -> Option<String> {
-        if self.stage == Stage::Loading && self.boot_failures >= 3 {
+        if self.stage == GameStage::Loading && self.boot_failures >= 3 {
             return Some("We cannot reach the study server at the moment. The game keeps trying; please check your connection.".into());
         }
-        if self.stage != Stage::Loading && self.outbox.failures() >= 3 {
+        if self.stage != GameStage::Loading && self.outbox.failures() >= 3 {
             return Some(
                 "Saving is delayed, but nothing is lost: the game keeps trying. Please keep this page open."
                     .into(),

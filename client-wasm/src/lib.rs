@@ -9,7 +9,7 @@
 //! `browser` module (compiled for wasm32) calls web-sys.
 //!
 //! ```
-//! use sophie_client::game::{Game, Input, Stage};
+//! use sophie_client::game::{Game, Input, GameStage};
 //! use sophie_client::ports::{ManualClock, MemoryStorage, RecordingNetwork, Reply, Request, RequestKind, Response};
 //! use sophie_client::session::{GameConfig, PageData};
 //!
@@ -23,12 +23,23 @@
 //! let net = RecordingNetwork::new();
 //! let mut game = Game::new(page, clock.clone(), MemoryStorage::new(), net.clone());
 //! assert_eq!(net.take(), vec![Request::GetSession]);
+//! // The server's view of a session that has not begun.
+//! let view = shared::api::SessionView {
+//!     session_id: "s1".into(),
+//!     condition: "baseline".into(),
+//!     variant: "online".into(),
+//!     stage: shared::api::SessionStage::Consented,
+//!     next_seq: 0,
+//!     events: vec![],
+//!     config: shared::SessionConfig::default(),
+//! };
+//! let body = serde_json::to_string(&view).unwrap();
 //! game.push(Input::Response(Response {
 //!     to: RequestKind::GetSession,
-//!     result: Ok(Reply { status: 200, body: r#"{"next_seq": 0, "events": []}"#.into(), retry_after_s: None }),
+//!     result: Ok(Reply { status: 200, body, retry_after_s: None }),
 //! }));
 //! game.frame();
-//! assert_eq!(game.stage(), Stage::Practice);
+//! assert_eq!(game.stage(), GameStage::Practice);
 //! ```
 
 pub mod game;

@@ -13,6 +13,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 use shared::Event;
+use shared::api::EventBatch;
 
 use crate::ports::{Network, Reply, Request, Storage};
 
@@ -42,26 +43,26 @@ impl Default for Policy {
     }
 }
 
-/// One numbered, frozen batch; stored as `{"seq", "events"}`, which is also
-/// the body it is sent with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One numbered, frozen batch: the protocol's [`EventBatch`], stored as
+/// it is sent, and the exact body sent, so that every retry is byte for
+/// byte the same.
+#[derive(Debug, Clone, PartialEq)]
 struct Batch {
-    seq: u64,
-    events: Vec<Event>,
-    /// The exact body sent, so that every retry is byte for byte the same.
-    #[serde(skip)]
+    sent: EventBatch,
     body: String,
 }
 
 impl Batch {
-    fn new(seq: u64, events: Vec<Event>) -> Batch {
-        let mut batch = Batch {
-            seq,
-            events,
-            body: String::new(),
-        };
-        batch.body = serde_json::to_string(&batch).expect("events always serialise");
-        batch
+    fn new(sent: EventBatch) -> Batch {
+        let body = serde_json::to_string(&sent).expect("events always serialise");
+        Batch { sent, body }
+    }
+}
+
+// Stored as what is sent; the body is made again when read back.
+impl Serialize for Batch {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.sent.serialize(serializer)
     }
 }
 
@@ -116,15 +117,12 @@ impl Outbox {
     pub fn restore(key: String, storage: &dyn Storage, policy: Policy, seed: u64) -> Outbox {
         let stored = storage
             .get(&key)
-            .and_then(|text| serde_json::from_str::<Stored<Vec<Batch>, Vec<Event>>>(&text).ok());
+            .and_then(|text| serde_json::from_str::<Stored<Vec<EventBatch>, Vec<Event>>>(&text).ok());
         let (next_seq, sealed, open) = match stored {
             Some(s) => (
                 s.next_seq,
                 // The bodies are not stored: seal them again.
-                s.sealed
-                    .into_iter()
-                    .map(|b| Batch::new(b.seq, b.events))
-                    .collect(),
+                s.sealed.into_iter().map(Batch::new).collect(),
                 s.open,
             ),
             None => (0, VecDeque::new(), Vec::new()),
@@ -151,7 +149,7 @@ impl Outbox {
     /// Aligns the local batches with the server's `next_seq`: what it has
     /// stored is dropped, what follows is numbered on from there.
     pub fn reconcile(&mut self, server_next_seq: u64) {
-        self.sealed.retain(|b| b.seq >= server_next_seq);
+        self.sealed.retain(|b| b.sent.seq >= server_next_seq);
         self.renumber_from(server_next_seq);
     }
 
@@ -159,8 +157,9 @@ impl Outbox {
     /// number changes), and the next batch after them.
     fn renumber_from(&mut self, first: u64) {
         for (seq, b) in (first..).zip(self.sealed.iter_mut()) {
-            if b.seq != seq {
-                *b = Batch::new(seq, std::mem::take(&mut b.events));
+            if b.sent.seq != seq {
+                let events = std::mem::take(&mut b.sent.events);
+                *b = Batch::new(EventBatch { seq, events });
             }
         }
         self.next_seq = first + self.sealed.len() as u64;
@@ -171,7 +170,7 @@ impl Outbox {
     pub fn pending(&self) -> impl Iterator<Item = &Event> {
         self.sealed
             .iter()
-            .flat_map(|b| b.events.iter())
+            .flat_map(|b| b.sent.events.iter())
             .chain(self.open.iter())
     }
 
@@ -199,7 +198,7 @@ impl Outbox {
 
     /// The number of batches the server has acknowledged, as far as known.
     pub fn acknowledged_seq(&self) -> u64 {
-        self.sealed.front().map_or(self.next_seq, |b| b.seq)
+        self.sealed.front().map_or(self.next_seq, |b| b.sent.seq)
     }
 
     pub fn unacknowledged_events(&self) -> usize {
@@ -227,7 +226,10 @@ impl Outbox {
     fn seal(&mut self, now: f64) {
         let n = self.open.len().min(self.policy.max_batch_events);
         let events: Vec<Event> = self.open.drain(..n).collect();
-        self.sealed.push_back(Batch::new(self.next_seq, events));
+        self.sealed.push_back(Batch::new(EventBatch {
+            seq: self.next_seq,
+            events,
+        }));
         self.next_seq += 1;
         self.last_seal_at = now;
         self.flush_wanted = !self.open.is_empty() && self.flush_wanted;
@@ -260,12 +262,12 @@ impl Outbox {
             Resync::No => {
                 if let Some(batch) = self.sealed.front() {
                     self.in_flight = Some(InFlight {
-                        seq: batch.seq,
+                        seq: batch.sent.seq,
                         sent_at: now,
                     });
                     self.attempts += 1;
                     net.send(Request::PostEvents {
-                        seq: batch.seq,
+                        seq: batch.sent.seq,
                         body: batch.body.clone(),
                     });
                 }
@@ -276,7 +278,7 @@ impl Outbox {
     /// The answer to a batch.
     pub fn on_posted(&mut self, seq: u64, result: Result<&Reply, ()>, now: f64) {
         let current = self.in_flight.is_some_and(|f| f.seq == seq);
-        let front = self.sealed.front().is_some_and(|b| b.seq == seq);
+        let front = self.sealed.front().is_some_and(|b| b.sent.seq == seq);
         match result {
             Ok(reply) if reply.status == 200 => {
                 // A late answer to an earlier attempt acknowledges just the same.

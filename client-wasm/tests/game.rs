@@ -4,15 +4,16 @@
 //! inputs the browser would push.
 
 use serde_json::{Value, json};
+use shared::api::{BatchAccepted, SessionView, parse_batch};
 use shared::replay::Replay;
-use shared::{Condition, Event, EventKind, Object, Variant, World, parse_events};
-use sophie_client::game::{Button, Game, Input, Stage};
+use shared::{Condition, Event, EventKind, Object, SessionConfig, Variant, World, parse_events};
+use sophie_client::game::{Button, Game, GameStage, Input};
 use sophie_client::ports::{
     ManualClock, MemoryStorage, NetError, RecordingNetwork, Reply, Request, Response, Storage,
 };
 use sophie_client::session::{GameConfig, PageData};
 
-/// The server's side of the events API, as `api.md` describes it.
+/// The server's side of the events API, as `docs/api.md` describes it.
 struct FakeServer {
     condition: Condition,
     world: &'static World,
@@ -70,11 +71,16 @@ impl FakeServer {
                         v
                     })
                     .collect();
-                reply(
-                    200,
-                    json!({"session_id": "s1", "condition": self.condition.name(), "variant": "online",
-                           "stage": self.replay.stage().name(), "next_seq": self.bodies.len(), "events": events}),
-                )
+                let view = SessionView {
+                    session_id: "s1".into(),
+                    condition: self.condition.name().into(),
+                    variant: "online".into(),
+                    stage: self.replay.stage().into(),
+                    next_seq: self.bodies.len() as u64,
+                    events,
+                    config: SessionConfig::default(),
+                };
+                reply(200, serde_json::to_value(view).unwrap())
             }
             Request::PostEvents { seq, body } => self.post(*seq, body),
         }
@@ -92,27 +98,37 @@ impl FakeServer {
                 json!({"error": "unavailable", "message": "the study's database is full"}),
             );
         }
-        let parsed: Value = serde_json::from_str(body).unwrap();
-        assert_eq!(parsed["seq"], json!(seq), "the body carries its own number");
+        // The server's own parser reads the body.
+        let batch = parse_batch(body.as_bytes()).expect("a well-formed batch");
+        assert_eq!(batch.seq, seq, "the body carries its own number");
         let seq = seq as usize;
-        let ok = |duplicate| reply(200, json!({"accepted": 1, "duplicate": duplicate}));
+        let stage = self.replay.stage();
+        let ok = |duplicate, next_seq: usize| {
+            let accepted = BatchAccepted {
+                accepted: 1,
+                duplicate,
+                next_seq: next_seq as u64,
+                stage: stage.into(),
+            };
+            reply(200, serde_json::to_value(accepted).unwrap())
+        };
         if seq < self.bodies.len() {
             if self.bodies[seq] == body {
                 self.duplicates += 1;
-                return ok(true);
+                return ok(true, self.bodies.len());
             }
             return reply(409, "conflict");
         }
         if seq > self.bodies.len() {
             return reply(409, "gap");
         }
-        let events = parse_events(parsed["events"].as_array().unwrap()).expect("well-formed events");
+        let events = batch.events;
         match self.replay.check_batch(&events) {
             Ok(replayed) => {
                 self.seen.extend(replayed.iter().map(|r| r.seen));
                 self.events.extend(events);
                 self.bodies.push(body.to_owned());
-                ok(false)
+                ok(false, self.bodies.len())
             }
             Err(e) => reply(422, e),
         }
@@ -164,7 +180,7 @@ impl Harness {
             server,
             page,
         };
-        h.run_until(|g| g.stage() != Stage::Loading, 5_000);
+        h.run_until(|g| g.stage() != GameStage::Loading, 5_000);
         h
     }
 
@@ -261,13 +277,13 @@ impl Harness {
     fn start(&mut self) {
         self.push(Input::Start);
         self.frame();
-        assert_eq!(self.game.stage(), Stage::Training);
+        assert_eq!(self.game.stage(), GameStage::Training);
     }
 
     fn finish(&mut self) {
         self.push(Input::Ready);
         self.frame();
-        self.run_until(|g| g.stage() == Stage::Finished && g.ui().survey, 200_000);
+        self.run_until(|g| g.stage() == GameStage::Finished && g.ui().survey, 200_000);
     }
 
     fn actions(&self) -> usize {
@@ -296,7 +312,7 @@ fn assert_complete(server: &FakeServer) {
 #[test]
 fn practice_messages_reach_no_agent_and_are_not_logged() {
     let mut h = Harness::new(Condition::Guidance);
-    assert_eq!(h.game.stage(), Stage::Practice);
+    assert_eq!(h.game.stage(), GameStage::Practice);
     assert_eq!(h.game.ui().start, Button::Enabled);
     assert_eq!(h.game.ui().ready, Button::Disabled);
     h.drag(400.0, 400.0, -60.0);
@@ -661,7 +677,7 @@ fn a_reload_mid_training_resumes_from_the_log() {
     h.server.online = true;
     let agent_before = h.game.agent().clone();
     let mut h = h.reload();
-    assert_eq!(h.game.stage(), Stage::Training);
+    assert_eq!(h.game.stage(), GameStage::Training);
     assert_eq!(h.debug()["step"].as_u64().unwrap(), step_before);
     let last_logged = h.server.events.last().unwrap().t_ms;
     assert!(
@@ -689,7 +705,7 @@ fn a_reload_after_the_test_shows_the_score_again() {
     h.finish();
     let score = h.debug()["score"].clone();
     let h = h.reload();
-    assert_eq!(h.game.stage(), Stage::Finished);
+    assert_eq!(h.game.stage(), GameStage::Finished);
     assert_eq!(h.debug()["score"], score);
     assert!(h.game.ui().survey);
     assert_eq!(h.server.count(|k| matches!(k, EventKind::TestEnd { .. })), 1);
@@ -703,7 +719,7 @@ fn a_reload_during_the_test_finishes_it() {
     h.push(Input::Ready);
     h.run(2500.0);
     let mut h = h.reload();
-    assert_eq!(h.game.stage(), Stage::Testing);
+    assert_eq!(h.game.stage(), GameStage::Testing);
     h.run_until(|g| g.ui().survey, 200_000);
     assert_complete(&h.server);
 }
@@ -715,7 +731,7 @@ fn the_survey_link_waits_until_the_whole_log_is_acknowledged() {
     h.run(3000.0);
     h.server.online = false;
     h.push(Input::Ready);
-    h.run_until(|g| g.stage() == Stage::Finished, 200_000);
+    h.run_until(|g| g.stage() == GameStage::Finished, 200_000);
     h.run(5000.0);
     assert!(!h.game.ui().survey, "not before the server has it all");
     h.server.online = true;
@@ -755,7 +771,7 @@ fn ready_ends_training_even_mid_action() {
     h.run_until(|g| g.debug()["phase"] == "act", 10_000);
     h.push(Input::Ready);
     h.frame();
-    assert_eq!(h.game.stage(), Stage::Testing);
+    assert_eq!(h.game.stage(), GameStage::Testing);
     // Messages are not taken in the test.
     h.drag(400.0, 420.0, -60.0);
     h.right_click(Object::Flour);

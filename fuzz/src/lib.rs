@@ -1,8 +1,8 @@
 //! The checks behind the fuzz targets (`fuzz_targets/`), as plain functions,
 //! so that `cargo test` here also runs the committed seeds through them.
 //!
-//! - [`event_log`]: arbitrary bytes as a batch body, parsed the way the server
-//!   parses it (the `shared` part only). Never panics; a malformed event is
+//! - [`event_log`]: arbitrary bytes as a batch body, read by the server's own
+//!   batch parser (`shared::api::parse_batch`). Never panics; a malformed event is
 //!   named by its index in the batch; what parses serialises to the canonical
 //!   body the server stores, which parses back to the same events.
 //! - [`replay`]: bytes read as a script ([`script`]) that builds mostly valid
@@ -15,21 +15,13 @@
 
 pub mod script;
 
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use shared::api::{BatchError, EventBatch, RawBatch, parse_batch};
 use shared::events::MalformedEvent;
 use shared::{Condition, Event, Replay, Variant, World, measures, parse_events};
 
 pub use script::replay;
 
-/// The body of `POST /api/sessions/{id}/events` (`server/src/routes/api.rs`).
-#[derive(Debug, Serialize, Deserialize)]
-pub struct EventBatch {
-    pub seq: u64,
-    pub events: Vec<Value>,
-}
-
-/// The canonical body the server stores for an event (`server/src/log.rs`).
+/// The canonical body the server stores for an event (`server/src/ingest/batch.rs`).
 pub fn body(event: &Event) -> String {
     serde_json::to_string(event).expect("events serialise")
 }
@@ -49,30 +41,23 @@ fn sessions() -> impl Iterator<Item = (&'static World, Condition)> {
 // ---------------------------------------------------------------------------
 // event_log
 
-/// Arbitrary bytes as a batch body: `{"seq", "events"}` as the server reads
-/// it, or else a bare array of events or a single event.
+/// Arbitrary bytes as a batch body, read by the server's own parser
+/// (`shared::api::parse_batch`, which `POST /api/sessions/{id}/events` calls).
 pub fn event_log(data: &[u8]) {
-    let (seq, values) = if let Ok(batch) = serde_json::from_slice::<EventBatch>(data) {
-        (batch.seq, batch.events)
-    } else if let Ok(values) = serde_json::from_slice::<Vec<Value>>(data) {
-        (0, values)
-    } else if let Ok(value @ Value::Object(_)) = serde_json::from_slice::<Value>(data) {
-        (0, vec![value])
-    } else {
-        return;
+    let batch = match parse_batch(data) {
+        Ok(batch) => batch,
+        Err(BatchError::Event(error)) => return check_malformed(data, &error),
+        // Not JSON, or not `{"seq", "events"}`: the shape alone is refused.
+        Err(_) => return assert!(RawBatch::read(data).is_err()),
     };
-    let events = match parse_events(&values) {
-        Ok(events) => events,
-        Err(error) => return check_malformed(&values, &error),
-    };
-    assert_eq!(events.len(), values.len());
-    for (event, value) in events.iter().zip(&values) {
+    let (seq, events) = (batch.seq, batch.events);
+    for event in &events {
         // Canonical and stable: the stored body parses back to the same
         // event and serialises to the same body.
         let stored = body(event);
         let back = parse_stored(&stored);
-        assert_eq!(&back, event, "{value} was stored as {stored}");
-        assert_eq!(body(&back), stored, "the canonical form of {value} is not stable");
+        assert_eq!(&back, event, "{event:?} was stored as {stored}");
+        assert_eq!(body(&back), stored, "the canonical form of {event:?} is not stable");
         // As `GET /api/sessions/{id}` returns it: with the server's fields.
         let mut returned = serde_json::to_value(event).expect("events serialise");
         let object = returned.as_object_mut().expect("an event is a JSON object");
@@ -84,24 +69,31 @@ pub fn event_log(data: &[u8]) {
         );
     }
     // The batch sent again (a retry, a reloaded page) is the same batch.
-    let again = serde_json::to_vec(&serde_json::json!({"seq": seq, "events": events})).expect("serialises");
-    let batch: EventBatch = serde_json::from_slice(&again).expect("a re-sent batch parses");
-    assert_eq!(batch.seq, seq);
-    assert_eq!(parse_events(&batch.events).as_ref(), Ok(&events));
+    let resent = EventBatch { seq, events };
+    let again = serde_json::to_vec(&resent).expect("serialises");
+    assert_eq!(parse_batch(&again).as_ref(), Ok(&resent), "a re-sent batch parses as sent");
     // Whatever replays has measures.
     for (world, condition) in sessions() {
-        if Replay::log(world, condition, &events).is_ok() {
-            measures(world, condition, &events).expect("a log that replays has measures");
+        if Replay::log(world, condition, &resent.events).is_ok() {
+            measures(world, condition, &resent.events).expect("a log that replays has measures");
         }
     }
 }
 
 /// The error names an event of the batch (the server indexes the batch
 /// with it), the events before it parse, and it does not.
-fn check_malformed(values: &[Value], error: &MalformedEvent) {
-    assert!(error.index < values.len(), "{error} for {} events", values.len());
-    assert!(parse_events(&values[..error.index]).is_ok());
-    assert!(parse_events(&values[error.index..=error.index]).is_err());
+fn check_malformed(data: &[u8], error: &MalformedEvent) {
+    let raw = RawBatch::read(data).expect("an event is named only in a batch of the right shape");
+    assert!(error.index < raw.events.len(), "{error} for {} events", raw.events.len());
+    let part = |events: &[&serde_json::value::RawValue]| {
+        RawBatch {
+            seq: raw.seq,
+            events: events.to_vec(),
+        }
+        .parse_events()
+    };
+    assert!(part(&raw.events[..error.index]).is_ok());
+    assert!(part(&raw.events[error.index..=error.index]).is_err());
 }
 
 #[cfg(test)]
