@@ -17,7 +17,9 @@
 //! - `markdown-link`: every relative link of a Markdown file resolves, to a
 //!   file or folder of the repository and, with `#anchor`, to a heading;
 //! - `doc-comment`: every Rust file opens, on its first line, with a `//!`
-//!   doc comment saying what it is for.
+//!   doc comment saying what it is for;
+//! - `server-layers` ([`layers`]): the server's modules import only their own
+//!   layer and those below ([`layers::SERVER_LAYERS`]), and form no cycle.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
@@ -26,6 +28,8 @@ use std::path::Path;
 use std::process::Command;
 
 use pulldown_cmark::{Event, LinkType, Options, Parser, Tag, TagEnd};
+
+mod layers;
 
 /// Where SQL belongs: the store (today `server/src/store.rs` with its
 /// submodules under `server/src/store/`, later `server/src/store/mod.rs`) and
@@ -843,6 +847,7 @@ pub fn check(files: &[(String, String)], tree: &Tree) -> Vec<Violation> {
         violations.extend(markdown_links(path, contents, tree));
         violations.extend(opening_doc_comment(path, contents));
     }
+    violations.extend(layers::server_layers(files));
     violations.sort();
     violations
 }
@@ -1237,6 +1242,7 @@ fn f<'a>(x: &'a str) -> char {
                 "docs/x.md:1:markdown-link",
                 "server/src/routes/x.rs:1:anyhow",
                 "server/src/routes/x.rs:1:doc-comment",
+                "server/src/routes/x.rs:1:server-layers",
                 "server/src/routes/x.rs:2:sql",
                 "server/src/routes/x.rs:2:web-sys",
             ]

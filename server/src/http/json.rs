@@ -25,6 +25,9 @@ use serde::de::DeserializeOwned;
 
 use crate::http::error::{ApiError, PageError};
 
+/// The largest request body (a batch of events is far smaller).
+pub const BODY_LIMIT: usize = 1024 * 1024;
+
 /// A request body parsed as JSON into `T`.
 #[derive(Debug)]
 pub struct JsonBody<T>(pub T);
@@ -75,7 +78,7 @@ async fn body_bytes<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, Ap
         .get(CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.trim().parse::<u64>().ok());
-    if announced.is_some_and(|n| n > super::BODY_LIMIT as u64) {
+    if announced.is_some_and(|n| n > BODY_LIMIT as u64) {
         return Err(ApiError::TooLarge);
     }
     Bytes::from_request(req, state).await.map_err(|e| {

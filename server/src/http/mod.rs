@@ -35,9 +35,6 @@ use utoipa_axum::routes;
 use crate::config::ServerSettings;
 use crate::http::error::{ApiError, PageError};
 
-/// The largest request body (a batch of events is far smaller).
-pub(crate) const BODY_LIMIT: usize = 1024 * 1024;
-
 #[derive(OpenApi)]
 #[openapi(
     info(
@@ -165,7 +162,7 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         .nest_service("/static", ServeDir::new(&server.static_dir))
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
-        .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(DefaultBodyLimit::max(json::BODY_LIMIT))
         .with_state(state.clone());
     // A layer of the outer router runs before the inner one routes.
     let mut app = axum::Router::new().fallback_service(routes);
