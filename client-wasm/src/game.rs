@@ -7,7 +7,7 @@
 //! outbox send what is due. Nothing here touches the browser: the clock,
 //! the storage and the network come in through the traits of [`crate::ports`].
 //!
-//! One learning cycle, as `kitchen-spec.md` describes it: the agent chooses
+//! One learning cycle, as `docs/kitchen-spec.md` describes it: the agent chooses
 //! and the action is logged and executed at once (so feedback during the
 //! animation already belongs to it), the action animates for `action_ms`,
 //! then the reward window and the next pre-action phase run together (the

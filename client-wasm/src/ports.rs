@@ -21,7 +21,7 @@ pub trait Storage {
     fn remove(&mut self, key: &str);
 }
 
-/// A request to the study server; the routes are those of `api.md` for the
+/// A request to the study server; the routes are those of `docs/api.md` for the
 /// page's own session.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Request {

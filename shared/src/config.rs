@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The learners' and the world's numbers (`kitchen-spec.md`, sections 1 and 2).
+/// The learners' and the world's numbers (`docs/kitchen-spec.md`, sections 1 and 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct KitchenConfig {

@@ -1,4 +1,4 @@
-//! The four learners of `kitchen-spec.md` section 2, as one [`Agent`] whose
+//! The four learners of `docs/kitchen-spec.md` section 2, as one [`Agent`] whose
 //! [`Condition`] changes the pre-action phase and the choice.
 //!
 //! The agent has no clock. Whoever drives it (the browser, the server's

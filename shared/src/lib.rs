@@ -1,5 +1,5 @@
 //! Sophie's Kitchen: the world, the learners, the event log, the measures
-//! and the statistics of the study (`kitchen-spec.md`).
+//! and the statistics of the study (`docs/kitchen-spec.md`).
 //!
 //! Pure logic: no I/O, no clock, no global randomness. The same code runs in
 //! the participant's browser (WASM), in the server's replay and in the

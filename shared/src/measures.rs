@@ -1,4 +1,4 @@
-//! The per-session measures of `kitchen-spec.md` section 3, computed from a
+//! The per-session measures of `docs/kitchen-spec.md` section 3, computed from a
 //! replayed log: the one definition the simulator, the server's exports and
 //! the analysis all use.
 

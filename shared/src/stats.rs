@@ -1,4 +1,4 @@
-//! Comparisons of two groups (`kitchen-spec.md` section 4): the one-tailed
+//! Comparisons of two groups (`docs/kitchen-spec.md` section 4): the one-tailed
 //! pooled-variance t-test the source reports, Welch's test beside it,
 //! Cohen's d and a 95% confidence interval of the difference. The t
 //! distribution comes from `statrs`.

@@ -1,4 +1,4 @@
-//! The kitchen as a Markov decision process (`kitchen-spec.md`, section 1).
+//! The kitchen as a Markov decision process (`docs/kitchen-spec.md`, section 1).
 //!
 //! [`World`] is the static model of one variant: every reachable state, the
 //! transition table, each state's distance to the goal and the Good set. It

@@ -1,4 +1,4 @@
-//! The learners of `kitchen-spec.md` section 2.
+//! The learners of `docs/kitchen-spec.md` section 2.
 #![cfg(not(target_arch = "wasm32"))]
 
 use std::collections::BTreeSet;

@@ -1,4 +1,4 @@
-//! `api.md` as an outsider reads it: the other readings of the contract that a
+//! `docs/api.md` as an outsider reads it: the other readings of the contract that a
 //! script, a researcher's pipeline or a form without JavaScript may take
 //! (a missing body, a trailing slash, a forgotten content type, a cookie jar,
 //! other words for yes) get the answer the contract gives.

@@ -27,7 +27,7 @@ use crate::helpers::{
     spawn_app_with_server,
 };
 
-/// Every route of `api.md`, as (method, OpenAPI path).
+/// Every route of `docs/api.md`, as (method, OpenAPI path).
 const ROUTES: &[(&str, &str)] = &[
     ("get", "/"),
     ("get", "/consent"),

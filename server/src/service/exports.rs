@@ -273,7 +273,7 @@ pub fn events_columns() -> Vec<Column> {
     ]
 }
 
-/// The measures of `shared`, in `api.md`'s order.
+/// The measures of `shared`, in `docs/api.md`'s order.
 fn measure_columns() -> Vec<(Option<Measure>, Column)> {
     let m = |measure: Measure, kind: &'static str, unit: &'static str, meaning: &str| {
         (Some(measure), col(measure.column(), kind, unit, meaning))
