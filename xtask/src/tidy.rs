@@ -19,7 +19,9 @@
 //! - `doc-comment`: every Rust file opens, on its first line, with a `//!`
 //!   doc comment saying what it is for;
 //! - `server-layers` ([`layers`]): the server's modules import only their own
-//!   layer and those below ([`layers::SERVER_LAYERS`]), and form no cycle.
+//!   layer and those below ([`layers::SERVER_LAYERS`]), and form no cycle;
+//! - `architecture` ([`architecture`]): every path ARCHITECTURE.md names
+//!   exists, and its crate table names exactly the workspace's members.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
@@ -29,6 +31,7 @@ use std::process::Command;
 
 use pulldown_cmark::{Event, LinkType, Options, Parser, Tag, TagEnd};
 
+mod architecture;
 mod layers;
 
 /// Where SQL belongs: the store (today `server/src/store.rs` with its
@@ -834,8 +837,8 @@ fn opening_doc_comment(path: &str, src: &str) -> Vec<Violation> {
 // All rules on a set of files.
 
 /// Every rule on every file: `files` are (path, contents) of the Rust and
-/// Markdown files; `tree` knows every file.
-pub fn check(files: &[(String, String)], tree: &Tree) -> Vec<Violation> {
+/// Markdown files; `tree` knows every file; `members`, the workspace's.
+pub fn check(files: &[(String, String)], tree: &Tree, members: &[String]) -> Vec<Violation> {
     let mut violations = Vec::new();
     for (path, contents) in files {
         if skipped(path) {
@@ -848,6 +851,9 @@ pub fn check(files: &[(String, String)], tree: &Tree) -> Vec<Violation> {
         violations.extend(opening_doc_comment(path, contents));
     }
     violations.extend(layers::server_layers(files));
+    if let Some((_, map)) = files.iter().find(|(p, _)| p == architecture::ARCHITECTURE) {
+        violations.extend(architecture::architecture(map, tree, members));
+    }
     violations.sort();
     violations
 }
@@ -894,7 +900,13 @@ fn tidy_repository() {
         files.iter().any(|(p, _)| p == "xtask/src/tidy.rs"),
         "the tidy test saw no files: {paths:?}"
     );
-    let violations = check(&files, &tree);
+    let manifest = fs::read_to_string(root.join("Cargo.toml")).expect("the workspace's Cargo.toml");
+    let members = architecture::workspace_members(&manifest);
+    assert!(
+        members.iter().any(|m| m == "server"),
+        "no members read from Cargo.toml: {members:?}"
+    );
+    let violations = check(&files, &tree, &members);
     let list: Vec<String> = violations.iter().map(ToString::to_string).collect();
     assert!(
         violations.is_empty(),
@@ -1232,7 +1244,7 @@ fn f<'a>(x: &'a str) -> char {
         ];
         let paths: Vec<&str> = files.iter().map(|(p, _)| p.as_str()).collect();
         let tree = Tree::new(paths, [("docs/x.md", "[x](nowhere)")]);
-        let found: Vec<String> = check(&files, &tree)
+        let found: Vec<String> = check(&files, &tree, &[])
             .iter()
             .map(|v| format!("{}:{}:{}", v.path, v.line, v.rule))
             .collect();
