@@ -464,7 +464,7 @@ async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
 #[derive(Debug, Deserialize, ToSchema)]
 pub struct DrawRequest {
     /// How many winners (at most the number of entries are drawn).
-    #[serde(deserialize_with = "crate::http::json::whole")]
+    #[serde(deserialize_with = "shared::api::whole")]
     #[schema(minimum = 1, maximum = 2147483647)]
     pub winners: u32,
     /// Repeat a draw with its seed; without one a seed is drawn and shown.
@@ -475,7 +475,7 @@ pub struct DrawRequest {
 
 fn whole_or_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u64>, D::Error> {
     #[derive(Deserialize)]
-    struct Whole(#[serde(deserialize_with = "crate::http::json::whole")] u64);
+    struct Whole(#[serde(deserialize_with = "shared::api::whole")] u64);
     Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(v)| v))
 }
 

@@ -177,23 +177,6 @@ pub fn parse<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, ApiError> {
     })
 }
 
-/// A whole JSON number in `T`'s range, also when written with a fraction
-/// of zero (`3.0`): JSON has one kind of number, and an `integer` of JSON
-/// Schema (the OpenAPI document) is any whole one.
-pub fn whole<'de, D: serde::Deserializer<'de>, T: TryFrom<u64>>(deserializer: D) -> Result<T, D::Error> {
-    use serde::de::Error;
-    let number = serde_json::Number::deserialize(deserializer)?;
-    let value = number.as_u64().or_else(|| {
-        number
-            .as_f64()
-            .filter(|f| f.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(f))
-            .map(|f| f as u64)
-    });
-    value
-        .and_then(|v| T::try_from(v).ok())
-        .ok_or_else(|| D::Error::custom(format!("`{number}` is not a whole number in range")))
-}
-
 /// The query string parsed into `T`; a query of the wrong shape is a 422 in JSON.
 #[derive(Debug)]
 pub struct QueryParams<T>(pub T);
