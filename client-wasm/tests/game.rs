@@ -146,6 +146,13 @@ impl Harness {
         Self::with_page(page(condition, false))
     }
 
+    /// A new game whose training has begun.
+    fn started(condition: Condition) -> Self {
+        let mut h = Self::new(condition);
+        h.start();
+        h
+    }
+
     fn with_page(page: PageData) -> Self {
         let server = FakeServer::new(page.condition, page.variant, &page.config);
         let storage = MemoryStorage::new();
@@ -243,6 +250,11 @@ impl Harness {
         self.game.debug()
     }
 
+    /// A count of the game's debug view.
+    fn debug_count(&self, key: &str) -> u64 {
+        self.debug()[key].as_u64().unwrap()
+    }
+
     fn centre_of(&self, object: Object) -> (f64, f64) {
         let debug = self.debug();
         let o = debug["objects"]
@@ -272,6 +284,18 @@ impl Harness {
 
     fn actions(&self) -> usize {
         self.server.count(|k| matches!(k, EventKind::Action { .. }))
+    }
+
+    fn rewards(&self) -> usize {
+        self.server.count(|k| matches!(k, EventKind::Reward { .. }))
+    }
+
+    /// The server takes batches again: everything buffered reaches it
+    /// within `max_ms`, the test ends and the whole log is there, once.
+    fn deliver_and_finish(&mut self, max_ms: u32) {
+        self.run_until(|g| g.outbox().all_acknowledged(), max_ms);
+        self.finish();
+        assert_complete(&self.server);
     }
 }
 
@@ -312,8 +336,7 @@ fn practice_messages_reach_no_agent_and_are_not_logged() {
 
 #[test]
 fn a_session_runs_from_start_to_the_score_and_its_log_replays() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run(20_000.0);
     h.finish();
     assert_complete(&h.server);
@@ -348,8 +371,7 @@ fn a_session_runs_from_start_to_the_score_and_its_log_replays() {
 
 #[test]
 fn feedback_drags_are_logged_with_their_sign_and_size() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run_until(|g| g.debug()["step"].as_u64().unwrap() >= 1, 10_000);
     h.drag(400.0, 420.0, -60.0);
     h.drag(400.0, 420.0, 200.0);
@@ -375,8 +397,7 @@ fn feedback_drags_are_logged_with_their_sign_and_size() {
 
 #[test]
 fn a_click_without_a_drag_sends_nothing() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.drag(400.0, 420.0, 0.0);
     h.run(1500.0);
     assert!(
@@ -396,8 +417,7 @@ fn first_unseen(debug: &Value) -> Option<Object> {
 
 #[test]
 fn guidance_is_seen_only_on_objects_sophie_faces_or_holds() {
-    let mut h = Harness::new(Condition::Guidance);
-    h.start();
+    let mut h = Harness::started(Condition::Guidance);
     // At the start everything is on the shelf she faces.
     h.right_click(Object::Tray);
     // Wait until she stands somewhere else, with something left on the shelf.
@@ -471,8 +491,7 @@ fn baseline_and_undo_have_no_guidance() {
 
 #[test]
 fn alt_click_guides_like_the_right_button() {
-    let mut h = Harness::new(Condition::GazeGuide);
-    h.start();
+    let mut h = Harness::started(Condition::GazeGuide);
     let (x, y) = h.centre_of(Object::Flour);
     h.press(x, y, 0, true);
     h.push(Input::PointerUp { x, y });
@@ -487,8 +506,7 @@ fn alt_click_guides_like_the_right_button() {
 
 #[test]
 fn guidance_on_a_place_is_not_a_message() {
-    let mut h = Harness::new(Condition::Guidance);
-    h.start();
+    let mut h = Harness::started(Condition::Guidance);
     h.press(400.0, 259.0, 2, false);
     h.frame();
     assert_eq!(h.debug()["marks"], json!(0));
@@ -516,8 +534,7 @@ fn object_rewards_name_the_object_pressed_on() {
 
 #[test]
 fn gaze_guide_gazes_at_each_object_it_considers_before_acting() {
-    let mut h = Harness::new(Condition::GazeGuide);
-    h.start();
+    let mut h = Harness::started(Condition::GazeGuide);
     h.run_until(|g| g.debug()["step"].as_u64().unwrap() >= 6, 120_000);
     // Before each action: one gaze per object of attention of A*, a second apart.
     let world = World::get(Variant::Online);
@@ -553,8 +570,7 @@ fn gaze_guide_gazes_at_each_object_it_considers_before_acting() {
 #[test]
 fn the_agent_waits_for_the_reward_window_and_the_guidance_wait() {
     for (condition, least) in [(Condition::Baseline, 1800), (Condition::Guidance, 2300)] {
-        let mut h = Harness::new(condition);
-        h.start();
+        let mut h = Harness::started(condition);
         h.run(30_000.0);
         let times: Vec<(u64, bool)> = {
             let mut v = Vec::new();
@@ -583,51 +599,44 @@ fn the_agent_waits_for_the_reward_window_and_the_guidance_wait() {
 
 #[test]
 fn a_network_cut_loses_nothing_and_duplicates_nothing() {
-    let mut h = Harness::new(Condition::Guidance);
-    h.start();
+    let mut h = Harness::started(Condition::Guidance);
     h.run(5000.0);
     h.right_click(Object::Flour);
     h.drag(400.0, 420.0, -100.0);
     h.server.online = false;
     h.run(15_000.0);
     h.drag(400.0, 420.0, 100.0);
-    assert!(h.debug()["failures"].as_u64().unwrap() >= 3, "{}", h.debug());
-    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    assert!(h.debug_count("failures") >= 3, "{}", h.debug());
+    assert!(h.debug_count("unacked_events") > 0);
     h.server.online = true;
-    h.run_until(|g| g.outbox().all_acknowledged(), 20_000);
-    h.finish();
-    assert_complete(&h.server);
-    assert_eq!(h.server.count(|k| matches!(k, EventKind::Reward { .. })), 2);
+    h.deliver_and_finish(20_000);
+    assert_eq!(h.rewards(), 2, "both drags are stored, once each");
 }
 
 #[test]
 fn a_server_that_cannot_store_keeps_the_buffer_through_a_reload_until_it_recovers() {
-    let mut h = Harness::new(Condition::Guidance);
-    h.start();
+    let mut h = Harness::started(Condition::Guidance);
     h.run(3000.0);
     h.server.unavailable = true;
     h.drag(400.0, 420.0, -100.0);
     h.run(12_000.0);
     h.drag(400.0, 420.0, 100.0);
     h.run(1000.0);
-    assert!(h.debug()["failures"].as_u64().unwrap() >= 3, "{}", h.debug());
-    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    assert!(h.debug_count("failures") >= 3, "{}", h.debug());
+    assert!(h.debug_count("unacked_events") > 0);
     // The participant reloads while the server still refuses: the buffer
     // comes back from storage.
     let mut h = h.reload();
     h.run(5000.0);
-    assert!(h.debug()["unacked_events"].as_u64().unwrap() > 0);
+    assert!(h.debug_count("unacked_events") > 0);
     h.server.unavailable = false;
-    h.run_until(|g| g.outbox().all_acknowledged(), 30_000);
-    h.finish();
-    assert_complete(&h.server);
-    assert_eq!(h.server.count(|k| matches!(k, EventKind::Reward { .. })), 2);
+    h.deliver_and_finish(30_000);
+    assert_eq!(h.rewards(), 2);
 }
 
 #[test]
 fn an_answer_lost_on_the_way_back_is_resent_and_stored_once() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run(4000.0);
     // The server stores the next batch but the answer never arrives.
     h.run_until(|g| g.outbox().in_flight(), 5000);
@@ -635,16 +644,13 @@ fn an_answer_lost_on_the_way_back_is_resent_and_stored_once() {
     for r in &requests {
         let _ = h.server.handle(r);
     }
-    h.run_until(|g| g.outbox().all_acknowledged(), 30_000);
+    h.deliver_and_finish(30_000);
     assert!(h.server.duplicates >= 1);
-    h.finish();
-    assert_complete(&h.server);
 }
 
 #[test]
 fn a_reload_mid_training_resumes_from_the_log() {
-    let mut h = Harness::new(Condition::Undo);
-    h.start();
+    let mut h = Harness::started(Condition::Undo);
     h.run(6000.0);
     h.drag(400.0, 420.0, 120.0);
     // The last events have not reached the server when the page goes.
@@ -652,7 +658,7 @@ fn a_reload_mid_training_resumes_from_the_log() {
     h.run(3000.0);
     h.push(Input::PageHidden);
     h.frame();
-    let step_before = h.debug()["step"].as_u64().unwrap();
+    let step_before = h.debug_count("step");
     let local = h
         .storage
         .get("sophie-outbox-s1")
@@ -662,7 +668,7 @@ fn a_reload_mid_training_resumes_from_the_log() {
     let agent_before = h.game.agent().clone();
     let mut h = h.reload();
     assert_eq!(h.game.stage(), Stage::Training);
-    assert_eq!(h.debug()["step"].as_u64().unwrap(), step_before);
+    assert_eq!(h.debug_count("step"), step_before);
     let last_logged = h.server.events.last().unwrap().t_ms;
     assert!(
         h.game.time_ms() >= last_logged as f64,
@@ -683,8 +689,7 @@ fn a_reload_mid_training_resumes_from_the_log() {
 
 #[test]
 fn a_reload_after_the_test_shows_the_score_again() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run(3000.0);
     h.finish();
     let score = h.debug()["score"].clone();
@@ -697,8 +702,7 @@ fn a_reload_after_the_test_shows_the_score_again() {
 
 #[test]
 fn a_reload_during_the_test_finishes_it() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run(3000.0);
     h.push(Input::Ready);
     h.run(2500.0);
@@ -710,8 +714,7 @@ fn a_reload_during_the_test_finishes_it() {
 
 #[test]
 fn the_survey_link_waits_until_the_whole_log_is_acknowledged() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.run(3000.0);
     h.server.online = false;
     h.push(Input::Ready);
@@ -728,8 +731,7 @@ fn the_survey_link_waits_until_the_whole_log_is_acknowledged() {
 
 #[test]
 fn page_hide_hands_everything_unacknowledged_to_the_beacon() {
-    let mut h = Harness::new(Condition::Baseline);
-    h.start();
+    let mut h = Harness::started(Condition::Baseline);
     h.server.online = false;
     h.run(3000.0);
     h.push(Input::PageHidden);
@@ -750,8 +752,7 @@ fn page_hide_hands_everything_unacknowledged_to_the_beacon() {
 
 #[test]
 fn ready_ends_training_even_mid_action() {
-    let mut h = Harness::new(Condition::Guidance);
-    h.start();
+    let mut h = Harness::started(Condition::Guidance);
     h.run_until(|g| g.debug()["phase"] == "act", 10_000);
     h.push(Input::Ready);
     h.frame();

@@ -35,13 +35,7 @@ fn learning_cycle(c: &mut Criterion) {
 }
 
 fn plan(condition: Condition, seed: u64) -> Plan {
-    Plan {
-        condition,
-        teacher: Teacher::Expert,
-        seed,
-        timing: Default::default(),
-        stop: Default::default(),
-    }
+    Plan::new(condition, Teacher::Expert, seed)
 }
 
 fn expert_sessions(c: &mut Criterion) {

@@ -8,70 +8,33 @@
 //! [`Agent::choose_now`] ("choose now") and [`Agent::execute`]. Given the
 //! seed and that sequence of calls, the session is the same everywhere.
 
-use std::fmt;
-use std::str::FromStr;
-
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::KitchenConfig;
-use crate::world::{Action, ActionId, IllegalAction, Object, Outcome, ParseError, StateId, Step, World};
+use crate::named::named_enum;
+use crate::world::{Action, ActionId, IllegalAction, Object, Outcome, StateId, Step, World};
 
-/// The study's conditions, one learner each.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Condition {
-    /// Alg. 1: feedback only.
-    Baseline,
-    /// Alg. 2: waits for guidance before acting.
-    Guidance,
-    /// Alg. 4: shows by gaze what it considers, then as guidance.
-    GazeGuide,
-    /// Alg. 5: undoes an action that drew strong negative feedback.
-    Undo,
+named_enum! {
+    /// The study's conditions, one learner each.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+    pub enum Condition("condition") {
+        /// Alg. 1: feedback only.
+        Baseline = "baseline",
+        /// Alg. 2: waits for guidance before acting.
+        Guidance = "guidance",
+        /// Alg. 4: shows by gaze what it considers, then as guidance.
+        GazeGuide = "gaze-guide",
+        /// Alg. 5: undoes an action that drew strong negative feedback.
+        Undo = "undo",
+    }
 }
 
 impl Condition {
-    pub const ALL: [Condition; 4] = [
-        Condition::Baseline,
-        Condition::Guidance,
-        Condition::GazeGuide,
-        Condition::Undo,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Condition::Baseline => "baseline",
-            Condition::Guidance => "guidance",
-            Condition::GazeGuide => "gaze-guide",
-            Condition::Undo => "undo",
-        }
-    }
-
     /// Whether the participant can guide the agent's attention.
     pub fn has_guidance(self) -> bool {
         matches!(self, Condition::Guidance | Condition::GazeGuide)
-    }
-}
-
-impl fmt::Display for Condition {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Condition {
-    type Err = ParseError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Condition::ALL
-            .into_iter()
-            .find(|c| c.name() == s)
-            .ok_or_else(|| ParseError {
-                what: "condition",
-                got: s.to_owned(),
-                expected: "baseline, guidance, gaze-guide, undo",
-            })
     }
 }
 

@@ -10,13 +10,7 @@
 //!
 //! let world = World::get(Variant::Online);
 //! assert_eq!(world.shortest_solution(), 16);
-//! let plan = simulate::Plan {
-//!     condition: Condition::Guidance,
-//!     teacher: simulate::Teacher::Expert,
-//!     seed: 7,
-//!     timing: Default::default(),
-//!     stop: Default::default(),
-//! };
+//! let plan = simulate::Plan::new(Condition::Guidance, simulate::Teacher::Expert, 7);
 //! let log = simulate::play(world, &plan);
 //! let m = shared::measures(world, Condition::Guidance, &log).unwrap();
 //! assert!(m.actions > 0);
@@ -27,6 +21,7 @@ pub mod config;
 pub mod events;
 pub mod learner;
 pub mod measures;
+mod named;
 pub mod replay;
 pub mod session;
 pub mod simulate;

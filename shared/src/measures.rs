@@ -241,122 +241,92 @@ pub fn measures(world: &World, condition: Condition, events: &[Event]) -> Result
     Ok(m)
 }
 
-/// A measure by name, as a number (for comparisons and tables).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Measure {
-    Trials,
-    Actions,
-    Failures,
-    FailuresBeforeGoal,
-    ActionsToGoal,
-    States,
-    PctGoodStates,
-    PctGuidanceLow,
-    PctGuidanceHigh,
-    RewardsPerAction,
-    PctPositiveRewards,
-    ObjectRewards,
-    PctObjectRewardsLastObject,
-    RewardsEmptyContainerShelf,
-    TestSteps,
-    Score,
-    TrainingSeconds,
+/// A measure's value as a number: a count is always defined, an optional
+/// value may be undefined.
+trait AsNumber {
+    fn as_number(&self) -> Option<f64>;
+}
+
+impl AsNumber for u32 {
+    fn as_number(&self) -> Option<f64> {
+        Some(f64::from(*self))
+    }
+}
+
+impl AsNumber for Option<u32> {
+    fn as_number(&self) -> Option<f64> {
+        self.map(f64::from)
+    }
+}
+
+impl AsNumber for Option<f64> {
+    fn as_number(&self) -> Option<f64> {
+        *self
+    }
+}
+
+/// Declares [`Measure`] from one table: a variant, the field of
+/// [`Measures`] it reads (whose name is its column in `measures.csv` and its
+/// serde name) and the label of the source's tables.
+macro_rules! measure_table {
+    ($($Variant:ident($field:ident): $label:literal,)+) => {
+        /// A measure by name, as a number (for comparisons and tables).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[serde(rename_all = "snake_case")]
+        pub enum Measure {
+            $($Variant,)+
+        }
+
+        impl Measure {
+            pub const ALL: [Measure; <[&str]>::len(&[$($label),+])] = [$(Measure::$Variant),+];
+
+            /// The column name in `measures.csv`.
+            pub fn column(self) -> &'static str {
+                match self {
+                    $(Measure::$Variant => stringify!($field),)+
+                }
+            }
+
+            /// The label of the source's tables.
+            pub fn label(self) -> &'static str {
+                match self {
+                    $(Measure::$Variant => $label,)+
+                }
+            }
+
+            /// The value of this measure in a session.
+            pub fn of(self, m: &Measures) -> Option<f64> {
+                match self {
+                    $(Measure::$Variant => m.$field.as_number(),)+
+                }
+            }
+        }
+    };
+}
+
+measure_table! {
+    Trials(trials): "# trials",
+    Actions(actions): "# actions",
+    Failures(failures): "# F",
+    FailuresBeforeGoal(failures_before_goal): "# F before G",
+    ActionsToGoal(actions_to_goal): "# actions to G",
+    States(states): "# states",
+    PctGoodStates(pct_good_states): "% good states",
+    PctGuidanceLow(pct_guidance_low): "% guidance, uncertainty low",
+    PctGuidanceHigh(pct_guidance_high): "% guidance, uncertainty high",
+    RewardsPerAction(rewards_per_action): "rewards per action",
+    PctPositiveRewards(pct_positive_rewards): "% positive rewards",
+    ObjectRewards(object_rewards): "# object rewards",
+    PctObjectRewardsLastObject(pct_object_rewards_last_object): "% object rewards about last object",
+    RewardsEmptyContainerShelf(rewards_empty_container_shelf): "# rewards to empty container on shelf",
+    TestSteps(test_steps): "test steps",
+    Score(score): "score",
+    TrainingSeconds(training_seconds): "training seconds",
 }
 
 impl Measure {
-    pub const ALL: [Measure; 17] = [
-        Measure::Trials,
-        Measure::Actions,
-        Measure::Failures,
-        Measure::FailuresBeforeGoal,
-        Measure::ActionsToGoal,
-        Measure::States,
-        Measure::PctGoodStates,
-        Measure::PctGuidanceLow,
-        Measure::PctGuidanceHigh,
-        Measure::RewardsPerAction,
-        Measure::PctPositiveRewards,
-        Measure::ObjectRewards,
-        Measure::PctObjectRewardsLastObject,
-        Measure::RewardsEmptyContainerShelf,
-        Measure::TestSteps,
-        Measure::Score,
-        Measure::TrainingSeconds,
-    ];
-
-    /// The column name in `measures.csv`.
-    pub fn column(self) -> &'static str {
-        match self {
-            Measure::Trials => "trials",
-            Measure::Actions => "actions",
-            Measure::Failures => "failures",
-            Measure::FailuresBeforeGoal => "failures_before_goal",
-            Measure::ActionsToGoal => "actions_to_goal",
-            Measure::States => "states",
-            Measure::PctGoodStates => "pct_good_states",
-            Measure::PctGuidanceLow => "pct_guidance_low",
-            Measure::PctGuidanceHigh => "pct_guidance_high",
-            Measure::RewardsPerAction => "rewards_per_action",
-            Measure::PctPositiveRewards => "pct_positive_rewards",
-            Measure::ObjectRewards => "object_rewards",
-            Measure::PctObjectRewardsLastObject => "pct_object_rewards_last_object",
-            Measure::RewardsEmptyContainerShelf => "rewards_empty_container_shelf",
-            Measure::TestSteps => "test_steps",
-            Measure::Score => "score",
-            Measure::TrainingSeconds => "training_seconds",
-        }
-    }
-
-    /// The label of the source's tables.
-    pub fn label(self) -> &'static str {
-        match self {
-            Measure::Trials => "# trials",
-            Measure::Actions => "# actions",
-            Measure::Failures => "# F",
-            Measure::FailuresBeforeGoal => "# F before G",
-            Measure::ActionsToGoal => "# actions to G",
-            Measure::States => "# states",
-            Measure::PctGoodStates => "% good states",
-            Measure::PctGuidanceLow => "% guidance, uncertainty low",
-            Measure::PctGuidanceHigh => "% guidance, uncertainty high",
-            Measure::RewardsPerAction => "rewards per action",
-            Measure::PctPositiveRewards => "% positive rewards",
-            Measure::ObjectRewards => "# object rewards",
-            Measure::PctObjectRewardsLastObject => "% object rewards about last object",
-            Measure::RewardsEmptyContainerShelf => "# rewards to empty container on shelf",
-            Measure::TestSteps => "test steps",
-            Measure::Score => "score",
-            Measure::TrainingSeconds => "training seconds",
-        }
-    }
-
     pub fn from_column(name: &str) -> Option<Measure> {
         Measure::ALL.into_iter().find(|m| m.column() == name)
-    }
-
-    /// The value of this measure in a session.
-    pub fn of(self, m: &Measures) -> Option<f64> {
-        let n = |v: u32| Some(f64::from(v));
-        match self {
-            Measure::Trials => n(m.trials),
-            Measure::Actions => n(m.actions),
-            Measure::Failures => n(m.failures),
-            Measure::FailuresBeforeGoal => n(m.failures_before_goal),
-            Measure::ActionsToGoal => m.actions_to_goal.map(f64::from),
-            Measure::States => n(m.states),
-            Measure::PctGoodStates => m.pct_good_states,
-            Measure::PctGuidanceLow => m.pct_guidance_low,
-            Measure::PctGuidanceHigh => m.pct_guidance_high,
-            Measure::RewardsPerAction => m.rewards_per_action,
-            Measure::PctPositiveRewards => m.pct_positive_rewards,
-            Measure::ObjectRewards => n(m.object_rewards),
-            Measure::PctObjectRewardsLastObject => m.pct_object_rewards_last_object,
-            Measure::RewardsEmptyContainerShelf => n(m.rewards_empty_container_shelf),
-            Measure::TestSteps => m.test_steps.map(f64::from),
-            Measure::Score => m.score.map(f64::from),
-            Measure::TrainingSeconds => m.training_seconds,
-        }
     }
 }
 
@@ -417,5 +387,23 @@ impl Measures {
                 (column.to_owned(), value)
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_measure_is_named_by_its_column_and_the_columns_are_the_measures() {
+        for m in Measure::ALL {
+            assert_eq!(serde_json::to_value(m).unwrap(), m.column());
+            assert_eq!(Measure::from_column(m.column()), Some(m));
+        }
+        let numeric: Vec<&str> = MEASURE_COLUMNS
+            .into_iter()
+            .filter(|&c| c != "test_outcome")
+            .collect();
+        assert_eq!(numeric, Measure::ALL.map(Measure::column));
     }
 }

@@ -1,58 +1,29 @@
 //! Scripted teachers playing whole sessions through the learners: a
 //! researcher's power analysis before a study, and the bots of the tests.
 
-use std::fmt;
-use std::str::FromStr;
-
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
+use crate::named::named_enum;
 use crate::session::SessionConfig;
 use crate::world::{Object, Outcome, StateId, World};
 
-/// Who teaches the simulated agent.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Teacher {
-    /// The source's expert protocol: +1 for every action that brings the
-    /// goal closer, -1 for every other; guidance to a shortest-path object.
-    Expert,
-    /// The expert's feedback 70% of the time, with its sign flipped 10% of
-    /// the time; guidance half the time; three in ten of its messages name
-    /// the object the action was about.
-    Noisy,
-    /// No human input at all.
-    None,
-}
-
-impl Teacher {
-    pub fn name(self) -> &'static str {
-        match self {
-            Teacher::Expert => "expert",
-            Teacher::Noisy => "noisy",
-            Teacher::None => "none",
-        }
-    }
-}
-
-impl fmt::Display for Teacher {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Teacher {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "expert" => Ok(Teacher::Expert),
-            "noisy" => Ok(Teacher::Noisy),
-            "none" => Ok(Teacher::None),
-            _ => Err(format!("unknown teacher `{s}` (expected expert, noisy, none)")),
-        }
+named_enum! {
+    /// Who teaches the simulated agent.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    pub enum Teacher("teacher") {
+        /// The source's expert protocol: +1 for every action that brings the
+        /// goal closer, -1 for every other; guidance to a shortest-path object.
+        Expert = "expert",
+        /// The expert's feedback 70% of the time, with its sign flipped 10% of
+        /// the time; guidance half the time; three in ten of its messages name
+        /// the object the action was about.
+        Noisy = "noisy",
+        /// No human input at all.
+        None = "none",
     }
 }
 
@@ -117,6 +88,20 @@ pub struct Plan {
     pub seed: u64,
     pub timing: SimTiming,
     pub stop: StopRule,
+}
+
+impl Plan {
+    /// A session of `condition` taught by `teacher`, on the study's default
+    /// timing and stop rule.
+    pub fn new(condition: Condition, teacher: Teacher, seed: u64) -> Plan {
+        Plan {
+            condition,
+            teacher,
+            seed,
+            timing: SimTiming::default(),
+            stop: StopRule::default(),
+        }
+    }
 }
 
 /// The teacher's own random numbers, separate from the agent's.

@@ -181,21 +181,33 @@ mod tests {
         assert!((x - y).abs() < 1e-9, "{x} != {y}");
     }
 
+    /// Each value of `got` is close to the one at its place in `expected`.
+    fn close_all(got: &[f64], expected: &[f64]) {
+        assert_eq!(got.len(), expected.len());
+        for (&x, &y) in got.iter().zip(expected) {
+            assert!((x - y).abs() < 1e-9, "{got:?} != {expected:?}");
+        }
+    }
+
     /// Expected values computed with SciPy 1.x:
     /// `stats.ttest_ind(B, A, alternative='less')` (pooled and `equal_var=False`),
     /// `stats.ttest_ind(B, A).confidence_interval(0.95)`, and d by hand with numpy.
     #[test]
     fn the_tests_match_scipy_on_a_worked_example() {
         let c = compare(&A, &B, Hypothesis::Less).unwrap();
-        close(c.t, -3.0012590494731177);
-        close(c.df, 11.0);
-        close(c.p, 0.006026343477391569);
-        close(c.welch_t, -3.0642930174431586);
-        close(c.welch_df, 10.92306078094963);
-        close(c.welch_p, 0.005425503131760445);
-        close(c.ci_low, -6.314360795022711);
-        close(c.ci_high, -0.9713534906915737);
-        close(c.cohens_d, -1.6697463912549548);
+        // The pooled test, Welch's, then the interval and d.
+        close_all(
+            &[c.t, c.df, c.p],
+            &[-3.0012590494731177, 11.0, 0.006026343477391569],
+        );
+        close_all(
+            &[c.welch_t, c.welch_df, c.welch_p],
+            &[-3.0642930174431586, 10.92306078094963, 0.005425503131760445],
+        );
+        close_all(
+            &[c.ci_low, c.ci_high, c.cohens_d],
+            &[-6.314360795022711, -0.9713534906915737, -1.6697463912549548],
+        );
         let greater = compare(&A, &B, Hypothesis::Greater).unwrap();
         close(greater.p, 0.9939736565226084);
     }
@@ -220,12 +232,17 @@ mod tests {
         let first = [5.0, 3.0, 6.0, 2.0, 4.0, 7.0, 3.0];
         let last = [2.0, 1.0, 4.0, 2.0, 1.0, 3.0, 0.0];
         let c = paired(&first, &last, Hypothesis::Less).unwrap();
-        close(c.t, -5.049752469181038);
-        close(c.df, 6.0);
-        close(c.p, 0.0011671021519820165);
-        close(c.mean_difference, -2.4285714285714284);
-        close(c.cohens_dz, -1.9086270308410551);
-        close(c.ci_low, -3.6053618249702573);
-        close(c.ci_high, -1.2517810321725995);
+        close_all(
+            &[c.t, c.df, c.p],
+            &[-5.049752469181038, 6.0, 0.0011671021519820165],
+        );
+        close_all(
+            &[c.mean_difference, c.cohens_dz],
+            &[-2.4285714285714284, -1.9086270308410551],
+        );
+        close_all(
+            &[c.ci_low, c.ci_high],
+            &[-3.6053618249702573, -1.2517810321725995],
+        );
     }
 }

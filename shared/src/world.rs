@@ -14,28 +14,21 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 
 use crate::config::KitchenConfig;
+use crate::named::named_enum;
 
-/// Which task the study runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Variant {
-    /// Flour, eggs and a tray: the web study.
-    #[default]
-    Online,
-    /// Flour, eggs, spoon, bowl and tray: the in-lab study.
-    Lab,
+named_enum! {
+    /// Which task the study runs.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+    pub enum Variant("variant") {
+        /// Flour, eggs and a tray: the web study.
+        #[default]
+        Online = "online",
+        /// Flour, eggs, spoon, bowl and tray: the in-lab study.
+        Lab = "lab",
+    }
 }
 
 impl Variant {
-    pub const ALL: [Variant; 2] = [Variant::Online, Variant::Lab];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::Online => "online",
-            Variant::Lab => "lab",
-        }
-    }
-
     /// The objects of this variant, in a fixed order.
     pub fn objects(self) -> &'static [Object] {
         match self {
@@ -55,23 +48,6 @@ impl Variant {
     }
 }
 
-impl fmt::Display for Variant {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Variant {
-    type Err = ParseError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "online" => Ok(Variant::Online),
-            "lab" => Ok(Variant::Lab),
-            _ => Err(ParseError::new("variant", s, "online, lab")),
-        }
-    }
-}
-
 /// A text that does not name a thing of the kitchen.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown {what} `{got}` (expected {expected})")]
@@ -82,7 +58,7 @@ pub struct ParseError {
 }
 
 impl ParseError {
-    fn new(what: &'static str, got: &str, expected: &'static str) -> Self {
+    pub(crate) fn new(what: &'static str, got: &str, expected: &'static str) -> Self {
         Self {
             what,
             got: got.to_owned(),
@@ -91,26 +67,15 @@ impl ParseError {
     }
 }
 
-/// The three places on the ring `Shelf -right-> Table -right-> Oven -right-> Shelf`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Place {
-    Shelf,
-    Table,
-    Oven,
+named_enum! {
+    /// The three places on the ring `Shelf -right-> Table -right-> Oven -right-> Shelf`.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+    pub enum Place("place") {
+        Shelf = "shelf", Table = "table", Oven = "oven",
+    }
 }
 
 impl Place {
-    pub const ALL: [Place; 3] = [Place::Shelf, Place::Table, Place::Oven];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Place::Shelf => "shelf",
-            Place::Table => "table",
-            Place::Oven => "oven",
-        }
-    }
-
     /// The place one step along the ring.
     pub fn towards(self, dir: Dir) -> Place {
         match (self, dir) {
@@ -138,54 +103,17 @@ impl Dir {
     }
 }
 
-/// The objects of the kitchen (a variant uses some of them).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Object {
-    Flour,
-    Eggs,
-    Spoon,
-    Bowl,
-    Tray,
+named_enum! {
+    /// The objects of the kitchen (a variant uses some of them).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+    pub enum Object("object") {
+        Flour = "flour", Eggs = "eggs", Spoon = "spoon", Bowl = "bowl", Tray = "tray",
+    }
 }
 
 impl Object {
-    pub const ALL: [Object; 5] = [
-        Object::Flour,
-        Object::Eggs,
-        Object::Spoon,
-        Object::Bowl,
-        Object::Tray,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Object::Flour => "flour",
-            Object::Eggs => "eggs",
-            Object::Spoon => "spoon",
-            Object::Bowl => "bowl",
-            Object::Tray => "tray",
-        }
-    }
-
     fn slot(self) -> usize {
         self as usize
-    }
-}
-
-impl fmt::Display for Object {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Object {
-    type Err = ParseError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Object::ALL
-            .into_iter()
-            .find(|o| o.name() == s)
-            .ok_or_else(|| ParseError::new("object", s, "flour, eggs, spoon, bowl, tray"))
     }
 }
 
@@ -468,33 +396,13 @@ pub fn transition(variant: Variant, state: State, action: Action) -> Option<(Sta
 fn apply_use(variant: Variant, state: &mut State, used: Object, target: Object) {
     use Object::*;
     match (variant, used, target) {
-        (Variant::Online, Flour, Tray) => {
-            state.tray = match state.tray {
-                TrayState::Empty => TrayState::Flour,
-                TrayState::Eggs => TrayState::Batter,
-                other => other,
-            }
+        (Variant::Online, Flour | Eggs, Tray) => {
+            use TrayState as T;
+            state.tray = add_ingredient(state.tray, used, [T::Empty, T::Flour, T::Eggs, T::Batter]);
         }
-        (Variant::Online, Eggs, Tray) => {
-            state.tray = match state.tray {
-                TrayState::Empty => TrayState::Eggs,
-                TrayState::Flour => TrayState::Batter,
-                other => other,
-            }
-        }
-        (Variant::Lab, Flour, Bowl) => {
-            state.bowl = match state.bowl {
-                BowlState::Empty => BowlState::Flour,
-                BowlState::Eggs => BowlState::Both,
-                other => other,
-            }
-        }
-        (Variant::Lab, Eggs, Bowl) => {
-            state.bowl = match state.bowl {
-                BowlState::Empty => BowlState::Eggs,
-                BowlState::Flour => BowlState::Both,
-                other => other,
-            }
+        (Variant::Lab, Flour | Eggs, Bowl) => {
+            use BowlState as B;
+            state.bowl = add_ingredient(state.bowl, used, [B::Empty, B::Flour, B::Eggs, B::Both]);
         }
         (Variant::Lab, Spoon, Bowl) if state.bowl == BowlState::Both => state.bowl = BowlState::Mixed,
         (Variant::Lab, Bowl, Tray) if state.bowl == BowlState::Mixed && state.tray == TrayState::Empty => {
@@ -502,6 +410,25 @@ fn apply_use(variant: Variant, state: &mut State, used: Object, target: Object) 
             state.bowl = BowlState::Empty;
         }
         _ => {}
+    }
+}
+
+/// What a container holding `held` holds once flour or eggs is added: the
+/// ingredient alone if it was empty, both together if it held the other
+/// one; otherwise it does not change. `states` are the container's states
+/// for empty, flour, eggs and both.
+fn add_ingredient<S: Copy + PartialEq>(held: S, ingredient: Object, states: [S; 4]) -> S {
+    let [empty, flour, eggs, both] = states;
+    let (alone, other) = match ingredient {
+        Object::Flour => (flour, eggs),
+        _ => (eggs, flour),
+    };
+    if held == empty {
+        alone
+    } else if held == other {
+        both
+    } else {
+        held
     }
 }
 

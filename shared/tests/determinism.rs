@@ -3,7 +3,7 @@
 //! `cargo test -p sophie-shared --target wasm32-unknown-unknown`, run by
 //! `wasm-bindgen-test-runner` under Node) against one recorded digest.
 
-use shared::simulate::{Plan, Teacher, play};
+use shared::simulate::{Plan, StopRule, Teacher, play};
 use shared::{Condition, Variant, World};
 
 #[cfg(target_arch = "wasm32")]
@@ -17,14 +17,11 @@ fn digest_of_sessions() -> u64 {
         for condition in Condition::ALL {
             for seed in [0, 1, 2_u64.pow(40) + 3] {
                 let plan = Plan {
-                    condition,
-                    teacher: Teacher::Noisy,
-                    seed,
-                    timing: Default::default(),
-                    stop: shared::simulate::StopRule {
+                    stop: StopRule {
                         max_actions: 400,
                         perfect_checks: 3,
                     },
+                    ..Plan::new(condition, Teacher::Noisy, seed)
                 };
                 let log = serde_json::to_vec(&play(world, &plan)).unwrap();
                 for byte in log {

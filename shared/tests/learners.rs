@@ -219,13 +219,7 @@ proptest! {
 fn the_same_seed_and_inputs_give_the_same_session() {
     let world = World::get(Variant::Online);
     for condition in Condition::ALL {
-        let plan = Plan {
-            condition,
-            teacher: Teacher::Noisy,
-            seed: 99,
-            timing: Default::default(),
-            stop: Default::default(),
-        };
+        let plan = Plan::new(condition, Teacher::Noisy, 99);
         assert_eq!(play(world, &plan), play(world, &plan));
     }
 }
@@ -233,13 +227,7 @@ fn the_same_seed_and_inputs_give_the_same_session() {
 #[test]
 fn an_agent_rebuilt_from_its_log_acts_as_the_original_would() {
     let world = World::get(Variant::Online);
-    let plan = Plan {
-        condition: Condition::Undo,
-        teacher: Teacher::Noisy,
-        seed: 4,
-        timing: Default::default(),
-        stop: Default::default(),
-    };
+    let plan = Plan::new(Condition::Undo, Teacher::Noisy, 4);
     let log = play(world, &plan);
     // Cut the log mid-training, rebuild, and compare the next choices with a
     // live agent fed the same prefix.
@@ -271,13 +259,7 @@ fn an_agent_rebuilt_from_its_log_acts_as_the_original_would() {
 #[test]
 fn test_mode_is_greedy_and_ends_in_a_goal_after_expert_training() {
     let world = World::get(Variant::Online);
-    let plan = Plan {
-        condition: Condition::Baseline,
-        teacher: Teacher::Expert,
-        seed: 8,
-        timing: Default::default(),
-        stop: Default::default(),
-    };
+    let plan = Plan::new(Condition::Baseline, Teacher::Expert, 8);
     let log = play(world, &plan);
     let m = shared::measures(world, plan.condition, &log).unwrap();
     assert_eq!(m.test_outcome, Some(shared::TestOutcome::Goal));
@@ -345,13 +327,7 @@ fn the_a_star_replay_computes_equals_what_the_agent_reported() {
     let world = World::get(Variant::Online);
     for condition in Condition::ALL {
         for seed in 0..5 {
-            let plan = Plan {
-                condition,
-                teacher: Teacher::Noisy,
-                seed,
-                timing: Default::default(),
-                stop: Default::default(),
-            };
+            let plan = Plan::new(condition, Teacher::Noisy, seed);
             let log = play(world, &plan);
             let mut replayed = Agent::new(world, condition, 12345);
             for event in &log {

@@ -157,27 +157,19 @@ fn test_mode_is_greedy_and_its_end_must_match_replay() {
         greedy(1, "go:left"),
         greedy(2, "put_down:eggs"),
     ];
-    let mut wrong_outcome = disaster.to_vec();
-    wrong_outcome
-        .push(json!({"type": "test_end", "step": 3, "t_ms": 300, "outcome": "goal", "steps": 3, "score": 0}));
-    let (_, why) = reject(Condition::Baseline, &wrong_outcome);
-    assert!(matches!(
-        why,
-        Inconsistency::TestEndMismatch { field: "outcome", .. }
-    ));
-    let mut wrong_steps = disaster.to_vec();
-    wrong_steps.push(
-        json!({"type": "test_end", "step": 3, "t_ms": 300, "outcome": "disaster", "steps": 2, "score": 0}),
-    );
-    let (_, why) = reject(Condition::Baseline, &wrong_steps);
-    assert!(matches!(
-        why,
-        Inconsistency::TestEndMismatch { field: "steps", .. }
-    ));
-    let mut right = disaster.to_vec();
-    right.push(
-        json!({"type": "test_end", "step": 3, "t_ms": 300, "outcome": "disaster", "steps": 3, "score": 0}),
-    );
+    // The test was a disaster in 3 steps: its end must say so.
+    let ended = |outcome: &str, steps: u32| {
+        let end = json!({"type": "test_end", "step": 3, "t_ms": 300, "outcome": outcome, "steps": steps, "score": 0});
+        [disaster.as_slice(), &[end]].concat()
+    };
+    for (outcome, steps, wrong) in [("goal", 3, "outcome"), ("disaster", 2, "steps")] {
+        let (_, why) = reject(Condition::Baseline, &ended(outcome, steps));
+        assert!(
+            matches!(why, Inconsistency::TestEndMismatch { field, .. } if field == wrong),
+            "{outcome} in {steps}: {why}"
+        );
+    }
+    let right = ended("disaster", 3);
     let world = World::get(Variant::Online);
     let (replay, _) = Replay::log(world, Condition::Baseline, &events(&right)).unwrap();
     assert_eq!(replay.stage(), Stage::Tested);
@@ -235,13 +227,7 @@ fn every_simulated_log_replays_and_its_measures_are_consistent() {
     for condition in Condition::ALL {
         for teacher in [Teacher::Expert, Teacher::Noisy] {
             for seed in 0..10 {
-                let plan = Plan {
-                    condition,
-                    teacher,
-                    seed,
-                    timing: Default::default(),
-                    stop: Default::default(),
-                };
+                let plan = Plan::new(condition, teacher, seed);
                 let m = measures(world, condition, &play(world, &plan)).unwrap();
                 assert_eq!(m.stage, Stage::Tested);
                 assert!(m.failures_before_goal <= m.failures);

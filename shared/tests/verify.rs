@@ -21,14 +21,12 @@ fn session(condition: Condition, teacher: Teacher, seed: u64) -> Vec<Event> {
     play(
         world,
         &Plan {
-            condition,
-            teacher,
-            seed,
             timing: SimTiming::from(&config(seed)),
             stop: StopRule {
                 max_actions: 400,
                 perfect_checks: 3,
             },
+            ..Plan::new(condition, teacher, seed)
         },
     )
 }
@@ -82,6 +80,18 @@ fn a_perfect_test_after_no_training_is_refused() {
     assert!(message.contains("the agent's own choice here is `"), "{message}");
 }
 
+/// Why `log` is refused; the first event refused must be the one at `at`.
+fn refused_at(condition: Condition, seed: u64, log: &[Event], at: usize) -> Inconsistency {
+    let err = verify(condition, seed, log).expect_err("the log is refused");
+    assert_eq!(err.index, at, "{err}");
+    err.reason
+}
+
+/// Where the events that `pick` selects are in `log`.
+fn positions(log: &[Event], pick: impl Fn(&Event) -> bool) -> Vec<usize> {
+    (0..log.len()).filter(|&i| pick(&log[i])).collect()
+}
+
 /// Changes the first event that `pick` selects and returns where it is.
 fn tamper(log: &mut [Event], pick: impl Fn(&Event) -> bool, change: impl FnOnce(&mut Event)) -> usize {
     let index = log.iter().position(pick).expect("such an event");
@@ -102,9 +112,8 @@ fn a_changed_choice_a_star_or_chooser_is_named() {
             }
         },
     );
-    let err = verify(Condition::Undo, 2, &log).unwrap_err();
-    assert_eq!(err.index, at);
-    assert!(matches!(err.reason, Inconsistency::NotTheAgentsChoice { .. }));
+    let why = refused_at(Condition::Undo, 2, &log, at);
+    assert!(matches!(why, Inconsistency::NotTheAgentsChoice { .. }));
 
     let mut log = honest.clone();
     let at = tamper(
@@ -124,8 +133,7 @@ fn a_changed_choice_a_star_or_chooser_is_named() {
             }
         },
     );
-    let err = verify(Condition::Undo, 2, &log).unwrap_err();
-    assert_eq!(err.index, at, "{err}");
+    refused_at(Condition::Undo, 2, &log, at);
 
     // A legal action other than the agent's, in training.
     let world = World::get(Variant::Online);
@@ -149,8 +157,7 @@ fn a_changed_choice_a_star_or_chooser_is_named() {
     if let EventKind::Action { action, .. } = &mut log[at].kind {
         *action = other;
     }
-    let err = verify(Condition::Undo, 2, &log).unwrap_err();
-    assert_eq!(err.index, at);
+    refused_at(Condition::Undo, 2, &log, at);
 }
 
 #[test]
@@ -173,19 +180,13 @@ fn a_test_step_must_be_the_greedy_agents() {
         *action = other;
     }
     // Later events no longer follow, but the first refused is the test step.
-    let err = verify(Condition::Baseline, 5, &log).unwrap_err();
-    assert_eq!(err.index, first_test);
+    refused_at(Condition::Baseline, 5, &log, first_test);
 }
 
 #[test]
 fn gaze_is_the_agents_and_may_start_over_after_a_reload() {
     let honest = session(Condition::GazeGuide, Teacher::Expert, 1);
-    let gazes: Vec<usize> = honest
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| matches!(e.kind, EventKind::Gaze { .. }))
-        .map(|(i, _)| i)
-        .collect();
+    let gazes = positions(&honest, |e| matches!(e.kind, EventKind::Gaze { .. }));
     assert!(!gazes.is_empty());
     // The first cycle's gaze, logged again from its start (a reload).
     let first_cycle: Vec<Event> = honest
@@ -231,13 +232,8 @@ fn gaze_is_the_agents_and_may_start_over_after_a_reload() {
         object: stranger,
         ms: 1000,
     };
-    let err = verify(Condition::GazeGuide, 1, &log).unwrap_err();
-    assert_eq!(err.index, at);
-    assert!(
-        matches!(err.reason, Inconsistency::NotTheAgentsGaze { .. }),
-        "{}",
-        err.reason
-    );
+    let why = refused_at(Condition::GazeGuide, 1, &log, at);
+    assert!(matches!(why, Inconsistency::NotTheAgentsGaze { .. }), "{why}");
 
     // A gaze of another length.
     let EventKind::Gaze { object, .. } = honest[gazes[0]].kind else {
@@ -258,46 +254,34 @@ fn gaze_is_the_agents_and_may_start_over_after_a_reload() {
 #[test]
 fn training_actions_keep_the_action_time_apart() {
     let log = session(Condition::Baseline, Teacher::Expert, 8);
-    let actions: Vec<usize> = log
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| {
-            e.choice()
-                .is_some_and(|c| c.chosen_by != shared::ChosenBy::Greedy)
-        })
-        .map(|(i, _)| i)
-        .collect();
+    let actions = positions(&log, |e| {
+        e.choice()
+            .is_some_and(|c| c.chosen_by != shared::ChosenBy::Greedy)
+    });
     let (first, second) = (actions[0], actions[1]);
     let least = u64::from(config(8).action_ms) - ACTION_GAP_TOLERANCE_MS;
-    // Everything from the second action on comes sooner by the same amount.
-    let mut early = log.clone();
-    let gap = early[second].t_ms - early[first].t_ms;
+    // Everything from the second action on comes sooner by the same amount;
+    // events between the two actions must not be later than the second.
+    let sooner = |by: u64| {
+        let mut log = log.clone();
+        for e in &mut log[second..] {
+            e.t_ms -= by;
+        }
+        let second_at = log[second].t_ms;
+        for e in &mut log[first + 1..second] {
+            e.t_ms = e.t_ms.min(second_at);
+        }
+        log
+    };
+    let gap = log[second].t_ms - log[first].t_ms;
     let shift = gap - least + 1;
-    for e in &mut early[second..] {
-        e.t_ms -= shift;
-    }
-    // Events between the two actions must not be later than the second.
-    let second_at = early[second].t_ms;
-    for e in &mut early[first + 1..second] {
-        e.t_ms = e.t_ms.min(second_at);
-    }
-    let err = verify(Condition::Baseline, 8, &early).unwrap_err();
-    assert_eq!(err.index, second);
-    assert!(
-        matches!(err.reason, Inconsistency::TooSoon { .. }),
-        "{}",
-        err.reason
-    );
+    let why = refused_at(Condition::Baseline, 8, &sooner(shift), second);
+    assert!(matches!(why, Inconsistency::TooSoon { .. }), "{why}");
     // Exactly the least gap is fine.
-    let mut on_time = log;
-    for e in &mut on_time[second..] {
-        e.t_ms -= shift - 1;
-    }
-    let second_at = on_time[second].t_ms;
-    for e in &mut on_time[first + 1..second] {
-        e.t_ms = e.t_ms.min(second_at);
-    }
-    assert_eq!(verify(Condition::Baseline, 8, &on_time), Ok(Stage::Tested));
+    assert_eq!(
+        verify(Condition::Baseline, 8, &sooner(shift - 1)),
+        Ok(Stage::Tested)
+    );
 }
 
 #[test]

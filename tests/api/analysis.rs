@@ -44,12 +44,13 @@ async fn filled_study() -> (TestApp, String, String) {
     (app, excluded, unfinished.id)
 }
 
+/// `GET path` with the admin token.
+async fn admin_get(app: &TestApp, path: &str) -> reqwest::Response {
+    app.admin(Method::GET, path).send().await.unwrap()
+}
+
 async fn analysis_json(app: &TestApp, query: &str) -> Value {
-    let response = app
-        .admin(Method::GET, &format!("/admin/analysis?format=json&{query}"))
-        .send()
-        .await
-        .unwrap();
+    let response = admin_get(app, &format!("/admin/analysis?format=json&{query}")).await;
     assert_eq!(response.status(), StatusCode::OK);
     response.json().await.unwrap()
 }
@@ -165,11 +166,7 @@ async fn the_tables_equal_a_computation_from_the_exported_csv() {
     assert!(checked >= 10, "only {checked} rows were comparable");
 
     // The same numbers as CSV, and from `sophie analyze` on the same file.
-    let csv = app
-        .admin(Method::GET, "/admin/analysis?format=csv")
-        .send()
-        .await
-        .unwrap();
+    let csv = admin_get(&app, "/admin/analysis?format=csv").await;
     let csv = Csv::parse(&csv.text().await.unwrap());
     let first = &tables[0]["rows"][0];
     let row = csv.rows_where("measure", first["measure"].as_str().unwrap());
@@ -201,11 +198,7 @@ async fn a_chosen_pair_is_compared_on_every_measure_and_unfinished_sessions_can_
         "a=moon&b=undo",
         "format=xls",
     ] {
-        let response = app
-            .admin(Method::GET, &format!("/admin/analysis?{bad}"))
-            .send()
-            .await
-            .unwrap();
+        let response = admin_get(&app, &format!("/admin/analysis?{bad}")).await;
         assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY, "{bad}");
         let body: Value = response.json().await.unwrap();
         assert!(
@@ -228,7 +221,7 @@ async fn the_figures_are_svg_with_a_bar_per_condition_and_a_mark_per_participant
     let (app, _, _) = filled_study().await;
     let report = analysis_json(&app, "").await;
     let participants = report["findings"]["participants"].as_array().unwrap();
-    let page = app.admin(Method::GET, "/admin/analysis").send().await.unwrap();
+    let page = admin_get(&app, "/admin/analysis").await;
     assert_eq!(page.status(), StatusCode::OK);
     let html = page.text().await.unwrap();
     assert!(html.contains("/admin/analysis/figures/measure-trials.svg"));
@@ -237,11 +230,7 @@ async fn the_figures_are_svg_with_a_bar_per_condition_and_a_mark_per_participant
         let name = name.to_owned();
         let app = &app;
         async move {
-            let response = app
-                .admin(Method::GET, &format!("/admin/analysis/figures/{name}.svg"))
-                .send()
-                .await
-                .unwrap();
+            let response = admin_get(app, &format!("/admin/analysis/figures/{name}.svg")).await;
             assert_eq!(response.status(), StatusCode::OK, "{name}");
             assert_eq!(response.headers()["content-type"], "image/svg+xml");
             response.text().await.unwrap()
@@ -269,22 +258,14 @@ async fn the_figures_are_svg_with_a_bar_per_condition_and_a_mark_per_participant
 
     let histogram = figure("first-quarter-rewards").await;
     roxmltree::Document::parse(&histogram).expect("valid SVG");
-    let missing = app
-        .admin(Method::GET, "/admin/analysis/figures/nothing.svg")
-        .send()
-        .await
-        .unwrap();
+    let missing = admin_get(&app, "/admin/analysis/figures/nothing.svg").await;
     assert_eq!(missing.status(), StatusCode::NOT_FOUND);
 }
 
 #[tokio::test]
 async fn the_analysis_ignores_query_parameters_it_does_not_know() {
     let app = spawn_app().await;
-    let response = app
-        .admin(Method::GET, "/admin/analysis?format=json&colour=blue&a=&b=")
-        .send()
-        .await
-        .unwrap();
+    let response = admin_get(&app, "/admin/analysis?format=json&colour=blue&a=&b=").await;
     assert_eq!(response.status(), StatusCode::OK);
     let report: Value = response.json().await.unwrap();
     assert!(report.is_object());

@@ -117,275 +117,124 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
         json!({"type": "action", "step": 0, "t_ms": 5, "action": other.to_string(), "a_star": own.a_star, "chosen_by": "default"})
     };
     use Method as M;
-    let cases = vec![
-        case(
-            "consent missing",
-            M::POST,
-            "/api/sessions",
-            None,
-            Body::Json(json!({})),
-            422,
-            "consent_required",
-        ),
-        case(
-            "consent without a body",
-            M::POST,
-            "/api/sessions",
-            None,
-            Body::None,
-            422,
-            "consent_required",
-        ),
-        case(
+    let mut cases = Vec::new();
+    for (what, body, status, code) in [
+        ("consent missing", Body::Json(json!({})), 422, "consent_required"),
+        ("consent without a body", Body::None, 422, "consent_required"),
+        (
             "consent false",
-            M::POST,
-            "/api/sessions",
-            None,
             Body::Json(json!({"consent": false})),
             422,
             "consent_required",
         ),
-        case(
+        (
             "consent not JSON",
-            M::POST,
-            "/api/sessions",
-            None,
             Body::Raw("consent=yes".into()),
             400,
             "invalid_json",
         ),
-        case(
+        (
             "consent wrong type",
-            M::POST,
-            "/api/sessions",
-            None,
             Body::Json(json!({"consent": "yes"})),
             422,
             "invalid_body",
         ),
-        case(
+    ] {
+        cases.push(case(what, M::POST, "/api/sessions", None, body, status, code));
+    }
+    // The session's own route, read and withdrawn, without its token or with another's.
+    let wrong_token = Some("0123456789abcdef0123456789abcdef");
+    for (what, method, id, token, status, code) in [
+        (
             "session without token",
             M::GET,
-            &format!("/api/sessions/{}", training.id),
+            &training.id,
             None,
-            Body::None,
             401,
             "unauthorized",
         ),
-        case(
+        (
             "session with a wrong token",
             M::GET,
-            &format!("/api/sessions/{}", training.id),
-            Some("0123456789abcdef0123456789abcdef"),
-            Body::None,
+            &training.id,
+            wrong_token,
             401,
             "unauthorized",
         ),
-        case(
-            "another session's token",
-            M::GET,
-            &format!("/api/sessions/{}", other.id),
+        ("another session's token", M::GET, &other.id, t, 404, "not_found"),
+        (
+            "withdraw without token",
+            M::DELETE,
+            &training.id,
+            None,
+            401,
+            "unauthorized",
+        ),
+        (
+            "withdraw another session",
+            M::DELETE,
+            &other.id,
             t,
-            Body::None,
             404,
             "not_found",
         ),
-        case(
-            "events without token",
-            M::POST,
-            &events,
-            None,
-            batch(1, json!([])),
-            401,
-            "unauthorized",
-        ),
-        case(
+    ] {
+        let path = format!("/api/sessions/{id}");
+        cases.push(case(what, method, &path, token, Body::None, status, code));
+    }
+    cases.push(case(
+        "events without token",
+        M::POST,
+        &events,
+        None,
+        batch(1, json!([])),
+        401,
+        "unauthorized",
+    ));
+    // Batches of the session in training that are refused as a whole.
+    let beyond_64_bits =
+        r#"{"seq": 1, "events": [{"type": "reward", "step": 0, "t_ms": 18446744073709551616, "value": 1}]}"#;
+    for (what, body, status, code) in [
+        (
             "events not JSON",
-            M::POST,
-            &events,
-            t,
             Body::Raw("{\"seq\": 1, ".into()),
             400,
             "invalid_json",
         ),
-        case(
+        (
             "events without seq",
-            M::POST,
-            &events,
-            t,
             Body::Json(json!({"events": []})),
             422,
             "invalid_body",
         ),
-        case(
+        (
             "negative seq",
-            M::POST,
-            &events,
-            t,
             batch(0, json!([])).with_seq(-1),
             422,
             "invalid_body",
         ),
-        case(
-            "unknown event type",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([{"type": "dance", "step": 0, "t_ms": 1}])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "reward above 1",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([{"type": "reward", "step": 0, "t_ms": 1, "value": 2.0}])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "unknown object",
-            M::POST,
-            &events,
-            t,
-            batch(
-                1,
-                json!([{"type": "reward", "step": 0, "t_ms": 1, "value": 1, "object": "cake"}]),
-            ),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "object of the other kitchen",
-            M::POST,
-            &events,
-            t,
-            batch(
-                1,
-                json!([{"type": "reward", "step": 0, "t_ms": 1, "value": 1, "object": "spoon"}]),
-            ),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "unavailable action",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([action("put_down:eggs", 0)])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "unknown action",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([action("fly:away", 0)])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "step out of order",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([action("go:right", 3)])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "a second start",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([{"type": "start", "step": 0, "t_ms": 9}])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "test_end before the test",
-            M::POST,
-            &events,
-            t,
-            batch(
-                1,
-                json!([{"type": "test_end", "step": 0, "t_ms": 9, "outcome": "goal", "steps": 16, "score": 100}]),
-            ),
-            422,
-            "invalid_event",
-        ),
-        case(
+        (
             "conflicting seq",
-            M::POST,
-            &events,
-            t,
             batch(0, json!([{"type": "start", "step": 0, "t_ms": 1}])),
             409,
             "seq_conflict",
         ),
-        case("a gap", M::POST, &events, t, batch(5, json!([reward])), 409, "seq_gap"),
-        case(
-            "events after the test",
-            M::POST,
-            &format!("/api/sessions/{}/events", finished.id),
-            Some(&finished.token),
-            batch(batches, json!([reward])),
-            409,
-            "log_complete",
-        ),
-        case("an empty batch", M::POST, &events, t, batch(1, json!([])), 422, "empty_batch"),
-        case(
+        ("a gap", batch(5, json!([reward])), 409, "seq_gap"),
+        ("an empty batch", batch(1, json!([])), 422, "empty_batch"),
+        (
             "more events than a batch may hold",
-            M::POST,
-            &events,
-            t,
             batch(1, json!(vec![reward.clone(); 2_001])),
             413,
             "batch_too_large",
         ),
-        case(
-            "a choice the agent would not make",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([not_the_agents])),
-            422,
-            "invalid_event",
-        ),
-        case(
-            "a time the server's clock has not reached",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([{"type": "reward", "step": 0, "t_ms": 3_600_000, "value": 1}])),
-            422,
-            "time_in_future",
-        ),
-        case(
-            "t_ms of 2^53",
-            M::POST,
-            &events,
-            t,
-            batch(1, json!([{"type": "reward", "step": 0, "t_ms": 1u64 << 53, "value": 1}])),
-            422,
-            "time_in_future",
-        ),
-        case(
+        (
             "t_ms beyond 64 bits",
-            M::POST,
-            &events,
-            t,
-            Body::Raw(r#"{"seq": 1, "events": [{"type": "reward", "step": 0, "t_ms": 18446744073709551616, "value": 1}]}"#.into()),
+            Body::Raw(beyond_64_bits.into()),
             422,
             "invalid_event",
         ),
-        case(
+        (
             "too large a batch",
-            M::POST,
-            &events,
-            t,
             Body::Raw(format!(
                 "{{\"seq\": 1, \"events\": [], \"pad\": \"{}\"}}",
                 "x".repeat(2 * 1024 * 1024)
@@ -393,141 +242,183 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             413,
             "too_large",
         ),
-        case(
-            "survey before the test",
+    ] {
+        cases.push(case(what, M::POST, &events, t, body, status, code));
+    }
+    // One event, alone in the next batch, that does not follow.
+    for (what, event, code) in [
+        (
+            "unknown event type",
+            json!({"type": "dance", "step": 0, "t_ms": 1}),
+            "invalid_event",
+        ),
+        (
+            "reward above 1",
+            json!({"type": "reward", "step": 0, "t_ms": 1, "value": 2.0}),
+            "invalid_event",
+        ),
+        (
+            "unknown object",
+            json!({"type": "reward", "step": 0, "t_ms": 1, "value": 1, "object": "cake"}),
+            "invalid_event",
+        ),
+        (
+            "object of the other kitchen",
+            json!({"type": "reward", "step": 0, "t_ms": 1, "value": 1, "object": "spoon"}),
+            "invalid_event",
+        ),
+        ("unavailable action", action("put_down:eggs", 0), "invalid_event"),
+        ("unknown action", action("fly:away", 0), "invalid_event"),
+        ("step out of order", action("go:right", 3), "invalid_event"),
+        (
+            "a second start",
+            json!({"type": "start", "step": 0, "t_ms": 9}),
+            "invalid_event",
+        ),
+        (
+            "test_end before the test",
+            json!({"type": "test_end", "step": 0, "t_ms": 9, "outcome": "goal", "steps": 16, "score": 100}),
+            "invalid_event",
+        ),
+        (
+            "a choice the agent would not make",
+            not_the_agents,
+            "invalid_event",
+        ),
+        (
+            "a time the server's clock has not reached",
+            json!({"type": "reward", "step": 0, "t_ms": 3_600_000, "value": 1}),
+            "time_in_future",
+        ),
+        (
+            "t_ms of 2^53",
+            json!({"type": "reward", "step": 0, "t_ms": 1u64 << 53, "value": 1}),
+            "time_in_future",
+        ),
+    ] {
+        cases.push(case(
+            what,
             M::POST,
-            &survey(&training.id),
+            &events,
             t,
-            Body::Json(json!({"answers": answers(1)})),
+            batch(1, json!([event])),
+            422,
+            code,
+        ));
+    }
+    cases.push(case(
+        "events after the test",
+        M::POST,
+        &format!("/api/sessions/{}/events", finished.id),
+        Some(&finished.token),
+        batch(batches, json!([reward])),
+        409,
+        "log_complete",
+    ));
+    // The survey: bad answers of a finished session, then wrong moments.
+    for (what, answers) in [
+        ("survey with 17 answers", json!(&answers(1)[..17])),
+        ("survey answer 8", json!(vec![8; 18])),
+        ("survey answer 2.5", json!(vec![2.5; 18])),
+        ("survey answer text", json!(vec!["7"; 18])),
+    ] {
+        let body = Body::Json(json!({ "answers": answers }));
+        cases.push(case(
+            what,
+            M::POST,
+            &survey(&finished.id),
+            Some(&finished.token),
+            body,
+            422,
+            "invalid_answers",
+        ));
+    }
+    for (what, session, token, answers, status, code) in [
+        (
+            "survey before the test",
+            &training,
+            t,
+            answers(1),
             409,
             "not_tested",
         ),
-        case(
-            "survey with 17 answers",
-            M::POST,
-            &survey(&finished.id),
-            Some(&finished.token),
-            Body::Json(json!({"answers": &answers(1)[..17]})),
-            422,
-            "invalid_answers",
-        ),
-        case(
-            "survey answer 8",
-            M::POST,
-            &survey(&finished.id),
-            Some(&finished.token),
-            Body::Json(json!({"answers": vec![8; 18]})),
-            422,
-            "invalid_answers",
-        ),
-        case(
-            "survey answer 2.5",
-            M::POST,
-            &survey(&finished.id),
-            Some(&finished.token),
-            Body::Json(json!({"answers": vec![2.5; 18]})),
-            422,
-            "invalid_answers",
-        ),
-        case(
-            "survey answer text",
-            M::POST,
-            &survey(&finished.id),
-            Some(&finished.token),
-            Body::Json(json!({"answers": vec!["7"; 18]})),
-            422,
-            "invalid_answers",
-        ),
-        case(
+        (
             "survey again",
-            M::POST,
-            &survey(&surveyed.id),
-            Some(&surveyed.token),
-            Body::Json(json!({"answers": answers(2)})),
+            &surveyed,
+            Some(surveyed.token.as_str()),
+            answers(2),
             409,
             "survey_exists",
         ),
-        case(
+        (
             "survey without token",
+            &finished,
+            None,
+            answers(2),
+            401,
+            "unauthorized",
+        ),
+    ] {
+        let body = Body::Json(json!({ "answers": answers }));
+        cases.push(case(
+            what,
             M::POST,
-            &survey(&finished.id),
-            None,
-            Body::Json(json!({"answers": answers(2)})),
-            401,
-            "unauthorized",
-        ),
-        case(
-            "withdraw without token",
-            M::DELETE,
-            &format!("/api/sessions/{}", training.id),
-            None,
-            Body::None,
-            401,
-            "unauthorized",
-        ),
-        case(
-            "withdraw another session",
-            M::DELETE,
-            &format!("/api/sessions/{}", other.id),
-            t,
-            Body::None,
-            404,
-            "not_found",
-        ),
-        case(
+            &survey(&session.id),
+            token,
+            body,
+            status,
+            code,
+        ));
+    }
+    for (what, body, status, code) in [
+        (
             "raffle with a bad address",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": "not-an-address", "token": finished.token})),
+            json!({"email": "not-an-address", "token": finished.token}),
             422,
             "invalid_email",
         ),
-        case(
+        (
             "raffle with a bad token",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": "a@example.org", "token": "nope"})),
+            json!({"email": "a@example.org", "token": "nope"}),
             401,
             "unauthorized",
         ),
-        case(
+        (
             "raffle before the survey",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": "a@example.org", "token": finished.token})),
+            json!({"email": "a@example.org", "token": finished.token}),
             409,
             "not_surveyed",
         ),
-        case(
+        (
             "raffle with the same address",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": " TAKEN@example.org", "token": surveyed_only.token})),
+            json!({"email": " TAKEN@example.org", "token": surveyed_only.token}),
             409,
             "email_entered",
         ),
-        case(
+        (
             "raffle with the same session",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": "new@example.org", "token": surveyed.token})),
+            json!({"email": "new@example.org", "token": surveyed.token}),
             409,
             "already_entered",
         ),
-        case(
+        (
             "raffle without a token",
-            M::POST,
-            "/api/raffle",
-            None,
-            Body::Json(json!({"email": "new@example.org"})),
+            json!({"email": "new@example.org"}),
             422,
             "invalid_body",
         ),
+    ] {
+        cases.push(case(
+            what,
+            M::POST,
+            "/api/raffle",
+            None,
+            Body::Json(body),
+            status,
+            code,
+        ));
+    }
+    cases.extend([
         case(
             "unknown API path",
             M::GET,
@@ -546,7 +437,7 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             405,
             "method_not_allowed",
         ),
-    ];
+    ]);
     for c in cases {
         check(&app, c).await;
     }
@@ -554,13 +445,14 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
     // The admin routes, with the admin token.
     let admin = Some(app.admin_token.as_str());
     let exclude = format!("/admin/sessions/{}/exclude", training.id);
-    let admin_cases = vec![
+    let reason = |reason: &str| Body::Json(json!({ "reason": reason }));
+    let mut admin_cases = vec![
         case(
             "exclude without token",
             M::POST,
             &exclude,
             None,
-            Body::Json(json!({"reason": "x"})),
+            reason("x"),
             401,
             "unauthorized",
         ),
@@ -569,7 +461,7 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             M::POST,
             &exclude,
             t,
-            Body::Json(json!({"reason": "x"})),
+            reason("x"),
             401,
             "unauthorized",
         ),
@@ -578,7 +470,7 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             M::POST,
             &exclude,
             admin,
-            Body::Json(json!({"reason": "  "})),
+            reason("  "),
             422,
             "reason_required",
         ),
@@ -592,96 +484,70 @@ async fn every_bad_input_is_a_json_4xx_and_changes_nothing() {
             "reason_required",
         ),
         case(
-            "analysis with a query of the wrong shape",
-            M::GET,
-            "/admin/analysis?include_unfinished=maybe",
-            admin,
-            Body::None,
-            422,
-            "invalid_query",
-        ),
-        case(
-            "codebook with a query of the wrong shape",
-            M::GET,
-            "/admin/export/codebook?format=a&format=b",
-            admin,
-            Body::None,
-            422,
-            "invalid_query",
-        ),
-        case(
             "exclude unknown session",
             M::POST,
             "/admin/sessions/nope/exclude",
             admin,
-            Body::Json(json!({"reason": "x"})),
+            reason("x"),
             404,
             "not_found",
         ),
-        case(
-            "draw no winners",
+    ];
+    for (what, winners) in [
+        ("draw no winners", 0),
+        ("draw more winners than the document allows", 2_147_483_648_u64),
+    ] {
+        let body = Body::Json(json!({ "winners": winners }));
+        admin_cases.push(case(
+            what,
             M::POST,
             "/admin/raffle/draw",
             admin,
-            Body::Json(json!({"winners": 0})),
+            body,
             422,
             "invalid_winners",
+        ));
+    }
+    // Queries the analysis and the exports refuse.
+    for (what, path, code) in [
+        (
+            "analysis with a query of the wrong shape",
+            "/admin/analysis?include_unfinished=maybe",
+            "invalid_query",
         ),
-        case(
-            "draw more winners than the document allows",
-            M::POST,
-            "/admin/raffle/draw",
-            admin,
-            Body::Json(json!({"winners": 2_147_483_648_u64})),
-            422,
-            "invalid_winners",
+        (
+            "codebook with a query of the wrong shape",
+            "/admin/export/codebook?format=a&format=b",
+            "invalid_query",
         ),
-        case(
+        (
             "analysis of a condition against itself",
-            M::GET,
             "/admin/analysis?a=baseline&b=Baseline",
-            admin,
-            Body::None,
-            422,
             "same_condition",
         ),
-        case(
+        (
             "analysis with half a pair",
-            M::GET,
             "/admin/analysis?b=undo&format=json",
-            admin,
-            Body::None,
-            422,
             "incomplete_pair",
         ),
-        case(
+        (
             "figure of a condition against itself",
-            M::GET,
             "/admin/analysis/figures/measure-trials.svg?a=undo&b=undo",
-            admin,
-            Body::None,
-            422,
             "same_condition",
         ),
-        case(
+        (
             "analysis format",
-            M::GET,
             "/admin/analysis?format=xml&colour=blue",
-            admin,
-            Body::None,
-            422,
             "unknown_format",
         ),
-        case(
+        (
             "codebook format",
-            M::GET,
             "/admin/export/codebook?format=xml",
-            admin,
-            Body::None,
-            422,
             "invalid_format",
         ),
-    ];
+    ] {
+        admin_cases.push(case(what, M::GET, path, admin, Body::None, 422, code));
+    }
     for c in admin_cases {
         check(&app, c).await;
     }
@@ -960,13 +826,8 @@ async fn a_form_of_another_type_is_a_415_page_and_changes_nothing() {
                 .unwrap();
             let what = format!("{path} as {content_type}");
             assert_eq!(response.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE, "{what}");
-            assert!(
-                response.headers()[CONTENT_TYPE]
-                    .to_str()
-                    .unwrap()
-                    .starts_with("text/html"),
-                "{what}"
-            );
+            let content_type = response.headers()[CONTENT_TYPE].to_str().unwrap().to_owned();
+            assert!(content_type.starts_with("text/html"), "{what}: {content_type}");
             let html = response.text().await.unwrap();
             // The page names the types it takes (a `/` is `&#x2f;` in HTML).
             assert!(html.contains("x-www-form-urlencoded"), "{what}: {html}");

@@ -111,27 +111,22 @@ async fn a_last_words_batch_is_json_with_the_cookie_and_text_plain_is_refused() 
     let page = app.browser_get("/play", &cookie).await.text().await.unwrap();
     let id = attribute(&page, "data-session-id", '"');
     let body = json!({"seq": 0, "events": [{"type": "start", "step": 0, "t_ms": 0}]}).to_string();
+    let path = format!("/api/sessions/{id}/events");
+    let post_as = |content_type: &str| {
+        app.with_cookie(Method::POST, &path, &cookie)
+            .header(CONTENT_TYPE, content_type)
+            .body(body.clone())
+            .send()
+    };
     let before = app.dump().await;
-    let beacon = app
-        .with_cookie(Method::POST, &format!("/api/sessions/{id}/events"), &cookie)
-        .header(CONTENT_TYPE, "text/plain;charset=UTF-8")
-        .body(body.clone())
-        .send()
-        .await
-        .unwrap();
+    let beacon = post_as("text/plain;charset=UTF-8").await.unwrap();
     assert_eq!(beacon.status(), StatusCode::UNSUPPORTED_MEDIA_TYPE);
     assert_eq!(
         beacon.json::<Value>().await.unwrap()["error"],
         "unsupported_media_type"
     );
     assert_eq!(app.dump().await, before);
-    let response = app
-        .with_cookie(Method::POST, &format!("/api/sessions/{id}/events"), &cookie)
-        .header(CONTENT_TYPE, "application/json")
-        .body(body)
-        .send()
-        .await
-        .unwrap();
+    let response = post_as("application/json").await.unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     assert_eq!(response.json::<Value>().await.unwrap()["stage"], "training");
 }

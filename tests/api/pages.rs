@@ -8,6 +8,11 @@ use shared::Condition;
 
 use crate::helpers::{TestApp, attribute, fetch_text, set_cookies, short_plan, spawn_app, spawn_app_with};
 
+/// `GET path`, answered.
+async fn get(app: &TestApp, path: &str) -> reqwest::Response {
+    app.request(Method::GET, path).send().await.unwrap()
+}
+
 /// A browser session through the consent form: (cookie, /play's HTML).
 async fn browser_play(app: &TestApp) -> (String, String) {
     let response = app.browser_consent("").await;
@@ -102,7 +107,7 @@ async fn pages_guard_the_flow_and_explain_refusals() {
     let intro = fetch_text(app.request(Method::GET, "/")).await;
     assert!(intro.contains("Please play only once"));
     assert!(intro.contains("0 of 80 participants"));
-    let play = app.request(Method::GET, "/play").send().await.unwrap();
+    let play = get(&app, "/play").await;
     assert_eq!(play.status(), StatusCode::SEE_OTHER);
     assert_eq!(play.headers()[LOCATION], "/consent");
 
@@ -122,7 +127,7 @@ async fn pages_guard_the_flow_and_explain_refusals() {
     }
     let thanks = app.browser_get("/thanks", &cookie).await;
     assert_eq!(thanks.headers()[LOCATION], "/play");
-    let unknown = app.request(Method::GET, "/nowhere").send().await.unwrap();
+    let unknown = get(&app, "/nowhere").await;
     assert_eq!(unknown.status(), StatusCode::NOT_FOUND);
     assert!(
         unknown.headers()[CONTENT_TYPE]
@@ -187,14 +192,10 @@ async fn static_files_are_served_with_the_wasm_type() {
     )
     .unwrap();
     std::fs::write(app.static_dir.join("game.js"), b"export {};").unwrap();
-    let wasm = app
-        .request(Method::GET, "/static/pkg/client_bg.wasm")
-        .send()
-        .await
-        .unwrap();
+    let wasm = get(&app, "/static/pkg/client_bg.wasm").await;
     assert_eq!(wasm.status(), StatusCode::OK);
     assert_eq!(wasm.headers()[CONTENT_TYPE], "application/wasm");
-    let js = app.request(Method::GET, "/static/game.js").send().await.unwrap();
+    let js = get(&app, "/static/game.js").await;
     assert!(
         js.headers()[CONTENT_TYPE]
             .to_str()

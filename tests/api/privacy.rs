@@ -7,6 +7,11 @@ use serde_json::{Value, json};
 
 use crate::helpers::{attribute, set_cookies, short_plan, spawn_app, spawn_app_with_server};
 
+/// Sends a request that must get an answer (of any status).
+async fn send(request: reqwest::RequestBuilder) -> reqwest::Response {
+    request.send().await.unwrap()
+}
+
 #[tokio::test]
 async fn withdrawal_leaves_no_row_of_the_session_anywhere() {
     let app = spawn_app().await;
@@ -17,14 +22,14 @@ async fn withdrawal_leaves_no_row_of_the_session_anywhere() {
         .hash();
     assert!(app.dump().await.contains(&gone.id));
 
-    let response = app.session_api(Method::DELETE, &gone, "").send().await.unwrap();
+    let response = send(app.session_api(Method::DELETE, &gone, "")).await;
     assert_eq!(response.status(), StatusCode::NO_CONTENT);
     let dump = app.dump().await;
     assert!(!dump.contains(&gone.id), "a row of the withdrawn session is left");
     assert!(!dump.contains(&token_hash));
     assert!(dump.contains(&keep.id), "other sessions stay");
     // The token is worthless now.
-    let response = app.session_api(Method::GET, &gone, "").send().await.unwrap();
+    let response = send(app.session_api(Method::GET, &gone, "")).await;
     assert_eq!(response.status(), StatusCode::UNAUTHORIZED);
 }
 
@@ -99,15 +104,14 @@ async fn admin_routes_without_the_token_are_401() {
         (Method::POST, format!("/admin/sessions/{}/exclude", session.id)),
         (Method::DELETE, format!("/admin/sessions/{}/exclude", session.id)),
     ];
+    let body = json!({"reason": "x", "winners": 1});
     for (method, path) in &routes {
         for auth in [None, Some("wrong-token".to_owned()), Some(session.token.clone())] {
-            let mut request = app
-                .request(method.clone(), path)
-                .json(&json!({"reason": "x", "winners": 1}));
+            let mut request = app.request(method.clone(), path).json(&body);
             if let Some(token) = &auth {
                 request = request.bearer_auth(token);
             }
-            let response = request.send().await.unwrap();
+            let response = send(request).await;
             assert_eq!(
                 response.status(),
                 StatusCode::UNAUTHORIZED,
@@ -116,17 +120,8 @@ async fn admin_routes_without_the_token_are_401() {
             let text = response.text().await.unwrap();
             assert!(!text.contains(&session.id), "{path} leaks data without the token");
         }
-        let response = app
-            .admin(method.clone(), path)
-            .json(&json!({"reason": "x", "winners": 1}))
-            .send()
-            .await
-            .unwrap();
-        assert!(
-            response.status().is_success(),
-            "{method} {path}: {}",
-            response.status()
-        );
+        let status = send(app.admin(method.clone(), path).json(&body)).await.status();
+        assert!(status.is_success(), "{method} {path}: {status}");
     }
     // The login form sets a cookie that works instead of the bearer token.
     let response = app
@@ -171,21 +166,14 @@ async fn a_second_play_from_the_same_browser_is_refused() {
     assert_eq!(again.status(), StatusCode::CONFLICT);
     assert!(again.text().await.unwrap().contains("plays only once"));
     // The game's page calling the API, as a browser marks it.
-    let api = app
+    let from_the_page = app
         .with_cookie(Method::POST, "/api/sessions", &cookie)
-        .header("sec-fetch-mode", "cors")
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+        .header("sec-fetch-mode", "cors");
+    let api = send(from_the_page.json(&json!({"consent": true}))).await;
     assert_eq!(api.status(), StatusCode::CONFLICT);
     assert_eq!(api.json::<Value>().await.unwrap()["error"], "already_played");
     // Withdrawal deletes the session, but the browser still played once.
-    let withdraw = app
-        .with_cookie(Method::POST, "/withdraw", &cookie)
-        .send()
-        .await
-        .unwrap();
+    let withdraw = send(app.with_cookie(Method::POST, "/withdraw", &cookie)).await;
     assert_eq!(withdraw.status(), StatusCode::OK);
     assert!(!app.dump().await.contains(&id));
     let after = app.browser_consent(&finished_cookie).await;
@@ -195,14 +183,11 @@ async fn a_second_play_from_the_same_browser_is_refused() {
 #[tokio::test]
 async fn no_ip_address_or_user_agent_is_stored() {
     let app = spawn_app().await;
-    let response = app
+    let telltale = app
         .request(Method::POST, "/api/sessions")
         .header("user-agent", "Mozilla/5.0 (TellTale Browser 99)")
-        .header("x-forwarded-for", "203.0.113.77")
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+        .header("x-forwarded-for", "203.0.113.77");
+    let response = send(telltale.json(&json!({"consent": true}))).await;
     assert_eq!(response.status(), StatusCode::CREATED);
     let dump = app.dump().await;
     for needle in ["TellTale", "203.0.113.77", "127.0.0.1"] {
@@ -215,12 +200,8 @@ async fn an_exclusion_shows_in_measures_and_can_be_undone() {
     let app = spawn_app().await;
     let session = app.consent().await;
     let path = format!("/admin/sessions/{}/exclude", session.id);
-    let response = app
-        .admin(Method::POST, &path)
-        .json(&json!({"reason": "played with a script"}))
-        .send()
-        .await
-        .unwrap();
+    let reason = json!({"reason": "played with a script"});
+    let response = send(app.admin(Method::POST, &path).json(&reason)).await;
     assert_eq!(response.status(), StatusCode::OK);
     let measures = app.export("/admin/export/measures.csv").await;
     let row = &measures.rows_where("session_id", &session.id)[0];
@@ -242,7 +223,7 @@ async fn an_exclusion_shows_in_measures_and_can_be_undone() {
         sessions.rows_where("session_id", &session.id)[0]["exclusion_reason"],
         "played with a script"
     );
-    let response = app.admin(Method::DELETE, &path).send().await.unwrap();
+    let response = send(app.admin(Method::DELETE, &path)).await;
     assert_eq!(response.status(), StatusCode::OK);
     assert_eq!(response.headers()[CONTENT_TYPE], "application/json");
     let measures = app.export("/admin/export/measures.csv").await;
