@@ -11,6 +11,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use serde_json::value::RawValue;
 
 use crate::events::{Event, MalformedEvent};
+use crate::named::named_enum;
 use crate::replay::LogStage;
 use crate::session::SessionConfig;
 
@@ -40,50 +41,28 @@ pub struct SessionCreated {
     pub config: SessionConfig,
 }
 
-/// Where a session is: the stage of its log, then `surveyed`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-#[serde(rename_all = "snake_case")]
-pub enum SessionStage {
-    Consented,
-    Training,
-    Testing,
-    Tested,
-    Surveyed,
+named_enum! {
+    /// Where a session is: the stage of its log, then `surveyed`.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+    #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+    pub enum SessionStage("session stage") {
+        Consented = "consented",
+        Training = "training",
+        Testing = "testing",
+        Tested = "tested",
+        Surveyed = "surveyed",
+    }
 }
 
 impl SessionStage {
-    pub const ALL: [SessionStage; 5] = [
-        SessionStage::Consented,
-        SessionStage::Training,
-        SessionStage::Testing,
-        SessionStage::Tested,
-        SessionStage::Surveyed,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            SessionStage::Consented => "consented",
-            SessionStage::Training => "training",
-            SessionStage::Testing => "testing",
-            SessionStage::Tested => "tested",
-            SessionStage::Surveyed => "surveyed",
-        }
-    }
-
+    /// A stored stage's name read back; `None` for anything else.
     pub fn parse(text: &str) -> Option<SessionStage> {
-        SessionStage::ALL.into_iter().find(|s| s.name() == text)
+        text.parse().ok()
     }
 
     /// The game is over: the server holds the whole log.
     pub fn finished(self) -> bool {
         self >= SessionStage::Tested
-    }
-}
-
-impl std::fmt::Display for SessionStage {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 
