@@ -3,23 +3,11 @@
 //! (a missing body, a trailing slash, a forgotten content type, a cookie jar,
 //! other words for yes) get the answer the contract gives.
 
-use reqwest::header::{ACCEPT, CONTENT_TYPE, COOKIE, LOCATION};
+use reqwest::header::{ACCEPT, COOKIE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
-use crate::helpers::{Csv, TestApp, set_cookies, spawn_app};
-
-/// Sends a request; returns the status, the content type and the body.
-async fn send(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
-    let response = request.send().await.unwrap();
-    let status = response.status();
-    let content_type = response
-        .headers()
-        .get(CONTENT_TYPE)
-        .map(|v| v.to_str().unwrap().to_owned())
-        .unwrap_or_default();
-    (status, content_type, response.text().await.unwrap())
-}
+use crate::helpers::{Csv, TestApp, send, set_cookies, spawn_app};
 
 /// Checks a JSON error: status, `application/json`, `{"error", "message"}`.
 fn check_error(

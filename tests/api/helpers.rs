@@ -510,3 +510,30 @@ where
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
 }
+
+/// Sends a request; returns the status, the content type and the body.
+pub async fn send(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
+    let response = request.send().await.unwrap();
+    let status = response.status();
+    let content_type = response
+        .headers()
+        .get(CONTENT_TYPE)
+        .map(|v| v.to_str().unwrap().to_owned())
+        .unwrap_or_default();
+    (status, content_type, response.text().await.unwrap())
+}
+
+/// A browser's session through the consent form, its log sent with the
+/// cookie: on to the questionnaire.
+pub async fn browser_at_the_survey(app: &TestApp) -> (Session, String) {
+    let consent = app.browser_consent("").await;
+    let cookie = set_cookies(&consent).join("; ");
+    let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
+    let session = app
+        .browser_session(attribute(&play, "data-session-id", '"'), &cookie)
+        .await;
+    let log = shared::simulate::play(session.world(), &short_plan(&session));
+    let response = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
+    assert_eq!(response.status(), StatusCode::OK);
+    (session, cookie)
+}

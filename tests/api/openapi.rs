@@ -23,8 +23,8 @@ use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
 use crate::helpers::{
-    Session, TestApp, attribute, events_json, fetch_json, set_cookies, short_plan, spawn_app,
-    spawn_app_with_server,
+    Session, TestApp, browser_at_the_survey, events_json, fetch_json, send, set_cookies, short_plan,
+    spawn_app, spawn_app_with_server,
 };
 
 /// Every route of `docs/api.md`, as (method, OpenAPI path).
@@ -399,34 +399,12 @@ async fn probe(
     call: &Call,
     mismatches: &mut Vec<String>,
 ) -> StatusCode {
-    let response = call.request(app).send().await.unwrap();
-    let status = response.status();
-    let content_type = response
-        .headers()
-        .get(CONTENT_TYPE)
-        .map(|v| v.to_str().unwrap().to_owned())
-        .unwrap_or_default();
-    let body = response.text().await.unwrap();
+    let (status, content_type, body) = send(call.request(app)).await;
     if let Err(mismatch) = check_documented(doc, call, status, &content_type) {
         let body: String = body.chars().take(200).collect();
         mismatches.push(format!("{} ({what}): {mismatch}; body: {body}", call.name()));
     }
     status
-}
-
-/// A browser's session through the consent form, its log sent with the
-/// cookie: on to the questionnaire.
-async fn browser_at_the_survey(app: &TestApp) -> (Session, String) {
-    let consent = app.browser_consent("").await;
-    let cookie = set_cookies(&consent).join("; ");
-    let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
-    let session = app
-        .browser_session(attribute(&play, "data-session-id", '"'), &cookie)
-        .await;
-    let log = shared::simulate::play(session.world(), &short_plan(&session));
-    let response = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
-    assert_eq!(response.status(), StatusCode::OK);
-    (session, cookie)
 }
 
 /// A well-formed request on every documented operation, in an order in
@@ -736,157 +714,51 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 /// codebook say it.
 const SCHEMA_VERSION: &str = "3";
 
-/// Every export file, where it is fetched, and its header: the contract
-/// with the researchers' scripts, written out.
-const EXPORTS: &[(&str, &str, &[&str])] = &[
+/// Every export file, where it is fetched, and its header line: the
+/// contract with the researchers' scripts, written out.
+const EXPORTS: &[(&str, &str, &str)] = &[
     (
         "sessions.csv",
         "/admin/export/sessions.csv",
-        &[
-            "session_id",
-            "condition",
-            "variant",
-            "stage",
-            "seed",
-            "created_at",
-            "last_seen_at",
-            "started_at",
-            "ready_at",
-            "tested_at",
-            "surveyed_at",
-            "events",
-            "batches",
-            "abandoned",
-            "raffle_entered",
-            "excluded",
-            "exclusion_reason",
-            "excluded_at",
-            "assignment_policy",
-            "assignment_counts",
-            "assignment_candidates",
-            "assignment_draw",
-            "rehearsal",
-        ],
+        "session_id,condition,variant,stage,seed,created_at,last_seen_at,started_at,\
+         ready_at,tested_at,surveyed_at,events,batches,abandoned,raffle_entered,excluded,\
+         exclusion_reason,excluded_at,assignment_policy,assignment_counts,\
+         assignment_candidates,assignment_draw,rehearsal",
     ),
     (
         "events.csv",
         "/admin/export/events.csv",
-        &[
-            "session_id",
-            "condition",
-            "index",
-            "seq",
-            "type",
-            "step",
-            "t_ms",
-            "received_at",
-            "action",
-            "a_star",
-            "chosen_by",
-            "value",
-            "object",
-            "ms",
-            "test_outcome",
-            "test_steps",
-            "test_score",
-            "trial",
-            "transition",
-            "seen",
-            "state",
-            "stage",
-        ],
+        "session_id,condition,index,seq,type,step,t_ms,received_at,action,a_star,\
+         chosen_by,value,object,ms,test_outcome,test_steps,test_score,trial,transition,\
+         seen,state,stage",
     ),
     (
         "measures.csv",
         "/admin/export/measures.csv",
-        &[
-            "session_id",
-            "condition",
-            "variant",
-            "stage",
-            "excluded",
-            "trials",
-            "actions",
-            "failures",
-            "failures_before_goal",
-            "actions_to_goal",
-            "states",
-            "pct_good_states",
-            "pct_guidance_low",
-            "pct_guidance_high",
-            "rewards_per_action",
-            "pct_positive_rewards",
-            "object_rewards",
-            "pct_object_rewards_last_object",
-            "rewards_empty_container_shelf",
-            "test_outcome",
-            "test_steps",
-            "score",
-            "training_seconds",
-            "rewards_per_action_q1",
-            "rewards_per_action_q2",
-            "rewards_per_action_q3",
-            "rewards_per_action_q4",
-            "object_rewards_first_quarter",
-            "object_rewards_last_quarter",
-        ],
+        "session_id,condition,variant,stage,excluded,trials,actions,failures,\
+         failures_before_goal,actions_to_goal,states,pct_good_states,pct_guidance_low,\
+         pct_guidance_high,rewards_per_action,pct_positive_rewards,object_rewards,\
+         pct_object_rewards_last_object,rewards_empty_container_shelf,test_outcome,\
+         test_steps,score,training_seconds,rewards_per_action_q1,rewards_per_action_q2,\
+         rewards_per_action_q3,rewards_per_action_q4,object_rewards_first_quarter,\
+         object_rewards_last_quarter",
     ),
     (
         "surveys.csv",
         "/admin/export/surveys.csv",
-        &[
-            "session_id",
-            "condition",
-            "submitted_at",
-            "q1",
-            "q2",
-            "q3",
-            "q4",
-            "q5",
-            "q6",
-            "q7",
-            "q8",
-            "q9",
-            "q10",
-            "q11",
-            "q12",
-            "q13",
-            "q14",
-            "q15",
-            "q16",
-            "q17",
-            "q18",
-            "comment",
-        ],
+        "session_id,condition,submitted_at,q1,q2,q3,q4,q5,q6,q7,q8,q9,q10,q11,q12,q13,\
+         q14,q15,q16,q17,q18,comment",
     ),
     (
         "raffle/export.csv",
         "/admin/raffle/export.csv",
-        &["id", "email", "tickets", "entered_on"],
+        "id,email,tickets,entered_on",
     ),
     (
         "analysis.csv",
         "/admin/analysis?a=baseline&b=undo&format=csv",
-        &[
-            "kind",
-            "a",
-            "b",
-            "measure",
-            "hypothesis",
-            "n_a",
-            "n_b",
-            "mean_a",
-            "mean_b",
-            "pct_change",
-            "t",
-            "df",
-            "p",
-            "welch_p",
-            "cohens_d",
-            "ci_low",
-            "ci_high",
-            "welch_df",
-        ],
+        "kind,a,b,measure,hypothesis,n_a,n_b,mean_a,mean_b,pct_change,t,df,p,welch_p,\
+         cohens_d,ci_low,ci_high,welch_df",
     ),
 ];
 
@@ -936,8 +808,8 @@ async fn the_exports_have_the_contracts_columns_and_the_codebook_describes_exact
             assert_eq!(response.headers()["x-schema-version"], SCHEMA_VERSION, "{path}");
         }
         let text = response.text().await.unwrap();
-        let header: Vec<&str> = text.lines().next().expect("a header line").split(',').collect();
-        assert_eq!(&header, columns, "{file}: the header the contract gives");
+        let header = text.lines().next().expect("a header line");
+        assert_eq!(header, *columns, "{file}: the header the contract gives");
         let export = crate::helpers::Csv::parse(&text);
         assert!(!export.rows.is_empty(), "{file}: rows to read");
         assert_eq!(

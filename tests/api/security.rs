@@ -20,7 +20,8 @@ use serde_json::{Value, json};
 use sophie_server::config::RateLimit;
 
 use crate::helpers::{
-    TestApp, answers, attribute, eventually, set_cookies, short_plan, spawn_app, spawn_app_with_server,
+    TestApp, answers, attribute, browser_at_the_survey, eventually, set_cookies, short_plan, spawn_app,
+    spawn_app_with_server,
 };
 
 // ---- security headers and the Content-Security-Policy ----
@@ -554,19 +555,7 @@ const QUOTE: &str = "\"><script>alert(2)</script>@example.org";
 #[tokio::test]
 async fn participant_text_is_escaped_on_every_page() {
     let app = spawn_app().await;
-    let consent = app.browser_consent("").await;
-    let cookie = set_cookies(&consent).join("; ");
-    let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
-    let session = app
-        .browser_session(attribute(&play, "data-session-id", '"'), &cookie)
-        .await;
-    let log = shared::simulate::play(session.world(), &short_plan(&session));
-    assert_eq!(
-        app.post_events_with_cookie(&session, &cookie, 0, &log)
-            .await
-            .status(),
-        StatusCode::OK
-    );
+    let (session, cookie) = browser_at_the_survey(&app).await;
     // The questionnaire with an answer missing shows the comment again.
     let mut form: Vec<(String, String)> = (1..=17).map(|i| (format!("q{i}"), "5".to_owned())).collect();
     form.push(("comment".into(), SCRIPT.into()));
