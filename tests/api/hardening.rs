@@ -414,12 +414,7 @@ async fn cross_site_posts_are_refused_and_change_nothing() {
     )
     .await;
     // Still signed in, still there.
-    let overview = app
-        .with_cookie(Method::GET, "/admin/api/overview", &admin)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(overview.status(), StatusCode::OK);
+    assert_eq!(overview_status(&app, &admin).await, StatusCode::OK);
     // Reading from another site is not changing anything: it passes.
     let page = app
         .with_cookie(Method::GET, "/withdraw", &participant)
@@ -551,12 +546,7 @@ async fn a_signed_out_cookie_is_401() {
         .send()
         .await
         .unwrap();
-    let still = app
-        .with_cookie(Method::GET, "/admin/api/overview", &other)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(still.status(), StatusCode::OK);
+    assert_eq!(overview_status(&app, &other).await, StatusCode::OK);
 }
 
 #[tokio::test]
@@ -760,4 +750,13 @@ async fn every_admin_answer_is_no_store() {
         .await;
     no_store("the sign-in", &login);
     assert!(login.headers().get_all(SET_COOKIE).iter().count() == 1);
+}
+
+/// What the admin overview answers to this cookie.
+async fn overview_status(app: &TestApp, cookie: &str) -> StatusCode {
+    app.with_cookie(Method::GET, "/admin/api/overview", cookie)
+        .send()
+        .await
+        .unwrap()
+        .status()
 }

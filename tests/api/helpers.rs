@@ -375,7 +375,8 @@ impl TestApp {
         session
     }
 
-    pub async fn export(&self, path: &str) -> Csv {
+    /// An export as the researcher fetches it: a 200 with a CSV body.
+    pub async fn export_response(&self, path: &str) -> reqwest::Response {
         let response = self.admin(Method::GET, path).send().await.unwrap();
         assert_eq!(response.status(), StatusCode::OK, "{path}");
         assert!(
@@ -385,7 +386,11 @@ impl TestApp {
                 .starts_with("text/csv"),
             "{path}"
         );
-        Csv::parse(&response.text().await.unwrap())
+        response
+    }
+
+    pub async fn export(&self, path: &str) -> Csv {
+        Csv::parse(&self.export_response(path).await.text().await.unwrap())
     }
 
     /// Starts a browser session through the consent form; returns its cookie.

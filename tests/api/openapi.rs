@@ -795,15 +795,7 @@ async fn the_exports_have_the_contracts_columns_and_the_codebook_describes_exact
         "the codebook describes exactly the export files"
     );
     for (file, path, columns) in EXPORTS {
-        let response = app.admin(Method::GET, path).send().await.unwrap();
-        assert_eq!(response.status(), StatusCode::OK, "{path}");
-        assert!(
-            response.headers()[CONTENT_TYPE]
-                .to_str()
-                .unwrap()
-                .starts_with("text/csv"),
-            "{path}"
-        );
+        let response = app.export_response(path).await;
         if !file.starts_with("analysis") {
             assert_eq!(response.headers()["x-schema-version"], SCHEMA_VERSION, "{path}");
         }
