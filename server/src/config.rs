@@ -202,6 +202,27 @@ impl AssignmentPolicy {
     }
 }
 
+impl std::fmt::Display for AssignmentPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A text that names no assignment policy.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown assignment policy `{0}` (expected balanced, random)")]
+pub struct UnknownPolicy(pub String);
+
+impl std::str::FromStr for AssignmentPolicy {
+    type Err = UnknownPolicy;
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        [AssignmentPolicy::Balanced, AssignmentPolicy::Random]
+            .into_iter()
+            .find(|p| p.name() == text)
+            .ok_or_else(|| UnknownPolicy(text.to_owned()))
+    }
+}
+
 /// The client's timing, in milliseconds (all timing lives in the client).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

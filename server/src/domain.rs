@@ -112,9 +112,87 @@ impl std::fmt::Debug for AdminSessionId {
     }
 }
 
-/// A public session id (appears in exports and URLs): 64 random bits, hex.
-pub fn new_session_id() -> String {
-    hex(&os_bytes::<8>())
+/// A session's public id (in URLs and the exports): a random UUID, version 4,
+/// written hyphenated in lower case (`1b4e28ba-2fa1-4d2b-883f-0016d3cca427`).
+///
+/// Sessions stored before ids were UUIDs keep their id of 16 lower-case hex
+/// digits (64 random bits): a `SessionId` is either, and reads back as the
+/// one it is; every new one is a UUID. The text is the id's only form: it
+/// parses only as it is written (no upper case, no braces, no `urn:`), so
+/// that [`Display`](std::fmt::Display) gives back exactly the text that was
+/// stored or sent. A text that is neither form names no session.
+///
+/// SQLite has no UUID type: the store keeps the text in a `TEXT` column
+/// (`store::types`). PostgreSQL would store it as `uuid`, once the legacy
+/// ids are migrated to UUIDs of their own.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SessionId(SessionIdForm);
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum SessionIdForm {
+    Uuid(uuid::Uuid),
+    /// Before UUIDs: 64 random bits.
+    Legacy(u64),
+}
+
+impl SessionId {
+    /// A new, random id (a UUID v4 from the operating system's random numbers).
+    #[allow(clippy::new_without_default)]
+    pub fn new() -> SessionId {
+        SessionId(SessionIdForm::Uuid(uuid::Uuid::new_v4()))
+    }
+
+    /// Whether this is an id of the form before UUIDs.
+    pub fn is_legacy(&self) -> bool {
+        matches!(self.0, SessionIdForm::Legacy(_))
+    }
+}
+
+impl std::fmt::Display for SessionId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            SessionIdForm::Uuid(id) => write!(f, "{}", id.hyphenated()),
+            SessionIdForm::Legacy(bits) => write!(f, "{bits:016x}"),
+        }
+    }
+}
+
+impl std::fmt::Debug for SessionId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SessionId({self})")
+    }
+}
+
+/// A text that is not a session id (so it names no session).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}` is not a session id")]
+pub struct NotASessionId(pub String);
+
+impl std::str::FromStr for SessionId {
+    type Err = NotASessionId;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let lower_hex = |b: u8| matches!(b, b'0'..=b'9' | b'a'..=b'f');
+        let form = match text.len() {
+            36 if text.bytes().all(|b| lower_hex(b) || b == b'-') => {
+                // 36 characters are the hyphenated form only; `try_parse`
+                // checks where the hyphens are.
+                uuid::Uuid::try_parse(text).ok().map(SessionIdForm::Uuid)
+            }
+            16 if text.bytes().all(lower_hex) => {
+                u64::from_str_radix(text, 16).ok().map(SessionIdForm::Legacy)
+            }
+            _ => None,
+        };
+        form.map(SessionId).ok_or_else(|| NotASessionId(text.to_owned()))
+    }
+}
+
+/// As its text (JSON, the pages).
+impl serde::Serialize for SessionId {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
 }
 
 /// A random id for a raffle entry or draw.
@@ -382,6 +460,56 @@ mod tests {
         assert_eq!(AdminSessionId::parse("not an id"), None);
         assert_eq!(admin_token_tag("token-a").len(), 4);
         assert_eq!(admin_token_tag("token-a"), admin_token_tag("token-a"));
+    }
+
+    #[test]
+    fn new_session_ids_are_distinct_lower_case_uuids_v4() {
+        let ids: std::collections::HashSet<SessionId> = (0..1000).map(|_| SessionId::new()).collect();
+        assert_eq!(ids.len(), 1000);
+        for id in &ids {
+            let text = id.to_string();
+            let uuid = uuid::Uuid::try_parse(&text).unwrap();
+            assert_eq!(uuid.get_version(), Some(uuid::Version::Random), "{text}");
+            assert_eq!(text, uuid.hyphenated().to_string());
+            assert_eq!(text.len(), 36);
+            assert!(!id.is_legacy());
+            assert_eq!(text.parse::<SessionId>(), Ok(*id));
+        }
+    }
+
+    #[test]
+    fn a_legacy_session_id_of_16_hex_digits_reads_back_as_written() {
+        for legacy in ["0123456789abcdef", "00000000000000ff", "ffffffffffffffff"] {
+            let id: SessionId = legacy.parse().unwrap();
+            assert!(id.is_legacy());
+            assert_eq!(id.to_string(), legacy);
+        }
+    }
+
+    #[test]
+    fn a_text_of_another_form_is_no_session_id() {
+        let uuid = SessionId::new().to_string();
+        for bad in [
+            String::new(),
+            "nope".into(),
+            "0123456789ABCDEF".into(),
+            "0123456789abcde".into(),
+            "0123456789abcdef0".into(),
+            "0123456789abcdeg".into(),
+            "+123456789abcdef".into(),
+            uuid.to_uppercase(),
+            uuid.replace('-', ""),
+            format!("{{{uuid}}}"),
+            format!("urn:uuid:{uuid}"),
+            format!(" {uuid}"),
+            uuid.replacen('-', "", 1) + "-",
+        ] {
+            assert_eq!(
+                bad.parse::<SessionId>(),
+                Err(NotASessionId(bad.clone())),
+                "{bad:?}"
+            );
+        }
     }
 
     #[test]

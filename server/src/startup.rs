@@ -53,7 +53,7 @@ impl Application {
         let Settings { server, study } = settings;
         let store = Store::open(&server.db).await?;
         let (admin_token, admin_token_source) =
-            settle_admin_token(&store, server.admin_token.clone(), &clock.timestamp()).await?;
+            settle_admin_token(&store, server.admin_token.clone(), clock.timestamp()).await?;
         let assign_rng = match study.assignment_seed {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),

@@ -87,6 +87,17 @@ impl std::fmt::Display for SessionStage {
     }
 }
 
+impl std::str::FromStr for SessionStage {
+    type Err = crate::world::ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SessionStage::parse(s).ok_or_else(|| crate::world::ParseError {
+            what: "stage",
+            got: s.to_owned(),
+            expected: "consented, training, testing, tested, surveyed",
+        })
+    }
+}
+
 impl From<LogStage> for SessionStage {
     fn from(stage: LogStage) -> Self {
         match stage {

@@ -31,6 +31,8 @@ pub mod measures;
 pub mod replay;
 pub mod session;
 pub mod simulate;
+#[cfg(feature = "sqlx")]
+pub mod sql;
 pub mod stats;
 pub mod verify;
 pub mod world;

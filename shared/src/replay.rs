@@ -35,6 +35,25 @@ impl LogStage {
     }
 }
 
+impl std::str::FromStr for LogStage {
+    type Err = crate::world::ParseError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [
+            LogStage::Consented,
+            LogStage::Training,
+            LogStage::Testing,
+            LogStage::Tested,
+        ]
+        .into_iter()
+        .find(|stage| stage.name() == s)
+        .ok_or_else(|| crate::world::ParseError {
+            what: "log stage",
+            got: s.to_owned(),
+            expected: "consented, training, testing, tested",
+        })
+    }
+}
+
 /// Why an event does not follow from the log before it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Inconsistency {

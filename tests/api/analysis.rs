@@ -9,8 +9,8 @@ use std::collections::HashMap;
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 use shared::simulate::Teacher;
-use sophie_server::service::analysis::plots::{BAR, MARK, fill_of};
 use sophie_server::cli::fill;
+use sophie_server::service::analysis::plots::{BAR, MARK, fill_of};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use crate::helpers::{Csv, TestApp, spawn_app, spawn_app_with};

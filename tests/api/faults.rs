@@ -154,7 +154,7 @@ async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
     for row in rows {
         let bodies = store.event_bodies(&row.id).await.unwrap();
         let log: Vec<Event> = bodies.iter().map(|b| serde_json::from_str(b).unwrap()).collect();
-        Replay::log(World::get(row.variant().unwrap()), row.condition().unwrap(), &log)
+        Replay::log(World::get(row.variant), row.condition, &log)
             .unwrap_or_else(|e| panic!("session {} does not replay: {e}", row.id));
         let batches = store.batch_records(&row.id).await.unwrap();
         assert_eq!(batches.len() as i64, row.next_seq, "one record per batch");
@@ -498,5 +498,9 @@ async fn sigterm_finishes_the_request_in_flight_then_stops() {
         "no new connections after the shutdown"
     );
     let store = Store::open(&db).await.unwrap();
-    assert_eq!(store.event_count(&p.id).await.unwrap(), 30, "the batch is stored");
+    assert_eq!(
+        store.event_count(&p.id.parse().unwrap()).await.unwrap(),
+        30,
+        "the batch is stored"
+    );
 }

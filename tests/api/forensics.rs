@@ -80,10 +80,10 @@ async fn a_withdrawn_session_leaves_no_trace_in_the_database_file_or_its_wal() {
         .hash();
     // Its event bodies that no other session has (the kept one could play
     // the same action at the same time).
-    let kept_bodies = app.store.event_bodies(&keep.id).await.unwrap();
+    let kept_bodies = app.store.event_bodies(&keep.id.parse().unwrap()).await.unwrap();
     let own_bodies: Vec<String> = app
         .store
-        .event_bodies(&gone.id)
+        .event_bodies(&gone.id.parse().unwrap())
         .await
         .unwrap()
         .into_iter()

@@ -304,10 +304,13 @@ impl TestApp {
         else {
             return;
         };
-        let Ok(Some(row)) = self.store.session(session_id).await else {
+        let Ok(id) = session_id.parse() else {
             return;
         };
-        let created = sophie_server::clock::parse_timestamp(&row.created_at).expect("a stored time");
+        let Ok(Some(row)) = self.store.session(&id).await else {
+            return;
+        };
+        let created = row.created_at.time();
         let due = created + time::Duration::milliseconds(latest.min(1 << 53) as i64);
         let now = self.clock.now();
         if due > now {

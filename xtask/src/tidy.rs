@@ -39,7 +39,7 @@ const SQL_HOMES: &[(&str, &str)] = &[
 /// Files outside the store that hold SQL on purpose, each with its reason.
 const SQL_ALLOWLIST: &[(&str, &str)] = &[
     (
-        "loadtest/src/raw.rs",
+        "server/src/cli/loadtest/raw.rs",
         "the load tool's raw-SQLite baseline is a second store on purpose",
     ),
     (
@@ -1019,7 +1019,7 @@ fn f<'a>(x: &'a str) -> char {
             "server/src/store/mod.rs",
             "server/src/store/batches.rs",
             "migrations/0001_study.sql",
-            "loadtest/src/raw.rs",
+            "server/src/cli/loadtest/raw.rs",
             "tests/api/forensics.rs",
         ] {
             assert_eq!(sql_outside_store(path, src), [], "{path}");

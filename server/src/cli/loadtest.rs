@@ -548,7 +548,8 @@ async fn verify(db: &Path, sessions: &HashMap<String, Vec<(String, u64)>>) -> an
     let mut mismatched = 0;
     let mut first_problem = None;
     for (id, acknowledged) in sessions {
-        let stored = store.batch_records(id).await?;
+        let id: crate::domain::SessionId = id.parse()?;
+        let stored = store.batch_records(&id).await?;
         let mut problem = None;
         for (seq, (hash, _)) in acknowledged.iter().enumerate() {
             match stored.get(seq) {
@@ -560,7 +561,7 @@ async fn verify(db: &Path, sessions: &HashMap<String, Vec<(String, u64)>>) -> an
             }
         }
         let expected: u64 = acknowledged.iter().map(|(_, n)| n).sum();
-        let events = store.event_count(id).await?;
+        let events = store.event_count(&id).await?;
         if stored.len() != acknowledged.len() || events != expected as i64 {
             mismatched += 1;
             problem.get_or_insert(format!(

@@ -15,8 +15,8 @@ use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use crate::clock::timestamp;
-use crate::domain::{AdminSessionId, ExclusionReason, SessionStage, secrets_equal};
+use crate::clock::Timestamp;
+use crate::domain::{AdminSessionId, ExclusionReason, SessionId, SessionStage, secrets_equal};
 use crate::http::AppState;
 use crate::http::auth::{self, Admin};
 use crate::http::csv::{self, CsvSink};
@@ -102,7 +102,7 @@ async fn overview_page(
             policy => study.assignment.name(),
             target => study.target,
             abandoned_after => study.abandoned_after_minutes,
-            now => &overview.now,
+            now => overview.now.to_string(),
             stages => SessionStage::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
             overview => minijinja::value::Serde(&overview),
             comments => minijinja::value::Serde(&comments),
@@ -160,7 +160,7 @@ async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFiel
     let expires = now + time::Duration::seconds(i64::from(auth::ADMIN_SESSION_SECS));
     let stored = state
         .store
-        .create_admin_session(&id.hash(expected), &timestamp(now), &timestamp(expires))
+        .create_admin_session(&id.hash(expected), Timestamp::new(now), Timestamp::new(expires))
         .await;
     if let Err(e) = stored {
         return ApiError::from(e).into_response();
@@ -216,7 +216,8 @@ pub struct Exclusion {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ExclusionState {
-    pub session_id: String,
+    #[schema(value_type = String)]
+    pub session_id: SessionId,
     pub excluded: bool,
     pub reason: Option<String>,
 }
@@ -240,15 +241,16 @@ async fn exclude(
 ) -> Result<Json<ExclusionState>, ApiError> {
     let reason =
         ExclusionReason::parse(&body.reason).map_err(|m| ApiError::unprocessable("reason_required", m))?;
+    let session_id = stored_session(&id)?;
     if !state
         .store
-        .set_exclusion(&id, Some(reason.as_str()), &state.clock.timestamp())
+        .set_exclusion(&session_id, Some(reason.as_str()), state.clock.timestamp())
         .await?
     {
-        return Err(ApiError::NotFound(format!("no session `{id}`")));
+        return Err(no_session(&id));
     }
     Ok(Json(ExclusionState {
-        session_id: id,
+        session_id,
         excluded: true,
         reason: Some(reason.as_str().to_owned()),
     }))
@@ -264,18 +266,30 @@ async fn include(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Json<ExclusionState>, ApiError> {
+    let session_id = stored_session(&id)?;
     if !state
         .store
-        .set_exclusion(&id, None, &state.clock.timestamp())
+        .set_exclusion(&session_id, None, state.clock.timestamp())
         .await?
     {
-        return Err(ApiError::NotFound(format!("no session `{id}`")));
+        return Err(no_session(&id));
     }
     Ok(Json(ExclusionState {
-        session_id: id,
+        session_id,
         excluded: false,
         reason: None,
     }))
+}
+
+/// The 404 of a session id (the path's text, as sent) that names no session.
+fn no_session(id: &str) -> ApiError {
+    ApiError::NotFound(format!("no session `{id}`"))
+}
+
+/// The session id the path names: a text that is no session id names no
+/// session, with the same 404 as an unknown id.
+fn stored_session(id: &str) -> Result<SessionId, ApiError> {
+    id.parse().map_err(|_| no_session(id))
 }
 
 /// Writes an export's rows, each made by `format`; the first failure ends
@@ -299,8 +313,7 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     csv::csv_response("sessions.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_sessions(), |row| {
-            let stage = SessionStage::parse(&row.session.stage);
-            let abandoned = !stage.is_some_and(SessionStage::finished) && row.session.last_seen_at < cutoff;
+            let abandoned = admin::abandoned(row.session.stage, row.session.last_seen_at, cutoff);
             Ok(exports::session_row(&row, abandoned))
         })
         .await
@@ -344,10 +357,10 @@ async fn measures_record(
         .await
         .map_err(|e| format!("measures: {e:#}"))?;
     let mut record = vec![
-        session.id,
-        session.condition,
-        session.variant,
-        session.stage,
+        session.id.to_string(),
+        session.condition.name().to_owned(),
+        session.variant.name().to_owned(),
+        session.stage.name().to_owned(),
         session.excluded.to_string(),
     ];
     record.extend(exports::measure_cells(Some(&measures)));

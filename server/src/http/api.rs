@@ -51,14 +51,14 @@ async fn create_session(
     let starter = if from_browser_page(&headers) {
         Starter::Browser {
             finished: auth::finished_cookie_set(&headers),
-            session: auth::cookie_session(&state, &headers).await?,
+            session: auth::cookie_session(&state, &headers).await?.map(Box::new),
         }
     } else {
         Starter::Script
     };
     let created = participant::create_session(&state, starter).await?;
     let body = SessionCreated {
-        session_id: created.id,
+        session_id: created.id.to_string(),
         token: created.token.as_str().to_owned(),
         condition: created.condition.name().to_owned(),
         variant: created.variant.name().to_owned(),
@@ -113,8 +113,8 @@ async fn delete_session(
     headers: HeaderMap,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
-    authorize_session(&state, &headers, &id).await?;
-    participant::withdraw(&state, &id).await?;
+    let session = authorize_session(&state, &headers, &id).await?;
+    participant::withdraw(&state, &session.id).await?;
     Ok((
         StatusCode::NO_CONTENT,
         AppendHeaders([(SET_COOKIE, auth::clear_session_cookie())]),
@@ -184,7 +184,7 @@ async fn post_survey(
         StatusCode::CREATED,
         AppendHeaders([(SET_COOKIE, auth::finished_cookie())]),
         Json(SurveyStored {
-            session_id: session.id,
+            session_id: session.id.to_string(),
             stage: SessionStage::Surveyed,
         }),
     )

@@ -20,7 +20,7 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use secrecy::ExposeSecret;
 
-use crate::domain::{AdminSessionId, SessionToken, secrets_equal};
+use crate::domain::{AdminSessionId, SessionId, SessionToken, secrets_equal};
 use crate::http::AppState;
 use crate::http::error::ApiError;
 use crate::http::security::{self, RateLimiter};
@@ -115,13 +115,14 @@ pub async fn has_finished(state: &AppState, headers: &HeaderMap) -> Result<bool,
         return Ok(true);
     }
     Ok(match cookie_session(state, headers).await? {
-        Some(session) => session.stage()?.finished(),
+        Some(session) => session.stage.finished(),
         None => false,
     })
 }
 
-/// The session `id`, if the caller holds its token (bearer first, then the
-/// cookie). Another session's token gets the same 404 as no session at all.
+/// The session `id` (the path's text, as sent), if the caller holds its
+/// token (bearer first, then the cookie). Another session's token gets the
+/// same 404 as no session at all, and so does a text that is no session id.
 pub async fn authorize_session(
     state: &AppState,
     headers: &HeaderMap,
@@ -130,7 +131,7 @@ pub async fn authorize_session(
     let session = session_of_token(state, presented_token(headers)?)
         .await?
         .ok_or_else(ApiError::unauthorized)?;
-    same_session(&session.id, id)?;
+    same_session(session.id, id)?;
     Ok(session)
 }
 
@@ -141,9 +142,11 @@ fn presented_token(headers: &HeaderMap) -> Result<&str, ApiError> {
         .ok_or_else(ApiError::unauthorized)
 }
 
-/// Another session's token gets the same 404 as no session at all.
-fn same_session(token_session: &str, id: &str) -> Result<(), ApiError> {
-    if token_session == id {
+/// Another session's token gets the same 404 as no session at all; the
+/// path's text is parsed here, at the edge, and one that is no session id
+/// is just another session's.
+fn same_session(token_session: SessionId, id: &str) -> Result<(), ApiError> {
+    if id.parse::<SessionId>() == Ok(token_session) {
         Ok(())
     } else {
         Err(ApiError::NotFound(format!("no session `{id}` for this token")))
@@ -162,7 +165,7 @@ pub async fn authorize_session_key(
         None => None,
     }
     .ok_or_else(ApiError::unauthorized)?;
-    same_session(&key.id, id)?;
+    same_session(key.id, id)?;
     Ok(key)
 }
 
@@ -222,7 +225,7 @@ async fn check_admin(state: &AppState, headers: &HeaderMap) -> Result<AdminCheck
     if let Some(id) = cookie.and_then(AdminSessionId::parse)
         && state
             .store
-            .admin_session_valid(&id.hash(token), &state.clock.timestamp())
+            .admin_session_valid(&id.hash(token), state.clock.timestamp())
             .await?
     {
         return Ok(AdminCheck::Valid(Admin::SignedIn));

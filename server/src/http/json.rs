@@ -298,6 +298,15 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
     }
 }
 
+/// Whether the client reads HTML (a browser's navigation says so in `Accept`).
+pub fn accepts_html(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(axum::http::header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.contains("text/html"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -355,13 +364,4 @@ mod tests {
     fn a_body_that_is_no_form_has_no_fields() {
         assert!(FormFields::parse(b"{not json").0.is_empty());
     }
-}
-
-/// Whether the client reads HTML (a browser's navigation says so in `Accept`).
-pub fn accepts_html(headers: &HeaderMap) -> bool {
-    headers
-        .get_all(axum::http::header::ACCEPT)
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .any(|v| v.contains("text/html"))
 }

@@ -117,7 +117,7 @@ async fn current(
 ) -> Result<Option<(SessionRow, SessionStage)>, PageError> {
     match auth::cookie_session(state, headers).await? {
         Some(s) => {
-            let stage = s.stage()?;
+            let stage = s.stage;
             Ok(Some((s, stage)))
         }
         None => Ok(None),
@@ -231,7 +231,7 @@ async fn consent_submit(
     }
     let starter = Starter::Browser {
         finished: auth::finished_cookie_set(&headers),
-        session: auth::cookie_session(&state, &headers).await?,
+        session: auth::cookie_session(&state, &headers).await?.map(Box::new),
     };
     let created = match participant::create_session(&state, starter).await {
         Ok(created) => created,
@@ -283,8 +283,8 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
     if stage.finished() {
         return Ok(Redirect::to(after_game(&state, &session, stage)).into_response());
     }
-    state.store.touch(&session.id, &state.clock.timestamp()).await?;
-    let condition = session.condition()?;
+    state.store.touch(&session.id, state.clock.timestamp()).await?;
+    let condition = session.condition;
     let config = state.study.session_config(session.seed());
     Ok(page(
         "play.html",
@@ -292,9 +292,9 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
             title => "Teach Sophie",
             study_title => &state.study.title,
             in_session => true,
-            session_id => session.id,
+            session_id => session.id.to_string(),
             condition => condition.name(),
-            variant => session.variant,
+            variant => session.variant.name(),
             config_json => json_attribute(&serde_json::to_value(config).expect("the config serialises")),
             guidance => condition.has_guidance(),
             gaze => condition == shared::Condition::GazeGuide,

@@ -109,7 +109,7 @@ pub fn check(replay: &mut Replay<'_>, batch: &Batch) -> Result<CheckedBatch, Log
             trial: i64::from(r.trial),
             transition: r.outcome.map(transition),
             seen: r.seen,
-            stage: r.stage.name(),
+            stage: r.stage,
         })
         .collect();
     Ok(CheckedBatch {

@@ -18,7 +18,8 @@ use std::collections::HashMap;
 use shared::{Condition, Replay, SessionConfig, World};
 use tokio::sync::{mpsc, oneshot};
 
-use crate::domain::SessionStage;
+use crate::clock::Timestamp;
+use crate::domain::{SessionId, SessionStage};
 use crate::store::{BatchConnection, BatchTx, Store, StoreError};
 use batch::{Batch, LogError};
 
@@ -33,7 +34,7 @@ const CACHED_SESSIONS: usize = 20_000;
 /// A batch to append, as the handler parsed it.
 #[derive(Debug)]
 pub struct Append {
-    pub session_id: String,
+    pub session_id: SessionId,
     pub world: &'static World,
     pub condition: Condition,
     /// The session's game: its seed drives the agent that replay re-runs.
@@ -44,8 +45,8 @@ pub struct Append {
     pub batch: Batch,
     /// Events the session may store at most.
     pub events_per_session: u32,
-    /// The server's receive time (UTC, ISO 8601).
-    pub now: String,
+    /// The server's receive time.
+    pub now: Timestamp,
 }
 
 /// A batch the store holds: just appended, or recognised as a re-send.
@@ -114,7 +115,7 @@ struct Cached {
 }
 
 fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>) {
-    let mut cache: HashMap<String, Cached> = HashMap::new();
+    let mut cache: HashMap<SessionId, Cached> = HashMap::new();
     let mut group = Vec::with_capacity(MAX_GROUP);
     while let Some(first) = jobs.blocking_recv() {
         group.push(first);
@@ -131,7 +132,11 @@ fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>) {
 /// Writes `group` in one transaction and answers each job. If the
 /// transaction fails, each batch is tried alone, so that one batch's
 /// failure is not its neighbours'.
-fn commit_group(connection: &mut BatchConnection, cache: &mut HashMap<String, Cached>, group: &mut Vec<Job>) {
+fn commit_group(
+    connection: &mut BatchConnection,
+    cache: &mut HashMap<SessionId, Cached>,
+    group: &mut Vec<Job>,
+) {
     let appends: Vec<&Append> = group.iter().map(|job| &job.append).collect();
     match write(connection, cache, &appends) {
         Ok((results, replays)) => {
@@ -164,7 +169,7 @@ fn commit_group(connection: &mut BatchConnection, cache: &mut HashMap<String, Ca
 }
 
 /// Keeps the replays of sessions that may send more batches.
-fn remember(cache: &mut HashMap<String, Cached>, replays: HashMap<String, Cached>) {
+fn remember(cache: &mut HashMap<SessionId, Cached>, replays: HashMap<SessionId, Cached>) {
     if cache.len() + replays.len() > CACHED_SESSIONS {
         cache.clear();
     }
@@ -177,18 +182,18 @@ fn remember(cache: &mut HashMap<String, Cached>, replays: HashMap<String, Cached
     }
 }
 
-type Written = (Vec<Result<Appended, AppendError>>, HashMap<String, Cached>);
+type Written = (Vec<Result<Appended, AppendError>>, HashMap<SessionId, Cached>);
 
 /// One transaction for the whole group: each batch's answer, and the
 /// replays it moved on. A failure of the database fails the whole
 /// transaction (nothing is stored).
 fn write(
     connection: &mut BatchConnection,
-    cache: &HashMap<String, Cached>,
+    cache: &HashMap<SessionId, Cached>,
     appends: &[&Append],
 ) -> Result<Written, StoreError> {
     let tx = connection.transaction()?;
-    let mut moved: HashMap<String, Cached> = HashMap::new();
+    let mut moved: HashMap<SessionId, Cached> = HashMap::new();
     let mut results = Vec::with_capacity(appends.len());
     for append in appends {
         match append_one(&tx, cache, &mut moved, append) {
@@ -202,11 +207,11 @@ fn write(
 
 fn append_one(
     tx: &BatchTx<'_>,
-    cache: &HashMap<String, Cached>,
-    moved: &mut HashMap<String, Cached>,
+    cache: &HashMap<SessionId, Cached>,
+    moved: &mut HashMap<SessionId, Cached>,
     append: &Append,
 ) -> Result<Appended, AppendError> {
-    let id = append.session_id.as_str();
+    let id = &append.session_id;
     let head = tx.head(id)?.ok_or(AppendError::NoSession)?;
     if append.seq < head.next_seq {
         let (hash, count) = tx.stored_batch(id, append.seq)?.ok_or_else(|| {
@@ -250,9 +255,9 @@ fn append_one(
         }
     };
     let checked = batch::check(&mut replay, &append.batch)?;
-    tx.append(id, head, &append.batch.hash, &append.now, &checked)?;
+    tx.append(id, head, &append.batch.hash, append.now, &checked)?;
     let next_seq = head.next_seq + 1;
-    moved.insert(id.to_owned(), Cached { next_seq, replay });
+    moved.insert(*id, Cached { next_seq, replay });
     Ok(Appended {
         accepted: checked.events.len(),
         duplicate: false,

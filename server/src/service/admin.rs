@@ -9,14 +9,18 @@ use shared::Condition;
 use shared::api::SessionStage;
 use utoipa::ToSchema;
 
+use crate::clock::Timestamp;
 use crate::domain::{SEED_LIMIT, admin_token_tag, new_admin_token, new_random_id};
 use crate::service::Services;
 use crate::service::raffle;
 use crate::store::{AssignmentRow, DrawRecord, StageCount, Store, StoreError};
 
-/// An unfinished session not seen since `cutoff` was abandoned.
-pub fn abandoned(stage: Option<SessionStage>, last_seen_at: &str, cutoff: &str) -> bool {
-    !stage.is_some_and(SessionStage::finished) && last_seen_at < cutoff
+/// An unfinished session not seen since `cutoff` was abandoned. The store
+/// writes the same rule in SQL (`store::NOT_ABANDONED`, its negation), to
+/// count the sessions that balance the assignment and the overview's
+/// drop-off: change both together.
+pub fn abandoned(stage: SessionStage, last_seen_at: Timestamp, cutoff: Timestamp) -> bool {
+    !stage.finished() && last_seen_at < cutoff
 }
 
 #[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
@@ -41,7 +45,8 @@ pub struct DropOff {
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct ConditionOverview {
-    pub condition: String,
+    #[schema(value_type = String)]
+    pub condition: Condition,
     /// Sessions per stage, in the order consented, training, testing, tested, surveyed.
     pub by_stage: Vec<i64>,
     pub total: i64,
@@ -55,7 +60,8 @@ pub struct ConditionOverview {
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct Overview {
-    pub now: String,
+    #[schema(value_type = String)]
+    pub now: Timestamp,
     pub completed: i64,
     pub target: u32,
     pub active_now: i64,
@@ -66,13 +72,13 @@ pub struct Overview {
 
 /// Folds the per-(condition, stage) counts into the overview's rows.
 pub fn condition_rows(enabled: &[Condition], counts: &[StageCount]) -> Vec<ConditionOverview> {
-    let mut names: Vec<String> = enabled.iter().map(|c| c.name().to_owned()).collect();
+    let mut conditions: Vec<Condition> = enabled.to_vec();
     for c in counts {
-        if !names.contains(&c.condition) {
-            names.push(c.condition.clone());
+        if !conditions.contains(&c.condition) {
+            conditions.push(c.condition);
         }
     }
-    names
+    conditions
         .into_iter()
         .map(|condition| {
             let mut row = ConditionOverview {
@@ -85,9 +91,7 @@ pub fn condition_rows(enabled: &[Condition], counts: &[StageCount]) -> Vec<Condi
                 condition,
             };
             for c in counts.iter().filter(|c| c.condition == row.condition) {
-                let Some(stage) = SessionStage::parse(&c.stage) else {
-                    continue;
-                };
+                let stage = c.stage;
                 row.by_stage[stage as usize] += c.sessions;
                 row.total += c.sessions;
                 if stage >= SessionStage::Training {
@@ -101,7 +105,7 @@ pub fn condition_rows(enabled: &[Condition], counts: &[StageCount]) -> Vec<Condi
                 }
                 if !stage.finished() {
                     row.active += c.active;
-                    let gone = c.sessions - c.recent;
+                    let gone = c.sessions - c.not_abandoned;
                     match stage {
                         SessionStage::Consented => row.abandoned.consented += gone,
                         SessionStage::Training => row.abandoned.training += gone,
@@ -125,8 +129,8 @@ pub async fn overview(state: &Services) -> Result<Overview, StoreError> {
     let counts = state
         .store
         .stage_counts(
-            &state.clock.minutes_ago(study.active_within_minutes),
-            &state.clock.minutes_ago(study.abandoned_after_minutes),
+            state.clock.minutes_ago(study.active_within_minutes),
+            state.clock.minutes_ago(study.abandoned_after_minutes),
         )
         .await?;
     let conditions = condition_rows(&study.conditions, &counts);
@@ -249,7 +253,7 @@ pub enum AdminTokenSource {
 pub async fn settle_admin_token(
     store: &Store,
     configured: Option<SecretString>,
-    now: &str,
+    now: Timestamp,
 ) -> Result<(SecretString, AdminTokenSource), StoreError> {
     let (admin_token, source) = match configured {
         Some(token) => (token, AdminTokenSource::Configured),

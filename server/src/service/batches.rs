@@ -6,7 +6,7 @@
 use shared::World;
 use shared::api::{BatchError, RawBatch, SessionView};
 
-use crate::clock::timestamp;
+use crate::clock::Timestamp;
 use crate::ingest::batch::Batch;
 use crate::ingest::{Append, AppendError, Appended};
 use crate::service::Services;
@@ -43,7 +43,7 @@ pub async fn append(
 ) -> Result<Appended, BatchRefused> {
     let limits = &services.study.limits;
     if let Some(rate) = &services.batch_rate {
-        rate.check(&session.id)?;
+        rate.check(session.id)?;
     }
     caps::check_events(limits, batch.events.len())?;
     let batch = batch.parse_events()?;
@@ -56,11 +56,11 @@ pub async fn append(
         condition: session.condition,
         config: services.study.session_config(session.seed),
         verify_choices: services.study.verify_choices,
-        session_id: session.id.clone(),
+        session_id: session.id,
         seq: batch.seq as i64,
         batch: Batch::new(batch.events),
         events_per_session: limits.events_per_session,
-        now: timestamp(now),
+        now: Timestamp::new(now),
     };
     Ok(services.batches.append(append).await?)
 }
@@ -85,22 +85,22 @@ pub async fn view(services: &Services, session: SessionRow) -> Result<SessionVie
         .into_iter()
         .map(|stored| {
             let mut event: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&stored.body)?;
-            event.insert("received_at".into(), stored.received_at.into());
+            event.insert("received_at".into(), stored.received_at.to_string().into());
             event.insert("state".into(), stored.state.into());
             Ok(serde_json::Value::Object(event))
         })
         .collect::<Result<Vec<serde_json::Value>, serde_json::Error>>()?;
     services
         .store
-        .touch(&session.id, &services.clock.timestamp())
+        .touch(&session.id, services.clock.timestamp())
         .await?;
     Ok(SessionView {
-        condition: session.condition.clone(),
-        variant: session.variant.clone(),
-        stage: session.stage()?,
+        condition: session.condition.name().to_owned(),
+        variant: session.variant.name().to_owned(),
+        stage: session.stage,
         next_seq: session.next_seq as u64,
         config: services.study.session_config(session.seed()),
-        session_id: session.id,
+        session_id: session.id.to_string(),
         events,
     })
 }

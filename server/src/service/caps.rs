@@ -10,6 +10,7 @@ use governor::clock::Clock as _;
 use shared::Event;
 
 use crate::config::{RateLimit, SessionLimits};
+use crate::domain::SessionId;
 use crate::service::rate::{keyed, retry_after_secs};
 
 /// A cap a batch went over.
@@ -38,7 +39,7 @@ const FORGET_EVERY: u64 = 4096;
 /// A token bucket of batches per session.
 #[derive(Debug)]
 pub struct BatchRate {
-    limiter: governor::DefaultKeyedRateLimiter<String>,
+    limiter: governor::DefaultKeyedRateLimiter<SessionId>,
     checks: AtomicU64,
 }
 
@@ -52,14 +53,11 @@ impl BatchRate {
 
     /// Takes one of the session's batch tokens: a 429 with `Retry-After`
     /// when there is none (the game's outbox waits as told and loses nothing).
-    pub fn check(&self, session_id: &str) -> Result<(), CapExceeded> {
-        let result = self
-            .limiter
-            .check_key(&session_id.to_owned())
-            .map_err(|not_until| {
-                let retry_after_secs = retry_after_secs(not_until.wait_time_from(self.limiter.clock().now()));
-                CapExceeded::TooFast { retry_after_secs }
-            });
+    pub fn check(&self, session_id: SessionId) -> Result<(), CapExceeded> {
+        let result = self.limiter.check_key(&session_id).map_err(|not_until| {
+            let retry_after_secs = retry_after_secs(not_until.wait_time_from(self.limiter.clock().now()));
+            CapExceeded::TooFast { retry_after_secs }
+        });
         if self.checks.fetch_add(1, Ordering::Relaxed) % FORGET_EVERY == FORGET_EVERY - 1 {
             self.limiter.retain_recent();
             self.limiter.shrink_to_fit();
@@ -198,13 +196,14 @@ mod tests {
             batch_replenish_ms: 60_000,
             ..SessionLimits::default()
         });
-        assert!(rate.check("a").is_ok());
-        assert!(rate.check("a").is_ok());
-        let Err(CapExceeded::TooFast { retry_after_secs }) = rate.check("a") else {
+        let (a, b) = (SessionId::new(), SessionId::new());
+        assert!(rate.check(a).is_ok());
+        assert!(rate.check(a).is_ok());
+        let Err(CapExceeded::TooFast { retry_after_secs }) = rate.check(a) else {
             panic!("the third batch at once is over the burst");
         };
         assert!((1..=60).contains(&retry_after_secs));
         // Another session has its own bucket.
-        assert!(rate.check("b").is_ok());
+        assert!(rate.check(b).is_ok());
     }
 }

@@ -587,13 +587,13 @@ fn boolean(b: bool) -> String {
 pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
     let s = &row.session;
     vec![
-        s.id.clone(),
-        s.condition.clone(),
-        s.variant.clone(),
-        s.stage.clone(),
+        s.id.to_string(),
+        s.condition.name().to_owned(),
+        s.variant.name().to_owned(),
+        s.stage.name().to_owned(),
         s.seed.to_string(),
-        s.created_at.clone(),
-        s.last_seen_at.clone(),
+        s.created_at.to_string(),
+        s.last_seen_at.to_string(),
         opt(s.started_at.as_ref()),
         opt(s.ready_at.as_ref()),
         opt(s.tested_at.as_ref()),
@@ -659,14 +659,14 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
         _ => {}
     }
     let mut out = vec![
-        row.session_id.clone(),
-        row.condition.clone(),
+        row.session_id.to_string(),
+        row.condition.name().to_owned(),
         row.idx.to_string(),
         row.seq.to_string(),
         event.kind.name().to_owned(),
         event.step.to_string(),
         event.t_ms.to_string(),
-        row.received_at.clone(),
+        row.received_at.to_string(),
     ];
     out.extend(fields);
     out.extend([
@@ -674,7 +674,7 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
         opt(row.transition.as_ref()),
         opt(row.seen.map(boolean)),
         row.state.clone(),
-        row.stage.clone(),
+        row.stage.name().to_owned(),
     ]);
     Ok(out)
 }
@@ -700,9 +700,9 @@ pub fn measure_cells(m: Option<&Measures>) -> Vec<String> {
 
 pub fn survey_row(row: &SurveyExport) -> Vec<String> {
     let mut out = vec![
-        row.session_id.clone(),
-        row.condition.clone(),
-        row.submitted_at.clone(),
+        row.session_id.to_string(),
+        row.condition.name().to_owned(),
+        row.submitted_at.to_string(),
     ];
     out.extend(row.answers.iter().map(|a| a.to_string()));
     out.push(text_cell(&row.comment));

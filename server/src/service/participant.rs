@@ -8,9 +8,7 @@ use shared::api::{COMMENT_LIMIT, SessionStage};
 use shared::{Condition, SessionConfig, Variant};
 
 use crate::assign::assign;
-use crate::domain::{
-    Email, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, new_session_id,
-};
+use crate::domain::{Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed};
 use crate::service::Services;
 use crate::store::{NewSession, RaffleCheck, SessionRow, StoreError};
 
@@ -26,14 +24,14 @@ pub enum Starter {
         /// It finished a session before.
         finished: bool,
         /// The session its cookie names, if any.
-        session: Option<SessionRow>,
+        session: Option<Box<SessionRow>>,
     },
 }
 
 /// A new session, with the only copy of its token.
 #[derive(Debug, Clone)]
 pub struct Created {
-    pub id: String,
+    pub id: SessionId,
     pub token: SessionToken,
     pub condition: Condition,
     pub variant: Variant,
@@ -48,7 +46,7 @@ pub enum CreateError {
     #[error("this browser has already played")]
     AlreadyPlayed,
     #[error("this browser already has session {0}")]
-    HasSession(String),
+    HasSession(SessionId),
     #[error("the study has all the participants it needs")]
     StudyComplete,
 }
@@ -56,11 +54,7 @@ pub enum CreateError {
 /// Consent given: creates the session and assigns its condition atomically.
 pub async fn create_session(services: &Services, starter: Starter) -> Result<Created, CreateError> {
     if let Starter::Browser { finished, session } = starter {
-        if finished
-            || session
-                .as_ref()
-                .is_some_and(|s| s.stage().is_ok_and(SessionStage::finished))
-        {
+        if finished || session.as_ref().is_some_and(|s| s.stage.finished()) {
             return Err(CreateError::AlreadyPlayed);
         }
         if let Some(session) = session {
@@ -71,19 +65,19 @@ pub async fn create_session(services: &Services, starter: Starter) -> Result<Cre
     let token = SessionToken::generate();
     let seed = new_seed();
     let new = NewSession {
-        id: new_session_id(),
+        id: SessionId::new(),
         token_hash: token.hash(),
         variant: study.variant,
         seed,
         now: services.clock.timestamp(),
         rehearsal: study.rehearsal,
     };
-    let id = new.id.clone();
+    let id = new.id;
     let since = services.clock.minutes_ago(study.abandoned_after_minutes);
     let close_at = study.close_at_target.then_some(study.target);
     let assignment = services
         .store
-        .create_session(new, &study.conditions, &since, close_at, |counts| {
+        .create_session(new, &study.conditions, since, close_at, |counts| {
             let mut rng = services.assign_rng.lock().expect("assignment rng lock");
             assign(study.assignment, counts, &mut *rng)
         })
@@ -145,7 +139,7 @@ impl Questionnaire {
 /// Stores the questionnaire of a tested session, once.
 pub async fn submit_survey(
     services: &Services,
-    session_id: &str,
+    session_id: &SessionId,
     form: &Questionnaire,
 ) -> Result<(), SurveyError> {
     let answers = SurveyAnswers::parse(&form.answers).map_err(SurveyError::InvalidAnswers)?;
@@ -156,7 +150,7 @@ pub async fn submit_survey(
     let now = services.clock.timestamp();
     services
         .store
-        .submit_survey(session_id, &answers, comment, &now, |stage| match stage {
+        .submit_survey(session_id, &answers, comment, now, |stage| match stage {
             None => Err(SurveyError::NoSession),
             Some(SessionStage::Surveyed) => Err(SurveyError::AlreadyAnswered),
             Some(SessionStage::Tested) => Ok(()),
@@ -186,7 +180,11 @@ pub enum RaffleError {
 
 /// Enters a surveyed session's participant into the raffle, once per
 /// session and once per address.
-pub async fn enter_raffle(services: &Services, session_id: &str, email: &str) -> Result<u32, RaffleError> {
+pub async fn enter_raffle(
+    services: &Services,
+    session_id: &SessionId,
+    email: &str,
+) -> Result<u32, RaffleError> {
     let raffle = &services.study.raffle;
     if !raffle.enabled {
         return Err(RaffleError::Disabled);
@@ -204,9 +202,7 @@ pub async fn enter_raffle(services: &Services, session_id: &str, email: &str) ->
             |check: RaffleCheck| match check.session {
                 None => Err(RaffleError::NoSession),
                 Some((_, true)) => Err(RaffleError::SessionEntered),
-                Some((stage, false)) if stage != Some(SessionStage::Surveyed) => {
-                    Err(RaffleError::NotSurveyed)
-                }
+                Some((stage, false)) if stage != SessionStage::Surveyed => Err(RaffleError::NotSurveyed),
                 Some(_) if check.email_taken => Err(RaffleError::EmailEntered),
                 Some(_) => Ok(()),
             },
@@ -216,7 +212,7 @@ pub async fn enter_raffle(services: &Services, session_id: &str, email: &str) ->
 }
 
 /// Withdrawal: the session and everything of it are deleted.
-pub async fn withdraw(services: &Services, session_id: &str) -> Result<bool, StoreError> {
+pub async fn withdraw(services: &Services, session_id: &SessionId) -> Result<bool, StoreError> {
     let deleted = services.store.delete_session(session_id).await?;
     tracing::info!("a session was withdrawn");
     Ok(deleted)

@@ -13,8 +13,10 @@ use std::time::Duration;
 
 use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 
+use super::types::Named;
 use super::{CheckedBatch, EVENT_BODIES, StoreError};
-use crate::domain::SessionStage;
+use crate::clock::Timestamp;
+use crate::domain::{SessionId, SessionStage};
 
 /// Where a session's log stands, as the batch writer reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,26 +80,26 @@ pub struct BatchTx<'c> {
 
 impl BatchTx<'_> {
     /// The session's log position, or `None` if there is no such session.
-    pub fn head(&self, session_id: &str) -> Result<Option<LogHead>, StoreError> {
-        let row: Option<(i64, i64, String)> = self
+    pub fn head(&self, session_id: &SessionId) -> Result<Option<LogHead>, StoreError> {
+        Ok(self
             .tx
             .prepare_cached("SELECT next_seq, event_count, stage FROM sessions WHERE id = ?1")?
-            .query_row(params![session_id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
-            .optional()?;
-        row.map(|(next_seq, event_count, stage)| {
-            let stage =
-                SessionStage::parse(&stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{stage}`")))?;
-            Ok(LogHead {
-                next_seq,
-                event_count,
-                stage,
+            .query_row(params![session_id], |r| {
+                Ok(LogHead {
+                    next_seq: r.get(0)?,
+                    event_count: r.get(1)?,
+                    stage: r.get::<_, Named<SessionStage>>(2)?.0,
+                })
             })
-        })
-        .transpose()
+            .optional()?)
     }
 
     /// The content hash and event count of batch `seq`, if it is stored.
-    pub fn stored_batch(&self, session_id: &str, seq: i64) -> Result<Option<(String, i64)>, StoreError> {
+    pub fn stored_batch(
+        &self,
+        session_id: &SessionId,
+        seq: i64,
+    ) -> Result<Option<(String, i64)>, StoreError> {
         Ok(self
             .tx
             .prepare_cached(
@@ -108,7 +110,7 @@ impl BatchTx<'_> {
     }
 
     /// The session's stored log (JSON bodies, in order).
-    pub fn event_bodies(&self, session_id: &str) -> Result<Vec<String>, StoreError> {
+    pub fn event_bodies(&self, session_id: &SessionId) -> Result<Vec<String>, StoreError> {
         let mut select = self.tx.prepare_cached(EVENT_BODIES)?;
         let bodies = select
             .query_map(params![session_id], |r| r.get(0))?
@@ -120,10 +122,10 @@ impl BatchTx<'_> {
     /// seq): its events, its idempotency record, the session's new position.
     pub fn append(
         &self,
-        session_id: &str,
+        session_id: &SessionId,
         head: LogHead,
         content_hash: &str,
-        now: &str,
+        now: Timestamp,
         checked: &CheckedBatch,
     ) -> Result<(), StoreError> {
         let seq = head.next_seq;
@@ -145,7 +147,7 @@ impl BatchTx<'_> {
                 e.trial,
                 e.transition,
                 e.seen,
-                e.stage,
+                e.stage.name(),
             ])?;
         }
         let accepted = checked.events.len() as i64;

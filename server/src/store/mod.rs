@@ -10,7 +10,6 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -20,16 +19,20 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, S
 use sqlx::{AssertSqlSafe, Sqlite, SqlitePool, Transaction};
 
 use crate::assign::Assignment;
-use crate::domain::{Email, SessionStage, SurveyAnswers};
+use crate::clock::Timestamp;
+use crate::config::AssignmentPolicy;
+use crate::domain::{Email, SessionId, SessionStage, SurveyAnswers};
 
 mod batches;
+mod types;
 pub use batches::{BatchConnection, BatchTx, LogHead};
+use types::Named;
 
 /// A failure of the database itself (never the caller's fault).
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     #[error("database: {0}")]
-    Sqlx(#[from] sqlx::Error),
+    Sqlx(sqlx::Error),
     #[error("database migration: {0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
     #[error("cannot create the database folder {path}: {source}")]
@@ -37,11 +40,36 @@ pub enum StoreError {
     #[error("the database holds a value it cannot read: {0}")]
     Corrupt(String),
     #[error("database (batch writer): {0}")]
-    Sqlite(#[from] rusqlite::Error),
+    Sqlite(rusqlite::Error),
     #[error("the batch writer has stopped (the server is shutting down)")]
     WriterStopped,
     #[error("cannot start a database thread: {0}")]
     Thread(std::io::Error),
+}
+
+/// A stored value that does not decode (a condition, a stage, a time, an id
+/// that is none) is [`StoreError::Corrupt`]; every other error is the driver's.
+impl From<sqlx::Error> for StoreError {
+    fn from(e: sqlx::Error) -> Self {
+        match e {
+            sqlx::Error::ColumnDecode { index, source } => {
+                StoreError::Corrupt(format!("column {index}: {source}"))
+            }
+            sqlx::Error::Decode(source) => StoreError::Corrupt(source.to_string()),
+            e => StoreError::Sqlx(e),
+        }
+    }
+}
+
+impl From<rusqlite::Error> for StoreError {
+    fn from(e: rusqlite::Error) -> Self {
+        match e {
+            rusqlite::Error::FromSqlConversionFailure(index, _, source) => {
+                StoreError::Corrupt(format!("column {index}: {source}"))
+            }
+            e => StoreError::Sqlite(e),
+        }
+    }
 }
 
 /// Why the database cannot take a write now, though the request was fine:
@@ -138,7 +166,7 @@ pub struct Store {
 /// What never changes about a session: which it is and what it plays.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SessionKey {
-    pub id: String,
+    pub id: SessionId,
     pub condition: Condition,
     pub variant: Variant,
     /// Seeds the session's agent, which the server re-runs to check its log.
@@ -154,41 +182,29 @@ const CACHED_KEYS: usize = 50_000;
 /// A session as stored.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct SessionRow {
-    pub id: String,
+    pub id: SessionId,
     pub token_hash: String,
-    pub condition: String,
-    pub variant: String,
+    pub condition: Condition,
+    pub variant: Variant,
     pub seed: i64,
-    pub stage: String,
+    pub stage: SessionStage,
     pub next_seq: i64,
     pub event_count: i64,
-    pub created_at: String,
-    pub last_seen_at: String,
-    pub started_at: Option<String>,
-    pub ready_at: Option<String>,
-    pub tested_at: Option<String>,
-    pub surveyed_at: Option<String>,
+    pub created_at: Timestamp,
+    pub last_seen_at: Timestamp,
+    pub started_at: Option<Timestamp>,
+    pub ready_at: Option<Timestamp>,
+    pub tested_at: Option<Timestamp>,
+    pub surveyed_at: Option<Timestamp>,
     pub raffle_entered: bool,
     pub excluded: bool,
     pub exclusion_reason: Option<String>,
-    pub excluded_at: Option<String>,
+    pub excluded_at: Option<Timestamp>,
     /// Created while the study was a rehearsal.
     pub rehearsal: bool,
 }
 
 impl SessionRow {
-    pub fn condition(&self) -> Result<Condition, StoreError> {
-        Condition::from_str(&self.condition).map_err(|e| StoreError::Corrupt(e.to_string()))
-    }
-
-    pub fn variant(&self) -> Result<Variant, StoreError> {
-        Variant::from_str(&self.variant).map_err(|e| StoreError::Corrupt(e.to_string()))
-    }
-
-    pub fn stage(&self) -> Result<SessionStage, StoreError> {
-        SessionStage::parse(&self.stage).ok_or_else(|| StoreError::Corrupt(format!("stage `{}`", self.stage)))
-    }
-
     pub fn seed(&self) -> u64 {
         self.seed as u64
     }
@@ -201,11 +217,11 @@ const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
 pub struct NewSession {
-    pub id: String,
+    pub id: SessionId,
     pub token_hash: String,
     pub variant: Variant,
     pub seed: u64,
-    pub now: String,
+    pub now: Timestamp,
     pub rehearsal: bool,
 }
 
@@ -213,7 +229,7 @@ pub struct NewSession {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RaffleCheck {
     /// The session's stage and whether it has entered; `None`: no session.
-    pub session: Option<(Option<SessionStage>, bool)>,
+    pub session: Option<(SessionStage, bool)>,
     /// The address has entered already.
     pub email_taken: bool,
 }
@@ -234,7 +250,7 @@ pub struct NewEvent {
     /// For guidance: whether the agent saw it.
     pub seen: Option<bool>,
     /// The log's stage after the event.
-    pub stage: &'static str,
+    pub stage: shared::LogStage,
 }
 
 /// A batch that follows from the stored log.
@@ -256,34 +272,38 @@ pub struct BatchRecord {
 /// Sessions of one condition and stage, for the overview.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct StageCount {
-    pub condition: String,
-    pub stage: String,
+    pub condition: Condition,
+    pub stage: SessionStage,
     pub sessions: i64,
     /// Seen within the "active now" window.
     pub active: i64,
-    /// Seen within the abandonment timeout.
-    pub recent: i64,
+    /// Not abandoned: finished, or seen within the abandonment timeout.
+    pub not_abandoned: i64,
 }
 
 /// One assignment's audit record, as stored and as the overview shows it.
 #[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
 #[schema(as = AssignmentView)]
 pub struct AssignmentRow {
-    pub session_id: String,
-    pub assigned_at: String,
-    pub policy: String,
+    #[schema(value_type = String)]
+    pub session_id: SessionId,
+    #[schema(value_type = String)]
+    pub assigned_at: Timestamp,
+    #[schema(value_type = String)]
+    pub policy: AssignmentPolicy,
     pub counts: String,
     pub candidates: String,
     pub draw: i64,
-    pub condition: String,
+    #[schema(value_type = String)]
+    pub condition: Condition,
 }
 
 /// A questionnaire's free comment, as the admin overview lists it.
 #[derive(Debug, Clone, sqlx::FromRow, serde::Serialize)]
 pub struct CommentRow {
-    pub session_id: String,
-    pub condition: String,
-    pub submitted_at: String,
+    pub session_id: SessionId,
+    pub condition: Condition,
+    pub submitted_at: Timestamp,
     pub comment: String,
 }
 
@@ -293,7 +313,7 @@ pub struct SessionExport {
     #[sqlx(flatten)]
     pub session: SessionRow,
     pub batches: i64,
-    pub policy: Option<String>,
+    pub policy: Option<AssignmentPolicy>,
     pub counts: Option<String>,
     pub candidates: Option<String>,
     pub draw: Option<i64>,
@@ -303,8 +323,7 @@ pub struct SessionExport {
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct StoredEvent {
     pub body: String,
-    /// UTC, ISO 8601.
-    pub received_at: String,
+    pub received_at: Timestamp,
     /// `State::describe` of the replayed state.
     pub state: String,
 }
@@ -312,25 +331,26 @@ pub struct StoredEvent {
 /// A row of `events.csv`.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct EventExport {
-    pub session_id: String,
-    pub condition: String,
+    pub session_id: SessionId,
+    pub condition: Condition,
     pub idx: i64,
     pub seq: i64,
     pub body: String,
-    pub received_at: String,
+    pub received_at: Timestamp,
     pub state: String,
     pub trial: i64,
     pub transition: Option<String>,
     pub seen: Option<bool>,
-    pub stage: String,
+    /// The log's stage after the event.
+    pub stage: shared::LogStage,
 }
 
 /// A row of `surveys.csv`: the answers in item order.
 #[derive(Debug, Clone)]
 pub struct SurveyExport {
-    pub session_id: String,
-    pub condition: String,
-    pub submitted_at: String,
+    pub session_id: SessionId,
+    pub condition: Condition,
+    pub submitted_at: Timestamp,
     pub answers: Vec<i64>,
     pub comment: String,
 }
@@ -348,7 +368,7 @@ pub struct RaffleEntryRow {
 #[derive(Debug, Clone)]
 pub struct DrawRecord {
     pub id: String,
-    pub drawn_at: String,
+    pub drawn_at: Timestamp,
     pub seed: u64,
     pub requested: i64,
     pub entries: i64,
@@ -358,6 +378,13 @@ pub struct DrawRecord {
 
 /// The setting that holds `domain::admin_token_tag` of the token in use.
 const ADMIN_TOKEN_TAG: &str = "admin_token_tag";
+
+/// A session that is not abandoned as of the cutoff bound to its `?`: its
+/// game is over (the stages from `tested` on), or it was seen since. The
+/// same rule as `service::admin::abandoned`, negated; it decides which
+/// sessions count for the balance of the assignment and which unfinished
+/// ones the overview counts as abandoned.
+const NOT_ABANDONED: &str = "(stage IN ('tested', 'surveyed') OR last_seen_at >= ?)";
 
 /// Completed participants: sessions that answered the questionnaire.
 const COUNT_COMPLETED: &str = "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'";
@@ -580,7 +607,7 @@ impl Store {
         &self,
         new: NewSession,
         conditions: &[Condition],
-        counting_since: &str,
+        counting_since: Timestamp,
         close_at: Option<u32>,
         choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
     ) -> Result<Option<Assignment>, StoreError> {
@@ -594,20 +621,19 @@ impl Store {
                 return Ok(None);
             }
         }
-        let rows: Vec<(String, i64)> = sqlx::query_as(
-            "SELECT condition, COUNT(*) FROM sessions \
-             WHERE stage IN ('tested', 'surveyed') OR last_seen_at >= ? GROUP BY condition",
-        )
-        .bind(counting_since)
-        .fetch_all(&mut *tx)
-        .await
-        .map_err(StoreError::from)?;
+        let sql =
+            format!("SELECT condition, COUNT(*) FROM sessions WHERE {NOT_ABANDONED} GROUP BY condition");
+        let rows: Vec<(Condition, i64)> = sqlx::query_as(AssertSqlSafe(sql))
+            .bind(counting_since)
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(StoreError::from)?;
         let counts = conditions
             .iter()
             .map(|c| {
                 let n = rows
                     .iter()
-                    .find(|(name, _)| name == c.name())
+                    .find(|(condition, _)| condition == c)
                     .map_or(0, |(_, n)| *n);
                 (*c, n as u64)
             })
@@ -617,13 +643,13 @@ impl Store {
             "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, rehearsal) \
              VALUES (?, ?, ?, ?, ?, 'consented', ?, ?, ?)",
         )
-        .bind(&new.id)
+        .bind(new.id)
         .bind(&new.token_hash)
-        .bind(assignment.condition.name())
-        .bind(new.variant.name())
+        .bind(assignment.condition)
+        .bind(new.variant)
         .bind(new.seed as i64)
-        .bind(&new.now)
-        .bind(&new.now)
+        .bind(new.now)
+        .bind(new.now)
         .bind(new.rehearsal)
         .execute(&mut *tx)
         .await
@@ -632,13 +658,13 @@ impl Store {
             "INSERT INTO assignments (session_id, assigned_at, policy, counts, candidates, draw, condition) \
              VALUES (?, ?, ?, ?, ?, ?, ?)",
         )
-        .bind(&new.id)
-        .bind(&new.now)
-        .bind(assignment.policy.name())
+        .bind(new.id)
+        .bind(new.now)
+        .bind(assignment.policy)
         .bind(assignment.counts_json())
         .bind(assignment.candidates_json())
         .bind(i64::from(assignment.draw))
-        .bind(assignment.condition.name())
+        .bind(assignment.condition)
         .execute(&mut *tx)
         .await
         .map_err(StoreError::from)?;
@@ -646,7 +672,7 @@ impl Store {
         Ok(Some(assignment))
     }
 
-    pub async fn session(&self, id: &str) -> Result<Option<SessionRow>, StoreError> {
+    pub async fn session(&self, id: &SessionId) -> Result<Option<SessionRow>, StoreError> {
         let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?");
         Ok(sqlx::query_as(AssertSqlSafe(sql))
             .bind(id)
@@ -668,7 +694,7 @@ impl Store {
         if let Some(key) = self.keys.lock().expect("session keys lock").get(hash) {
             return Ok(Some(key.clone()));
         }
-        let row: Option<(String, String, String, i64, String)> = sqlx::query_as(
+        let row: Option<(SessionId, Condition, Variant, i64, Timestamp)> = sqlx::query_as(
             "SELECT id, condition, variant, seed, created_at FROM sessions WHERE token_hash = ?",
         )
         .bind(hash)
@@ -679,11 +705,10 @@ impl Store {
         };
         let key = SessionKey {
             id,
-            condition: Condition::from_str(&condition).map_err(|e| StoreError::Corrupt(e.to_string()))?,
-            variant: Variant::from_str(&variant).map_err(|e| StoreError::Corrupt(e.to_string()))?,
+            condition,
+            variant,
             seed: seed as u64,
-            created_at: crate::clock::parse_timestamp(&created_at)
-                .ok_or_else(|| StoreError::Corrupt(format!("created_at `{created_at}`")))?,
+            created_at: created_at.time(),
         };
         let mut keys = self.keys.lock().expect("session keys lock");
         if keys.len() >= CACHED_KEYS {
@@ -697,7 +722,7 @@ impl Store {
     /// Bookkeeping of a read: when the database cannot take a write (full,
     /// read-only, busy) it is skipped, so that a participant can still
     /// resume from the stored log.
-    pub async fn touch(&self, id: &str, now: &str) -> Result<(), StoreError> {
+    pub async fn touch(&self, id: &SessionId, now: Timestamp) -> Result<(), StoreError> {
         let _turn = self.write_turn().await;
         let done = sqlx::query("UPDATE sessions SET last_seen_at = ? WHERE id = ?")
             .bind(now)
@@ -715,7 +740,7 @@ impl Store {
     }
 
     /// The stored events of a session, in order, as JSON.
-    pub async fn event_bodies(&self, id: &str) -> Result<Vec<String>, StoreError> {
+    pub async fn event_bodies(&self, id: &SessionId) -> Result<Vec<String>, StoreError> {
         Ok(sqlx::query_scalar(EVENT_BODIES)
             .bind(id)
             .fetch_all(&self.pool)
@@ -724,7 +749,7 @@ impl Store {
 
     /// The stored events of a session, in order: the JSON body with what the
     /// server added (its receive time and the replayed state).
-    pub async fn stored_events(&self, id: &str) -> Result<Vec<StoredEvent>, StoreError> {
+    pub async fn stored_events(&self, id: &SessionId) -> Result<Vec<StoredEvent>, StoreError> {
         Ok(
             sqlx::query_as("SELECT body, received_at, state FROM events WHERE session_id = ? ORDER BY idx")
                 .bind(id)
@@ -734,7 +759,7 @@ impl Store {
     }
 
     /// A session's stored batches in order of `seq` (for checks of the log).
-    pub async fn batch_records(&self, session_id: &str) -> Result<Vec<BatchRecord>, StoreError> {
+    pub async fn batch_records(&self, session_id: &SessionId) -> Result<Vec<BatchRecord>, StoreError> {
         Ok(sqlx::query_as(
             "SELECT seq, content_hash, event_count FROM batches WHERE session_id = ? ORDER BY seq",
         )
@@ -744,7 +769,7 @@ impl Store {
     }
 
     /// How many events a session has stored.
-    pub async fn event_count(&self, session_id: &str) -> Result<i64, StoreError> {
+    pub async fn event_count(&self, session_id: &SessionId) -> Result<i64, StoreError> {
         Ok(
             sqlx::query_scalar("SELECT COUNT(*) FROM events WHERE session_id = ?")
                 .bind(session_id)
@@ -756,19 +781,19 @@ impl Store {
     /// Stores the questionnaire of a tested session, once.
     pub async fn submit_survey<E: From<StoreError>>(
         &self,
-        session_id: &str,
+        session_id: &SessionId,
         answers: &SurveyAnswers,
         comment: &str,
-        now: &str,
+        now: Timestamp,
         admit: impl FnOnce(Option<SessionStage>) -> Result<(), E>,
     ) -> Result<(), E> {
         let mut tx = self.begin_immediate().await?;
-        let stage: Option<String> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = ?")
+        let stage: Option<SessionStage> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = ?")
             .bind(session_id)
             .fetch_optional(&mut *tx)
             .await
             .map_err(StoreError::from)?;
-        admit(stage.as_deref().and_then(SessionStage::parse))?;
+        admit(stage)?;
         let columns = survey_columns();
         let marks = vec!["?"; crate::config::SURVEY_ITEMS].join(", ");
         let sql = format!(
@@ -796,7 +821,7 @@ impl Store {
 
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
-    pub async fn delete_session(&self, session_id: &str) -> Result<bool, StoreError> {
+    pub async fn delete_session(&self, session_id: &SessionId) -> Result<bool, StoreError> {
         let turn = self.write_turn().await;
         let mut tx = self.begin_immediate_in_turn(&turn).await?;
         for sql in [
@@ -821,16 +846,16 @@ impl Store {
         self.keys
             .lock()
             .expect("session keys lock")
-            .retain(|_, key| key.id != session_id);
+            .retain(|_, key| key.id != *session_id);
         Ok(deleted > 0)
     }
 
     /// Sets or clears a session's exclusion; returns whether the session exists.
     pub async fn set_exclusion(
         &self,
-        session_id: &str,
+        session_id: &SessionId,
         reason: Option<&str>,
-        now: &str,
+        now: Timestamp,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let done = sqlx::query(
@@ -861,7 +886,7 @@ impl Store {
     /// writers, so no other entry comes in between.
     pub async fn enter_raffle<E: From<StoreError>>(
         &self,
-        session_id: &str,
+        session_id: &SessionId,
         email: &Email,
         entry_id: &str,
         tickets: u32,
@@ -870,7 +895,7 @@ impl Store {
     ) -> Result<(), E> {
         let turn = self.write_turn().await;
         let mut tx = self.begin_immediate_in_turn(&turn).await?;
-        let row: Option<(String, bool)> =
+        let row: Option<(SessionStage, bool)> =
             sqlx::query_as("SELECT stage, raffle_entered FROM sessions WHERE id = ?")
                 .bind(session_id)
                 .fetch_optional(&mut *tx)
@@ -882,7 +907,7 @@ impl Store {
             .await
             .map_err(StoreError::from)?;
         admit(RaffleCheck {
-            session: row.map(|(stage, entered)| (SessionStage::parse(&stage), entered)),
+            session: row,
             email_taken: taken.is_some(),
         })?;
         let mut entries: Vec<RaffleEntryRow> = sqlx::query_as(RAFFLE_ENTRIES)
@@ -938,7 +963,7 @@ impl Store {
              VALUES (?, ?, ?, ?, ?, ?, ?)",
         )
         .bind(&draw.id)
-        .bind(&draw.drawn_at)
+        .bind(draw.drawn_at)
         .bind(draw.seed.to_string())
         .bind(draw.requested)
         .bind(draw.entries)
@@ -959,19 +984,20 @@ impl Store {
     /// Sessions by condition and stage, with how many were seen recently.
     pub async fn stage_counts(
         &self,
-        active_since: &str,
-        recent_since: &str,
+        active_since: Timestamp,
+        abandoned_before: Timestamp,
     ) -> Result<Vec<StageCount>, StoreError> {
-        Ok(sqlx::query_as(
+        let sql = format!(
             "SELECT condition, stage, COUNT(*) AS sessions, \
              SUM(CASE WHEN last_seen_at >= ? THEN 1 ELSE 0 END) AS active, \
-             SUM(CASE WHEN last_seen_at >= ? THEN 1 ELSE 0 END) AS recent \
-             FROM sessions GROUP BY condition, stage ORDER BY condition, stage",
-        )
-        .bind(active_since)
-        .bind(recent_since)
-        .fetch_all(&self.pool)
-        .await?)
+             SUM(CASE WHEN {NOT_ABANDONED} THEN 1 ELSE 0 END) AS not_abandoned \
+             FROM sessions GROUP BY condition, stage ORDER BY condition, stage"
+        );
+        Ok(sqlx::query_as(AssertSqlSafe(sql))
+            .bind(active_since)
+            .bind(abandoned_before)
+            .fetch_all(&self.pool)
+            .await?)
     }
 
     pub async fn recent_assignments(&self, limit: i64) -> Result<Vec<AssignmentRow>, StoreError> {
@@ -1023,7 +1049,7 @@ impl Store {
             |r| {
                 Ok(EventExport {
                     session_id: r.get(0)?,
-                    condition: r.get(1)?,
+                    condition: r.get::<_, Named<Condition>>(1)?.0,
                     idx: r.get(2)?,
                     seq: r.get(3)?,
                     body: r.get(4)?,
@@ -1032,7 +1058,7 @@ impl Store {
                     trial: r.get(7)?,
                     transition: r.get(8)?,
                     seen: r.get(9)?,
-                    stage: r.get(10)?,
+                    stage: r.get::<_, Named<shared::LogStage>>(10)?.0,
                 })
             },
         )
@@ -1078,8 +1104,8 @@ impl Store {
     pub async fn create_admin_session(
         &self,
         id_hash: &str,
-        now: &str,
-        expires_at: &str,
+        now: Timestamp,
+        expires_at: Timestamp,
     ) -> Result<(), StoreError> {
         let mut tx = self.begin_immediate().await?;
         sqlx::query("DELETE FROM admin_sessions WHERE expires_at <= ?")
@@ -1097,7 +1123,7 @@ impl Store {
     }
 
     /// Whether `id_hash` is a sign-in that has not expired by `now`.
-    pub async fn admin_session_valid(&self, id_hash: &str, now: &str) -> Result<bool, StoreError> {
+    pub async fn admin_session_valid(&self, id_hash: &str, now: Timestamp) -> Result<bool, StoreError> {
         let found: Option<i64> =
             sqlx::query_scalar("SELECT 1 FROM admin_sessions WHERE id_hash = ? AND expires_at > ?")
                 .bind(id_hash)
@@ -1121,7 +1147,11 @@ impl Store {
     /// At start: deletes every sign-in if the admin token's tag is not the
     /// stored one (the token changed), else the expired ones; stores the
     /// tag. Returns how many were deleted, and whether the token changed.
-    pub async fn settle_admin_sessions(&self, token_tag: &str, now: &str) -> Result<(u64, bool), StoreError> {
+    pub async fn settle_admin_sessions(
+        &self,
+        token_tag: &str,
+        now: Timestamp,
+    ) -> Result<(u64, bool), StoreError> {
         let mut tx = self.begin_immediate().await?;
         let stored: Option<String> = sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
             .bind(ADMIN_TOKEN_TAG)
@@ -1221,5 +1251,142 @@ impl std::ops::DerefMut for WriteTx {
 impl WriteTx {
     async fn commit(self) -> Result<(), sqlx::Error> {
         self.tx.commit().await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::AssignmentPolicy;
+
+    async fn store() -> (tempfile::TempDir, Store) {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("study.db")).await.unwrap();
+        (dir, store)
+    }
+
+    async fn create(store: &Store, id: SessionId, now: Timestamp) {
+        let new = NewSession {
+            id,
+            token_hash: format!("hash of {id}"),
+            variant: Variant::Online,
+            seed: 7,
+            now,
+            rehearsal: false,
+        };
+        let mut rng = rand::rng();
+        store
+            .create_session(new, &[Condition::Baseline], now, None, |counts| {
+                crate::assign::assign(AssignmentPolicy::Balanced, counts, &mut rng)
+            })
+            .await
+            .unwrap()
+            .unwrap();
+    }
+
+    async fn stored_text(store: &Store, sql: &'static str) -> String {
+        sqlx::query_scalar(sql).fetch_one(&store.pool).await.unwrap()
+    }
+
+    #[tokio::test]
+    async fn a_session_of_a_legacy_id_reads_back_as_it_was_stored() {
+        let (_dir, store) = store().await;
+        let now = Timestamp::parse("2026-12-15T08:20:30.123Z").unwrap();
+        let legacy: SessionId = "0123456789abcdef".parse().unwrap();
+        create(&store, legacy, now).await;
+        create(&store, SessionId::new(), now).await;
+        let row = store.session(&legacy).await.unwrap().unwrap();
+        assert_eq!(row.id, legacy);
+        assert_eq!(row.id.to_string(), "0123456789abcdef");
+        assert_eq!(
+            stored_text(&store, "SELECT MIN(id) FROM sessions").await,
+            "0123456789abcdef"
+        );
+        assert_eq!(
+            (row.condition, row.variant, row.stage),
+            (Condition::Baseline, Variant::Online, SessionStage::Consented)
+        );
+        let ids: Vec<SessionId> = store.stream_session_rows().map(|r| r.unwrap().id).collect().await;
+        assert_eq!(ids.len(), 2);
+        assert!(ids.contains(&legacy));
+        assert!(store.delete_session(&legacy).await.unwrap());
+        assert!(store.session(&legacy).await.unwrap().is_none());
+    }
+
+    #[tokio::test]
+    async fn times_are_stored_as_the_text_they_were_and_read_back_to_it() {
+        let (_dir, store) = store().await;
+        let now = Timestamp::parse("2026-12-15T08:20:30.123Z").unwrap();
+        let id = SessionId::new();
+        create(&store, id, now).await;
+        assert_eq!(
+            stored_text(
+                &store,
+                "SELECT created_at || '|' || last_seen_at || '|' || id FROM sessions"
+            )
+            .await,
+            format!("2026-12-15T08:20:30.123Z|2026-12-15T08:20:30.123Z|{id}")
+        );
+        let row = store.session(&id).await.unwrap().unwrap();
+        assert_eq!(row.created_at, now);
+        assert_eq!(row.last_seen_at.to_string(), "2026-12-15T08:20:30.123Z");
+        assert_eq!(row.started_at, None);
+    }
+
+    #[tokio::test]
+    async fn the_abandoned_rule_counts_in_sql_as_in_rust() {
+        let (_dir, store) = store().await;
+        let seen = Timestamp::parse("2026-12-15T08:20:30.123Z").unwrap();
+        let later = Timestamp::parse("2026-12-15T08:20:30.124Z").unwrap();
+        create(&store, SessionId::new(), seen).await;
+        for (cutoff, not_abandoned) in [(seen, 1), (later, 0)] {
+            // "Active now" from another cutoff, the other way round.
+            let active_since = if cutoff == seen { later } else { seen };
+            let counts = store.stage_counts(active_since, cutoff).await.unwrap();
+            assert_eq!(counts.len(), 1);
+            assert_eq!(counts[0].not_abandoned, not_abandoned, "cutoff {cutoff}");
+            assert_eq!(counts[0].active, 1 - not_abandoned, "active since {active_since}");
+            assert_eq!(
+                crate::service::admin::abandoned(counts[0].stage, seen, cutoff),
+                not_abandoned == 0
+            );
+        }
+    }
+
+    #[tokio::test]
+    async fn a_stored_value_of_no_known_name_is_corrupt() {
+        let (_dir, store) = store().await;
+        let now = Timestamp::parse("2026-12-15T08:20:30.123Z").unwrap();
+        let id = SessionId::new();
+        create(&store, id, now).await;
+        for (sql, what) in [
+            ("UPDATE sessions SET condition = 'telepathy'", "telepathy"),
+            (
+                "UPDATE sessions SET condition = 'baseline', stage = 'asleep'",
+                "asleep",
+            ),
+            (
+                "UPDATE sessions SET stage = 'consented', created_at = 'yesterday'",
+                "yesterday",
+            ),
+        ] {
+            sqlx::query(sql).execute(&store.writer).await.unwrap();
+            match store.session(&id).await {
+                Err(StoreError::Corrupt(message)) => assert!(message.contains(what), "{message}"),
+                other => panic!("{sql}: {other:?}"),
+            }
+        }
+        sqlx::query("UPDATE sessions SET created_at = last_seen_at, stage = 'asleep'")
+            .execute(&store.writer)
+            .await
+            .unwrap();
+        let mut connection = store.batch_connection().unwrap();
+        let head = tokio::task::spawn_blocking(move || connection.transaction()?.head(&id).map(|_| ()))
+            .await
+            .unwrap();
+        assert!(
+            matches!(head, Err(StoreError::Corrupt(ref m)) if m.contains("asleep")),
+            "{head:?}"
+        );
     }
 }

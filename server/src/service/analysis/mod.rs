@@ -100,14 +100,14 @@ pub async fn session_measures(
     store: &crate::store::Store,
     row: &crate::store::SessionRow,
 ) -> Result<shared::Measures, AnalysisError> {
-    let world = shared::World::get(row.variant()?);
+    let world = shared::World::get(row.variant);
     let bodies = store.event_bodies(&row.id).await?;
     let events = crate::ingest::batch::parse_stored(&bodies).map_err(|e| AnalysisError::StoredLog {
-        session: row.id.clone(),
+        session: row.id,
         reason: e.to_string(),
     })?;
-    shared::measures(world, row.condition()?, &events).map_err(|e| AnalysisError::StoredLog {
-        session: row.id.clone(),
+    shared::measures(world, row.condition, &events).map_err(|e| AnalysisError::StoredLog {
+        session: row.id,
         reason: format!("it does not replay: {e}"),
     })
 }
@@ -120,9 +120,10 @@ pub enum AnalysisError {
     /// A stored log that does not read back or replay: the database was
     /// changed behind the server's back.
     #[error("the stored log of session {session} cannot be used: {reason}")]
-    StoredLog { session: String, reason: String },
-    #[error("a stored questionnaire names an unknown condition: {0}")]
-    Survey(#[from] shared::world::ParseError),
+    StoredLog {
+        session: crate::domain::SessionId,
+        reason: String,
+    },
 }
 
 /// Loads every session (with its measures, by replay of its stored log) and
@@ -136,14 +137,14 @@ pub async fn load(
     let mut rows = store.stream_session_rows();
     while let Some(row) = rows.next().await {
         let row = row?;
-        let condition = row.condition()?;
+        let condition = row.condition;
         let measures = session_measures(store, &row).await?;
         let finished_training = matches!(
             measures.stage,
             shared::LogStage::Testing | shared::LogStage::Tested
         );
         sessions.push(SessionInput {
-            session_id: row.id.clone(),
+            session_id: row.id.to_string(),
             condition,
             finished_training,
             exclusion: row.excluded.then(|| {
@@ -160,8 +161,8 @@ pub async fn load(
     while let Some(row) = rows.next().await {
         let row = row?;
         surveys.push(shared::analysis::SurveyInput {
-            condition: row.condition.parse()?,
-            session_id: row.session_id,
+            condition: row.condition,
+            session_id: row.session_id.to_string(),
             answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
         });
     }
