@@ -26,6 +26,8 @@ mod named;
 pub mod replay;
 pub mod session;
 pub mod simulate;
+#[cfg(feature = "sqlx")]
+pub mod sql;
 pub mod stats;
 pub mod verify;
 pub mod world;

@@ -8,30 +8,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 use crate::learner::{Agent, ChosenBy, Condition, HumanReward, TestOutcome, TestResult, score};
+use crate::named::named_enum;
 use crate::session::SessionConfig;
 use crate::verify::{AgentCheck, T_MS_LIMIT};
 use crate::world::{Object, Outcome, StateId, World};
 
-/// Where a session is, as far as its log goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LogStage {
-    /// No `start` yet.
-    Consented,
-    Training,
-    /// After `ready`, before `test_end`.
-    Testing,
-    Tested,
-}
-
-impl LogStage {
-    pub fn name(self) -> &'static str {
-        match self {
-            LogStage::Consented => "consented",
-            LogStage::Training => "training",
-            LogStage::Testing => "testing",
-            LogStage::Tested => "tested",
-        }
+named_enum! {
+    /// Where a session is, as far as its log goes.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    pub enum LogStage("log stage") {
+        /// No `start` yet.
+        Consented = "consented",
+        Training = "training",
+        /// After `ready`, before `test_end`.
+        Testing = "testing",
+        Tested = "tested",
     }
 }
 
