@@ -6,6 +6,7 @@ use rand::rngs::OsRng;
 use sha2::{Digest, Sha256};
 use subtle::ConstantTimeEq;
 
+use crate::clock::Timestamp;
 use crate::config::SURVEY_ITEMS;
 
 /// Random bytes from the operating system.
@@ -321,6 +322,14 @@ impl SurveyAnswers {
 }
 
 pub use shared::api::SessionStage;
+
+/// An unfinished session not seen since `cutoff` was abandoned. The store
+/// writes the same rule in SQL (`store::NOT_ABANDONED`, its negation), to
+/// count the sessions that balance the assignment and the overview's
+/// drop-off: change both together.
+pub fn abandoned(stage: SessionStage, last_seen_at: Timestamp, cutoff: Timestamp) -> bool {
+    !stage.finished() && last_seen_at < cutoff
+}
 
 /// Why a session is excluded from analyses: a non-empty sentence.
 #[derive(Debug, Clone, PartialEq, Eq)]

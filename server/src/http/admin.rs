@@ -313,7 +313,7 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     csv::csv_response("sessions.csv", header, move |sink| async move {
         let store = state.store.clone();
         produce(sink, store.stream_sessions(), |row| {
-            let abandoned = admin::abandoned(row.session.stage, row.session.last_seen_at, cutoff);
+            let abandoned = crate::domain::abandoned(row.session.stage, row.session.last_seen_at, cutoff);
             Ok(exports::session_row(&row, abandoned))
         })
         .await

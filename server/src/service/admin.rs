@@ -15,14 +15,6 @@ use crate::service::Services;
 use crate::service::raffle;
 use crate::store::{AssignmentRow, DrawRecord, StageCount, Store, StoreError};
 
-/// An unfinished session not seen since `cutoff` was abandoned. The store
-/// writes the same rule in SQL (`store::NOT_ABANDONED`, its negation), to
-/// count the sessions that balance the assignment and the overview's
-/// drop-off: change both together.
-pub fn abandoned(stage: SessionStage, last_seen_at: Timestamp, cutoff: Timestamp) -> bool {
-    !stage.finished() && last_seen_at < cutoff
-}
-
 #[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
 pub struct Funnel {
     /// All sessions (consent given).

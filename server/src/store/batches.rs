@@ -13,10 +13,40 @@ use std::time::Duration;
 
 use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 
+use super::error::{StoreError, Unavailable};
 use super::types::Named;
-use super::{CheckedBatch, EVENT_BODIES, StoreError};
 use crate::clock::Timestamp;
 use crate::domain::{SessionId, SessionStage};
+
+/// A session's stored log, in order.
+pub(super) const EVENT_BODIES: &str = "SELECT body FROM events WHERE session_id = ? ORDER BY idx";
+
+/// One event to append, with what replay derived for it.
+#[derive(Debug, Clone)]
+pub struct NewEvent {
+    pub kind: &'static str,
+    pub step: i64,
+    pub t_ms: i64,
+    /// The event as JSON, in `shared`'s canonical form.
+    pub body: String,
+    /// `State::describe` of the replayed state.
+    pub state: String,
+    pub trial: i64,
+    /// For actions: `continue`, `goal` or `disaster`.
+    pub transition: Option<&'static str>,
+    /// For guidance: whether the agent saw it.
+    pub seen: Option<bool>,
+    /// The log's stage after the event.
+    pub stage: shared::LogStage,
+}
+
+/// A batch that follows from the stored log.
+#[derive(Debug, Clone)]
+pub struct CheckedBatch {
+    pub events: Vec<NewEvent>,
+    /// The session's stage after the batch.
+    pub stage: SessionStage,
+}
 
 /// Where a session's log stands, as the batch writer reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -232,7 +262,7 @@ impl WalEmptier {
                 Ok(_) => std::thread::sleep(READERS_WAIT / 10),
                 Err(e) => {
                     let e = StoreError::from(e);
-                    if e.unavailable() != Some(super::Unavailable::Busy) {
+                    if e.unavailable() != Some(Unavailable::Busy) {
                         return Err(e);
                     }
                 }
