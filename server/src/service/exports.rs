@@ -33,6 +33,14 @@ fn col(name: &str, kind: &'static str, unit: &'static str, meaning: &str) -> Col
     }
 }
 
+/// A codebook table, one column a line: `name, type, unit => meaning;`
+/// (the meaning a `&str` or a `String`).
+macro_rules! columns {
+    ($($name:expr, $kind:expr, $unit:expr => $meaning:expr;)*) => {
+        vec![$(col($name, $kind, $unit, &$meaning)),*]
+    };
+}
+
 const TIME: &str = "UTC ISO 8601";
 
 /// The codebook's word on [`text_cell`].
@@ -53,223 +61,57 @@ pub fn text_cell(text: &str) -> String {
 }
 
 pub fn sessions_columns() -> Vec<Column> {
-    vec![
-        col("session_id", "string", "", "The session's random id."),
-        col(
-            "condition",
-            "string",
-            "",
-            "The learner: baseline, guidance, gaze-guide or undo.",
-        ),
-        col("variant", "string", "", "The kitchen: online or lab."),
-        col(
-            "stage",
-            "string",
-            "",
-            "consented, training, testing, tested or surveyed.",
-        ),
-        col(
-            "seed",
-            "integer",
-            "",
-            "The agent's random seed, drawn at consent.",
-        ),
-        col(
-            "created_at",
-            "datetime",
-            TIME,
-            "Consent (session created), server time.",
-        ),
-        col(
-            "last_seen_at",
-            "datetime",
-            TIME,
-            "The last request of the session, server time.",
-        ),
-        col(
-            "started_at",
-            "datetime",
-            TIME,
-            "Receipt of the batch with `start`; empty before.",
-        ),
-        col(
-            "ready_at",
-            "datetime",
-            TIME,
-            "Receipt of the batch with `ready`; empty before.",
-        ),
-        col(
-            "tested_at",
-            "datetime",
-            TIME,
-            "Receipt of the batch with `test_end`; empty before.",
-        ),
-        col(
-            "surveyed_at",
-            "datetime",
-            TIME,
-            "Receipt of the questionnaire; empty before.",
-        ),
-        col("events", "integer", "events", "Events stored."),
-        col("batches", "integer", "batches", "Batches stored."),
-        col(
-            "abandoned",
-            "boolean",
-            "",
-            "Not finished and not seen within the abandonment timeout at export time.",
-        ),
-        col(
-            "raffle_entered",
-            "boolean",
-            "",
-            "Whether the participant entered the raffle (the entry itself is unlinkable).",
-        ),
-        col(
-            "excluded",
-            "boolean",
-            "",
-            "Excluded from analyses by the researcher.",
-        ),
-        col(
-            "exclusion_reason",
-            "string",
-            "",
-            &format!("The researcher's reason; empty if not excluded. {FORMULA_NOTE}"),
-        ),
-        col(
-            "excluded_at",
-            "datetime",
-            TIME,
-            "When the exclusion was set; empty if not excluded.",
-        ),
-        col("assignment_policy", "string", "", "balanced or random."),
-        col(
-            "assignment_counts",
-            "json",
-            "sessions",
-            "The counting sessions per condition the assignment saw.",
-        ),
-        col(
-            "assignment_candidates",
-            "json",
-            "",
-            "The conditions the assignment drew from.",
-        ),
-        col(
-            "assignment_draw",
-            "integer",
-            "",
-            "The random draw: an index into assignment_candidates (0-based).",
-        ),
-        col(
-            "rehearsal",
-            "boolean",
-            "",
-            "Created while the study was a rehearsal: simulated participants whose event times \
-             may run ahead of the server's clock. Not data of a real study.",
-        ),
+    columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The learner: baseline, guidance, gaze-guide or undo.";
+        "variant", "string", "" => "The kitchen: online or lab.";
+        "stage", "string", "" => "consented, training, testing, tested or surveyed.";
+        "seed", "integer", "" => "The agent's random seed, drawn at consent.";
+        "created_at", "datetime", TIME => "Consent (session created), server time.";
+        "last_seen_at", "datetime", TIME => "The last request of the session, server time.";
+        "started_at", "datetime", TIME => "Receipt of the batch with `start`; empty before.";
+        "ready_at", "datetime", TIME => "Receipt of the batch with `ready`; empty before.";
+        "tested_at", "datetime", TIME => "Receipt of the batch with `test_end`; empty before.";
+        "surveyed_at", "datetime", TIME => "Receipt of the questionnaire; empty before.";
+        "events", "integer", "events" => "Events stored.";
+        "batches", "integer", "batches" => "Batches stored.";
+        "abandoned", "boolean", "" => "Not finished and not seen within the abandonment timeout at export time.";
+        "raffle_entered", "boolean", "" => "Whether the participant entered the raffle (the entry itself is unlinkable).";
+        "excluded", "boolean", "" => "Excluded from analyses by the researcher.";
+        "exclusion_reason", "string", "" => format!("The researcher's reason; empty if not excluded. {FORMULA_NOTE}");
+        "excluded_at", "datetime", TIME => "When the exclusion was set; empty if not excluded.";
+        "assignment_policy", "string", "" => "balanced or random.";
+        "assignment_counts", "json", "sessions" => "The counting sessions per condition the assignment saw.";
+        "assignment_candidates", "json", "" => "The conditions the assignment drew from.";
+        "assignment_draw", "integer", "" => "The random draw: an index into assignment_candidates (0-based).";
+        "rehearsal", "boolean", "" => "Created while the study was a rehearsal: simulated participants whose event times may run ahead of the server's clock. Not data of a real study.";
     ]
 }
 
 pub fn events_columns() -> Vec<Column> {
-    vec![
-        col("session_id", "string", "", "The session's random id."),
-        col("condition", "string", "", "The session's condition."),
-        col(
-            "index",
-            "integer",
-            "",
-            "Position of the event in the session's log (0-based).",
-        ),
-        col("seq", "integer", "", "The batch that brought the event."),
-        col(
-            "type",
-            "string",
-            "",
-            "start, action, reward, guidance, gaze, ready, test_end, goal, disaster or trial_start.",
-        ),
-        col(
-            "step",
-            "integer",
-            "actions",
-            "Actions taken in the session before the event.",
-        ),
-        col("t_ms", "integer", "ms", "Client time since the session began."),
-        col(
-            "received_at",
-            "datetime",
-            TIME,
-            "Server receive time of the event's batch.",
-        ),
-        col(
-            "action",
-            "string",
-            "",
-            "action: go:left, go:right, pick_up:<o>, put_down:<o>, use:<o>:<t>.",
-        ),
-        col(
-            "a_star",
-            "integer",
-            "actions",
-            "action: the size of A* when chosen.",
-        ),
-        col(
-            "chosen_by",
-            "string",
-            "",
-            "action: default, guidance, undo or greedy.",
-        ),
-        col("value", "number", "", "reward: the human reward, -1 to 1."),
-        col(
-            "object",
-            "string",
-            "",
-            "reward (optional), guidance, gaze: the object named.",
-        ),
-        col("ms", "integer", "ms", "gaze: the gaze's duration."),
-        col(
-            "test_outcome",
-            "string",
-            "",
-            "test_end: goal, disaster or truncated (checked by replay).",
-        ),
-        col(
-            "test_steps",
-            "integer",
-            "actions",
-            "test_end: the test's actions (checked by replay).",
-        ),
-        col(
-            "test_score",
-            "integer",
-            "points",
-            "test_end: the score (checked by replay).",
-        ),
-        col(
-            "trial",
-            "integer",
-            "",
-            "Replay: the training trial the event belongs to (1-based; 0 before start).",
-        ),
-        col(
-            "transition",
-            "string",
-            "",
-            "Replay, action: continue, goal or disaster.",
-        ),
-        col(
-            "seen",
-            "boolean",
-            "",
-            "Replay, guidance: whether the agent could see the object.",
-        ),
-        col(
-            "state",
-            "string",
-            "",
-            "Replay: the world's state after the event (State::describe).",
-        ),
-        col("stage", "string", "", "Replay: the log's stage after the event."),
+    columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "index", "integer", "" => "Position of the event in the session's log (0-based).";
+        "seq", "integer", "" => "The batch that brought the event.";
+        "type", "string", "" => "start, action, reward, guidance, gaze, ready, test_end, goal, disaster or trial_start.";
+        "step", "integer", "actions" => "Actions taken in the session before the event.";
+        "t_ms", "integer", "ms" => "Client time since the session began.";
+        "received_at", "datetime", TIME => "Server receive time of the event's batch.";
+        "action", "string", "" => "action: go:left, go:right, pick_up:<o>, put_down:<o>, use:<o>:<t>.";
+        "a_star", "integer", "actions" => "action: the size of A* when chosen.";
+        "chosen_by", "string", "" => "action: default, guidance, undo or greedy.";
+        "value", "number", "" => "reward: the human reward, -1 to 1.";
+        "object", "string", "" => "reward (optional), guidance, gaze: the object named.";
+        "ms", "integer", "ms" => "gaze: the gaze's duration.";
+        "test_outcome", "string", "" => "test_end: goal, disaster or truncated (checked by replay).";
+        "test_steps", "integer", "actions" => "test_end: the test's actions (checked by replay).";
+        "test_score", "integer", "points" => "test_end: the score (checked by replay).";
+        "trial", "integer", "" => "Replay: the training trial the event belongs to (1-based; 0 before start).";
+        "transition", "string", "" => "Replay, action: continue, goal or disaster.";
+        "seen", "boolean", "" => "Replay, guidance: whether the agent could see the object.";
+        "state", "string", "" => "Replay: the world's state after the event (State::describe).";
+        "stage", "string", "" => "Replay: the log's stage after the event.";
     ]
 }
 
@@ -385,17 +227,12 @@ fn measure_columns() -> Vec<(Option<Measure>, Column)> {
 }
 
 pub fn measures_columns() -> Vec<Column> {
-    let mut cols = vec![
-        col("session_id", "string", "", "The session's random id."),
-        col("condition", "string", "", "The session's condition."),
-        col("variant", "string", "", "The kitchen: online or lab."),
-        col("stage", "string", "", "The session's stage at export time."),
-        col(
-            "excluded",
-            "boolean",
-            "",
-            "Excluded from analyses by the researcher (see sessions.csv for the reason).",
-        ),
+    let mut cols = columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "variant", "string", "" => "The kitchen: online or lab.";
+        "stage", "string", "" => "The session's stage at export time.";
+        "excluded", "boolean", "" => "Excluded from analyses by the researcher (see sessions.csv for the reason).";
     ];
     cols.extend(measure_columns().into_iter().map(|(_, c)| c));
     for q in 1..=4 {
@@ -422,10 +259,10 @@ pub fn measures_columns() -> Vec<Column> {
 }
 
 pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
-    let mut cols = vec![
-        col("session_id", "string", "", "The session's random id."),
-        col("condition", "string", "", "The session's condition."),
-        col("submitted_at", "datetime", TIME, "Receipt of the questionnaire."),
+    let mut cols = columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "submitted_at", "datetime", TIME => "Receipt of the questionnaire.";
     ];
     for (i, item) in study.survey.iter().enumerate() {
         cols.push(col(
@@ -448,106 +285,36 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
 }
 
 pub fn raffle_columns() -> Vec<Column> {
-    vec![
-        col(
-            "id",
-            "string",
-            "",
-            "The entry's random id (no relation to any session).",
-        ),
-        col(
-            "email",
-            "string",
-            "",
-            &format!("The address, trimmed and lower-cased. {FORMULA_NOTE}"),
-        ),
-        col("tickets", "integer", "tickets", "The entry's weight in the draw."),
-        col(
-            "entered_on",
-            "date",
-            "UTC date",
-            "The day of entry (no finer time is kept).",
-        ),
+    columns![
+        "id", "string", "" => "The entry's random id (no relation to any session).";
+        "email", "string", "" => format!("The address, trimmed and lower-cased. {FORMULA_NOTE}");
+        "tickets", "integer", "tickets" => "The entry's weight in the draw.";
+        "entered_on", "date", "UTC date" => "The day of entry (no finer time is kept).";
     ]
 }
 
 /// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
 /// row per comparison of B against A.
 pub fn analysis_columns() -> Vec<Column> {
-    vec![
-        col(
-            "kind",
-            "string",
-            "",
-            "measure (a measure of measures.csv) or survey (an item of surveys.csv).",
-        ),
-        col("a", "string", "", "Condition A, the reference."),
-        col("b", "string", "", "Condition B, compared against A."),
-        col(
-            "measure",
-            "string",
-            "",
-            "The measure's column in measures.csv, or the item (q1..q18).",
-        ),
-        col(
-            "hypothesis",
-            "string",
-            "",
-            "The one-tailed hypothesis: `b < a` or `b > a`.",
-        ),
-        col("n_a", "integer", "sessions", "Sessions of A in the comparison."),
-        col("n_b", "integer", "sessions", "Sessions of B in the comparison."),
-        col(
-            "mean_a",
-            "number",
-            "the measure's",
-            "Mean of A; empty without two values.",
-        ),
-        col(
-            "mean_b",
-            "number",
-            "the measure's",
-            "Mean of B; empty without two values.",
-        ),
-        col(
-            "pct_change",
-            "number",
-            "%",
-            "(mean B - mean A) / mean A; empty when mean A is 0.",
-        ),
-        col("t", "number", "", "Pooled-variance t of B - A."),
-        col(
-            "df",
-            "number",
-            "",
-            "Degrees of freedom of the pooled test: n_a + n_b - 2.",
-        ),
-        col(
-            "p",
-            "number",
-            "",
-            "One-tailed p of the pooled test, in the hypothesis' direction.",
-        ),
-        col("welch_p", "number", "", "One-tailed p of Welch's test."),
-        col(
-            "cohens_d",
-            "number",
-            "",
-            "Cohen's d of B - A (pooled standard deviation).",
-        ),
-        col(
-            "ci_low",
-            "number",
-            "the measure's",
-            "Lower end of the 95% confidence interval of mean B - mean A.",
-        ),
-        col(
-            "ci_high",
-            "number",
-            "the measure's",
-            "Upper end of the 95% confidence interval of mean B - mean A.",
-        ),
-        col("welch_df", "number", "", "Degrees of freedom of Welch's test."),
+    columns![
+        "kind", "string", "" => "measure (a measure of measures.csv) or survey (an item of surveys.csv).";
+        "a", "string", "" => "Condition A, the reference.";
+        "b", "string", "" => "Condition B, compared against A.";
+        "measure", "string", "" => "The measure's column in measures.csv, or the item (q1..q18).";
+        "hypothesis", "string", "" => "The one-tailed hypothesis: `b < a` or `b > a`.";
+        "n_a", "integer", "sessions" => "Sessions of A in the comparison.";
+        "n_b", "integer", "sessions" => "Sessions of B in the comparison.";
+        "mean_a", "number", "the measure's" => "Mean of A; empty without two values.";
+        "mean_b", "number", "the measure's" => "Mean of B; empty without two values.";
+        "pct_change", "number", "%" => "(mean B - mean A) / mean A; empty when mean A is 0.";
+        "t", "number", "" => "Pooled-variance t of B - A.";
+        "df", "number", "" => "Degrees of freedom of the pooled test: n_a + n_b - 2.";
+        "p", "number", "" => "One-tailed p of the pooled test, in the hypothesis' direction.";
+        "welch_p", "number", "" => "One-tailed p of Welch's test.";
+        "cohens_d", "number", "" => "Cohen's d of B - A (pooled standard deviation).";
+        "ci_low", "number", "the measure's" => "Lower end of the 95% confidence interval of mean B - mean A.";
+        "ci_high", "number", "the measure's" => "Upper end of the 95% confidence interval of mean B - mean A.";
+        "welch_df", "number", "" => "Degrees of freedom of Welch's test.";
     ]
 }
 
