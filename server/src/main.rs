@@ -31,8 +31,6 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// The researcher's analysis of a study database: tables, findings, survey.
     Analyze(cli::analyze::Args),
-    /// Many bot participants at once against a server on loopback: latency, throughput, no data lost.
-    Loadtest(cli::loadtest::Args),
     /// Print the admin token that `serve` generated and stored in a study database.
     AdminToken(cli::admin_token::Args),
 }
@@ -43,7 +41,6 @@ fn main() -> ExitCode {
         Command::WorldStats(args) => cli::world_stats::run(&args),
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Analyze(args) => cli::analyze::run(&args),
-        Command::Loadtest(args) => cli::loadtest::run(&args),
         Command::AdminToken(args) => cli::admin_token::run(&args),
     };
     match result {

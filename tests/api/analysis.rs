@@ -23,7 +23,7 @@ async fn filled_study() -> (TestApp, String, String) {
     let players = fill::fill(&app.url, Teacher::Noisy, 24, 500)
         .await
         .expect("the bots play");
-    let excluded = players[3].session_id.clone();
+    let excluded = players[3].created.session_id.clone();
     let response = app
         .admin(Method::POST, &format!("/admin/sessions/{excluded}/exclude"))
         .json(&json!({"reason": "played twice"}))

@@ -1,33 +1,40 @@
-//! `sophie serve` as the browser tests start it: two lines on stdout.
+//! `sophie serve` as the browser tests start it: two lines on stdout, read
+//! by `api_client::served` as every other starter reads them.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use api_client::served::Served;
 
 #[test]
 fn serve_prints_the_listening_line_and_the_admin_line() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("nested").join("study.db");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sophie"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
-        .arg(&db)
+    let served = Served::command(env!("CARGO_BIN_EXE_sophie"), &db)
         .arg("--static-dir")
         .arg(dir.path())
         .env_remove("SOPHIE_ADMIN_TOKEN")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
+        .start()
         .expect("the binary starts");
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let listening = lines.next().unwrap().unwrap();
-    let admin = lines.next().unwrap().unwrap();
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let addr = listening.strip_prefix("listening on http://").expect(&listening);
-    let port: u16 = addr.strip_prefix("127.0.0.1:").unwrap().parse().unwrap();
-    assert_ne!(port, 0, "the real bound port is printed");
+    let addr = served.addr();
+    assert_eq!(addr.ip().to_string(), "127.0.0.1");
+    assert_ne!(addr.port(), 0, "the real bound port is printed");
+    assert_eq!(served.url(), format!("http://{addr}"));
+    let token = served
+        .generated_admin_token()
+        .expect("a generated token")
+        .to_owned();
+    assert!(token.len() >= 32, "a generated token: {token}");
+    let stopped = served.stop().unwrap();
+    assert!(
+        stopped.status.success(),
+        "SIGTERM is a clean stop: {}",
+        stopped.status
+    );
+    let mut lines = stopped.stdout.lines();
+    assert_eq!(lines.next(), Some(format!("listening on http://{addr}").as_str()));
+    let admin = lines.next().unwrap();
     let rest = admin
-        .strip_prefix(&format!("admin: http://{addr}/admin  token: "))
-        .expect(&admin);
-    assert!(rest.len() >= 32, "a generated token: {rest}");
+        .strip_prefix(&format!("admin: http://{addr}/admin  token: {token} "))
+        .expect(admin);
+    assert!(rest.starts_with("(generated and stored in "), "{rest}");
+    assert_eq!(lines.next(), None, "nothing else on stdout");
     assert!(db.exists(), "the database and its folder are created");
 }

@@ -2,10 +2,10 @@
 //! temporary SQLite file, and typed helpers for the calls the tests make.
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+
+pub use api_client::served::{Output, ServeCommand, Served, Signal};
 
 use reqwest::header::{AUTHORIZATION, CONTENT_TYPE, COOKIE, SET_COOKIE};
 use reqwest::{Method, StatusCode};
@@ -442,56 +442,20 @@ pub fn set_cookies(response: &reqwest::Response) -> Vec<String> {
 
 pub const ADMIN_TOKEN: &str = "faults-test-admin-token-0123456789abcdef";
 
-/// `sophie serve` as a child process on a free loopback port.
-pub struct Served {
-    pub child: Child,
-    pub url: String,
+/// `sophie serve` of this package on `db` with the admin token
+/// [`ADMIN_TOKEN`], to be configured further and started
+/// (`api_client::served`, as the load tool and xtask start it).
+pub fn serve_command(db: &Path) -> ServeCommand {
+    Served::command(env!("CARGO_BIN_EXE_sophie"), db).args(["--admin-token", ADMIN_TOKEN])
 }
 
-impl Served {
-    /// Starts it on `db` with these environment variables (`SOPHIE_*`).
-    pub fn start(db: &Path, env: &[(&str, &str)]) -> Served {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_sophie"))
-            .args([
-                "serve",
-                "--addr",
-                "127.0.0.1:0",
-                "--admin-token",
-                ADMIN_TOKEN,
-                "--db",
-            ])
-            .arg(db)
-            .envs(env.iter().copied())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("the binary starts");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut first = String::new();
-        stdout.read_line(&mut first).unwrap();
-        std::thread::spawn(move || for _ in stdout.lines() {});
-        let url = first
-            .trim()
-            .strip_prefix("listening on ")
-            .expect(&first)
-            .to_owned();
-        Served { child, url }
-    }
-
-    pub fn signal(&self, name: &str) {
-        let status = Command::new("kill")
-            .args([&format!("-{name}"), &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-    }
-}
-
-impl Drop for Served {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// `sophie serve` on `db` with these environment variables (`SOPHIE_*`),
+/// on a free loopback port; killed when dropped.
+pub fn serve(db: &Path, env: &[(&str, &str)]) -> Served {
+    serve_command(db)
+        .envs(env.iter().copied())
+        .start()
+        .expect("sophie serve starts")
 }
 
 /// Waits for an event the test cannot be told of directly (a socket

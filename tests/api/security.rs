@@ -4,12 +4,11 @@
 //! page, an admin token that never reaches a log, and the session tokens.
 
 use std::collections::HashSet;
-use std::io::{BufRead, BufReader, Read};
 use std::net::IpAddr;
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
+use std::process::Command;
 use std::time::Duration;
+
+use api_client::served::{Output, Served};
 
 use reqwest::header::{
     ACCEPT, CONTENT_SECURITY_POLICY, CONTENT_TYPE, COOKIE, REFERRER_POLICY, RETRY_AFTER, SET_COOKIE,
@@ -801,80 +800,30 @@ async fn a_negative_reward_stays_a_number_in_the_export() {
 
 // ---- the admin token never reaches a log ----
 
-/// `sophie serve` as a child process, its stdout and stderr collected.
-struct Served {
-    child: Child,
-    url: String,
-    second_line: String,
-    stdout: Arc<Mutex<String>>,
-    stderr: Arc<Mutex<String>>,
-    readers: Vec<JoinHandle<()>>,
-}
-
-fn collect(from: impl Read + Send + 'static, into: Arc<Mutex<String>>) -> JoinHandle<()> {
-    std::thread::spawn(move || {
-        for line in BufReader::new(from).lines().map_while(Result::ok) {
-            let mut text = into.lock().unwrap();
-            text.push_str(&line);
-            text.push('\n');
-        }
-    })
-}
-
+/// `sophie serve` on `db` with its log at trace level, its stdout and
+/// stderr kept (`api_client::served`), and the admin token `token` if given.
 fn serve(db: &std::path::Path, static_dir: &std::path::Path, token: Option<&str>) -> Served {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_sophie"));
-    command
-        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
-        .arg(db)
+    let mut command = Served::command(env!("CARGO_BIN_EXE_sophie"), db)
         .arg("--static-dir")
         .arg(static_dir)
         .env("SOPHIE_LOG", "trace")
         .env_remove("SOPHIE_ADMIN_TOKEN")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+        .stderr(Output::Capture);
     if let Some(token) = token {
-        command.env("SOPHIE_ADMIN_TOKEN", token);
+        command = command.env("SOPHIE_ADMIN_TOKEN", token);
     }
-    let mut child = command.spawn().expect("the binary starts");
-    let stdout = Arc::new(Mutex::new(String::new()));
-    let stderr = Arc::new(Mutex::new(String::new()));
-    let mut lines = BufReader::new(child.stdout.take().unwrap());
-    let mut first = String::new();
-    let mut second = String::new();
-    lines.read_line(&mut first).unwrap();
-    lines.read_line(&mut second).unwrap();
-    stdout.lock().unwrap().push_str(&format!("{first}{second}"));
-    let url = first
-        .trim()
-        .strip_prefix("listening on ")
-        .expect(&first)
-        .to_owned();
-    let readers = vec![
-        collect(lines, stdout.clone()),
-        collect(child.stderr.take().unwrap(), stderr.clone()),
-    ];
-    Served {
-        child,
-        url,
-        second_line: second.trim().to_owned(),
-        stdout,
-        stderr,
-        readers,
-    }
+    command.start().expect("the binary starts")
 }
 
-impl Served {
-    /// Stops the server; its whole stdout and stderr.
-    fn stop(mut self) -> (String, String) {
-        self.child.kill().unwrap();
-        self.child.wait().unwrap();
-        for reader in self.readers {
-            reader.join().unwrap();
-        }
-        let stdout = self.stdout.lock().unwrap().clone();
-        let stderr = self.stderr.lock().unwrap().clone();
-        (stdout, stderr)
-    }
+/// Its second line, the admin line.
+fn admin_line(served: &Served) -> &str {
+    served.admin_line().expect("the admin line")
+}
+
+/// Stops the server (SIGTERM: its shutdown is logged too); its whole stdout and stderr.
+fn stop(served: Served) -> (String, String) {
+    let stopped = served.stop().expect("the server stops");
+    (stopped.stdout, stopped.stderr.unwrap_or_default())
 }
 
 /// The token with its last character changed.
@@ -888,17 +837,17 @@ async fn the_admin_token_reaches_no_log_and_a_given_one_is_never_printed() {
     let dir = tempfile::tempdir().unwrap();
     let token = "s3cret-admin-token-0123456789abcdef";
     let served = serve(&dir.path().join("study.db"), dir.path(), Some(token));
-    assert!(!served.second_line.contains(token), "{}", served.second_line);
+    assert!(!admin_line(&served).contains(token), "{}", admin_line(&served));
     assert!(
-        served.second_line.contains("as configured"),
+        admin_line(&served).contains("as configured"),
         "{}",
-        served.second_line
+        admin_line(&served)
     );
     let client = reqwest::Client::builder()
         .redirect(reqwest::redirect::Policy::none())
         .build()
         .unwrap();
-    let url = |path: &str| format!("{}{path}", served.url);
+    let url = |path: &str| format!("{}{path}", served.url());
     // Sign in by the form and by JSON, use the token as bearer and as cookie.
     let login = client
         .post(url("/admin/login"))
@@ -940,7 +889,7 @@ async fn the_admin_token_reaches_no_log_and_a_given_one_is_never_printed() {
     ] {
         assert_eq!(request.send().await.unwrap().status(), StatusCode::UNAUTHORIZED);
     }
-    let (stdout, stderr) = served.stop();
+    let (stdout, stderr) = stop(served);
     assert!(
         stderr.contains("/admin/login"),
         "the requests were logged:\n{stderr}"
@@ -957,17 +906,18 @@ async fn a_generated_token_is_printed_once_and_the_admin_token_command_prints_it
     let db = dir.path().join("study.db");
     let first = serve(&db, dir.path(), None);
     let token = first
-        .second_line
-        .split("token: ")
-        .nth(1)
-        .and_then(|rest| rest.split_whitespace().next())
-        .unwrap()
+        .generated_admin_token()
+        .expect("a generated token is printed")
         .to_owned();
-    assert!(token.len() >= 32, "{}", first.second_line);
-    assert!(first.second_line.contains("shown once"), "{}", first.second_line);
+    assert!(token.len() >= 32, "{}", admin_line(&first));
+    assert!(
+        admin_line(&first).contains("shown once"),
+        "{}",
+        admin_line(&first)
+    );
     let client = reqwest::Client::new();
     let overview = client
-        .get(format!("{}/admin/api/overview", first.url))
+        .get(format!("{}/admin/api/overview", first.url()))
         .bearer_auth(&token)
         .send()
         .await
@@ -977,17 +927,17 @@ async fn a_generated_token_is_printed_once_and_the_admin_token_command_prints_it
         StatusCode::OK,
         "the printed token is the admin token"
     );
-    let (_, stderr) = first.stop();
+    let (_, stderr) = stop(first);
     assert!(!stderr.contains(&token), "the log holds the token:\n{stderr}");
 
     let second = serve(&db, dir.path(), None);
-    assert!(!second.second_line.contains(&token), "{}", second.second_line);
+    assert!(!admin_line(&second).contains(&token), "{}", admin_line(&second));
     assert!(
-        second.second_line.contains("admin-token --db"),
+        admin_line(&second).contains("admin-token --db"),
         "{}",
-        second.second_line
+        admin_line(&second)
     );
-    let (stdout, stderr) = second.stop();
+    let (stdout, stderr) = stop(second);
     assert!(!stdout.contains(&token) && !stderr.contains(&token));
 
     let printed = Command::new(env!("CARGO_BIN_EXE_sophie"))

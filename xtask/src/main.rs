@@ -17,13 +17,13 @@
 
 use std::ffi::OsStr;
 use std::fs;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::process::{Command, ExitCode};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
+use api_client::served::{self, Output, Served, ServedError};
 
 mod fuzz;
 mod schemathesis;
@@ -396,16 +396,16 @@ fn workspace_tests(task: &str) -> Result<()> {
     run_cmd("cargo", &["test", "--workspace"])
 }
 
-/// Kills the server when the browser tests end, however they end.
+/// Kills the server when the browser tests end, however they end, and
+/// deletes its database.
 struct Server {
-    child: Child,
+    served: Served,
     db: PathBuf,
 }
 
 impl Drop for Server {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let _ = self.served.kill();
         for suffix in ["", "-wal", "-shm"] {
             let _ = fs::remove_file(format!("{}{suffix}", self.db.display()));
         }
@@ -436,6 +436,8 @@ fn start_rehearsal(admin_token: &str) -> Result<(Server, String)> {
     start_server_with(admin_token, &["--rehearsal", "--no-rate-limits"])
 }
 
+/// `target/debug/sophie serve` (`api_client::served`, as the tests and the
+/// load tool start it), its log in `tests/browser/artifacts/server.log`.
 fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, String)> {
     let root = root();
     let nanos = SystemTime::now().duration_since(UNIX_EPOCH)?.as_nanos();
@@ -443,39 +445,21 @@ fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, Strin
     let artifacts = root.join(BROWSER_TESTS).join("artifacts");
     fs::create_dir_all(&artifacts)?;
     let log = fs::File::create(artifacts.join("server.log"))?;
-    let child = Command::new(root.join("target/debug/sophie"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
-        .arg(&db)
+    let served = Served::command(served::target_binary(&root, "debug"), &db)
         .args(["--admin-token", admin_token, "--static-dir", "static"])
         .args(flags)
         .current_dir(&root)
-        .stdout(Stdio::piped())
-        .stderr(log)
-        .spawn()
-        .context("starting target/debug/sophie")?;
-    let mut server = Server { child, db };
-    let stdout = server.child.stdout.take().expect("piped stdout");
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        // Keep reading so that the server never blocks on a full pipe.
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if let Some(url) = line.trim().strip_prefix("listening on ") {
-                let _ = tx.send(url.to_owned());
-            }
+        .stderr(Output::File(log))
+        .start();
+    let served = match served {
+        Ok(served) => served,
+        Err(ServedError::Exited { status, .. }) => {
+            bail!("the server exited before listening ({status}); see tests/browser/artifacts/server.log")
         }
-    });
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        if let Ok(url) = rx.recv_timeout(Duration::from_millis(200)) {
-            return Ok((server, url.trim_end_matches('/').to_owned()));
-        }
-        if let Some(status) = server.child.try_wait()? {
-            bail!("the server exited before listening ({status}); see tests/browser/artifacts/server.log");
-        }
-        if Instant::now() > deadline {
-            bail!("the server did not say `listening on` within a minute");
-        }
-    }
+        Err(e) => return Err(e).context("starting target/debug/sophie"),
+    };
+    let url = served.url().to_owned();
+    Ok((Server { served, db }, url))
 }
 
 /// Builds the server, starts it on a free port with a fresh database and

@@ -68,7 +68,12 @@ const SQL_ALLOWLIST: &[(&str, &str)] = &[
 const WEB_SYS_HOME: &str = "client-wasm/src/browser.rs";
 
 /// Library code, which returns typed errors rather than `anyhow`.
-const ANYHOW_FORBIDDEN: &[&str] = &["shared/src/", "server/src/", "client-wasm/src/"];
+const ANYHOW_FORBIDDEN: &[&str] = &[
+    "shared/src/",
+    "server/src/",
+    "client-wasm/src/",
+    "api-client/src/",
+];
 
 /// Within [`ANYHOW_FORBIDDEN`], the command-line layer, which may use `anyhow`.
 const ANYHOW_ALLOWED: &[(&str, &str)] = &[
@@ -1090,6 +1095,7 @@ fn f<'a>(x: &'a str) -> char {
             "server/src/analysis/mod.rs",
             "shared/src/lib.rs",
             "client-wasm/src/game.rs",
+            "api-client/src/player.rs",
         ] {
             assert_eq!(
                 rules(&anyhow_in_library(path, src)),
@@ -1105,7 +1111,7 @@ fn f<'a>(x: &'a str) -> char {
         for path in [
             "server/src/main.rs",
             "server/src/cli/x.rs",
-            "server/src/cli/loadtest/raw.rs",
+            "server/src/cli/fill.rs",
             "tests/api/helpers.rs",
             "shared/tests/replay.rs",
             "shared/benches/kitchen.rs",

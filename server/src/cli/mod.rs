@@ -3,7 +3,6 @@
 pub mod admin_token;
 pub mod analyze;
 pub mod fill;
-pub mod loadtest;
 pub mod serve;
 pub mod simulate;
 pub mod world_stats;

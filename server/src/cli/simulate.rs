@@ -214,7 +214,11 @@ fn fill(args: &Args) -> anyhow::Result<()> {
     })?;
     let mut out = std::io::stdout().lock();
     for p in &participants {
-        writeln!(out, "{}\t{}\t{} events", p.session_id, p.condition, p.events)?;
+        writeln!(
+            out,
+            "{}\t{}\t{} events",
+            p.created.session_id, p.condition, p.events
+        )?;
     }
     writeln!(
         out,

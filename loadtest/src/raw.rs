@@ -1,4 +1,4 @@
-//! The baseline of `sophie loadtest --raw`: the event rows the server
+//! The baseline of `sophie-loadtest --raw`: the event rows the server
 //! stored, inserted straight into a fresh SQLite file of the same schema and
 //! settings (WAL, synchronous NORMAL, foreign keys) with one prepared
 //! statement, in transactions of the load's batch size. No HTTP, no replay,

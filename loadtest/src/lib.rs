@@ -1,39 +1,53 @@
-//! `sophie loadtest`: many bot participants at once against a study server
+//! `sophie-loadtest`: many bot participants at once against a study server
 //! on loopback, each playing real sessions through the JSON API (consent,
 //! then batches of events every `interval_ms`), replayed and stored like any
 //! other. Bounded in participants and time. It reports batch latency, the
 //! offered and stored event rates, and a check of the database against what
 //! the bots were told: every batch answered 200 is stored, once.
 //!
-//! Without `--url` it starts its own `sophie serve` (this executable) on a
-//! fresh database, so that it can also kill it with SIGKILL mid-run and
-//! start it again (`--kill-after`), compare with raw SQLite inserts of the
+//! Without `--url` it starts its own `sophie serve` on a fresh database
+//! (`api_client::served`), so that it can also kill it with SIGKILL mid-run
+//! and start it again (`--kill-after`), compare with raw SQLite inserts of the
 //! same rows (`--raw`), and stream `events.csv` while watching the server's
 //! memory (`--export`).
+//!
+//! The bots are `api_client`'s players ([`api_client::Player`] with
+//! [`RetryPolicy::THROUGH_OUTAGES`]), the same code as `sophie simulate
+//! --into`; this crate adds their pacing, the tallies and the checks.
+//!
+//! **Which server binary.** The server is the real `sophie` executable, a
+//! binary of another package (`sophie-server`), which cargo neither builds
+//! for this one nor names (`CARGO_BIN_EXE_sophie` exists only in the server's
+//! own tests). So, unless `--server-bin PATH` names one, the load test first
+//! runs `cargo build -p sophie-server --bin sophie` in the profile it was
+//! built in ([`api_client::served::build_binary`]: a second when nothing
+//! changed) and runs `target/<profile>/sophie`: `cargo run --release -p
+//! sophie-loadtest` always measures the server of the working tree, never a
+//! stale binary. The tests in `loadtest/tests/` build it the same way, once.
+//! The check of the database reads it with the server's own `Store` (this
+//! crate depends on `sophie-server` as a library for that and for the
+//! content hash of a batch); the raw baseline (`raw.rs`) is the one SQL here.
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use futures_util::StreamExt;
+use api_client::player::{Delivery, Request};
+use api_client::served::{Output, Served};
+use api_client::{ApiClient, ClientError, Observer, PlayOptions, Player, RetryPolicy};
 use hdrhistogram::Histogram;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use shared::World;
-use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
-use tokio::sync::Mutex;
+use shared::api::{BatchAccepted, SessionCreated};
+use shared::simulate::{StopRule, Teacher};
+use sophie_server::domain::sha256_hex;
+use sophie_server::store::Store;
 
-use super::fill::Created;
-use crate::domain::sha256_hex;
-use crate::store::Store;
-
-mod raw;
+pub mod raw;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
@@ -83,6 +97,10 @@ pub struct Args {
     /// measure what verification costs against a run without this flag.
     #[arg(long)]
     pub unverified: bool,
+    /// The `sophie` executable to start [default: built by cargo first, in
+    /// this tool's profile: `target/<profile>/sophie`].
+    #[arg(long)]
+    pub server_bin: Option<PathBuf>,
 }
 
 /// What a run measured and checked.
@@ -199,37 +217,56 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     let admin_token = sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes());
     let mut server = match &args.url {
         Some(_) => None,
-        None => Some(OwnServer::start(&db, &admin_token, None, !args.unverified)?),
+        None => {
+            let exe = match &args.server_bin {
+                Some(exe) => exe.clone(),
+                None => server_binary()?,
+            };
+            let own = OwnServer {
+                exe,
+                db: db.clone(),
+                admin_token: admin_token.clone(),
+                verify_choices: !args.unverified,
+            };
+            let served = own.start(None)?;
+            Some((own, served))
+        }
     };
     let base = match (&args.url, &server) {
         (Some(url), _) => url.trim_end_matches('/').to_owned(),
-        (None, Some(s)) => s.url.clone(),
+        (None, Some((_, served))) => served.url().to_owned(),
         (None, None) => unreachable!("a server was started"),
     };
     let shared = Arc::new(Shared::new(args));
-    let client = reqwest::Client::builder()
+    let http = reqwest::Client::builder()
         .pool_max_idle_per_host(args.participants)
         .timeout(Duration::from_secs(30))
         .build()?;
+    let client = ApiClient::with_http(&base, http);
     let bots: Vec<_> = (0..args.participants)
         .map(|i| {
+            let seed = args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64);
+            let options = PlayOptions {
+                batch_size: args.batch,
+                interval: Duration::from_millis(args.interval_ms),
+                retry: RetryPolicy::THROUGH_OUTAGES,
+                seed,
+            };
             let bot = Bot {
                 arrives_after: Duration::from_secs_f64(args.ramp * i as f64 / args.participants as f64),
-                client: client.clone(),
-                base: base.clone(),
+                player: Player::new(client.clone(), options),
                 shared: shared.clone(),
-                rng: ChaCha8Rng::seed_from_u64(args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64)),
+                rng: ChaCha8Rng::seed_from_u64(seed),
             };
             tokio::spawn(bot.run())
         })
         .collect();
     let kill = match (args.kill_after, server.as_mut()) {
-        (Some(after), Some(own)) => {
+        (Some(after), Some((own, served))) => {
             tokio::time::sleep(Duration::from_secs_f64(after)).await;
-            own.kill()?;
+            served.kill()?;
             let down = Instant::now();
-            let restarted = OwnServer::start(&db, &admin_token, Some(own.port), !args.unverified)?;
-            *own = restarted;
+            *served = own.start(Some(served.port()))?;
             Some(Kill {
                 at_seconds: after,
                 restarted_after_ms: down.elapsed().as_secs_f64() * 1000.0,
@@ -241,15 +278,15 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         bot.await.context("a bot panicked")?;
     }
     let sending_seconds = shared.window();
-    let sessions = std::mem::take(&mut *shared.sessions.lock().await);
-    let latency = shared.latency.lock().await.clone();
-    let latency_all = shared.latency_all.lock().await.clone();
+    let sessions = std::mem::take(&mut *lock(&shared.sessions));
+    let latency = lock(&shared.latency).clone();
+    let latency_all = lock(&shared.latency_all).clone();
     let verified = match &server {
         Some(_) => Some(verify(&db, &sessions).await?),
         None => None,
     };
     let export = match args.export {
-        true => Some(export_check(&client, &base, &admin_token, server.as_ref()).await?),
+        true => Some(export_check(&client, &admin_token, server.as_ref().map(|(_, s)| s)).await?),
         false => None,
     };
     drop(server);
@@ -273,7 +310,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         duplicates_answered: shared.duplicates.load(Ordering::Relaxed),
         retries: shared.retries.load(Ordering::Relaxed),
         errors: shared.errors.load(Ordering::Relaxed),
-        first_error: shared.first_error.lock().await.clone(),
+        first_error: lock(&shared.first_error).clone(),
         latency_ms: summarize(&latency),
         latency_all_ms: summarize(&latency_all),
         kill,
@@ -282,6 +319,60 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         raw,
         export,
     })
+}
+
+/// The workspace this tool was built in.
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("loadtest/ is in the workspace")
+        .to_owned()
+}
+
+/// `sophie`, built by cargo in this tool's profile (see the crate's documentation).
+pub fn server_binary() -> anyhow::Result<PathBuf> {
+    let release = !cfg!(debug_assertions);
+    let exe = api_client::served::build_binary(&workspace_root(), release)
+        .context("building the server (or name one with --server-bin)")?;
+    Ok(exe)
+}
+
+/// How this tool starts its `sophie serve`: on `db`, rate limits off, a
+/// rehearsal (the bots play faster than real time).
+struct OwnServer {
+    exe: PathBuf,
+    db: PathBuf,
+    admin_token: String,
+    verify_choices: bool,
+}
+
+impl OwnServer {
+    /// Starts it on `port` (or a free one); after a kill the old process's
+    /// port may take a moment to be free again.
+    fn start(&self, port: Option<u16>) -> anyhow::Result<Served> {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let served = Served::command(&self.exe, &self.db)
+                .port(port.unwrap_or(0))
+                .args(["--admin-token", &self.admin_token])
+                .env("SOPHIE_RATE_LIMITS", "false")
+                .env("SOPHIE_REHEARSAL", "true")
+                .env(
+                    "SOPHIE_VERIFY_CHOICES",
+                    if self.verify_choices { "true" } else { "false" },
+                )
+                .env("SOPHIE_LOG", "warn")
+                .stderr(Output::Inherit)
+                .start();
+            match served {
+                Ok(served) => return Ok(served),
+                Err(e) if Instant::now() > deadline => {
+                    return Err(e).with_context(|| format!("starting {}", self.exe.display()));
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(100)),
+            }
+        }
+    }
 }
 
 fn summarize(h: &Histogram<u64>) -> Latency {
@@ -299,8 +390,6 @@ fn summarize(h: &Histogram<u64>) -> Latency {
 /// What the bots share: the plan and the tallies.
 struct Shared {
     teacher: Teacher,
-    batch: usize,
-    interval: Duration,
     steady_from: Instant,
     sending_until: Instant,
     until_events: Option<u64>,
@@ -324,8 +413,6 @@ impl Shared {
     fn new(args: &Args) -> Shared {
         Shared {
             teacher: args.teacher,
-            batch: args.batch,
-            interval: Duration::from_millis(args.interval_ms),
             steady_from: Instant::now() + Duration::from_secs_f64(args.ramp),
             sending_until: Instant::now() + Duration::from_secs_f64(args.ramp + args.duration),
             until_events: args.until_events,
@@ -355,49 +442,34 @@ impl Shared {
 
     /// From the end of the ramp to the last batch sent.
     fn window(&self) -> f64 {
-        let last = self.last_send_started.try_lock().ok().and_then(|t| *t);
+        let last = *lock(&self.last_send_started);
         let end = last.map_or(self.sending_until, |l| l.min(self.sending_until));
         end.saturating_duration_since(self.steady_from).as_secs_f64()
     }
 
-    async fn error(&self, what: String) {
+    fn error(&self, what: String) {
         self.errors.fetch_add(1, Ordering::Relaxed);
-        let mut first = self.first_error.lock().await;
-        first.get_or_insert(what);
+        lock(&self.first_error).get_or_insert(what);
     }
 }
 
-#[derive(Serialize)]
-struct BatchBody<'a> {
-    seq: usize,
-    events: &'a [shared::Event],
-}
-
-#[derive(Debug, Deserialize)]
-struct Accepted {
-    accepted: u64,
-    duplicate: bool,
+/// The bots' locks are held for a few instructions, never across an await.
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    mutex.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// One bot participant: sessions one after another while sending lasts.
 struct Bot {
     arrives_after: Duration,
-    client: reqwest::Client,
-    base: String,
+    player: Player,
     shared: Arc<Shared>,
     rng: ChaCha8Rng,
-}
-
-/// How a request ended after its retries.
-enum Sent {
-    Answered(reqwest::StatusCode, String, Duration),
-    GaveUp,
 }
 
 impl Bot {
     async fn run(mut self) {
         // Arrive in turn over the ramp, at a random point of one interval.
-        let spread = self.shared.interval.max(Duration::from_millis(1));
+        let spread = self.player.options().interval.max(Duration::from_millis(1));
         tokio::time::sleep(self.arrives_after + spread.mul_f64(self.rng.random::<f64>())).await;
         while self.shared.may_send() {
             if !self.session().await {
@@ -406,137 +478,86 @@ impl Bot {
         }
     }
 
-    /// Sends `body` until it gets an answer it need not retry (2xx or a
-    /// 4xx other than 429), backing off from 50 ms to 2 s; gives up only
-    /// after a minute of failures.
-    async fn send(&mut self, url: &str, auth: Option<&str>, body: &str) -> Sent {
-        let mut wait = Duration::from_millis(50);
-        let deadline = Instant::now() + Duration::from_secs(60);
-        loop {
-            let mut request = self
-                .client
-                .post(url)
-                .header("Content-Type", "application/json")
-                .body(body.to_owned());
-            if let Some(auth) = auth {
-                request = request.header("Authorization", auth);
-            }
-            let began = Instant::now();
-            let outcome = match request.send().await {
-                Ok(response) => {
-                    let status = response.status();
-                    match response.text().await {
-                        Ok(text) => Some((status, text)),
-                        Err(_) => None,
-                    }
-                }
-                Err(_) => None,
-            };
-            match outcome {
-                Some((status, text)) if !(status.is_server_error() || status.as_u16() == 429) => {
-                    return Sent::Answered(status, text, began.elapsed());
-                }
-                _ if Instant::now() > deadline => return Sent::GaveUp,
-                _ => {
-                    self.shared.retries.fetch_add(1, Ordering::Relaxed);
-                    let jitter = 0.8 + 0.4 * self.rng.random::<f64>();
-                    tokio::time::sleep(wait.mul_f64(jitter)).await;
-                    wait = (wait * 2).min(Duration::from_secs(2));
-                }
-            }
-        }
-    }
-
     /// One participant's session; false if the bot should stop.
     async fn session(&mut self) -> bool {
-        let consent = format!("{}/api/sessions", self.base);
-        let created: Created = match self.send(&consent, None, r#"{"consent": true}"#).await {
-            Sent::Answered(status, text, _) if status.as_u16() == 201 => match serde_json::from_str(&text) {
-                Ok(created) => created,
-                Err(e) => {
-                    self.shared.error(format!("consent answer: {e}")).await;
-                    return false;
-                }
-            },
-            Sent::Answered(status, text, _) => {
-                self.shared.error(format!("consent: {status} {text}")).await;
-                return false;
-            }
-            Sent::GaveUp => {
-                self.shared.error("consent: no answer for a minute".into()).await;
-                return false;
+        let mut tally = Tally {
+            shared: &self.shared,
+            session_id: None,
+            acknowledged: Vec::new(),
+        };
+        let result = self
+            .player
+            .play_session(self.shared.teacher, StopRule::default(), &mut tally)
+            .await;
+        let Tally {
+            session_id,
+            acknowledged,
+            ..
+        } = tally;
+        let go_on = match result {
+            Ok(_) => true,
+            Err(e) => {
+                self.shared.error(e.to_string());
+                // A batch refused ends its session; a failed consent, the bot.
+                matches!(e.request(), Some(Request::Batch(_)))
             }
         };
-        let plan = Plan {
-            condition: created.condition,
-            teacher: self.shared.teacher,
-            seed: created.config.seed,
-            timing: SimTiming::from(&created.config),
-            stop: StopRule::default(),
-        };
-        let log = play(World::get(created.variant), &plan);
-        let url = format!("{}/api/sessions/{}/events", self.base, created.session_id);
-        let auth = format!("Bearer {}", created.token);
-        let mut acknowledged = Vec::new();
-        let mut next = Instant::now();
-        for (seq, events) in log.chunks(self.shared.batch).enumerate() {
-            if !self.shared.may_send() {
-                break;
-            }
-            tokio::time::sleep_until(next.into()).await;
-            next = Instant::now() + self.shared.interval;
-            let sent_at = Instant::now();
-            *self.shared.last_send_started.lock().await = Some(sent_at);
-            let body = serde_json::to_string(&BatchBody { seq, events }).expect("events serialise");
-            match self.send(&url, Some(&auth), &body).await {
-                Sent::Answered(status, text, took) if status.as_u16() == 200 => {
-                    let Ok(answer) = serde_json::from_str::<Accepted>(&text) else {
-                        self.shared.error(format!("batch answer: {text}")).await;
-                        return false;
-                    };
-                    let micros = took.as_micros() as u64;
-                    let _ = self.shared.latency_all.lock().await.record(micros);
-                    if self.shared.steady(sent_at) {
-                        let _ = self.shared.latency.lock().await.record(micros);
-                        self.shared
-                            .steady_events
-                            .fetch_add(answer.accepted, Ordering::Relaxed);
-                    }
-                    if answer.duplicate {
-                        self.shared.duplicates.fetch_add(1, Ordering::Relaxed);
-                    }
-                    self.shared.batches.fetch_add(1, Ordering::Relaxed);
-                    let total =
-                        self.shared.events.fetch_add(answer.accepted, Ordering::Relaxed) + answer.accepted;
-                    if self.shared.until_events.is_some_and(|n| total >= n) {
-                        self.shared.stop_sending.store(true, Ordering::Relaxed);
-                    }
-                    acknowledged.push((content_hash(events), answer.accepted));
-                }
-                Sent::Answered(status, text, _) => {
-                    self.shared.error(format!("batch {seq}: {status} {text}")).await;
-                    break;
-                }
-                Sent::GaveUp => {
-                    self.shared
-                        .error(format!("batch {seq}: no answer for a minute"))
-                        .await;
-                    break;
-                }
-            }
+        if let Some(id) = session_id {
+            lock(&self.shared.sessions).insert(id, acknowledged);
         }
-        self.shared
-            .sessions
-            .lock()
-            .await
-            .insert(created.session_id, acknowledged);
-        true
+        go_on
     }
 }
 
-/// The content hash the server keeps for a batch (`log::Batch`).
+/// One session's acknowledgements, and the run's tallies.
+struct Tally<'a> {
+    shared: &'a Shared,
+    session_id: Option<String>,
+    /// Per acknowledged batch, in order: its content hash and events stored.
+    acknowledged: Vec<(String, u64)>,
+}
+
+impl Observer for Tally<'_> {
+    fn consented(&mut self, created: &SessionCreated) {
+        self.session_id = Some(created.session_id.clone());
+    }
+
+    fn may_send(&mut self, _seq: u64) -> bool {
+        self.shared.may_send()
+    }
+
+    fn sending(&mut self, _seq: u64, at: Instant) {
+        *lock(&self.shared.last_send_started) = Some(at);
+    }
+
+    fn retrying(&mut self, _request: Request, _error: &ClientError) {
+        self.shared.retries.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn acknowledged(&mut self, events: &[shared::Event], answer: &BatchAccepted, delivery: &Delivery) {
+        let shared = self.shared;
+        let accepted = answer.accepted as u64;
+        let micros = delivery.round_trip.as_micros() as u64;
+        let _ = lock(&shared.latency_all).record(micros);
+        if shared.steady(delivery.sent_at) {
+            let _ = lock(&shared.latency).record(micros);
+            shared.steady_events.fetch_add(accepted, Ordering::Relaxed);
+        }
+        if answer.duplicate {
+            shared.duplicates.fetch_add(1, Ordering::Relaxed);
+        }
+        shared.batches.fetch_add(1, Ordering::Relaxed);
+        let total = shared.events.fetch_add(accepted, Ordering::Relaxed) + accepted;
+        if shared.until_events.is_some_and(|n| total >= n) {
+            shared.stop_sending.store(true, Ordering::Relaxed);
+        }
+        self.acknowledged.push((content_hash(events), accepted));
+    }
+}
+
+/// The content hash the server keeps for a batch (`ingest::batch::Batch`).
 fn content_hash(events: &[shared::Event]) -> String {
-    crate::ingest::batch::Batch::new(events.to_vec()).hash
+    sophie_server::ingest::batch::Batch::new(events.to_vec()).hash
 }
 
 /// Checks the database against the acknowledgements: each acknowledged
@@ -583,21 +604,21 @@ async fn verify(db: &Path, sessions: &HashMap<String, Vec<(String, u64)>>) -> an
 }
 
 async fn export_check(
-    client: &reqwest::Client,
-    base: &str,
+    client: &ApiClient,
     admin_token: &str,
-    server: Option<&OwnServer>,
+    server: Option<&Served>,
 ) -> anyhow::Result<ExportCheck> {
-    let memory = |s: Option<&OwnServer>, field: &str| s.and_then(|s| proc_status_mib(s.child.id(), field));
+    let memory = |s: Option<&Served>, field: &str| s.and_then(|s| proc_status_mib(s.pid(), field));
     let rss_before_mib = memory(server, "VmRSS");
     if let Some(s) = server {
         // Resets the peak (VmHWM) to the current size, so that the peak
         // after is the export's (Linux; ignored where unsupported).
-        let _ = std::fs::write(format!("/proc/{}/clear_refs", s.child.id()), "5");
+        let _ = std::fs::write(format!("/proc/{}/clear_refs", s.pid()), "5");
     }
     let began = Instant::now();
-    let response = client
-        .get(format!("{base}/admin/export/events.csv"))
+    let mut response = client
+        .http()
+        .get(client.url("/admin/export/events.csv"))
         .bearer_auth(admin_token)
         .timeout(Duration::from_secs(600))
         .send()
@@ -605,9 +626,7 @@ async fn export_check(
         .error_for_status()?;
     let mut bytes = 0u64;
     let mut lines = 0u64;
-    let mut stream = response.bytes_stream();
-    while let Some(chunk) = stream.next().await {
-        let chunk = chunk?;
+    while let Some(chunk) = response.chunk().await? {
         bytes += chunk.len() as u64;
         lines += chunk.iter().filter(|&&b| b == b'\n').count() as u64;
     }
@@ -626,83 +645,6 @@ fn proc_status_mib(pid: u32, field: &str) -> Option<f64> {
     let line = status.lines().find(|l| l.starts_with(&format!("{field}:")))?;
     let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib / 1024.0)
-}
-
-/// A `sophie serve` child process on loopback.
-struct OwnServer {
-    child: Child,
-    url: String,
-    port: u16,
-}
-
-impl OwnServer {
-    /// Starts the server on `port` (or a free one), rate limits off, and
-    /// waits for its `listening on` line.
-    fn start(
-        db: &Path,
-        admin_token: &str,
-        port: Option<u16>,
-        verify_choices: bool,
-    ) -> anyhow::Result<OwnServer> {
-        let exe = std::env::current_exe().context("finding this executable")?;
-        let addr = format!("127.0.0.1:{}", port.unwrap_or(0));
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            let mut child = Command::new(&exe)
-                .args(["serve", "--addr", &addr, "--admin-token", admin_token, "--db"])
-                .arg(db)
-                .env("SOPHIE_RATE_LIMITS", "false")
-                // The bots play faster than real time.
-                .env("SOPHIE_REHEARSAL", "true")
-                .env(
-                    "SOPHIE_VERIFY_CHOICES",
-                    if verify_choices { "true" } else { "false" },
-                )
-                .env("SOPHIE_LOG", "warn")
-                .stdout(Stdio::piped())
-                .stderr(Stdio::inherit())
-                .spawn()
-                .context("starting sophie serve")?;
-            let stdout = child.stdout.take().expect("piped stdout");
-            let mut first = String::new();
-            let mut reader = BufReader::new(stdout);
-            reader.read_line(&mut first)?;
-            // Keep draining stdout so that the server never blocks on it.
-            std::thread::spawn(move || for _ in reader.lines() {});
-            if let Some(url) = first.trim().strip_prefix("listening on ") {
-                let port = url
-                    .rsplit(':')
-                    .next()
-                    .and_then(|p| p.parse().ok())
-                    .context("the port")?;
-                return Ok(OwnServer {
-                    child,
-                    url: url.to_owned(),
-                    port,
-                });
-            }
-            let _ = child.wait();
-            // The old process's port may take a moment to be free again.
-            if Instant::now() > deadline {
-                bail!("sophie serve did not start on {addr}");
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    /// SIGKILL: no shutdown, no checkpoint; what was committed must survive.
-    fn kill(&mut self) -> anyhow::Result<()> {
-        self.child.kill()?;
-        self.child.wait()?;
-        Ok(())
-    }
-}
-
-impl Drop for OwnServer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn print_table(r: &Report) {
