@@ -38,25 +38,19 @@ mod layers;
 /// submodules under `server/src/store/`, later `server/src/store/mod.rs`) and
 /// the migrations. Path prefixes relative to the workspace root.
 const SQL_HOMES: &[(&str, &str)] = &[
-    ("server/src/store.rs", "the store: the one module that speaks SQL"),
-    ("server/src/store/", "the store's submodules"),
+    ("server/src/store/", "the store: the one module that speaks SQL"),
     ("migrations/", "the schema"),
 ];
 
 /// Files outside the store that hold SQL on purpose, each with its reason.
 const SQL_ALLOWLIST: &[(&str, &str)] = &[
     (
-        "server/src/cli/loadtest/raw.rs",
+        "loadtest/src/raw.rs",
         "the load tool's raw-SQLite baseline is a second store on purpose",
     ),
     (
         "tests/api/forensics.rs",
         "reads the database file as someone holding a copy of it would, to see what it gives away",
-    ),
-    (
-        "tests/api/faults.rs",
-        "provokes a real SQLITE_READONLY with a write through a read-only connection \
-         (as root, a read-only file would not refuse it)",
     ),
     (
         "xtask/src/tidy.rs",
@@ -912,6 +906,21 @@ fn tidy_repository() {
         "no members read from Cargo.toml: {members:?}"
     );
     let violations = check(&files, &tree, &members);
+    // An allowed place that is gone would hide nothing, but it would say
+    // something false about the tree.
+    let places = SQL_HOMES
+        .iter()
+        .chain(SQL_ALLOWLIST)
+        .chain(ANYHOW_ALLOWED)
+        .map(|(p, _)| *p)
+        .chain([WEB_SYS_HOME]);
+    for place in places {
+        let trimmed = place.trim_end_matches('/');
+        assert!(
+            tree.files.contains(trimmed) || tree.dirs.contains(trimmed),
+            "tidy: the allowed place `{place}` is not in the repository: update xtask/src/tidy.rs"
+        );
+    }
     let list: Vec<String> = violations.iter().map(ToString::to_string).collect();
     assert!(
         violations.is_empty(),
@@ -1037,11 +1046,10 @@ fn f<'a>(x: &'a str) -> char {
     fn sql_in_the_store_migrations_and_allowlist_is_not_reported() {
         let src = "//! The store.\nfn f() { q(\"SELECT * FROM sessions\"); sqlx::query(\"COMMIT\"); }\n";
         for path in [
-            "server/src/store.rs",
             "server/src/store/mod.rs",
             "server/src/store/batches.rs",
             "migrations/0001_study.sql",
-            "server/src/cli/loadtest/raw.rs",
+            "loadtest/src/raw.rs",
             "tests/api/forensics.rs",
         ] {
             assert_eq!(sql_outside_store(path, src), [], "{path}");
