@@ -5,11 +5,10 @@
 use std::path::Path;
 
 use reqwest::{Method, StatusCode};
-use serde_json::json;
 
 use sophie_server::store::Store;
 
-use crate::helpers::{TestApp, answers, eventually, short_plan, spawn_app};
+use crate::helpers::{TestApp, eventually, short_plan, spawn_app};
 
 /// The database file and its WAL (a missing WAL is empty) as text of the
 /// same length: ASCII stays, every other byte is a NUL (SQLite stores text
@@ -68,13 +67,7 @@ async fn a_withdrawn_session_leaves_no_trace_in_the_database_file_or_its_wal() {
     // used to leave a copy of it behind.
     app.send_log(&gone, &log, 4).await;
     let comment = "my words alone, 4f1c9e: please forget them";
-    let response = app
-        .session_api(Method::POST, &gone, "/survey")
-        .json(&json!({"answers": answers(3), "comment": comment}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(response.status(), StatusCode::CREATED);
+    app.submit_survey(&gone, 3, comment).await;
     let token_hash = sophie_server::domain::SessionToken::parse(&gone.token)
         .unwrap()
         .hash();

@@ -8,52 +8,55 @@ use serde_json::{Value, json};
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher, play};
 use shared::{Condition, Event, SessionConfig, Variant, World};
 
-use crate::helpers::{ADMIN_TOKEN, Served, get_json, serve};
+use api_client::{ApiClient, ClientError, Session};
 
-/// A session of the served study: its id, bearer header and game.
+use crate::helpers::{ADMIN_TOKEN, Served, serve};
+
+/// A session of the served study: the api client's session and its game.
 struct Consented {
     id: String,
-    auth: String,
+    session: Session,
     condition: Condition,
     config: SessionConfig,
 }
 
+fn api(client: &reqwest::Client, url: &str) -> ApiClient {
+    ApiClient::with_http(url, client.clone())
+}
+
 async fn consent(client: &reqwest::Client, url: &str) -> Consented {
-    let response = client
-        .post(format!("{url}/api/sessions"))
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(response.status(), StatusCode::CREATED);
-    let created: Value = response.json().await.unwrap();
+    let created = api(client, url).create_session().await.expect("a session");
     Consented {
-        id: created["session_id"].as_str().unwrap().to_owned(),
-        auth: format!("Bearer {}", created["token"].as_str().unwrap()),
-        condition: serde_json::from_value(created["condition"].clone()).unwrap(),
-        config: serde_json::from_value(created["config"].clone()).unwrap(),
+        id: created.session_id.clone(),
+        session: Session::from(&created),
+        condition: created.condition.parse().unwrap(),
+        config: created.config,
     }
 }
 
+/// Posts a batch body as is (a forger's); the answer as JSON, with the
+/// `Retry-After` of a refusal as `retry_after`.
 async fn post(client: &reqwest::Client, url: &str, s: &Consented, body: &Value) -> (StatusCode, Value) {
-    let response = client
-        .post(format!("{url}/api/sessions/{}/events", s.id))
-        .header("Authorization", &s.auth)
-        .json(body)
-        .send()
-        .await
-        .unwrap();
-    let status = response.status();
-    let retry_after = response.headers().get("retry-after").cloned();
-    let mut body: Value = response.json().await.unwrap();
-    if let Some(v) = retry_after {
-        body["retry_after"] = json!(v.to_str().unwrap());
+    let body = serde_json::to_vec(body).unwrap();
+    match api(client, url).post_batch_body(&s.session, body).await {
+        Ok(accepted) => (StatusCode::OK, json!(accepted)),
+        Err(ClientError::Status {
+            status,
+            body,
+            retry_after,
+        }) => {
+            let mut body = json!(body);
+            if let Some(wait) = retry_after {
+                body["retry_after"] = json!(wait.as_secs().to_string());
+            }
+            (StatusCode::from_u16(status).unwrap(), body)
+        }
+        Err(e) => panic!("the server did not answer: {e}"),
     }
-    (status, body)
 }
 
 async fn view(client: &reqwest::Client, url: &str, s: &Consented) -> Value {
-    get_json(client, &format!("{url}/api/sessions/{}", s.id), &s.auth).await
+    json!(api(client, url).session(&s.session).await.expect("the session"))
 }
 
 async fn admin_text(client: &reqwest::Client, url: &str, path: &str) -> String {

@@ -167,12 +167,6 @@ pub async fn fetch_json(request: reqwest::RequestBuilder) -> Value {
     request.send().await.unwrap().json().await.unwrap()
 }
 
-/// `GET url` with the `Authorization` header `auth`, its body as JSON
-/// (for tests that talk to a served binary without a [`TestApp`]).
-pub async fn get_json(client: &reqwest::Client, url: &str, auth: &str) -> Value {
-    fetch_json(client.get(url).header(AUTHORIZATION, auth)).await
-}
-
 /// Sends a request and reads its body as text, whatever the status.
 pub async fn fetch_text(request: reqwest::RequestBuilder) -> String {
     request.send().await.unwrap().text().await.unwrap()
@@ -215,6 +209,17 @@ pub fn answers(v: i64) -> Vec<i64> {
 }
 
 impl TestApp {
+    /// Answers the questionnaire of a tested session (`answers(answer)`), which is stored.
+    pub async fn submit_survey(&self, session: &Session, answer: i64, comment: &str) {
+        let response = self
+            .session_api(Method::POST, session, "/survey")
+            .json(&json!({"answers": answers(answer), "comment": comment}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::CREATED);
+    }
+
     pub fn request(&self, method: Method, path: &str) -> reqwest::RequestBuilder {
         self.client.request(method, format!("{}{path}", self.url))
     }

@@ -19,8 +19,8 @@ use serde_json::{Value, json};
 use sophie_server::config::RateLimit;
 
 use crate::helpers::{
-    TestApp, answers, attribute, browser_at_the_survey, eventually, set_cookies, short_plan, spawn_app,
-    spawn_app_with_server,
+    Session, TestApp, answers, attribute, browser_at_the_survey, eventually, set_cookies, short_plan,
+    spawn_app, spawn_app_with_server,
 };
 
 // ---- security headers and the Content-Security-Policy ----
@@ -633,26 +633,15 @@ async fn participant_text_is_escaped_on_every_page() {
 #[tokio::test]
 async fn the_overview_lists_the_latest_comments_with_session_and_condition() {
     let app = spawn_app().await;
-    let session = app.consent().await;
-    let log = shared::simulate::play(session.world(), &short_plan(&session));
-    app.send_log(&session, &log, 64).await;
-    let response = app
-        .session_api(Method::POST, &session, "/survey")
-        .json(&json!({"answers": answers(2), "comment": "Sophie & me: \"great\""}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(response.status(), StatusCode::CREATED);
-    let silent = app.consent().await;
-    let log = shared::simulate::play(silent.world(), &short_plan(&silent));
-    app.send_log(&silent, &log, 64).await;
-    let response = app
-        .session_api(Method::POST, &silent, "/survey")
-        .json(&json!({"answers": answers(3), "comment": "  "}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(response.status(), StatusCode::CREATED);
+    let mut sessions = Vec::new();
+    for (answer, comment) in [(2, "Sophie & me: \"great\""), (3, "  ")] {
+        let session = app.consent().await;
+        let log = shared::simulate::play(session.world(), &short_plan(&session));
+        app.send_log(&session, &log, 64).await;
+        app.submit_survey(&session, answer, comment).await;
+        sessions.push(session);
+    }
+    let [session, silent] = <[Session; 2]>::try_from(sessions).unwrap();
     let html = fetch_admin(&app, "/admin").await;
     let table = html
         .split("<table id=\"comments\">")
@@ -696,13 +685,7 @@ async fn free_text_that_a_spreadsheet_would_run_is_quoted_in_the_exports() {
         let session = app.consent().await;
         let log = shared::simulate::play(session.world(), &short_plan(&session));
         app.send_log(&session, &log, 64).await;
-        let response = app
-            .session_api(Method::POST, &session, "/survey")
-            .json(&json!({"answers": answers(1), "comment": comment}))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(response.status(), StatusCode::CREATED);
+        app.submit_survey(&session, 1, comment).await;
         ids.push(session);
     }
     // A raffle address and an exclusion reason that start like formulas.

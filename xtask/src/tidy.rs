@@ -574,20 +574,9 @@ fn web_sys_outside_browser(path: &str, src: &str) -> Vec<Violation> {
     if !path.ends_with(".rs") || path == WEB_SYS_HOME {
         return Vec::new();
     }
-    let lexed = lex(src);
-    lines_with_word(src, &lexed.code, "web_sys")
-        .into_iter()
-        .map(|line| {
-            violation(
-                path,
-                line,
-                WEB_SYS,
-                format!(
-                    "`web_sys` outside {WEB_SYS_HOME}: the client reaches the browser through that module"
-                ),
-            )
-        })
-        .collect()
+    let what =
+        format!("`web_sys` outside {WEB_SYS_HOME}: the client reaches the browser through that module");
+    word_violations(path, src, "web_sys", WEB_SYS, &what)
 }
 
 /// Rule c: `anyhow` in the library code of [`ANYHOW_FORBIDDEN`], except in
@@ -597,19 +586,18 @@ fn anyhow_in_library(path: &str, src: &str) -> Vec<Violation> {
     if !path.ends_with(".rs") || !library || allowed(path, ANYHOW_ALLOWED) {
         return Vec::new();
     }
+    let what = "`anyhow` in library code: return a typed error (thiserror); only the command-line \
+                layer (ANYHOW_ALLOWED), tests and tools use anyhow";
+    word_violations(path, src, "anyhow", ANYHOW, what)
+}
+
+/// A violation of `rule` on each line whose code (not comments, not
+/// strings) names `word`.
+fn word_violations(path: &str, src: &str, word: &str, rule: &'static str, what: &str) -> Vec<Violation> {
     let lexed = lex(src);
-    lines_with_word(src, &lexed.code, "anyhow")
+    lines_with_word(src, &lexed.code, word)
         .into_iter()
-        .map(|line| {
-            violation(
-                path,
-                line,
-                ANYHOW,
-                "`anyhow` in library code: return a typed error (thiserror); only the command-line \
-                 layer (ANYHOW_ALLOWED), tests and tools use anyhow"
-                    .to_owned(),
-            )
-        })
+        .map(|line| violation(path, line, rule, what.to_owned()))
         .collect()
 }
 
@@ -850,8 +838,12 @@ pub fn check(files: &[(String, String)], tree: &Tree, members: &[String]) -> Vec
         violations.extend(opening_doc_comment(path, contents));
     }
     violations.extend(layers::server_layers(files));
-    if let Some((_, map)) = files.iter().find(|(p, _)| p == architecture::ARCHITECTURE) {
-        violations.extend(architecture::architecture(map, tree, members));
+    for (path, contents) in files {
+        if path == architecture::ARCHITECTURE {
+            violations.extend(architecture::architecture(contents, tree, members));
+        } else if architecture::names_paths(path) {
+            violations.extend(architecture::named_paths(path, contents, tree, members));
+        }
     }
     violations.sort();
     violations

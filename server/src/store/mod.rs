@@ -256,8 +256,6 @@ const NOT_ABANDONED: &str = "(stage IN ('tested', 'surveyed') OR last_seen_at >=
 /// Completed participants: sessions that answered the questionnaire.
 const COUNT_COMPLETED: &str = "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'";
 
-/// A session's stored log, in order.
-
 /// The raffle entries in the order of their random ids.
 const RAFFLE_ENTRIES: &str = "SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id";
 

@@ -1,5 +1,5 @@
-//! The `architecture` rule: what ARCHITECTURE.md says about where things
-//! live is true. Every path it names in code spans (`server/src/http/`,
+//! The `architecture` rule: what ARCHITECTURE.md (and the README, the
+//! benchmarks and `docs/`) say about where things live is true. Every path it names in code spans (`server/src/http/`,
 //! `store/batches.rs`, `lib.rs`) exists, relative to the repository's root or
 //! to a crate's folder or its `src/`; and its crate table names every member
 //! of the workspace, and no folder that is not one.
@@ -30,6 +30,12 @@ const MADE_BY_RUNS: &[(&str, &str)] = &[
     ("target/", "build and test output"),
 ];
 
+/// Names that look like paths and are not: (name, what it is).
+const NOT_PATHS: &[(&str, &str)] = &[(
+    "raffle/export.csv",
+    "the codebook's name for the raffle export, the tail of its route",
+)];
+
 /// Media types look like paths.
 const MEDIA_TYPES: &[&str] = &["application/", "text/", "image/", "multipart/"];
 
@@ -40,6 +46,7 @@ fn named_path(span: &str) -> Option<&str> {
         .iter()
         .chain(MADE_BY_RUNS.iter().map(|(p, _)| p))
         .any(|p| span.starts_with(p))
+        || NOT_PATHS.iter().any(|(name, _)| span == *name)
     {
         return None;
     }
@@ -84,23 +91,41 @@ pub fn workspace_members(cargo_toml: &str) -> Vec<String> {
         .collect()
 }
 
+/// The documents whose code spans name paths that must exist: the map,
+/// the README, the benchmarks and everything in `docs/`.
+pub fn names_paths(path: &str) -> bool {
+    ["ARCHITECTURE.md", "README.md", "BENCHMARKS.md"].contains(&path)
+        || path.starts_with("docs/") && path.ends_with(".md")
+}
+
+/// Every path a document names in its code spans exists.
+pub fn named_paths(md_path: &str, contents: &str, tree: &Tree, members: &[String]) -> Vec<Violation> {
+    let line_at = |offset: usize| contents[..offset].matches('\n').count() + 1;
+    Parser::new_ext(contents, markdown_options())
+        .into_offset_iter()
+        .filter_map(|(event, range)| match event {
+            Event::Code(span) => named_path(&span)
+                .filter(|path| !exists(path, tree, members))
+                .map(|path| {
+                    violation(
+                        md_path,
+                        line_at(range.start),
+                        ARCHITECTURE_RULE,
+                        format!("`{path}` is named but is not in the repository"),
+                    )
+                }),
+            _ => None,
+        })
+        .collect()
+}
+
 /// The rule on ARCHITECTURE.md's text, against the tree and the members.
 pub fn architecture(contents: &str, tree: &Tree, members: &[String]) -> Vec<Violation> {
-    let mut violations = Vec::new();
+    let mut violations = named_paths(ARCHITECTURE, contents, tree, members);
     let line_at = |offset: usize| contents[..offset].matches('\n').count() + 1;
     let mut table_crates = BTreeSet::new();
     for (event, range) in Parser::new_ext(contents, markdown_options()).into_offset_iter() {
         let Event::Code(span) = event else { continue };
-        if let Some(path) = named_path(&span)
-            && !exists(path, tree, members)
-        {
-            violations.push(violation(
-                ARCHITECTURE,
-                line_at(range.start),
-                ARCHITECTURE_RULE,
-                format!("`{path}` is named but is not in the repository"),
-            ));
-        }
         // A row of the crate table starts with the crate's folder in a code span.
         let line_start = contents[..range.start].rfind('\n').map_or(0, |i| i + 1);
         if contents[line_start..range.start] == *"| " {
@@ -176,7 +201,8 @@ mod tests {
     fn paths_from_the_root_a_crate_or_its_src_and_non_paths_are_not_reported() {
         let text = format!(
             "{TABLE}`server/src/http/`, `http/mod.rs`, `store/batches.rs`, `lib.rs`, `README.md`, \
-             `/admin/export/{{name}}`, `http::router`, `a b/c`, `application/json`, `static/pkg/`.\n"
+             `/admin/export/{{name}}`, `http::router`, `a b/c`, `application/json`, `static/pkg/`, \
+             `raffle/export.csv`.\n"
         );
         assert_eq!(found(&text), Vec::<String>::new());
     }

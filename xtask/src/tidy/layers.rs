@@ -342,80 +342,62 @@ fn cycles(graph: &BTreeMap<Vec<String>, BTreeSet<Vec<String>>>) -> Vec<Vec<Vec<S
 mod tests {
     use super::*;
 
-    fn files(list: &[(&str, &str)]) -> Vec<(String, String)> {
-        list.iter().map(|(p, c)| (p.to_string(), c.to_string())).collect()
+    /// The violations in a tree of files, each given as `path | code`.
+    fn found(files: &[&str]) -> Vec<String> {
+        let files: Vec<(String, String)> = files
+            .iter()
+            .map(|f| {
+                let (path, code) = f.split_once(" | ").expect("`path | code`");
+                (path.to_owned(), code.to_owned())
+            })
+            .collect();
+        server_layers(&files).iter().map(|v| v.to_string()).collect()
     }
 
-    fn found(list: &[(&str, &str)]) -> Vec<String> {
-        server_layers(&files(list))
-            .iter()
-            .map(|v| v.to_string())
-            .collect()
+    fn assert_cycle(files: &[&str], cycle: &str) {
+        let v = found(files);
+        assert!(
+            v.iter().any(|v| v.contains(&format!("a module cycle: {cycle}"))),
+            "{cycle}: {v:?}"
+        );
     }
 
     #[test]
     fn a_module_cycle_is_reported() {
         // The cycle of the issue: startup defines the state the routes use,
         // and calls the routes' router.
-        let v = found(&[
-            (
-                "server/src/startup.rs",
-                "//! s\nuse crate::http::router;\npub struct AppState;\n",
-            ),
-            (
-                "server/src/http/mod.rs",
-                "//! h\nuse crate::startup::AppState;\npub fn router() {}\n",
-            ),
-        ]);
-        assert!(
-            v.iter()
-                .any(|v| v.contains("a module cycle: http -> startup -> http")),
-            "{v:?}"
+        assert_cycle(
+            &[
+                "server/src/startup.rs | //! s\nuse crate::http::router;\npub struct AppState;\n",
+                "server/src/http/mod.rs | //! h\nuse crate::startup::AppState;\npub fn router() {}\n",
+            ],
+            "http -> startup -> http",
         );
         // Two siblings.
-        let v = found(&[
-            ("server/src/http/mod.rs", "//! h\npub mod auth;\npub mod json;\n"),
-            (
-                "server/src/http/auth.rs",
-                "//! a\nuse crate::http::json::accepts_html;\n",
-            ),
-            ("server/src/http/json.rs", "//! j\nuse super::auth::Admin;\n"),
-        ]);
-        assert!(
-            v.iter()
-                .any(|v| v.contains("a module cycle: http::auth -> http::json -> http::auth")),
-            "{v:?}"
+        assert_cycle(
+            &[
+                "server/src/http/mod.rs | //! h\npub mod auth;\npub mod json;\n",
+                "server/src/http/auth.rs | //! a\nuse crate::http::json::accepts_html;\n",
+                "server/src/http/json.rs | //! j\nuse super::auth::Admin;\n",
+            ],
+            "http::auth -> http::json -> http::auth",
         );
     }
 
     #[test]
     fn a_parent_and_its_child_naming_each_other_is_a_cycle_when_the_parent_defines_the_item() {
-        let v = found(&[
-            (
-                "server/src/http/mod.rs",
-                "//! h\nmod auth;\npub fn accepts_html() {}\nfn r() { auth::gate(); }\n",
-            ),
-            (
-                "server/src/http/auth.rs",
-                "//! a\nfn gate() { crate::http::accepts_html(); }\n",
-            ),
-        ]);
-        assert!(
-            v.iter()
-                .any(|v| v.contains("a module cycle: http -> http::auth -> http")),
-            "{v:?}"
+        assert_cycle(
+            &[
+                "server/src/http/mod.rs | //! h\nmod auth;\npub fn accepts_html() {}\nfn r() { auth::gate(); }\n",
+                "server/src/http/auth.rs | //! a\nfn gate() { crate::http::accepts_html(); }\n",
+            ],
+            "http -> http::auth -> http",
         );
         // A re-export in the parent is a facade: no cycle.
         let v = found(&[
-            (
-                "server/src/http/mod.rs",
-                "//! h\nmod auth;\nmod state;\npub use state::AppState;\nfn r() { auth::gate(); }\n",
-            ),
-            ("server/src/http/state.rs", "//! s\npub struct AppState;\n"),
-            (
-                "server/src/http/auth.rs",
-                "//! a\nuse crate::http::AppState;\nfn gate() {}\n",
-            ),
+            "server/src/http/mod.rs | //! h\nmod auth;\nmod state;\npub use state::AppState;\nfn r() { auth::gate(); }\n",
+            "server/src/http/state.rs | //! s\npub struct AppState;\n",
+            "server/src/http/auth.rs | //! a\nuse crate::http::AppState;\nfn gate() {}\n",
         ]);
         assert_eq!(v, Vec::<String>::new());
     }
@@ -423,11 +405,8 @@ mod tests {
     #[test]
     fn an_import_upwards_is_reported_where_it_is() {
         let v = found(&[
-            (
-                "server/src/store/mod.rs",
-                "//! s\n\nuse crate::service::Services;\n",
-            ),
-            ("server/src/service/mod.rs", "//! s\npub struct Services;\n"),
+            "server/src/store/mod.rs | //! s\n\nuse crate::service::Services;\n",
+            "server/src/service/mod.rs | //! s\npub struct Services;\n",
         ]);
         assert_eq!(
             v,
@@ -439,7 +418,7 @@ mod tests {
 
     #[test]
     fn a_module_in_no_layer_is_reported() {
-        let v = found(&[("server/src/misc.rs", "//! m\n")]);
+        let v = found(&["server/src/misc.rs | //! m\n"]);
         assert_eq!(
             v,
             ["server/src/misc.rs:1: server-layers: `misc` is in no layer: add it to SERVER_LAYERS"]
@@ -449,17 +428,11 @@ mod tests {
     #[test]
     fn imports_downwards_grouped_or_in_comments_are_not_reported() {
         let v = found(&[
-            (
-                "server/src/http/mod.rs",
-                "//! h\n// crate::cli::run is named in a comment only\nuse crate::{service::Services, store::{Store}};\nconst S: &str = \"crate::cli\";\n",
-            ),
-            (
-                "server/src/service/mod.rs",
-                "//! s\nuse crate::store::Store;\npub struct Services;\n",
-            ),
-            ("server/src/store/mod.rs", "//! s\npub struct Store;\n"),
-            ("server/src/cli/mod.rs", "//! c\nuse crate::http;\n"),
-            ("server/src/lib.rs", "//! l\npub mod cli;\npub mod http;\n"),
+            "server/src/http/mod.rs | //! h\n// crate::cli::run is named in a comment only\nuse crate::{service::Services, store::{Store}};\nconst S: &str = \"crate::cli\";\n",
+            "server/src/service/mod.rs | //! s\nuse crate::store::Store;\npub struct Services;\n",
+            "server/src/store/mod.rs | //! s\npub struct Store;\n",
+            "server/src/cli/mod.rs | //! c\nuse crate::http;\n",
+            "server/src/lib.rs | //! l\npub mod cli;\npub mod http;\n",
         ]);
         assert_eq!(v, Vec::<String>::new());
     }
