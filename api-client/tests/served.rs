@@ -3,19 +3,19 @@
 //! lines, capturing, signalling and the errors are checked without a build
 //! of the server (the API tests start the real binary with it).
 
-use std::os::unix::fs::PermissionsExt;
 use std::os::unix::process::ExitStatusExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-use api_client::served::{Output, Served, ServedError, Signal, target_binary};
+use api_client::served::{Output, ServeCommand, Served, ServedError, Signal, target_binary};
 
-/// A script `sophie` in `dir` with this body (after `#!/bin/sh`).
-fn script(dir: &Path, body: &str) -> PathBuf {
-    let path = dir.join("sophie");
-    std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
-    path
+/// `sophie` stood in for by `/bin/sh` reading the script `serve` in `dir`
+/// (its working directory): `sh serve --addr ... --db ...` runs it with the
+/// arguments after `serve` as `$@`. A script made executable and run at once
+/// could meet ETXTBSY, while another test's fork still holds it open for writing.
+fn script(dir: &Path, body: &str) -> ServeCommand {
+    std::fs::write(dir.join("serve"), format!("{body}\n")).unwrap();
+    Served::command("/bin/sh", dir.join("study.db")).current_dir(dir)
 }
 
 /// Prints the two lines as `sophie serve` does, its arguments to
@@ -36,9 +36,8 @@ fn alive(pid: u32) -> bool {
 #[test]
 fn the_lines_are_read_the_arguments_passed_and_sigterm_stops_it() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = script(dir.path(), SERVER);
     let args_file = dir.path().join("args");
-    let served = Served::command(&exe, dir.path().join("study.db"))
+    let served = script(dir.path(), SERVER)
         .arg("--rehearsal")
         .env("ARGS_FILE", &args_file)
         .env("SOPHIE_REHEARSAL", "true")
@@ -62,7 +61,7 @@ fn the_lines_are_read_the_arguments_passed_and_sigterm_stops_it() {
     assert_eq!(
         args.trim(),
         format!(
-            "serve --addr 127.0.0.1:0 --db {} --rehearsal",
+            "--addr 127.0.0.1:0 --db {} --rehearsal",
             dir.path().join("study.db").display()
         )
     );
@@ -81,7 +80,7 @@ fn the_lines_are_read_the_arguments_passed_and_sigterm_stops_it() {
 #[test]
 fn a_configured_token_is_not_a_generated_one_and_a_port_can_be_asked_for() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = script(
+    let command = script(
         dir.path(),
         r#"echo "$@" > "$ARGS_FILE"
 echo "listening on http://127.0.0.1:4321"
@@ -89,26 +88,20 @@ echo "admin: http://127.0.0.1:4321/admin  token: as configured (--admin-token, S
 exec sleep 30"#,
     );
     let args_file = dir.path().join("args");
-    let served = Served::command(&exe, "db")
-        .port(4321)
-        .env("ARGS_FILE", &args_file)
-        .start()
-        .unwrap();
+    let served = command.port(4321).env("ARGS_FILE", &args_file).start().unwrap();
     assert_eq!(served.generated_admin_token(), None);
     assert!(served.admin_line().unwrap().contains("as configured"));
-    assert!(
-        std::fs::read_to_string(&args_file)
-            .unwrap()
-            .starts_with("serve --addr 127.0.0.1:4321 --db db")
-    );
+    assert!(std::fs::read_to_string(&args_file).unwrap().starts_with(&format!(
+        "--addr 127.0.0.1:4321 --db {}",
+        dir.path().join("study.db").display()
+    )));
 }
 
 #[test]
 fn sigkill_and_drop_end_the_process() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = script(dir.path(), SERVER);
     let start = || {
-        Served::command(&exe, "db")
+        script(dir.path(), SERVER)
             .env("ARGS_FILE", dir.path().join("args"))
             .start()
             .unwrap()
@@ -135,8 +128,7 @@ fn sigkill_and_drop_end_the_process() {
 #[test]
 fn a_server_that_exits_first_says_why_with_its_stderr() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = script(dir.path(), "echo 'error: no study database' >&2\nexit 3");
-    let error = Served::command(&exe, "db")
+    let error = script(dir.path(), "echo 'error: no study database' >&2\nexit 3")
         .stderr(Output::Capture)
         .start()
         .unwrap_err();
@@ -151,16 +143,16 @@ fn a_server_that_exits_first_says_why_with_its_stderr() {
 #[test]
 fn another_first_line_or_none_in_time_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = script(dir.path(), "echo 'hello'\nexec sleep 30");
-    let error = Served::command(&exe, "db").start().unwrap_err();
+    let error = script(dir.path(), "echo 'hello'\nexec sleep 30")
+        .start()
+        .unwrap_err();
     assert!(
         matches!(&error, ServedError::Unexpected { line, .. } if line == "hello"),
         "{error}"
     );
 
-    let exe = script(dir.path(), "exec sleep 30");
     let began = Instant::now();
-    let error = Served::command(&exe, "db")
+    let error = script(dir.path(), "exec sleep 30")
         .startup_timeout(Duration::from_millis(300))
         .start()
         .unwrap_err();
