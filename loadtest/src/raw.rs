@@ -2,14 +2,15 @@
 //! stored, inserted straight into a fresh SQLite file of the same schema and
 //! settings (WAL, synchronous NORMAL, foreign keys) with one prepared
 //! statement, in transactions of the load's batch size. No HTTP, no replay,
-//! no async driver: what SQLite itself takes on this machine. The only SQL
-//! outside `store.rs`, because bypassing the store is the point.
+//! no async driver: what SQLite itself takes on this machine. SQL outside
+//! the server's store on purpose, because bypassing the store is the point.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use rusqlite::{Connection, params};
+use rusqlite::types::Value;
+use rusqlite::{Connection, params, params_from_iter};
 use serde::{Deserialize, Serialize};
 
 /// The server's migrations, each one's SQL applied in order: the same schema.
@@ -23,21 +24,12 @@ pub struct RawInsert {
     pub rows_per_s: f64,
 }
 
-type Row = (
-    String,
-    i64,
-    i64,
-    String,
-    i64,
-    i64,
-    String,
-    String,
-    String,
-    i64,
-    Option<String>,
-    Option<bool>,
-    String,
-);
+/// The columns of an event row, in the order of the schema.
+const EVENT_COLUMNS: &str =
+    "session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, transition, seen, stage";
+
+/// One event row, its cells as SQLite holds them.
+type Row = Vec<Value>;
 
 /// Inserts up to `limit` of the events stored in `source` into a new
 /// database beside it, `per_transaction` rows per transaction.
@@ -61,28 +53,10 @@ fn insert_blocking(source: &Path, per_transaction: usize, limit: u64) -> anyhow:
     db.execute("ATTACH DATABASE ?1 AS src", params![source.display().to_string()])?;
     db.execute_batch("INSERT INTO sessions SELECT * FROM src.sessions")?;
     let rows: Vec<Row> = {
-        let mut select = db.prepare(
-            "SELECT session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, transition, seen, \
-             stage FROM src.events LIMIT ?1",
-        )?;
+        let mut select = db.prepare(&format!("SELECT {EVENT_COLUMNS} FROM src.events LIMIT ?1"))?;
+        let width = select.column_count();
         select
-            .query_map(params![limit as i64], |r| {
-                Ok((
-                    r.get(0)?,
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    r.get(4)?,
-                    r.get(5)?,
-                    r.get(6)?,
-                    r.get(7)?,
-                    r.get(8)?,
-                    r.get(9)?,
-                    r.get(10)?,
-                    r.get(11)?,
-                    r.get(12)?,
-                ))
-            })?
+            .query_map(params![limit as i64], |r| (0..width).map(|i| r.get(i)).collect())?
             .collect::<Result<_, _>>()?
     };
     db.execute_batch("DETACH DATABASE src")?;
@@ -90,14 +64,13 @@ fn insert_blocking(source: &Path, per_transaction: usize, limit: u64) -> anyhow:
     for chunk in rows.chunks(per_transaction.max(1)) {
         let tx = db.transaction()?;
         {
-            let mut insert = tx.prepare_cached(
-                "INSERT INTO events (session_id, idx, seq, type, step, t_ms, body, received_at, state, trial, \
-                 transition, seen, stage) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
-            )?;
-            for r in chunk {
-                insert.execute(params![
-                    r.0, r.1, r.2, r.3, r.4, r.5, r.6, r.7, r.8, r.9, r.10, r.11, r.12
-                ])?;
+            let marks: Vec<String> = (1..=chunk[0].len()).map(|i| format!("?{i}")).collect();
+            let mut insert = tx.prepare_cached(&format!(
+                "INSERT INTO events ({EVENT_COLUMNS}) VALUES ({})",
+                marks.join(", ")
+            ))?;
+            for row in chunk {
+                insert.execute(params_from_iter(row))?;
             }
         }
         tx.commit()?;

@@ -66,7 +66,7 @@ impl Clock {
 /// `2026-12-15T08:20:30.123Z`, the stored form; since every stored time has
 /// that form, times compare in SQL as text exactly as they do here as values.
 /// (The store reads and writes it as that text: `store::types`.)
-#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Timestamp(OffsetDateTime);
 
 impl Timestamp {
@@ -99,23 +99,7 @@ impl std::fmt::Display for Timestamp {
     }
 }
 
-impl std::fmt::Debug for Timestamp {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Timestamp({self})")
-    }
-}
-
-/// A text that is not a stored time.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("`{0}` is not a stored time (UTC, ISO 8601)")]
-pub struct NotATime(pub String);
-
-impl std::str::FromStr for Timestamp {
-    type Err = NotATime;
-    fn from_str(text: &str) -> Result<Self, Self::Err> {
-        Timestamp::parse(text).ok_or_else(|| NotATime(text.to_owned()))
-    }
-}
+crate::text::from_str_by!(Timestamp, "a stored time (UTC, ISO 8601)", Timestamp::parse);
 
 /// As its text (the overview's JSON, the pages).
 impl serde::Serialize for Timestamp {

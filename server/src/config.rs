@@ -208,20 +208,20 @@ impl std::fmt::Display for AssignmentPolicy {
     }
 }
 
-/// A text that names no assignment policy.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown assignment policy `{0}` (expected balanced, random)")]
-pub struct UnknownPolicy(pub String);
-
-impl std::str::FromStr for AssignmentPolicy {
-    type Err = UnknownPolicy;
-    fn from_str(text: &str) -> Result<Self, Self::Err> {
+impl AssignmentPolicy {
+    /// The policy of this name, if any.
+    pub fn parse(text: &str) -> Option<AssignmentPolicy> {
         [AssignmentPolicy::Balanced, AssignmentPolicy::Random]
             .into_iter()
             .find(|p| p.name() == text)
-            .ok_or_else(|| UnknownPolicy(text.to_owned()))
     }
 }
+
+crate::text::from_str_by!(
+    AssignmentPolicy,
+    "an assignment policy (balanced or random)",
+    AssignmentPolicy::parse
+);
 
 /// The client's timing, in milliseconds (all timing lives in the client).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

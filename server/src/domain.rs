@@ -32,16 +32,25 @@ pub fn sha256_hex(data: &[u8]) -> String {
 #[derive(Clone, PartialEq, Eq)]
 pub struct SessionToken(String);
 
+/// 128 random bits, hex-encoded: a session's token, an admin's sign-in.
+fn random_hex128() -> String {
+    hex(&os_bytes::<16>())
+}
+
+/// `text` as 128 bits in hex (lower-cased), if it can be that at all.
+fn hex128(text: &str) -> Option<String> {
+    let text = text.trim();
+    (text.len() == 32 && text.bytes().all(|b| b.is_ascii_hexdigit())).then(|| text.to_ascii_lowercase())
+}
+
 impl SessionToken {
     pub fn generate() -> Self {
-        SessionToken(hex(&os_bytes::<16>()))
+        SessionToken(random_hex128())
     }
 
     /// What a caller sent, if it can be a token at all.
     pub fn parse(text: &str) -> Option<Self> {
-        let text = text.trim();
-        (text.len() == 32 && text.bytes().all(|b| b.is_ascii_hexdigit()))
-            .then(|| SessionToken(text.to_ascii_lowercase()))
+        hex128(text).map(SessionToken)
     }
 
     pub fn as_str(&self) -> &str {
@@ -69,14 +78,12 @@ pub struct AdminSessionId(String);
 
 impl AdminSessionId {
     pub fn generate() -> Self {
-        AdminSessionId(hex(&os_bytes::<16>()))
+        AdminSessionId(random_hex128())
     }
 
     /// What a cookie holds, if it can be an id at all.
     pub fn parse(text: &str) -> Option<Self> {
-        let text = text.trim();
-        (text.len() == 32 && text.bytes().all(|b| b.is_ascii_hexdigit()))
-            .then(|| AdminSessionId(text.to_ascii_lowercase()))
+        hex128(text).map(AdminSessionId)
     }
 
     pub fn as_str(&self) -> &str {
@@ -126,10 +133,10 @@ impl std::fmt::Debug for AdminSessionId {
 /// SQLite has no UUID type: the store keeps the text in a `TEXT` column
 /// (`store::types`). PostgreSQL would store it as `uuid`, once the legacy
 /// ids are migrated to UUIDs of their own.
-#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SessionId(SessionIdForm);
 
-#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum SessionIdForm {
     Uuid(uuid::Uuid),
     /// Before UUIDs: 64 random bits.
@@ -158,21 +165,12 @@ impl std::fmt::Display for SessionId {
     }
 }
 
-impl std::fmt::Debug for SessionId {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SessionId({self})")
-    }
-}
+crate::text::from_str_by!(SessionId, "a session id", SessionId::parse);
 
-/// A text that is not a session id (so it names no session).
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("`{0}` is not a session id")]
-pub struct NotASessionId(pub String);
-
-impl std::str::FromStr for SessionId {
-    type Err = NotASessionId;
-
-    fn from_str(text: &str) -> Result<Self, Self::Err> {
+impl SessionId {
+    /// A session id written exactly as it is stored and shown (so it names
+    /// no session otherwise).
+    pub fn parse(text: &str) -> Option<SessionId> {
         let lower_hex = |b: u8| matches!(b, b'0'..=b'9' | b'a'..=b'f');
         let form = match text.len() {
             36 if text.bytes().all(|b| lower_hex(b) || b == b'-') => {
@@ -185,7 +183,7 @@ impl std::str::FromStr for SessionId {
             }
             _ => None,
         };
-        form.map(SessionId).ok_or_else(|| NotASessionId(text.to_owned()))
+        form.map(SessionId)
     }
 }
 
@@ -515,7 +513,10 @@ mod tests {
         ] {
             assert_eq!(
                 bad.parse::<SessionId>(),
-                Err(NotASessionId(bad.clone())),
+                Err(crate::text::Unreadable {
+                    what: "a session id",
+                    text: bad.clone()
+                }),
                 "{bad:?}"
             );
         }

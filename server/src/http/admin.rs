@@ -194,7 +194,7 @@ async fn logout(State(state): State<AppState>, headers: HeaderMap) -> Response {
 /// The overview as JSON (the overview page polls it).
 #[utoipa::path(get, path = "/admin/api/overview", tag = "admin",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, body = Overview), (status = 401, body = ErrorBody)))]
+    responses((status = 200, body = Overview)))]
 async fn overview_json(_: Admin, State(state): State<AppState>) -> Result<Json<Overview>, ApiError> {
     Ok(Json(admin::overview(&state).await?))
 }
@@ -229,8 +229,6 @@ pub struct ExclusionState {
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, body = ExclusionState),
-        (status = 401, body = ErrorBody),
-        (status = 404, body = ErrorBody),
         (status = 422, description = "No reason", body = ErrorBody),
     ))]
 async fn exclude(
@@ -306,7 +304,7 @@ async fn produce<T>(
 /// One row per session.
 #[utoipa::path(get, path = "/admin/export/sessions.csv", tag = "exports",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
 async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::sessions_columns());
     let cutoff = state.clock.minutes_ago(state.study.abandoned_after_minutes);
@@ -323,7 +321,7 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
 /// One row per event (long format), with receive time and replayed state.
 #[utoipa::path(get, path = "/admin/export/events.csv", tag = "exports",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
 async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::events_columns());
     csv::csv_response("events.csv", header, move |sink| async move {
@@ -335,7 +333,7 @@ async fn export_events(_: Admin, State(state): State<AppState>) -> Response {
 /// One row per session: every measure of the spec, computed by replay.
 #[utoipa::path(get, path = "/admin/export/measures.csv", tag = "exports",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "CSV, streamed; undefined values are empty cells", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+    responses((status = 200, description = "CSV, streamed; undefined values are empty cells", content_type = "text/csv")))]
 async fn export_measures(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::measures_columns());
     csv::csv_response("measures.csv", header, move |sink| async move {
@@ -370,7 +368,7 @@ async fn measures_record(
 /// One row per questionnaire, items `q1`..`q18`.
 #[utoipa::path(get, path = "/admin/export/surveys.csv", tag = "exports",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
 async fn export_surveys(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::surveys_columns(&state.study));
     csv::csv_response("surveys.csv", header, move |sink| async move {
@@ -412,8 +410,6 @@ pub struct CodebookEntry {
     responses(
         (status = 200, description = "CSV (or JSON with `?format=json`)",
             content(("text/csv"), (Vec<CodebookEntry> = "application/json"))),
-        (status = 401, body = ErrorBody),
-        (status = 422, body = ErrorBody),
     ))]
 async fn export_codebook(
     _: Admin,
@@ -462,7 +458,7 @@ async fn export_codebook(
 /// The raffle entries, never joined to anything (ordered by their random id).
 #[utoipa::path(get, path = "/admin/raffle/export.csv", tag = "raffle",
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "CSV, streamed", content_type = "text/csv"), (status = 401, body = ErrorBody)))]
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
 async fn raffle_export(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::raffle_columns());
     csv::csv_response("raffle.csv", header, move |sink| async move {

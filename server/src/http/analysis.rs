@@ -284,8 +284,7 @@ fn query_string(query: &AnalysisQuery) -> String {
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, description = "The analysis: HTML, or JSON with `format=json`, or CSV with `format=csv`",
-            content(("text/html"), ("application/json"), ("text/csv"))),
-        (status = 401, body = ErrorBody), (status = 422, description = QUERY_REFUSED, body = ErrorBody)))]
+            content(("text/html"), ("application/json"), ("text/csv"))), (status = 422, description = QUERY_REFUSED, body = ErrorBody)))]
 async fn analysis_page(
     _: Admin,
     State(state): State<AppState>,
@@ -334,8 +333,7 @@ async fn analysis_page(
 #[utoipa::path(get, path = "/admin/analysis/figures/{name}", tag = "admin",
     params(("name" = String, Path, description = "`<figure>.svg`, as listed on the analysis page"), AnalysisQuery),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, description = "The figure", content_type = "image/svg+xml"),
-        (status = 401, body = ErrorBody), (status = 404, body = ErrorBody),
+    responses((status = 200, description = "The figure", content_type = "image/svg+xml"), (status = 404, body = ErrorBody),
         (status = 422, description = QUERY_REFUSED, body = ErrorBody)))]
 async fn figure(
     _: Admin,

@@ -87,8 +87,6 @@ fn from_browser_page(headers: &HeaderMap) -> bool {
     security(("bearer" = []), ("session_cookie" = [])),
     responses(
         (status = 200, body = SessionView),
-        (status = 401, body = ErrorBody),
-        (status = 404, body = ErrorBody),
     ))]
 async fn get_session(
     State(state): State<AppState>,
@@ -105,8 +103,6 @@ async fn get_session(
     security(("bearer" = []), ("session_cookie" = [])),
     responses(
         (status = 204, description = "Deleted; nothing of the session is left"),
-        (status = 401, body = ErrorBody),
-        (status = 404, body = ErrorBody),
     ))]
 async fn delete_session(
     State(state): State<AppState>,
@@ -133,8 +129,6 @@ async fn delete_session(
     responses(
         (status = 200, description = "Stored, or recognised as stored (`duplicate: true`)", body = BatchAccepted),
         (status = 400, body = ErrorBody),
-        (status = 401, body = ErrorBody),
-        (status = 404, body = ErrorBody),
         (status = 409, description = "`seq_conflict`: same seq, other content; `seq_gap`: a batch is missing; `log_complete`", body = ErrorBody),
         (status = 413, description = "`batch_too_large`: more events or bytes than a batch may hold (the study's `[limits]`); `too_large`: a body over 1 MiB", body = ErrorBody),
         (status = 422, description = "`invalid_event`: the first event that does not follow from the log: not the world's, or not the choice, gaze or test step of the session's own agent (re-run from its seed), or a training action sooner than `action_ms` after the previous one (`event_index`, `event_type`); `time_in_future`: a `t_ms` later than the server's clock allows since the session began (plus the slack), refused but in a rehearsal; `empty_batch`; `invalid_body`", body = ErrorBody),
@@ -167,9 +161,7 @@ async fn post_events(
     security(("bearer" = []), ("session_cookie" = [])),
     responses(
         (status = 201, body = SurveyStored),
-        (status = 401, body = ErrorBody),
         (status = 409, description = "Already answered, or the game is not over", body = ErrorBody),
-        (status = 422, body = ErrorBody),
     ))]
 async fn post_survey(
     State(state): State<AppState>,
@@ -199,7 +191,6 @@ async fn post_survey(
         (status = 201, body = RaffleEntered),
         (status = 401, description = "Not the token of a session", body = ErrorBody),
         (status = 409, description = "Same address or session again, not surveyed, or no raffle", body = ErrorBody),
-        (status = 422, body = ErrorBody),
     ))]
 async fn post_raffle(
     State(state): State<AppState>,

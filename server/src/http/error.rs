@@ -182,61 +182,41 @@ impl IntoResponse for ApiError {
 
 impl From<CreateError> for ApiError {
     fn from(e: CreateError) -> Self {
-        match e {
-            CreateError::Store(e) => e.into(),
-            CreateError::AlreadyPlayed => ApiError::conflict(
-                "already_played",
-                "this browser has already played: each person plays once",
-            ),
-            CreateError::HasSession(id) => ApiError::conflict(
-                "session_exists",
-                format!("this browser already has session {id}: resume it with GET /api/sessions/{id}"),
-            ),
-            CreateError::StudyComplete => ApiError::conflict(
-                "study_complete",
-                "the study has all the participants it needs; thank you for your interest",
-            ),
-        }
+        let code = match e {
+            CreateError::Store(e) => return e.into(),
+            CreateError::AlreadyPlayed => "already_played",
+            CreateError::HasSession(_) => "session_exists",
+            CreateError::StudyComplete => "study_complete",
+        };
+        ApiError::conflict(code, e.to_string())
     }
 }
 
 impl From<SurveyError> for ApiError {
     fn from(e: SurveyError) -> Self {
+        let message = e.to_string();
         match e {
             SurveyError::Store(e) => e.into(),
-            SurveyError::InvalidAnswers(problems) => {
-                ApiError::unprocessable("invalid_answers", problems.message())
-            }
-            e @ SurveyError::CommentTooLong => ApiError::unprocessable("comment_too_long", e.to_string()),
-            SurveyError::NoSession => ApiError::NotFound("no such session".into()),
-            SurveyError::NotTested => ApiError::conflict(
-                "not_tested",
-                "the questionnaire opens once the game is over and its log is complete",
-            ),
-            SurveyError::AlreadyAnswered => {
-                ApiError::conflict("survey_exists", "the questionnaire was already answered")
-            }
+            SurveyError::InvalidAnswers(_) => ApiError::unprocessable("invalid_answers", message),
+            SurveyError::CommentTooLong => ApiError::unprocessable("comment_too_long", message),
+            SurveyError::NoSession => ApiError::NotFound(message),
+            SurveyError::NotTested => ApiError::conflict("not_tested", message),
+            SurveyError::AlreadyAnswered => ApiError::conflict("survey_exists", message),
         }
     }
 }
 
 impl From<RaffleError> for ApiError {
     fn from(e: RaffleError) -> Self {
+        let message = e.to_string();
         match e {
             RaffleError::Store(e) => e.into(),
-            RaffleError::Disabled => ApiError::conflict("raffle_disabled", "this study has no raffle"),
-            RaffleError::InvalidEmail(message) => ApiError::unprocessable("invalid_email", message),
+            RaffleError::InvalidEmail(_) => ApiError::unprocessable("invalid_email", message),
             RaffleError::NoSession => ApiError::unauthorized(),
-            RaffleError::NotSurveyed => ApiError::conflict(
-                "not_surveyed",
-                "the raffle opens once the questionnaire is answered",
-            ),
-            RaffleError::SessionEntered => {
-                ApiError::conflict("already_entered", "this session has already entered the raffle")
-            }
-            RaffleError::EmailEntered => {
-                ApiError::conflict("email_entered", "this address has already entered the raffle")
-            }
+            RaffleError::Disabled => ApiError::conflict("raffle_disabled", message),
+            RaffleError::NotSurveyed => ApiError::conflict("not_surveyed", message),
+            RaffleError::SessionEntered => ApiError::conflict("already_entered", message),
+            RaffleError::EmailEntered => ApiError::conflict("email_entered", message),
         }
     }
 }
@@ -289,24 +269,16 @@ impl From<CapExceeded> for ApiError {
 
 impl From<AppendError> for ApiError {
     fn from(e: AppendError) -> Self {
+        let message = e.to_string();
         match e {
             AppendError::Store(e) => e.into(),
-            AppendError::NoSession => ApiError::NotFound("no such session".into()),
-            AppendError::Conflict { seq } => ApiError::conflict(
-                "seq_conflict",
-                format!("batch {seq} was already stored with other content"),
-            ),
-            AppendError::Gap { expected, got } => ApiError::conflict(
-                "seq_gap",
-                format!("the next batch must have seq {expected}, not {got}: send the missing batches first"),
-            ),
-            AppendError::Closed => ApiError::conflict(
-                "log_complete",
-                "the session's log is complete: the test has ended",
-            ),
-            e @ AppendError::SessionFull { .. } => ApiError::SessionLimit {
+            AppendError::NoSession => ApiError::NotFound(message),
+            AppendError::Conflict { .. } => ApiError::conflict("seq_conflict", message),
+            AppendError::Gap { .. } => ApiError::conflict("seq_gap", message),
+            AppendError::Closed => ApiError::conflict("log_complete", message),
+            AppendError::SessionFull { .. } => ApiError::SessionLimit {
                 code: "session_full",
-                message: e.to_string(),
+                message,
                 // It will not take more later either; a client should stop sending.
                 retry_after_secs: 3600,
             },

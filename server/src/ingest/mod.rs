@@ -61,9 +61,9 @@ pub enum AppendError {
     NoSession,
     #[error("batch {seq} was already stored with other content")]
     Conflict { seq: i64 },
-    #[error("the next batch is {expected}, not {got}")]
+    #[error("the next batch must have seq {expected}, not {got}: send the missing batches first")]
     Gap { expected: i64, got: i64 },
-    #[error("the session's log is complete")]
+    #[error("the session's log is complete: the test has ended")]
     Closed,
     #[error("the session has stored {stored} events; {cap} is the most it may store")]
     SessionFull { stored: i64, cap: u32 },

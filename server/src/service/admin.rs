@@ -52,13 +52,18 @@ pub struct ConditionOverview {
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct Overview {
+    /// When the overview was made (UTC, ISO 8601).
     #[schema(value_type = String)]
     pub now: Timestamp,
+    /// Participants who answered the questionnaire, and how many are needed.
     pub completed: i64,
     pub target: u32,
+    /// Unfinished sessions seen within the "active now" window.
     pub active_now: i64,
+    /// The stages, in the order of each condition's `by_stage`.
     pub stages: Vec<SessionStage>,
     pub conditions: Vec<ConditionOverview>,
+    /// The latest assignments, with the counts each saw.
     pub recent_assignments: Vec<AssignmentRow>,
 }
 

@@ -43,11 +43,11 @@ pub struct Created {
 pub enum CreateError {
     #[error(transparent)]
     Store(#[from] StoreError),
-    #[error("this browser has already played")]
+    #[error("this browser has already played: each person plays once")]
     AlreadyPlayed,
-    #[error("this browser already has session {0}")]
+    #[error("this browser already has session {0}: resume it with GET /api/sessions/{0}")]
     HasSession(SessionId),
-    #[error("the study has all the participants it needs")]
+    #[error("the study has all the participants it needs; thank you for your interest")]
     StudyComplete,
 }
 
@@ -104,7 +104,7 @@ pub enum SurveyError {
     CommentTooLong,
     #[error("no such session")]
     NoSession,
-    #[error("the game is not finished")]
+    #[error("the questionnaire opens once the game is over and its log is complete")]
     NotTested,
     #[error("the questionnaire was already answered")]
     AlreadyAnswered,
@@ -170,7 +170,7 @@ pub enum RaffleError {
     InvalidEmail(String),
     #[error("no such session")]
     NoSession,
-    #[error("the questionnaire is not answered yet")]
+    #[error("the raffle opens once the questionnaire is answered")]
     NotSurveyed,
     #[error("this session has already entered the raffle")]
     SessionEntered,

@@ -77,20 +77,27 @@ const CACHED_KEYS: usize = 50_000;
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct SessionRow {
     pub id: SessionId,
+    /// SHA-256 of the session's token (the token itself is never stored).
     pub token_hash: String,
     pub condition: Condition,
     pub variant: Variant,
+    /// The agent's seed (below 2^53).
     pub seed: i64,
     pub stage: SessionStage,
+    /// The `seq` the next batch must carry.
     pub next_seq: i64,
     pub event_count: i64,
+    /// Consent, and the session's last request (server time).
     pub created_at: Timestamp,
     pub last_seen_at: Timestamp,
+    /// Receipt of the batches with `start`, `ready`, `test_end`, and of the questionnaire.
     pub started_at: Option<Timestamp>,
     pub ready_at: Option<Timestamp>,
     pub tested_at: Option<Timestamp>,
     pub surveyed_at: Option<Timestamp>,
+    /// The participant entered the raffle (the entry is kept apart, unlinkable).
     pub raffle_entered: bool,
+    /// Excluded from analyses by the researcher, why and when.
     pub excluded: bool,
     pub exclusion_reason: Option<String>,
     pub excluded_at: Option<Timestamp>,
