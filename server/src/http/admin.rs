@@ -30,19 +30,22 @@ use crate::store::{SessionRow, Store, StoreError};
 use secrecy::ExposeSecret;
 
 pub fn router() -> OpenApiRouter<AppState> {
-    OpenApiRouter::new()
-        .routes(routes!(overview_page))
-        .routes(routes!(login_page, login))
-        .routes(routes!(logout))
-        .routes(routes!(overview_json))
-        .routes(routes!(exclude, include))
-        .routes(routes!(export_sessions))
-        .routes(routes!(export_events))
-        .routes(routes!(export_measures))
-        .routes(routes!(export_surveys))
-        .routes(routes!(export_codebook))
-        .routes(routes!(raffle_export))
-        .routes(routes!(raffle_draw))
+    [
+        routes!(overview_page),
+        routes!(login_page, login),
+        routes!(logout),
+        routes!(overview_json),
+        routes!(exclude, include),
+        routes!(export_sessions),
+        routes!(export_events),
+        routes!(export_measures),
+        routes!(export_surveys),
+        routes!(export_codebook),
+        routes!(raffle_export),
+        routes!(raffle_draw),
+    ]
+    .into_iter()
+    .fold(OpenApiRouter::new(), OpenApiRouter::routes)
 }
 
 fn login_form(state: &AppState, status: StatusCode, error: Option<&str>) -> Response {

@@ -26,9 +26,9 @@ use crate::http::templates;
 use crate::service::analysis::{self, render};
 
 pub fn router() -> OpenApiRouter<AppState> {
-    OpenApiRouter::new()
-        .routes(routes!(analysis_page))
-        .routes(routes!(figure))
+    [routes!(analysis_page), routes!(figure)]
+        .into_iter()
+        .fold(OpenApiRouter::new(), OpenApiRouter::routes)
 }
 
 /// Which analysis to compute (documented by hand, as one object of

@@ -21,13 +21,16 @@ use crate::service::batches;
 use crate::service::participant::{self, Questionnaire, RaffleError, Starter};
 
 pub fn router() -> OpenApiRouter<AppState> {
-    OpenApiRouter::new()
-        .routes(routes!(create_session))
-        .routes(routes!(get_session, delete_session))
-        .routes(routes!(post_events))
-        .routes(routes!(post_survey))
-        .routes(routes!(post_raffle))
-        .routes(routes!(get_study))
+    [
+        routes!(create_session),
+        routes!(get_session, delete_session),
+        routes!(post_events),
+        routes!(post_survey),
+        routes!(post_raffle),
+        routes!(get_study),
+    ]
+    .into_iter()
+    .fold(OpenApiRouter::new(), OpenApiRouter::routes)
 }
 
 /// Creates a session after consent and assigns its condition.

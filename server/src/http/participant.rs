@@ -21,14 +21,17 @@ use crate::service::participant::{self, CreateError, Questionnaire, RaffleError,
 use crate::store::SessionRow;
 
 pub fn router() -> OpenApiRouter<AppState> {
-    OpenApiRouter::new()
-        .routes(routes!(intro))
-        .routes(routes!(consent_page, consent_submit))
-        .routes(routes!(play))
-        .routes(routes!(survey_page, survey_submit))
-        .routes(routes!(raffle_page, raffle_submit))
-        .routes(routes!(thanks))
-        .routes(routes!(withdraw_page, withdraw_submit))
+    [
+        routes!(intro),
+        routes!(consent_page, consent_submit),
+        routes!(play),
+        routes!(survey_page, survey_submit),
+        routes!(raffle_page, raffle_submit),
+        routes!(thanks),
+        routes!(withdraw_page, withdraw_submit),
+    ]
+    .into_iter()
+    .fold(OpenApiRouter::new(), OpenApiRouter::routes)
 }
 
 // The forms' fields as a browser sends them, for the OpenAPI document (the

@@ -37,12 +37,8 @@ impl Store {
 
     /// The columns of a table, in order.
     pub async fn table_columns(&self, table: &str) -> Result<Vec<String>, StoreError> {
-        Ok(
-            sqlx::query_scalar("SELECT name FROM pragma_table_info(?) ORDER BY cid")
-                .bind(table)
-                .fetch_all(&self.pool)
-                .await?,
-        )
+        let names = sqlx::query_scalar("SELECT name FROM pragma_table_info(?) ORDER BY cid").bind(table);
+        Ok(names.fetch_all(&self.pool).await?)
     }
 
     /// Whether a table keeps SQLite's hidden rowid (an insertion order).
