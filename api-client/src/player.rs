@@ -267,15 +267,9 @@ impl Player {
 
     /// A new session, consent given.
     pub async fn consent(&mut self, observer: &mut impl Observer) -> Result<SessionCreated, PlayError> {
-        let client = &self.client;
-        let (created, _) = retrying(
-            &self.options.retry,
-            &mut self.rng,
-            Request::Consent,
-            observer,
-            || client.create_session(),
-        )
-        .await?;
+        let (created, _) = self
+            .retried(Request::Consent, observer, |client| client.create_session())
+            .await?;
         observer.consented(&created);
         Ok(created)
     }
@@ -304,15 +298,11 @@ impl Player {
                 events: events.iter().collect::<Vec<&Event>>(),
             };
             let body = serde_json::to_vec(&batch).expect("a batch serialises");
-            let client = &self.client;
-            let (answer, (round_trip, attempts)) = retrying(
-                &self.options.retry,
-                &mut self.rng,
-                Request::Batch(seq),
-                observer,
-                || client.post_batch_body(session, body.clone()),
-            )
-            .await?;
+            let (answer, (round_trip, attempts)) = self
+                .retried(Request::Batch(seq), observer, |client| {
+                    client.post_batch_body(session, body.clone())
+                })
+                .await?;
             delivered.batches += 1;
             delivered.events += answer.accepted as u64;
             delivered.duplicates += u64::from(answer.duplicate);
@@ -334,16 +324,29 @@ impl Player {
         survey: &SurveySubmission,
         observer: &mut impl Observer,
     ) -> Result<SurveyStored, PlayError> {
-        let client = &self.client;
-        let (stored, _) = retrying(
-            &self.options.retry,
-            &mut self.rng,
-            Request::Survey,
-            observer,
-            || client.post_survey(session, survey),
-        )
-        .await?;
+        let (stored, _) = self
+            .retried(Request::Survey, observer, |client| {
+                client.post_survey(session, survey)
+            })
+            .await?;
         Ok(stored)
+    }
+
+    /// `attempt` with this player's client, sent again as its
+    /// [`RetryPolicy`] says (see [`retrying`]).
+    async fn retried<'p, T, F, Fut>(
+        &'p mut self,
+        request: Request,
+        observer: &mut impl Observer,
+        mut attempt: F,
+    ) -> Result<(T, (Duration, u32)), PlayError>
+    where
+        F: FnMut(&'p ApiClient) -> Fut,
+        Fut: Future<Output = Result<T, ClientError>>,
+    {
+        let Player { client, options, rng } = self;
+        let client = &*client;
+        retrying(&options.retry, rng, request, observer, || attempt(client)).await
     }
 
     /// Consent, then the whole session `teacher` plays for the condition and

@@ -20,10 +20,11 @@ fn sophie() -> &'static Path {
     BUILT.get_or_init(|| sophie_loadtest::server_binary().expect("cargo builds the server"))
 }
 
-/// Runs `sophie-loadtest --json --server-bin <sophie> <args>` and reads its report.
-fn loadtest(args: &[&str], db: &Path) -> (Report, String) {
+/// Runs `sophie-loadtest --json --server-bin <sophie> <args>` and reads its
+/// report; `args` as typed on a command line, split at whitespace.
+fn loadtest(args: &str, db: &Path) -> (Report, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_sophie-loadtest"))
-        .args(args)
+        .args(args.split_whitespace())
         .arg("--json")
         .arg("--server-bin")
         .arg(sophie())
@@ -47,18 +48,7 @@ async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
     let db = dir.path().join("study.db");
     // 40 bots sending every 20 ms: requests are in flight when SIGKILL comes.
     let (report, stdout) = loadtest(
-        &[
-            "--participants",
-            "40",
-            "--ramp",
-            "0.5",
-            "--duration",
-            "4",
-            "--interval-ms",
-            "20",
-            "--kill-after",
-            "1.5",
-        ],
+        "--participants 40 --ramp 0.5 --duration 4 --interval-ms 20 --kill-after 1.5",
         &db,
     );
     assert!(report.kill.is_some(), "the server was killed: {stdout}");
@@ -104,18 +94,7 @@ fn a_small_run_is_verified_with_the_raw_baseline_and_the_export() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("study.db");
     let (report, stdout) = loadtest(
-        &[
-            "--participants",
-            "8",
-            "--ramp",
-            "0.2",
-            "--duration",
-            "1.5",
-            "--interval-ms",
-            "50",
-            "--raw",
-            "--export",
-        ],
+        "--participants 8 --ramp 0.2 --duration 1.5 --interval-ms 50 --raw --export",
         &db,
     );
     assert!(report.passed(), "{stdout}");

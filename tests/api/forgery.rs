@@ -115,20 +115,22 @@ async fn a_forged_perfect_session_is_refused_and_stores_nothing() {
     );
 }
 
-/// The real server on a study file in `dir` whose `[limits]` are `limits`.
-fn served_with_limits(dir: &tempfile::TempDir, limits: &str) -> Served {
+/// The real server on a study whose `[limits]` are `limits`, and the
+/// folder of its files (to keep while the server runs).
+fn served_with_limits(limits: &str) -> (tempfile::TempDir, Served) {
+    let dir = tempfile::tempdir().unwrap();
     let study = dir.path().join("study.toml");
     std::fs::write(&study, format!("[limits]\n{limits}\n")).unwrap();
-    serve(
+    let server = serve(
         &dir.path().join("study.db"),
         &[("SOPHIE_STUDY", study.to_str().unwrap())],
-    )
+    );
+    (dir, server)
 }
 
 #[tokio::test]
 async fn one_session_cannot_flood_the_server() {
-    let dir = tempfile::tempdir().unwrap();
-    let server = served_with_limits(&dir, "batch_burst = 20\nbatch_replenish_ms = 60000");
+    let (_dir, server) = served_with_limits("batch_burst = 20\nbatch_replenish_ms = 60000");
     let client = reqwest::Client::new();
     let s = consent(&client, server.url()).await;
     let reward = json!({"type": "reward", "step": 0, "t_ms": 1, "value": 1});
@@ -173,8 +175,7 @@ async fn one_session_cannot_flood_the_server() {
 
 #[tokio::test]
 async fn a_session_stops_at_its_cap_of_events() {
-    let dir = tempfile::tempdir().unwrap();
-    let server = served_with_limits(&dir, "events_per_session = 50");
+    let (_dir, server) = served_with_limits("events_per_session = 50");
     let client = reqwest::Client::new();
     let s = consent(&client, server.url()).await;
     let start = json!({"type": "start", "step": 0, "t_ms": 0});

@@ -19,7 +19,7 @@ use sophie_server::config::{RateLimit, ServerSettings, Settings, StudyConfig};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-use crate::helpers::{TestApp, eventually, set_cookies, spawn_app, spawn_app_with_server};
+use crate::helpers::{TestApp, eventually, fetch_status, set_cookies, spawn_app, spawn_app_with_server};
 
 const EVIL: &str = "https://evil.example";
 const HOUR: u64 = 3600 * 1000;
@@ -286,16 +286,23 @@ fn from_another_site() -> Vec<Vec<(&'static str, &'static str)>> {
     ]
 }
 
+/// `request` with `headers` added.
+fn with_headers(mut request: reqwest::RequestBuilder, headers: &[(&str, &str)]) -> reqwest::RequestBuilder {
+    for (name, value) in headers {
+        request = request.header(*name, *value);
+    }
+    request
+}
+
+/// Makes a request afresh, for each time it is sent.
+type MakeRequest<'a> = Box<dyn Fn() -> reqwest::RequestBuilder + 'a>;
+
 /// Sends `request` with each of [`from_another_site`]'s headers: 403 (a
 /// page or JSON), and the database unchanged.
 async fn check_refused(app: &TestApp, what: &str, make: impl Fn() -> reqwest::RequestBuilder, page: bool) {
     let before = app.dump().await;
     for headers in from_another_site() {
-        let mut request = make();
-        for (name, value) in &headers {
-            request = request.header(*name, *value);
-        }
-        let response = request.send().await.unwrap();
+        let response = with_headers(make(), &headers).send().await.unwrap();
         assert_eq!(
             response.status(),
             StatusCode::FORBIDDEN,
@@ -326,104 +333,81 @@ async fn cross_site_posts_are_refused_and_change_nothing() {
     let session = app.surveyed_session(Some("winner@example.org")).await;
     let admin = sign_in(&app).await;
     let exclude = format!("/admin/sessions/{}/exclude", session.id);
-    // The attacks of the issue: no Content-Type, the browser's cookie.
-    check_refused(
-        &app,
-        "POST /withdraw",
-        || app.with_cookie(Method::POST, "/withdraw", &participant).body(""),
-        true,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /admin/sessions/{id}/exclude",
-        || {
-            app.with_cookie(Method::POST, &exclude, &admin)
-                .body(r#"{"reason": "a click on another site"}"#)
-        },
-        false,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /admin/raffle/draw",
-        || {
-            app.with_cookie(Method::POST, "/admin/raffle/draw", &admin)
-                .body(r#"{"winners": 1}"#)
-        },
-        false,
-    )
-    .await;
-    // The other state-changing kinds: JSON with its type, a DELETE, the forms.
-    check_refused(
-        &app,
-        "POST /admin/raffle/draw as JSON",
-        || {
-            app.with_cookie(Method::POST, "/admin/raffle/draw", &admin)
-                .json(&json!({"winners": 1}))
-        },
-        false,
-    )
-    .await;
-    check_refused(
-        &app,
-        "DELETE /admin/sessions/{id}/exclude",
-        || app.with_cookie(Method::DELETE, &exclude, &admin),
-        false,
-    )
-    .await;
-    check_refused(
-        &app,
-        "DELETE /api/sessions/{id}",
-        || app.session_api(Method::DELETE, &session, ""),
-        false,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /api/sessions",
-        || {
-            app.request(Method::POST, "/api/sessions")
-                .json(&json!({"consent": true}))
-        },
-        false,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /consent",
-        || app.request(Method::POST, "/consent").form(&[("choice", "agree")]),
-        true,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /admin/logout",
-        || app.with_cookie(Method::POST, "/admin/logout", &admin),
-        true,
-    )
-    .await;
-    check_refused(
-        &app,
-        "POST /admin/login",
-        || {
-            app.request(Method::POST, "/admin/login")
-                .form(&[("token", app.admin_token.as_str())])
-        },
-        true,
-    )
-    .await;
+    // Each attack: what it is, how to make its request, and whether the
+    // refusal is a page (else JSON).
+    let attacks: Vec<(&str, MakeRequest<'_>, bool)> = vec![
+        // The attacks of the issue: no Content-Type, the browser's cookie.
+        (
+            "POST /withdraw",
+            Box::new(|| app.with_cookie(Method::POST, "/withdraw", &participant).body("")),
+            true,
+        ),
+        (
+            "POST /admin/sessions/{id}/exclude",
+            Box::new(|| {
+                app.with_cookie(Method::POST, &exclude, &admin)
+                    .body(r#"{"reason": "a click on another site"}"#)
+            }),
+            false,
+        ),
+        (
+            "POST /admin/raffle/draw",
+            Box::new(|| {
+                app.with_cookie(Method::POST, "/admin/raffle/draw", &admin)
+                    .body(r#"{"winners": 1}"#)
+            }),
+            false,
+        ),
+        // The other state-changing kinds: JSON with its type, a DELETE, the forms.
+        (
+            "POST /admin/raffle/draw as JSON",
+            Box::new(|| {
+                app.with_cookie(Method::POST, "/admin/raffle/draw", &admin)
+                    .json(&json!({"winners": 1}))
+            }),
+            false,
+        ),
+        (
+            "DELETE /admin/sessions/{id}/exclude",
+            Box::new(|| app.with_cookie(Method::DELETE, &exclude, &admin)),
+            false,
+        ),
+        (
+            "DELETE /api/sessions/{id}",
+            Box::new(|| app.session_api(Method::DELETE, &session, "")),
+            false,
+        ),
+        ("POST /api/sessions", Box::new(|| app.new_session()), false),
+        (
+            "POST /consent",
+            Box::new(|| app.request(Method::POST, "/consent").form(&[("choice", "agree")])),
+            true,
+        ),
+        (
+            "POST /admin/logout",
+            Box::new(|| app.with_cookie(Method::POST, "/admin/logout", &admin)),
+            true,
+        ),
+        (
+            "POST /admin/login",
+            Box::new(|| {
+                app.request(Method::POST, "/admin/login")
+                    .form(&[("token", app.admin_token.as_str())])
+            }),
+            true,
+        ),
+    ];
+    for (what, make, page) in attacks {
+        check_refused(&app, what, make, page).await;
+    }
     // Still signed in, still there.
     assert_eq!(overview_status(&app, &admin).await, StatusCode::OK);
     // Reading from another site is not changing anything: it passes.
     let page = app
         .with_cookie(Method::GET, "/withdraw", &participant)
         .header("origin", EVIL)
-        .header("sec-fetch-site", "cross-site")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(page.status(), StatusCode::OK);
+        .header("sec-fetch-site", "cross-site");
+    assert_eq!(fetch_status(page).await, StatusCode::OK);
 }
 
 #[tokio::test]
@@ -441,26 +425,23 @@ async fn same_origin_requests_and_requests_without_origin_still_work() {
     .enumerate()
     {
         let session = app.consent().await;
-        let mut exclude = app
+        let exclude = app
             .with_cookie(
                 Method::POST,
                 &format!("/admin/sessions/{}/exclude", session.id),
                 &admin,
             )
             .json(&json!({"reason": "a test"}));
-        for (name, value) in &headers {
-            exclude = exclude.header(*name, *value);
-        }
-        let response = exclude.send().await.unwrap();
-        assert_eq!(response.status(), StatusCode::OK, "{headers:?}");
+        assert_eq!(
+            fetch_status(with_headers(exclude, &headers)).await,
+            StatusCode::OK,
+            "{headers:?}"
+        );
         // The participant's withdrawal by the form, from the page itself.
         let consent = app.browser_consent("").await;
         let cookie = set_cookies(&consent).join("; ");
-        let mut withdraw = app.with_cookie(Method::POST, "/withdraw", &cookie).body("");
-        for (name, value) in &headers {
-            withdraw = withdraw.header(*name, *value);
-        }
-        let response = withdraw.send().await.unwrap();
+        let withdraw = app.with_cookie(Method::POST, "/withdraw", &cookie).body("");
+        let response = with_headers(withdraw, &headers).send().await.unwrap();
         assert!(
             response.status().is_redirection() || response.status().is_success(),
             "{i}: {}",
@@ -472,11 +453,8 @@ async fn same_origin_requests_and_requests_without_origin_still_work() {
     // A bot with a bearer token and no Origin: the raffle draw.
     let draw = app
         .admin(Method::POST, "/admin/raffle/draw")
-        .json(&json!({"winners": 1}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(draw.status(), StatusCode::OK);
+        .json(&json!({"winners": 1}));
+    assert_eq!(fetch_status(draw).await, StatusCode::OK);
 }
 
 #[tokio::test]
@@ -693,12 +671,8 @@ async fn wrong_admin_credentials_on_any_admin_route_run_into_the_sign_in_limit()
     }
     assert_eq!(app.dump().await, before, "nothing of the guesses is stored");
     // The right bearer token is never limited.
-    let right = app
-        .admin(Method::GET, "/admin/api/overview")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(right.status(), StatusCode::OK);
+    let right = app.admin(Method::GET, "/admin/api/overview");
+    assert_eq!(fetch_status(right).await, StatusCode::OK);
 }
 
 #[tokio::test]

@@ -172,6 +172,11 @@ pub async fn fetch_text(request: reqwest::RequestBuilder) -> String {
     request.send().await.unwrap().text().await.unwrap()
 }
 
+/// Sends a request; returns its status.
+pub async fn fetch_status(request: reqwest::RequestBuilder) -> StatusCode {
+    request.send().await.unwrap().status()
+}
+
 /// The value of attribute `name` in a page, written between `quote`s.
 pub fn attribute<'a>(html: &'a str, name: &str, quote: char) -> &'a str {
     let start = format!("{name}={quote}");
@@ -265,13 +270,14 @@ impl TestApp {
         self._dir.path().join("db").join("study.db")
     }
 
-    pub async fn consent(&self) -> Session {
-        let response = self
-            .request(Method::POST, "/api/sessions")
+    /// `POST /api/sessions` with consent given, ready to send.
+    pub fn new_session(&self) -> reqwest::RequestBuilder {
+        self.request(Method::POST, "/api/sessions")
             .json(&json!({"consent": true}))
-            .send()
-            .await
-            .unwrap();
+    }
+
+    pub async fn consent(&self) -> Session {
+        let response = self.new_session().send().await.unwrap();
         assert_eq!(response.status(), StatusCode::CREATED);
         let body: Value = response.json().await.unwrap();
         Session {
@@ -500,17 +506,45 @@ pub async fn send(request: reqwest::RequestBuilder) -> (StatusCode, String, Stri
     (status, content_type, response.text().await.unwrap())
 }
 
-/// A browser's session through the consent form, its log sent with the
-/// cookie: on to the questionnaire.
-pub async fn browser_at_the_survey(app: &TestApp) -> (Session, String) {
+/// A browser come through the consent form to the game.
+pub struct Browser {
+    /// The answer to `POST /consent`.
+    pub consent: reqwest::Response,
+    /// The cookie it set, as the browser sends it back.
+    pub cookie: String,
+    /// The `/play` page.
+    pub play: String,
+}
+
+/// A browser's way through the consent form to `/play`.
+pub async fn browser_at_play(app: &TestApp) -> Browser {
     let consent = app.browser_consent("").await;
     let cookie = set_cookies(&consent).join("; ");
     let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
-    let session = app
-        .browser_session(attribute(&play, "data-session-id", '"'), &cookie)
-        .await;
+    Browser {
+        consent,
+        cookie,
+        play,
+    }
+}
+
+/// The game of `browser`'s `/play` page played (a short plan), its log sent
+/// with the cookie in one batch: the session and the answer to the batch.
+pub async fn browser_plays(app: &TestApp, browser: &Browser) -> (Session, reqwest::Response) {
+    let id = attribute(&browser.play, "data-session-id", '"');
+    let session = app.browser_session(id, &browser.cookie).await;
     let log = shared::simulate::play(session.world(), &short_plan(&session));
-    let response = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
-    assert_eq!(response.status(), StatusCode::OK);
-    (session, cookie)
+    let events = app
+        .post_events_with_cookie(&session, &browser.cookie, 0, &log)
+        .await;
+    (session, events)
+}
+
+/// A browser's session through the consent form, its log sent with the
+/// cookie: on to the questionnaire.
+pub async fn browser_at_the_survey(app: &TestApp) -> (Session, String) {
+    let browser = browser_at_play(app).await;
+    let (session, events) = browser_plays(app, &browser).await;
+    assert_eq!(events.status(), StatusCode::OK);
+    (session, browser.cookie)
 }

@@ -19,8 +19,8 @@ use serde_json::{Value, json};
 use sophie_server::config::RateLimit;
 
 use crate::helpers::{
-    Session, TestApp, answers, attribute, browser_at_the_survey, eventually, set_cookies, short_plan,
-    spawn_app, spawn_app_with_server,
+    Session, TestApp, answers, browser_at_play, browser_at_the_survey, browser_plays, eventually, fetch_text,
+    set_cookies, short_plan, spawn_app, spawn_app_with_server,
 };
 
 // ---- security headers and the Content-Security-Policy ----
@@ -135,66 +135,38 @@ fn inline_code(html: &str) -> Vec<String> {
 #[tokio::test]
 async fn no_page_has_inline_scripts_styles_or_handlers() {
     let app = spawn_app().await;
-    let browser = app.browser_consent("").await;
-    let cookie = set_cookies(&browser).join("; ");
-    let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
-    let mut pages = vec![("/play".to_owned(), play)];
+    let browser = browser_at_play(&app).await;
+    let cookie = browser.cookie.as_str();
+    let mut pages = vec![("/play".to_owned(), browser.play.clone())];
     for path in ["/", "/withdraw", "/nothing", "/admin/login"] {
         pages.push((
             path.to_owned(),
-            app.browser_get(path, &cookie).await.text().await.unwrap(),
+            fetch_text(app.with_cookie(Method::GET, path, cookie)).await,
         ));
     }
     for path in ["/consent", "/thanks"] {
-        let fresh = app.request(Method::GET, path).send().await.unwrap();
-        pages.push((path.to_owned(), fresh.text().await.unwrap()));
+        pages.push((path.to_owned(), fetch_text(app.request(Method::GET, path)).await));
     }
-    let session = app
-        .browser_session(attribute(&pages[0].1, "data-session-id", '"'), &cookie)
-        .await;
-    let log = shared::simulate::play(session.world(), &short_plan(&session));
-    let r = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
-    assert_eq!(r.status(), StatusCode::OK);
+    let (_, events) = browser_plays(&app, &browser).await;
+    assert_eq!(events.status(), StatusCode::OK);
     for path in ["/survey"] {
         pages.push((
             path.to_owned(),
-            app.browser_get(path, &cookie).await.text().await.unwrap(),
+            fetch_text(app.with_cookie(Method::GET, path, cookie)).await,
         ));
     }
     for path in ["/admin", "/admin/analysis"] {
-        let html = app
-            .admin(Method::GET, path)
-            .send()
-            .await
-            .unwrap()
-            .text()
-            .await
-            .unwrap();
-        pages.push((path.to_owned(), html));
+        pages.push((path.to_owned(), fetch_text(app.admin(Method::GET, path)).await));
     }
     for (path, html) in &pages {
         assert!(html.contains("<html"), "{path} is a page");
         assert_eq!(inline_code(html), Vec::<String>::new(), "{path}");
     }
     // And the figures of the analysis: SVG with presentation attributes only.
-    let figures = app
-        .admin(Method::GET, "/admin/analysis")
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let figures = fetch_text(app.admin(Method::GET, "/admin/analysis")).await;
     for (i, _) in figures.match_indices("/admin/analysis/figures/") {
         let path = figures[i..].split('"').next().unwrap().replace("&amp;", "&");
-        let svg = app
-            .admin(Method::GET, &path)
-            .send()
-            .await
-            .unwrap()
-            .text()
-            .await
-            .unwrap();
+        let svg = fetch_text(app.admin(Method::GET, &path)).await;
         assert!(svg.contains("<svg"), "{path}");
         assert_eq!(inline_code(&svg), Vec::<String>::new(), "{path}");
     }
@@ -242,29 +214,19 @@ async fn every_cookie(app: &TestApp) -> Vec<(String, String)> {
         cookies.extend(found.into_iter().map(|c| (what.to_owned(), c)));
     };
     // A browser: consent form, play, questionnaire, withdrawal.
-    let consent = app.browser_consent("").await;
-    keep("POST /consent", &consent);
-    let cookie = set_cookies(&consent).join("; ");
-    let play = app.browser_get("/play", &cookie).await.text().await.unwrap();
-    let session = app
-        .browser_session(attribute(&play, "data-session-id", '"'), &cookie)
-        .await;
-    let log = shared::simulate::play(session.world(), &short_plan(&session));
-    let events = app.post_events_with_cookie(&session, &cookie, 0, &log).await;
+    let browser = browser_at_play(app).await;
+    keep("POST /consent", &browser.consent);
+    let cookie = browser.cookie.as_str();
+    let (_, events) = browser_plays(app, &browser).await;
     keep("the last batch", &events);
     let mut form: Vec<(String, String)> = (1..=18).map(|i| (format!("q{i}"), "4".to_owned())).collect();
     form.push(("comment".into(), "fine".into()));
-    let survey = app.post_form("/survey", &cookie, &form).await;
+    let survey = app.post_form("/survey", cookie, &form).await;
     keep("POST /survey", &survey);
-    let withdraw = app.post_form("/withdraw", &cookie, &[("x", "")]).await;
+    let withdraw = app.post_form("/withdraw", cookie, &[("x", "")]).await;
     keep("POST /withdraw", &withdraw);
     // A bot: the API.
-    let created = app
-        .request(Method::POST, "/api/sessions")
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+    let created = app.new_session().send().await.unwrap();
     keep("POST /api/sessions", &created);
     let bot = app.consent().await;
     let log = shared::simulate::play(bot.world(), &short_plan(&bot));
@@ -934,12 +896,7 @@ async fn session_tokens_are_distinct_and_carry_128_bits() {
     let app = spawn_app().await;
     let mut tokens = HashSet::new();
     for _ in 0..100 {
-        let response = app
-            .request(Method::POST, "/api/sessions")
-            .json(&json!({"consent": true}))
-            .send()
-            .await
-            .unwrap();
+        let response = app.new_session().send().await.unwrap();
         let cookie = set_cookies(&response).join("; ");
         let body: Value = response.json().await.unwrap();
         let token = body["token"].as_str().unwrap().to_owned();

@@ -1,20 +1,33 @@
 //! `sophie world-stats` and `sophie simulate`, run as a researcher runs them.
 
-use std::process::Command;
+use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn sophie(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_sophie"))
+/// Runs `sophie <args>` to its end.
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sophie"))
         .args(args)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// Runs `sophie <args>`, which must succeed; returns its stdout.
+fn sophie(args: &[&str]) -> String {
+    let out = run(args);
     assert!(
         out.status.success(),
         "sophie {args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs `sophie <args>`, which must fail; returns its stderr.
+fn sophie_fails(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(!out.status.success(), "sophie {args:?} succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 #[test]
@@ -60,12 +73,7 @@ fn world_stats_describes_the_lab_kitchen() {
 
 #[test]
 fn an_unknown_variant_is_a_clear_error() {
-    let out = Command::new(env!("CARGO_BIN_EXE_sophie"))
-        .args(["world-stats", "--variant", "moon"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("moon"));
+    assert!(sophie_fails(&["world-stats", "--variant", "moon"]).contains("moon"));
 }
 
 fn comparison<'a>(doc: &'a Value, a: &str, b: &str) -> &'a Vec<Value> {
@@ -221,10 +229,5 @@ fn a_rehearsal_fills_a_study_file_that_analyze_reads() {
 
 #[test]
 fn analyze_refuses_a_missing_database() {
-    let out = Command::new(env!("CARGO_BIN_EXE_sophie"))
-        .args(["analyze", "--db", "/nonexistent/study.db"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("no study database"));
+    assert!(sophie_fails(&["analyze", "--db", "/nonexistent/study.db"]).contains("no study database"));
 }
