@@ -1,6 +1,6 @@
 //! The load tool run as a person runs it (its binary, `--json`), against the
-//! real `sophie` of the working tree, built once by cargo
-//! ([`sophie_loadtest::server_binary`]; cargo names another package's
+//! real `sophie` of the working tree (`SOPHIE_SERVER_BIN`, or built once by
+//! cargo: [`sophie_loadtest::server_binary`]; cargo names another package's
 //! binary to no test) and passed as `--server-bin`: the server killed with
 //! SIGKILL under load keeps every acknowledged batch once, and a small run
 //! checks its database, the raw-SQLite baseline and the export.
@@ -14,10 +14,23 @@ use shared::{Event, Replay, World};
 use sophie_loadtest::Report;
 use sophie_server::store::Store;
 
-/// `sophie`, built once for all the tests of this file.
+/// `sophie`: the one `SOPHIE_SERVER_BIN` names (`cargo xtask test` passes
+/// the one its `cargo test --workspace` built for the API tests), else
+/// built once for all the tests of this file.
 fn sophie() -> &'static Path {
     static BUILT: OnceLock<PathBuf> = OnceLock::new();
-    BUILT.get_or_init(|| sophie_loadtest::server_binary().expect("cargo builds the server"))
+    BUILT.get_or_init(|| match std::env::var_os("SOPHIE_SERVER_BIN") {
+        Some(given) => {
+            let given = PathBuf::from(given);
+            assert!(
+                given.is_file(),
+                "SOPHIE_SERVER_BIN names no file: {}",
+                given.display()
+            );
+            given
+        }
+        None => sophie_loadtest::server_binary().expect("cargo builds the server"),
+    })
 }
 
 /// Runs `sophie-loadtest --json --server-bin <sophie> <args>` and reads its

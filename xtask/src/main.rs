@@ -390,10 +390,18 @@ fn clippy_workspace(task: &str) -> Result<()> {
     )
 }
 
-/// Unit, property, tidy (xtask) and API tests.
+/// Unit, property, tidy (xtask) and API tests. The load tool's tests run
+/// the `sophie` that this very build makes for the API tests
+/// (`SOPHIE_SERVER_BIN`), instead of building one of their own.
 fn workspace_tests(task: &str) -> Result<()> {
     step(&format!("{task}: cargo test --workspace"));
-    run_cmd("cargo", &["test", "--workspace"])
+    let sophie = api_client::served::target_binary(&root(), "debug");
+    check(
+        Command::new("cargo")
+            .args(["test", "--workspace"])
+            .env("SOPHIE_SERVER_BIN", sophie)
+            .current_dir(root()),
+    )
 }
 
 /// Kills the server when the browser tests end, however they end, and
