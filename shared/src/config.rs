@@ -50,3 +50,7 @@ impl Default for KitchenConfig {
         }
     }
 }
+
+/// `t_ms` is below this: it stays exact as a JSON number (a double) and
+/// fits every signed 64-bit column.
+pub const T_MS_LIMIT: u64 = 1 << 53;

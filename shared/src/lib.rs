@@ -20,6 +20,7 @@ pub mod analysis;
 pub mod api;
 pub mod config;
 pub mod events;
+pub mod inconsistency;
 pub mod learner;
 pub mod measures;
 mod named;

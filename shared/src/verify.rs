@@ -10,14 +10,12 @@
 //! statistical. What this cannot tell apart is a person who plays from a
 //! careful program that drives the same agent through the same calls.
 
+use crate::inconsistency::Inconsistency;
 use crate::learner::{Agent, Choice, ChosenBy, Condition, GazeObjects, HumanReward, PreActionPhase};
-use crate::replay::Inconsistency;
 use crate::session::SessionConfig;
 use crate::world::{Object, World};
 
-/// `t_ms` is below this: it stays exact as a JSON number (a double) and
-/// fits every signed 64-bit column.
-pub const T_MS_LIMIT: u64 = 1 << 53;
+pub use crate::config::T_MS_LIMIT;
 
 /// Training actions may come this much sooner than `action_ms` after the
 /// previous one: the game's clock advances in 1/60 s frames and logs whole

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use secrecy::SecretString;
 
 use crate::config::{Overrides, Settings};
-use crate::startup::{AdminTokenSource, Application};
+use crate::startup::{AdminTokenSource, Application, shutdown_signal};
 
 /// Runs the study server (participant pages, JSON API, admin).
 #[derive(Debug, Clone, clap::Args)]
@@ -77,6 +77,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async move {
         let app = Application::build(settings).await?;
+        // Before the address is announced: whoever reads it may stop us at once.
+        let stop = shutdown_signal()?;
         let url = app.url();
         {
             let mut out = std::io::stdout().lock();
@@ -96,7 +98,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             writeln!(out, "admin: {url}/admin  token: {token}")?;
             out.flush()?;
         }
-        app.run_until_stopped().await?;
+        app.run_until(stop).await?;
         Ok(())
     })
 }
