@@ -44,7 +44,8 @@ pub struct SessionCreated {
 named_enum! {
     /// Where a session is: the stage of its log, then `surveyed`.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-    #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+    // utoipa does not read the names `named_enum!` gives; they are these.
+    #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema), schema(rename_all = "snake_case"))]
     pub enum SessionStage("session stage") {
         Consented = "consented",
         Training = "training",

@@ -706,6 +706,11 @@ async fn every_operation_documents_the_errors_of_its_kind() {
     let comment = &schemas["SurveySubmission"]["properties"]["comment"];
     assert_eq!(comment["maxLength"], shared::api::COMMENT_LIMIT);
     assert_eq!(schemas["CreateSession"]["required"], json!(["consent"]));
+    // The stages as the API writes them (a derive once documented other names).
+    assert_eq!(
+        schemas["SessionStage"]["enum"],
+        json!(["consented", "training", "testing", "tested", "surveyed"])
+    );
 }
 
 // ---- the export files and their codebook ----
