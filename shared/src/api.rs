@@ -56,11 +56,6 @@ named_enum! {
 }
 
 impl SessionStage {
-    /// A stored stage's name read back; `None` for anything else.
-    pub fn parse(text: &str) -> Option<SessionStage> {
-        text.parse().ok()
-    }
-
     /// The game is over: the server holds the whole log.
     pub fn finished(self) -> bool {
         self >= SessionStage::Tested

@@ -52,10 +52,7 @@ async fn create_session(
         ));
     }
     let starter = if from_browser_page(&headers) {
-        Starter::Browser {
-            finished: auth::finished_cookie_set(&headers),
-            session: auth::cookie_session(&state, &headers).await?.map(Box::new),
-        }
+        auth::browser(&state, &headers).await?
     } else {
         Starter::Script
     };

@@ -24,6 +24,7 @@ use crate::domain::{AdminSessionId, SessionId, SessionToken, secrets_equal};
 use crate::http::AppState;
 use crate::http::error::ApiError;
 use crate::http::security::{self, RateLimiter};
+use crate::service::participant::Starter;
 use crate::store::{SessionKey, SessionRow, StoreError};
 
 /// The participant's session: a random 128-bit token.
@@ -104,19 +105,12 @@ pub async fn cookie_session(state: &AppState, headers: &HeaderMap) -> Result<Opt
     }
 }
 
-/// Whether this browser carries the mark of a finished session.
-pub fn finished_cookie_set(headers: &HeaderMap) -> bool {
-    cookie(headers, FINISHED_COOKIE).is_some()
-}
-
-/// Whether this browser has finished a session before.
-pub async fn has_finished(state: &AppState, headers: &HeaderMap) -> Result<bool, StoreError> {
-    if finished_cookie_set(headers) {
-        return Ok(true);
-    }
-    Ok(match cookie_session(state, headers).await? {
-        Some(session) => session.stage.finished(),
-        None => false,
+/// A browser's page, as its cookies describe it: the mark of a finished
+/// session, and the session its cookie names.
+pub async fn browser(state: &AppState, headers: &HeaderMap) -> Result<Starter, StoreError> {
+    Ok(Starter::Browser {
+        finished: cookie(headers, FINISHED_COOKIE).is_some(),
+        session: cookie_session(state, headers).await?.map(Box::new),
     })
 }
 

@@ -17,7 +17,7 @@ use crate::http::AppState;
 use crate::http::error::PageError;
 use crate::http::json::FormFields;
 use crate::http::templates::{self, json_attribute};
-use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, Starter, SurveyError};
+use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, SurveyError};
 use crate::store::SessionRow;
 
 pub fn router() -> OpenApiRouter<AppState> {
@@ -99,10 +99,6 @@ fn message_page(state: &AppState, title: &str, message: &str) -> Result<Html<Str
         "message.html",
         context! { title, study_title => &state.study.title, message },
     )
-}
-
-fn already_played() -> PageError {
-    CreateError::AlreadyPlayed.into()
 }
 
 /// Where a session belongs once its game is over.
@@ -190,13 +186,12 @@ async fn consent_page(State(state): State<AppState>, headers: HeaderMap) -> Resu
 /// A browser that played is refused; one with a session goes back to
 /// /play; `None`: this browser may consent.
 async fn not_for_consent(state: &AppState, headers: &HeaderMap) -> Result<Option<Response>, PageError> {
-    if auth::has_finished(state, headers).await? {
-        return Err(already_played());
+    // The cookies read once, the rule of `participant::create_session`.
+    match auth::browser(state, headers).await?.may_start() {
+        Ok(()) => Ok(None),
+        Err(CreateError::HasSession(_)) => Ok(Some(Redirect::to("/play").into_response())),
+        Err(e) => Err(e.into()),
     }
-    if current(state, headers).await?.is_some() {
-        return Ok(Some(Redirect::to("/play").into_response()));
-    }
-    Ok(None)
 }
 
 /// "I agree" creates the session, sets the cookie and goes to /play; "No thanks" leads to a polite exit.
@@ -232,10 +227,7 @@ async fn consent_submit(
             );
         }
     }
-    let starter = Starter::Browser {
-        finished: auth::finished_cookie_set(&headers),
-        session: auth::cookie_session(&state, &headers).await?.map(Box::new),
-    };
+    let starter = auth::browser(&state, &headers).await?;
     let created = match participant::create_session(&state, starter).await {
         Ok(created) => created,
         Err(CreateError::HasSession(_)) => return Ok(Redirect::to("/play").into_response()),

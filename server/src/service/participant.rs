@@ -28,6 +28,22 @@ pub enum Starter {
     },
 }
 
+impl Starter {
+    /// One play per browser: a browser that finished a session may not
+    /// start another, and one that has a session goes on with it.
+    pub fn may_start(&self) -> Result<(), CreateError> {
+        if let Starter::Browser { finished, session } = self {
+            if *finished || session.as_ref().is_some_and(|s| s.stage.finished()) {
+                return Err(CreateError::AlreadyPlayed);
+            }
+            if let Some(session) = session {
+                return Err(CreateError::HasSession(session.id));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A new session, with the only copy of its token.
 #[derive(Debug, Clone)]
 pub struct Created {
@@ -53,14 +69,7 @@ pub enum CreateError {
 
 /// Consent given: creates the session and assigns its condition atomically.
 pub async fn create_session(services: &Services, starter: Starter) -> Result<Created, CreateError> {
-    if let Starter::Browser { finished, session } = starter {
-        if finished || session.as_ref().is_some_and(|s| s.stage.finished()) {
-            return Err(CreateError::AlreadyPlayed);
-        }
-        if let Some(session) = session {
-            return Err(CreateError::HasSession(session.id));
-        }
-    }
+    starter.may_start()?;
     let study = &services.study;
     let token = SessionToken::generate();
     let seed = new_seed();
