@@ -24,8 +24,9 @@ pub struct Settings {
 #[derive(Debug, Clone)]
 pub struct ServerSettings {
     pub addr: SocketAddr,
-    /// The SQLite file; its folder is created at start.
-    pub db: PathBuf,
+    /// The study's database: an SQLite file (its folder is created at
+    /// start) or a PostgreSQL server.
+    pub db: StudyDb,
     /// Served at `/static/*`.
     pub static_dir: PathBuf,
     /// `None`: a random token is generated at first start and stored.
@@ -42,12 +43,105 @@ impl Default for ServerSettings {
     fn default() -> Self {
         Self {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            db: PathBuf::from("data/study.db"),
+            db: StudyDb::File(PathBuf::from("data/study.db")),
             static_dir: PathBuf::from("static"),
             admin_token: None,
             secure_cookies: false,
             rate_limits: RateLimits::default(),
             connections: ConnectionLimits::default(),
+        }
+    }
+}
+
+/// Where a study is stored: the embedded SQLite file (the default, one
+/// process), or a PostgreSQL database that several `sophie serve`
+/// processes share. Written as a path or a `postgres://` URL (`--db`,
+/// `SOPHIE_DB`, `db` in the study file's `[server]`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(try_from = "String")]
+pub enum StudyDb {
+    File(PathBuf),
+    Postgres(PostgresUrl),
+}
+
+/// A `postgres://` or `postgresql://` connection URL. It may hold a
+/// password, so it is shown (`Display`) with the password replaced.
+#[derive(Clone, PartialEq, Eq)]
+pub struct PostgresUrl(String);
+
+impl PostgresUrl {
+    /// The URL as given, password included: for the driver only.
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for PostgresUrl {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // scheme://user:password@host/... -> scheme://user:***@host/...
+        let (scheme, rest) = self.0.split_once("://").unwrap_or(("postgres", &self.0));
+        match rest.split_once('@') {
+            Some((user_info, host)) if user_info.contains(':') => {
+                let user = user_info.split(':').next().unwrap_or_default();
+                write!(f, "{scheme}://{user}:***@{host}")
+            }
+            _ => f.write_str(&self.0),
+        }
+    }
+}
+
+impl std::fmt::Debug for PostgresUrl {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PostgresUrl({self})")
+    }
+}
+
+impl StudyDb {
+    /// Whether several server processes may serve this study at once.
+    pub fn shared_by_processes(&self) -> bool {
+        matches!(self, StudyDb::Postgres(_))
+    }
+}
+
+impl std::str::FromStr for StudyDb {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let text = text.trim();
+        if text.is_empty() {
+            return Err("the study database is empty: give a file or a postgres:// URL".into());
+        }
+        let lower = text.to_ascii_lowercase();
+        if lower.starts_with("postgres://") || lower.starts_with("postgresql://") {
+            return Ok(StudyDb::Postgres(PostgresUrl(text.to_owned())));
+        }
+        if let Some((scheme, _)) = text.split_once("://") {
+            return Err(format!(
+                "`{scheme}://` is no database this server knows: give an SQLite file or a postgres:// URL"
+            ));
+        }
+        Ok(StudyDb::File(PathBuf::from(text)))
+    }
+}
+
+impl TryFrom<String> for StudyDb {
+    type Error = String;
+    fn try_from(text: String) -> Result<Self, Self::Error> {
+        text.parse()
+    }
+}
+
+impl From<PathBuf> for StudyDb {
+    fn from(path: PathBuf) -> Self {
+        StudyDb::File(path)
+    }
+}
+
+impl std::fmt::Display for StudyDb {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StudyDb::File(path) => write!(f, "{}", path.display()),
+            StudyDb::Postgres(url) => url.fmt(f),
         }
     }
 }
@@ -411,7 +505,7 @@ pub enum ConfigError {
 #[serde(default, deny_unknown_fields)]
 struct ServerFile {
     addr: Option<SocketAddr>,
-    db: Option<PathBuf>,
+    db: Option<StudyDb>,
     static_dir: Option<PathBuf>,
     admin_token: Option<String>,
     secure_cookies: Option<bool>,
@@ -424,7 +518,7 @@ struct ServerFile {
 pub struct Overrides {
     pub study: Option<PathBuf>,
     pub addr: Option<SocketAddr>,
-    pub db: Option<PathBuf>,
+    pub db: Option<StudyDb>,
     pub static_dir: Option<PathBuf>,
     pub admin_token: Option<SecretString>,
     pub secure_cookies: Option<bool>,
@@ -559,7 +653,7 @@ impl Settings {
         match name {
             "SOPHIE_STUDY" => {}
             "SOPHIE_ADDR" => self.server.addr = parse(value)?,
-            "SOPHIE_DB" => self.server.db = PathBuf::from(value),
+            "SOPHIE_DB" => self.server.db = parse(value)?,
             "SOPHIE_STATIC_DIR" => self.server.static_dir = PathBuf::from(value),
             "SOPHIE_ADMIN_TOKEN" => self.server.admin_token = Some(SecretString::from(value)),
             "SOPHIE_SECURE_COOKIES" => self.server.secure_cookies = boolean(value)?,
@@ -838,7 +932,7 @@ mod tests {
         std::fs::write(&file, "target = 10\n[server]\ndb = \"file.db\"\n").unwrap();
         let flags = Overrides {
             study: Some(file),
-            db: Some("flag.db".into()),
+            db: Some(PathBuf::from("flag.db").into()),
             ..Default::default()
         };
         let s = Settings::load(
@@ -850,9 +944,29 @@ mod tests {
             ]),
         )
         .unwrap();
-        assert_eq!(s.server.db, PathBuf::from("flag.db"));
+        assert_eq!(s.server.db, StudyDb::File(PathBuf::from("flag.db")));
         assert_eq!(s.study.target, 20);
         assert_eq!(s.server.admin_token.as_ref().unwrap().expose_secret(), "s3cret");
+    }
+
+    #[test]
+    fn a_study_database_is_a_file_or_a_postgres_url_and_its_password_is_never_shown() {
+        assert_eq!("data/x.db".parse(), Ok(StudyDb::File(PathBuf::from("data/x.db"))));
+        let db: StudyDb = "postgres://sophie:hunter2@db.lab:5432/study".parse().unwrap();
+        assert!(db.shared_by_processes());
+        assert_eq!(db.to_string(), "postgres://sophie:***@db.lab:5432/study");
+        assert!(!format!("{db:?}").contains("hunter2"));
+        let StudyDb::Postgres(url) = &db else {
+            panic!("{db:?}")
+        };
+        assert_eq!(url.expose(), "postgres://sophie:hunter2@db.lab:5432/study");
+        let plain: StudyDb = "postgresql:///study?host=/run/pg".parse().unwrap();
+        assert_eq!(plain.to_string(), "postgresql:///study?host=/run/pg");
+        let wrong = "mysql://x/y".parse::<StudyDb>().unwrap_err();
+        assert!(wrong.contains("mysql://"), "{wrong}");
+        assert!("  ".parse::<StudyDb>().is_err());
+        let from_env = Settings::load(Overrides::default(), env(&[("SOPHIE_DB", "postgres://h/s")])).unwrap();
+        assert!(from_env.server.db.shared_by_processes());
     }
 
     #[test]

@@ -33,6 +33,8 @@ enum Command {
     Analyze(cli::analyze::Args),
     /// Print the admin token that `serve` generated and stored in a study database.
     AdminToken(cli::admin_token::Args),
+    /// The study's database: `copy` moves a whole study between SQLite and PostgreSQL.
+    Db(cli::db::Args),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cli::simulate::run(&args),
         Command::Analyze(args) => cli::analyze::run(&args),
         Command::AdminToken(args) => cli::admin_token::run(&args),
+        Command::Db(args) => cli::db::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,4 +1,4 @@
-//! Names as database text: [`Condition`], [`Variant`] and [`SessionStage`]
+//! Names as database text: [`Condition`], [`Variant`], [`SessionStage`] and [`LogStage`]
 //! are stored by their `name()` and read back with `FromStr`, in any
 //! database of `sqlx` whose text type is `str` (SQLite's `TEXT`,
 //! PostgreSQL's `text`). Only with the feature `sqlx`, which only the
@@ -10,6 +10,7 @@ use sqlx::{Database, Decode, Encode, Type};
 
 use crate::api::SessionStage;
 use crate::learner::Condition;
+use crate::replay::LogStage;
 use crate::world::Variant;
 
 macro_rules! stored_by_name {
@@ -47,4 +48,4 @@ macro_rules! stored_by_name {
     )*};
 }
 
-stored_by_name!(Condition, Variant, SessionStage);
+stored_by_name!(Condition, Variant, SessionStage, LogStage);

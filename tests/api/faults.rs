@@ -331,7 +331,7 @@ async fn sigterm_finishes_the_request_in_flight_then_stops() {
         TcpStream::connect(&addr).is_err(),
         "no new connections after the shutdown"
     );
-    let store = Store::open(&db).await.unwrap();
+    let store = Store::open(&db.clone().into()).await.unwrap();
     assert_eq!(
         store.event_count(&session.id.parse().unwrap()).await.unwrap(),
         30,

@@ -286,7 +286,7 @@ async fn a_reader_holding_the_wal_delays_its_emptying_but_not_the_withdrawal() {
 async fn a_database_written_without_secure_delete_is_rewritten_once_at_the_start() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("study.db");
-    Store::open(&path).await.unwrap().close().await;
+    Store::open(&path.clone().into()).await.unwrap().close().await;
     // An older server's writes: a deleted row stays in the page's free space.
     let secret = "deleted long ago, 0c7d2a";
     {
@@ -303,7 +303,7 @@ async fn a_database_written_without_secure_delete_is_rewritten_once_at_the_start
         RawFiles::of(&path).hold(secret),
         "the old server left it in the file"
     );
-    let store = Store::open(&path).await.unwrap();
+    let store = Store::open(&path.clone().into()).await.unwrap();
     assert!(
         !RawFiles::of(&path).hold(secret),
         "the start rewrote the file without it"

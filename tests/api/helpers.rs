@@ -1,5 +1,9 @@
 //! The test application: the real router on 127.0.0.1 port 0 with a fresh
 //! temporary SQLite file, and typed helpers for the calls the tests make.
+//!
+//! With `SOPHIE_TEST_POSTGRES` set to a PostgreSQL server's URL (`cargo
+//! xtask test` starts a throwaway one and runs this suite a second time),
+//! every study is a fresh database on that server instead ([`study_db`]).
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -14,7 +18,7 @@ use shared::simulate::{Plan, SimTiming, StopRule, Teacher};
 use shared::{Condition, Event, Variant, World};
 use sophie_server::Application;
 use sophie_server::clock::Clock;
-use sophie_server::config::{ServerSettings, Settings, StudyConfig};
+use sophie_server::config::{ServerSettings, Settings, StudyConfig, StudyDb};
 use sophie_server::store::Store;
 
 pub struct TestApp {
@@ -110,7 +114,7 @@ pub async fn spawn_app_with_server(
     configure(&mut study);
     let mut server = ServerSettings {
         addr: SocketAddr::from(([127, 0, 0, 1], 0)),
-        db: dir.path().join("db").join("study.db"),
+        db: study_db(&dir.path().join("db").join("study.db")),
         static_dir: static_dir.clone(),
         admin_token: None,
         ..ServerSettings::default()
@@ -465,7 +469,7 @@ pub const ADMIN_TOKEN: &str = "faults-test-admin-token-0123456789abcdef";
 /// [`ADMIN_TOKEN`], to be configured further and started
 /// (`api_client::served`, as the load tool and xtask start it).
 pub fn serve_command(db: &Path) -> ServeCommand {
-    Served::command(env!("CARGO_BIN_EXE_sophie"), db).args(["--admin-token", ADMIN_TOKEN])
+    Served::command(env!("CARGO_BIN_EXE_sophie"), db_arg(db)).args(["--admin-token", ADMIN_TOKEN])
 }
 
 /// `sophie serve` on `db` with these environment variables (`SOPHIE_*`),
@@ -547,4 +551,73 @@ pub async fn browser_at_the_survey(app: &TestApp) -> (Session, String) {
     let (session, events) = browser_plays(app, &browser).await;
     assert_eq!(events.status(), StatusCode::OK);
     (session, browser.cookie)
+}
+
+/// The PostgreSQL server the suite runs on instead of SQLite files, if any.
+pub fn postgres_server() -> Option<String> {
+    std::env::var("SOPHIE_TEST_POSTGRES")
+        .ok()
+        .filter(|url| !url.is_empty())
+}
+
+/// The study database a test names by the SQLite file `path`: that file, or
+/// on PostgreSQL ([`postgres_server`]) a database of its own, the same one
+/// each time the test names the same path (a restart finds its study).
+pub fn study_db(path: &Path) -> StudyDb {
+    match postgres_server() {
+        None => StudyDb::File(path.to_owned()),
+        Some(server) => postgres_database(&server, path).parse().expect("a postgres URL"),
+    }
+}
+
+/// [`study_db`] as the `--db` argument of `sophie serve` and the tools.
+pub fn db_arg(path: &Path) -> std::path::PathBuf {
+    match postgres_server() {
+        None => path.to_owned(),
+        Some(server) => postgres_database(&server, path).into(),
+    }
+}
+
+/// The URL of the database for `path` on `server`, created on first use.
+fn postgres_database(server: &str, path: &Path) -> String {
+    use std::sync::{Mutex, OnceLock};
+    static DATABASES: OnceLock<Mutex<HashMap<std::path::PathBuf, String>>> = OnceLock::new();
+    let mut databases = DATABASES.get_or_init(Mutex::default).lock().unwrap();
+    if let Some(url) = databases.get(path) {
+        return url.clone();
+    }
+    let name = format!("t_{}", uuid_like());
+    let admin = server.to_owned();
+    let create = name.clone();
+    std::thread::spawn(move || {
+        use sqlx::Connection;
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        runtime.block_on(async {
+            let mut conn = sqlx::PgConnection::connect(&admin)
+                .await
+                .expect("SOPHIE_TEST_POSTGRES answers");
+            sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {create}")))
+                .execute(&mut conn)
+                .await
+                .expect("a test database");
+            conn.close().await.ok();
+        })
+    })
+    .join()
+    .unwrap();
+    let base = server.rsplit_once('/').map_or(server, |(base, _)| base);
+    let url = format!("{base}/{name}");
+    databases.insert(path.to_owned(), url.clone());
+    url
+}
+
+/// 32 random hex digits: a database name no other test takes.
+fn uuid_like() -> String {
+    use rand::RngCore;
+    let mut bytes = [0u8; 16];
+    rand::rng().fill_bytes(&mut bytes);
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -76,7 +76,7 @@ async fn the_raffle_table_has_no_column_or_order_relating_an_entry_to_a_session(
     assert_eq!(first["winners"], again["winners"]);
     assert_eq!(first["winners"].as_array().unwrap().len(), 2);
     assert!(
-        app.dump().await.contains(&format!("'{seed}'")),
+        app.dump().await.contains(&seed.to_string()),
         "the draw's seed is stored"
     );
 }

@@ -737,7 +737,7 @@ async fn a_negative_reward_stays_a_number_in_the_export() {
 /// `sophie serve` on `db` with its log at trace level, its stdout and
 /// stderr kept (`api_client::served`), and the admin token `token` if given.
 fn serve(db: &std::path::Path, static_dir: &std::path::Path, token: Option<&str>) -> Served {
-    let mut command = Served::command(env!("CARGO_BIN_EXE_sophie"), db)
+    let mut command = Served::command(env!("CARGO_BIN_EXE_sophie"), crate::helpers::db_arg(db))
         .arg("--static-dir")
         .arg(static_dir)
         .env("SOPHIE_LOG", "trace")
@@ -876,7 +876,7 @@ async fn a_generated_token_is_printed_once_and_the_admin_token_command_prints_it
 
     let printed = Command::new(env!("CARGO_BIN_EXE_sophie"))
         .args(["admin-token", "--db"])
-        .arg(&db)
+        .arg(crate::helpers::db_arg(&db))
         .output()
         .unwrap();
     assert!(printed.status.success());

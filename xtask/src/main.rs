@@ -6,13 +6,17 @@
 //! cargo xtask setup       idempotent installs (wasm target, wasm-bindgen CLI, Chromium, npm packages)
 //! cargo xtask build-wasm  the client into static/pkg, optimised with wasm-opt -Oz
 //! cargo xtask run         setup, build-wasm, then the release server on 127.0.0.1:8080
-//! cargo xtask test        setup, fmt, clippy, unit and API tests, wasm builds, browser tests
+//! cargo xtask run --postgres [URL]  the same, but two servers (8080, 8081) on one PostgreSQL
+//!                         database: URL's, else `sophie` in a cluster kept in data/postgres/
+//! cargo xtask test        setup, fmt, clippy, unit and API tests (also against PostgreSQL),
+//!                         wasm builds, browser tests
 //! cargo xtask test --quick  fmt, clippy, unit, tidy and API tests only: the inner loop
 //! cargo xtask ci          the same as test
 //! cargo xtask browser-tests  setup, build-wasm and only the browser tests
 //! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
 //! cargo xtask schemathesis  property-based API tests against /api/openapi.json
 //! cargo xtask fuzz [seconds]  the fuzz targets of fuzz/, each for [seconds] (60)
+//! cargo xtask postgres    a throwaway PostgreSQL cluster until Ctrl-C; prints its URL
 //! ```
 
 use std::ffi::OsStr;
@@ -26,6 +30,7 @@ use anyhow::{Context, Result, bail};
 use api_client::served::{self, Output, Served, ServedError};
 
 mod fuzz;
+mod postgres;
 mod schemathesis;
 #[cfg(test)]
 mod tidy;
@@ -33,14 +38,24 @@ mod tidy;
 const WASM_TARGET: &str = "wasm32-unknown-unknown";
 const BROWSER_TESTS: &str = "tests/browser";
 const CHROMIUM: &str = "/usr/bin/chromium";
+/// The API tests left out against PostgreSQL: they read SQLite's own files
+/// (the database file as a copy of it gives it away, a full or read-only file).
+const SQLITE_ONLY: &[&str] = &["forensics::", "faults::"];
+/// Where `cargo xtask run --postgres` starts its two servers.
+const POSTGRES_RUN_ADDRS: [&str; 2] = ["127.0.0.1:8080", "127.0.0.1:8081"];
+/// The database of `cargo xtask run --postgres` in its own cluster, or when
+/// the URL names none.
+const POSTGRES_RUN_DATABASE: &str = "sophie";
 
 const TEST_USAGE: &str = "\
 usage: cargo xtask test [--quick]
 
   (no option)  every check, as CI runs it (.ci/run): setup (installs), fmt,
                clippy (workspace, and the client for wasm32), the workspace's
-               unit, tidy and API tests, fuzz smoke, Schemathesis, shared's
-               wasm32 test under Node, the WASM build and the browser tests
+               unit, tidy and API tests, the API and multi-process tests
+               against a throwaway PostgreSQL, fuzz smoke, Schemathesis,
+               shared's wasm32 test under Node, the WASM build and the
+               browser tests
   --quick      the developers' inner loop: fmt --check, clippy (workspace,
                all targets, -D warnings) and cargo test --workspace only;
                installs nothing";
@@ -49,6 +64,7 @@ usage: cargo xtask test [--quick]
 const QUICK_SKIPS: &[&str] = &[
     "setup (wasm32 target, wasm-bindgen CLI, Chromium, npm, Schemathesis and cargo-fuzz installs)",
     "clippy of the client for wasm32",
+    "the API and multi-process tests against PostgreSQL",
     "fuzz smoke",
     "Schemathesis",
     "shared's wasm32 test under Node",
@@ -61,7 +77,14 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("setup") => setup(),
         Some("build-wasm") => build_wasm(),
-        Some("run") => run(),
+        Some("run") => match (args.get(1).map(String::as_str), args.len()) {
+            (None, _) => run(),
+            (Some("--postgres"), 2 | 3) => run_postgres(args.get(2).map(String::as_str)),
+            _ => {
+                eprintln!("usage: cargo xtask run [--postgres [postgres://URL]]");
+                return ExitCode::from(2);
+            }
+        },
         Some("test") => match args.get(1).map(String::as_str) {
             None => test(),
             Some("--quick") if args.len() == 2 => test_quick(),
@@ -79,9 +102,10 @@ fn main() -> ExitCode {
         Some("measure") => measure(),
         Some("schemathesis") => schemathesis::install().and_then(|()| schemathesis::run()),
         Some("fuzz") => fuzz::command(args.get(1).map(String::as_str)),
+        Some("postgres") => postgres::command(),
         _ => {
             eprintln!(
-                "usage: cargo xtask <setup | build-wasm | run | test [--quick] | ci | browser-tests | measure | schemathesis | fuzz [seconds]>"
+                "usage: cargo xtask <setup | build-wasm | run [--postgres [URL]] | test [--quick] | ci | browser-tests | measure | schemathesis | fuzz [seconds] | postgres>"
             );
             return ExitCode::from(2);
         }
@@ -298,11 +322,16 @@ fn gzip_size(path: &Path) -> Result<u64> {
     Ok(out.stdout.len() as u64)
 }
 
-fn run() -> Result<()> {
+/// What `cargo xtask run` builds: the installs, the client, the release server.
+fn build_for_run(task: &str) -> Result<()> {
     setup()?;
     build_wasm()?;
-    step("run: cargo build --release -p sophie-server");
-    run_cmd("cargo", &["build", "--release", "-p", "sophie-server"])?;
+    step(&format!("{task}: cargo build --release -p sophie-server"));
+    run_cmd("cargo", &["build", "--release", "-p", "sophie-server"])
+}
+
+fn run() -> Result<()> {
+    build_for_run("run")?;
     step("run: sophie serve on http://127.0.0.1:8080");
     let root = root();
     fs::create_dir_all(root.join("data"))?;
@@ -311,6 +340,94 @@ fn run() -> Result<()> {
         .args(["serve", "--addr", "127.0.0.1:8080", "--db", "data/study.db"])
         .current_dir(&root);
     exec(command)
+}
+
+/// `cargo xtask run --postgres [URL]`: two servers on one PostgreSQL
+/// database, as a study behind a load balancer runs. Without a URL, the
+/// database `sophie` of a cluster kept in `data/postgres/`, so that the study
+/// survives restarts. Ctrl-C stops both servers (SIGTERM), then the cluster.
+fn run_postgres(url: Option<&str>) -> Result<()> {
+    let task = "run --postgres";
+    // Before the cluster: Ctrl-C during the build must still stop it.
+    let interrupts = postgres::Interrupts::catch();
+    let root = root();
+    let (cluster, db_url) = match url {
+        Some(url) => {
+            let db_url = match postgres::database_of(url) {
+                Some(_) => url.to_owned(),
+                None => postgres::with_database(url, POSTGRES_RUN_DATABASE)?,
+            };
+            (None, db_url)
+        }
+        None => {
+            step(&format!("{task}: PostgreSQL in data/postgres (kept across runs)"));
+            let started = Instant::now();
+            let cluster = postgres::Cluster::persistent(&root.join("data/postgres"))?;
+            println!("{} in {:.1?}", cluster.url(), started.elapsed());
+            let db_url = postgres::with_database(&cluster.url(), POSTGRES_RUN_DATABASE)?;
+            (Some(cluster), db_url)
+        }
+    };
+    let tools = cluster
+        .as_ref()
+        .map(|c| c.tools().clone())
+        .or_else(postgres::find_tools);
+    postgres::create_database(&db_url, tools.as_ref())?;
+    build_for_run(task)?;
+    let shown = postgres::redacted(&db_url);
+    let exe = root.join("target/release/sophie");
+    let mut servers = Vec::new();
+    for addr in POSTGRES_RUN_ADDRS {
+        step(&format!("{task}: sophie serve --addr {addr} --db {shown}"));
+        // One after the other: the first start settles the admin token in the database.
+        let served = Served::command(&exe, &db_url)
+            .addr(addr)
+            .current_dir(&root)
+            .stderr(Output::Inherit)
+            .start()
+            .with_context(|| format!("starting sophie serve on {addr}"))?;
+        println!("{}", served.url());
+        if let Some(admin) = served.admin_line() {
+            println!("{admin}");
+        }
+        servers.push(served);
+    }
+    let urls: Vec<&str> = servers.iter().map(Served::url).collect();
+    step(&format!(
+        "{task}: {} on {shown}; Ctrl-C stops them{}",
+        urls.join(" and "),
+        if cluster.is_some() { " and PostgreSQL" } else { "" }
+    ));
+    let exited = 'watch: loop {
+        if interrupts.interrupted() {
+            break None;
+        }
+        for served in &mut servers {
+            if let Some(status) = served.try_exited()? {
+                break 'watch Some((served.url().to_owned(), status));
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    };
+    for served in servers {
+        let url = served.url().to_owned();
+        let stopped = served
+            .stop()
+            .with_context(|| format!("stopping the server on {url}"))?;
+        println!("{url} stopped ({})", stopped.status);
+    }
+    if let Some(cluster) = cluster {
+        let stopping = Instant::now();
+        cluster.stop()?;
+        println!(
+            "PostgreSQL stopped in {:.1?} (its data stays in data/postgres)",
+            stopping.elapsed()
+        );
+    }
+    match exited {
+        Some((url, status)) => bail!("the server on {url} exited by itself ({status})"),
+        None => Ok(()),
+    }
 }
 
 #[cfg(unix)]
@@ -347,6 +464,7 @@ fn test() -> Result<()> {
         ],
     )?;
     workspace_tests("test")?;
+    postgres_tests("test")?;
     // Event-log parsing and replay under libFuzzer, 20 s per target.
     fuzz::smoke(20)?;
     schemathesis::run()?;
@@ -402,6 +520,57 @@ fn workspace_tests(task: &str) -> Result<()> {
             .env("SOPHIE_SERVER_BIN", sophie)
             .current_dir(root()),
     )
+}
+
+/// The API tests with each test's study in a fresh database of a throwaway
+/// PostgreSQL cluster (`SOPHIE_TEST_POSTGRES`; the tests of [`SQLITE_ONLY`]
+/// left out), then the tests of several `sophie serve` on one database. The
+/// cluster is stopped and removed however they end, Ctrl-C included.
+fn postgres_tests(task: &str) -> Result<()> {
+    let interrupts = postgres::Interrupts::catch();
+    step(&format!("{task}: a throwaway PostgreSQL cluster"));
+    let started = Instant::now();
+    let cluster = postgres::Cluster::throwaway()?;
+    println!("{} in {:.1?}", cluster.url(), started.elapsed());
+    let mut api: Vec<&str> = vec!["test", "-p", "sophie-server", "--test", "api", "--"];
+    for skip in SQLITE_ONLY {
+        api.extend(["--skip", skip]);
+    }
+    let processes = [
+        "test",
+        "-p",
+        "sophie-server",
+        "--test",
+        "processes",
+        "--",
+        "--include-ignored",
+    ];
+    let result = [api.as_slice(), processes.as_slice()]
+        .iter()
+        .try_for_each(|args| {
+            let shown = format!("cargo {}", args.join(" "));
+            step(&format!(
+                "{task}: {shown} (SOPHIE_TEST_POSTGRES={})",
+                cluster.url()
+            ));
+            let started = Instant::now();
+            check(
+                Command::new("cargo")
+                    .args(*args)
+                    .env("SOPHIE_TEST_POSTGRES", cluster.url())
+                    .current_dir(root()),
+            )?;
+            println!("{shown}: passed in {:.0?}", started.elapsed());
+            Ok(())
+        });
+    let stopping = Instant::now();
+    let stopped = cluster.stop();
+    println!("PostgreSQL stopped and removed in {:.1?}", stopping.elapsed());
+    result.and(stopped)?;
+    if interrupts.interrupted() {
+        bail!("interrupted");
+    }
+    Ok(())
 }
 
 /// Kills the server when the browser tests end, however they end, and

@@ -2,16 +2,16 @@
 //! generated and stored in the study database (the server shows it only at
 //! the start that generated it, and never logs it).
 
+use crate::config::StudyDb;
 use std::io::Write;
-use std::path::PathBuf;
 
 use anyhow::bail;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The study's SQLite file.
+    /// The study's database: its SQLite file, or a postgres:// URL.
     #[arg(long)]
-    pub db: PathBuf,
+    pub db: StudyDb,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
@@ -27,7 +27,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         }
         None => bail!(
             "{} holds no admin token: a server started with --admin-token or SOPHIE_ADMIN_TOKEN uses that one",
-            args.db.display()
+            args.db
         ),
     }
 }

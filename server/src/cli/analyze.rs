@@ -7,6 +7,7 @@ use anyhow::Context;
 use shared::Condition;
 use shared::analysis::{Request, report};
 
+use crate::config::StudyDb;
 use crate::service::analysis::{self, render};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -18,9 +19,9 @@ pub enum Format {
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The study's SQLite file.
+    /// The study's database: its SQLite file, or a postgres:// URL.
     #[arg(long)]
-    pub db: PathBuf,
+    pub db: StudyDb,
     /// Condition A of one comparison on every measure (with --b).
     #[arg(long, requires = "b")]
     pub a: Option<Condition>,

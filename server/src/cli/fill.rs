@@ -4,8 +4,6 @@
 //! going live. The server assigns each bot's condition and seed, as for a
 //! person. The bots are `api_client`'s players, the load tool's too.
 
-use std::path::Path;
-
 use anyhow::{Context, bail};
 use api_client::{ApiClient, PlayOptions, Played, Player};
 use rand::{Rng, SeedableRng};
@@ -54,7 +52,7 @@ pub async fn fill(base: &str, teacher: Teacher, count: u64, seed: u64) -> anyhow
 /// Fills the study database at `db` by starting the real server on a free
 /// loopback port for the time of the fill.
 pub async fn fill_database(
-    db: &Path,
+    db: &crate::config::StudyDb,
     teacher: Teacher,
     count: u64,
     seed: u64,
@@ -62,7 +60,7 @@ pub async fn fill_database(
     let overrides = crate::config::Overrides {
         study: None,
         addr: Some(([127, 0, 0, 1], 0).into()),
-        db: Some(db.to_owned()),
+        db: Some(db.clone()),
         static_dir: None,
         admin_token: None,
         secure_cookies: None,

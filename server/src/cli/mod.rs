@@ -2,33 +2,33 @@
 
 pub mod admin_token;
 pub mod analyze;
+pub mod db;
 pub mod fill;
 pub mod serve;
 pub mod simulate;
 pub mod world_stats;
 
-use std::path::Path;
-
 use anyhow::{Context, bail};
 
+use crate::config::StudyDb;
 use crate::store::Store;
 
-/// Runs `work` on the study database at `db`, which must exist (a tool that
-/// reads a study never creates an empty one), and closes it after.
-pub(crate) fn with_study_db<T, Fut>(db: &Path, work: impl FnOnce(Store) -> Fut) -> anyhow::Result<T>
+/// Runs `work` on the study database `db`, which must exist (a tool that
+/// reads a study never creates an empty file), and closes it after.
+pub(crate) fn with_study_db<T, Fut>(db: &StudyDb, work: impl FnOnce(Store) -> Fut) -> anyhow::Result<T>
 where
     Fut: Future<Output = anyhow::Result<T>>,
 {
-    if !db.is_file() {
-        bail!("no study database at {}", db.display());
+    if let StudyDb::File(path) = db
+        && !path.is_file()
+    {
+        bail!("no study database at {}", path.display());
     }
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     runtime.block_on(async {
-        let store = Store::open(db)
-            .await
-            .with_context(|| format!("opening {}", db.display()))?;
+        let store = Store::open(db).await.with_context(|| format!("opening {db}"))?;
         let result = work(store.clone()).await;
         store.close().await;
         result

@@ -15,9 +15,10 @@ pub struct ServeArgs {
     /// Address to listen on [default: 127.0.0.1:8080; env SOPHIE_ADDR]. Port 0 picks a free port.
     #[arg(long)]
     pub addr: Option<SocketAddr>,
-    /// The SQLite database file, created with its folder [default: data/study.db; env SOPHIE_DB].
+    /// The study's database: an SQLite file, created with its folder, or a postgres:// URL that
+    /// several `sophie serve` processes may share [default: data/study.db; env SOPHIE_DB].
     #[arg(long)]
-    pub db: Option<PathBuf>,
+    pub db: Option<crate::config::StudyDb>,
     /// A TOML study file (title, conditions, assignment, texts, ...) [env SOPHIE_STUDY].
     #[arg(long)]
     pub study: Option<PathBuf>,
@@ -73,7 +74,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         max_connections: args.max_connections,
     };
     let settings = Settings::load(overrides, std::env::vars())?;
-    let db = settings.server.db.display().to_string();
+    let db = settings.server.db.to_string();
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async move {
         let app = Application::build(settings).await?;

@@ -45,10 +45,10 @@ pub struct Args {
     /// JSON API of the study at this URL (the server assigns conditions).
     #[arg(long, conflicts_with = "db")]
     pub into: Option<String>,
-    /// As --into, for the study database in this file (the real server runs
-    /// on a free loopback port for the time of the fill).
+    /// As --into, for this study database, a file or a postgres:// URL (the
+    /// real server runs on a free loopback port for the time of the fill).
     #[arg(long)]
-    pub db: Option<std::path::PathBuf>,
+    pub db: Option<crate::config::StudyDb>,
 }
 
 /// One simulated session and its measures.

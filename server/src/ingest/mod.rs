@@ -7,7 +7,10 @@
 //!
 //! The rules of a batch (idempotency by `(session, seq)`, no gaps, nothing
 //! after the test, replay through `shared`) are decided here, inside the
-//! transaction; the SQL is the store's ([`BatchTx`]). The writer is a thread,
+//! transaction; the SQL is the store's ([`BatchTx`]). The transaction holds
+//! the logs of its sessions (SQLite's write lock; on PostgreSQL, their rows),
+//! so a cached replay is used only when it is at the stored head: another
+//! process that appended meanwhile moved the head, and the log is reloaded. The writer is a thread,
 //! not a task, because its work is all database and replay: no await
 //! between statements, and the async runtime's threads stay free for HTTP.
 
@@ -192,11 +195,15 @@ fn write(
     cache: &HashMap<SessionId, Cached>,
     appends: &[&Append],
 ) -> Result<Written, StoreError> {
-    let tx = connection.transaction()?;
+    let mut tx = connection.transaction()?;
+    let mut sessions: Vec<SessionId> = appends.iter().map(|a| a.session_id).collect();
+    sessions.sort_unstable();
+    sessions.dedup();
+    tx.lock_heads(&sessions)?;
     let mut moved: HashMap<SessionId, Cached> = HashMap::new();
     let mut results = Vec::with_capacity(appends.len());
     for append in appends {
-        match append_one(&tx, cache, &mut moved, append) {
+        match append_one(&mut tx, cache, &mut moved, append) {
             Err(AppendError::Store(error)) => return Err(error),
             result => results.push(result),
         }
@@ -206,7 +213,7 @@ fn write(
 }
 
 fn append_one(
-    tx: &BatchTx<'_>,
+    tx: &mut BatchTx<'_>,
     cache: &HashMap<SessionId, Cached>,
     moved: &mut HashMap<SessionId, Cached>,
     append: &Append,

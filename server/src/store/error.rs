@@ -19,6 +19,8 @@ pub enum StoreError {
     WriterStopped,
     #[error("cannot start a database thread: {0}")]
     Thread(std::io::Error),
+    #[error("the PostgreSQL URL is not one the driver reads: {0}")]
+    Url(String),
 }
 
 /// A stored value that does not decode (a condition, a stage, a time, an id
@@ -84,7 +86,10 @@ impl StoreError {
             StoreError::Sqlx(sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed) => Some(Unavailable::Busy),
             StoreError::Sqlx(sqlx::Error::Io(_)) => Some(Unavailable::Io),
             StoreError::Sqlx(sqlx::Error::Database(e)) => {
-                Unavailable::of_sqlite(e.code()?.parse().ok()?, e.message())
+                match e.try_downcast_ref::<sqlx::postgres::PgDatabaseError>() {
+                    Some(pg) => Unavailable::of_postgres(pg.code()),
+                    None => Unavailable::of_sqlite(e.code()?.parse().ok()?, e.message()),
+                }
             }
             StoreError::Sqlite(rusqlite::Error::SqliteFailure(e, message)) => {
                 Unavailable::of_sqlite(e.extended_code, message.as_deref().unwrap_or_default())
@@ -96,6 +101,26 @@ impl StoreError {
 }
 
 impl Unavailable {
+    /// A PostgreSQL error code (SQLSTATE) that is the database's state.
+    fn of_postgres(code: &str) -> Option<Unavailable> {
+        match code {
+            // disk_full, out_of_memory, too_many_connections: class 53.
+            "53100" => Some(Unavailable::Full),
+            c if c.starts_with("53") => Some(Unavailable::Busy),
+            // read_only_sql_transaction (a standby, or default_transaction_read_only).
+            "25006" => Some(Unavailable::ReadOnly),
+            // serialization_failure, deadlock_detected, lock_not_available.
+            "40001" | "40P01" | "55P03" => Some(Unavailable::Busy),
+            // admin_shutdown, crash_shutdown, cannot_connect_now: the server restarts.
+            "57P01" | "57P02" | "57P03" => Some(Unavailable::Busy),
+            // connection_exception and its subclasses.
+            c if c.starts_with("08") => Some(Unavailable::Io),
+            // io_error and friends: class 58.
+            c if c.starts_with("58") => Some(Unavailable::Io),
+            _ => None,
+        }
+    }
+
     /// An SQLite (extended) result code that is the database's state.
     fn of_sqlite(code: i32, message: &str) -> Option<Unavailable> {
         // The primary result codes are the low byte of the extended ones.

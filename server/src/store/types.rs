@@ -1,6 +1,7 @@
 //! How the server's own values are stored: a [`SessionId`], a
-//! [`Timestamp`] and an [`AssignmentPolicy`] as their text, in both of the store's drivers (`sqlx` for
-//! the pool, `rusqlite` for the batch writer and the long exports). Names
+//! [`Timestamp`] and an [`AssignmentPolicy`] as their text, in both
+//! databases and both drivers (`sqlx` for the pools and PostgreSQL's batch
+//! writer, `rusqlite` for SQLite's batch writer and long exports). Names
 //! of `shared` (conditions, variants, stages) are `shared::sql`'s for
 //! `sqlx`; [`Named`] reads them with `rusqlite`. A stored text that is not
 //! such a value is a decode error, which the store reports as
@@ -11,14 +12,15 @@ use std::str::FromStr;
 use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
 use sqlx::encode::IsNull;
 use sqlx::error::BoxDynError;
+use sqlx::postgres::{PgArgumentBuffer, PgHasArrayType, PgTypeInfo, PgValueRef};
 use sqlx::sqlite::{SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
-use sqlx::{Decode, Encode, Sqlite, Type};
+use sqlx::{Decode, Encode, Postgres, Sqlite, Type};
 
 use crate::clock::Timestamp;
 use crate::config::AssignmentPolicy;
 use crate::domain::SessionId;
 
-/// Text in SQLite, read back with `FromStr`, written as `Display`.
+/// Text in SQLite and PostgreSQL, read back with `FromStr`, written as `Display`.
 macro_rules! stored_as_text {
     ($($t:ty),*) => {$(
         impl Type<Sqlite> for $t {
@@ -40,6 +42,35 @@ macro_rules! stored_as_text {
         impl<'r> Decode<'r, Sqlite> for $t {
             fn decode(value: SqliteValueRef<'r>) -> Result<Self, BoxDynError> {
                 let text = <&str as Decode<'r, Sqlite>>::decode(value)?;
+                Ok(text.parse::<$t>()?)
+            }
+        }
+
+        impl Type<Postgres> for $t {
+            fn type_info() -> PgTypeInfo {
+                <str as Type<Postgres>>::type_info()
+            }
+
+            fn compatible(ty: &PgTypeInfo) -> bool {
+                <str as Type<Postgres>>::compatible(ty)
+            }
+        }
+
+        impl PgHasArrayType for $t {
+            fn array_type_info() -> PgTypeInfo {
+                <&str as PgHasArrayType>::array_type_info()
+            }
+        }
+
+        impl Encode<'_, Postgres> for $t {
+            fn encode_by_ref(&self, buf: &mut PgArgumentBuffer) -> Result<IsNull, BoxDynError> {
+                <String as Encode<'_, Postgres>>::encode(self.to_string(), buf)
+            }
+        }
+
+        impl<'r> Decode<'r, Postgres> for $t {
+            fn decode(value: PgValueRef<'r>) -> Result<Self, BoxDynError> {
+                let text = <&str as Decode<'r, Postgres>>::decode(value)?;
                 Ok(text.parse::<$t>()?)
             }
         }

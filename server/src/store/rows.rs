@@ -1,0 +1,209 @@
+//! The rows the store reads and writes, as typed values: what a caller
+//! gets, whichever database holds them.
+
+use shared::{Condition, Variant};
+
+use crate::clock::Timestamp;
+use crate::config::AssignmentPolicy;
+use crate::domain::{SessionId, SessionStage};
+
+/// What never changes about a session: which it is and what it plays.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SessionKey {
+    pub id: SessionId,
+    pub condition: Condition,
+    pub variant: Variant,
+    /// Seeds the session's agent, which the server re-runs to check its log.
+    pub seed: u64,
+    /// When the session was created, on the server's clock: its events'
+    /// times cannot be later than the time passed since.
+    pub created_at: time::OffsetDateTime,
+}
+
+/// Session keys kept in memory at most; beyond, the map starts over.
+pub(super) const CACHED_KEYS: usize = 50_000;
+
+/// A session as stored.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SessionRow {
+    pub id: SessionId,
+    /// SHA-256 of the session's token (the token itself is never stored).
+    pub token_hash: String,
+    pub condition: Condition,
+    pub variant: Variant,
+    /// The agent's seed (below 2^53).
+    pub seed: i64,
+    pub stage: SessionStage,
+    /// The `seq` the next batch must carry.
+    pub next_seq: i64,
+    pub event_count: i64,
+    /// Consent, and the session's last request (server time).
+    pub created_at: Timestamp,
+    pub last_seen_at: Timestamp,
+    /// Receipt of the batches with `start`, `ready`, `test_end`, and of the questionnaire.
+    pub started_at: Option<Timestamp>,
+    pub ready_at: Option<Timestamp>,
+    pub tested_at: Option<Timestamp>,
+    pub surveyed_at: Option<Timestamp>,
+    /// The participant entered the raffle (the entry is kept apart, unlinkable).
+    pub raffle_entered: bool,
+    /// Excluded from analyses by the researcher, why and when.
+    pub excluded: bool,
+    pub exclusion_reason: Option<String>,
+    pub excluded_at: Option<Timestamp>,
+    /// Created while the study was a rehearsal.
+    pub rehearsal: bool,
+}
+
+impl SessionRow {
+    pub fn seed(&self) -> u64 {
+        self.seed as u64
+    }
+}
+
+pub(super) const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
+     created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
+     exclusion_reason, excluded_at, rehearsal";
+
+/// What a new session starts with (the condition comes from the assignment).
+#[derive(Debug, Clone)]
+pub struct NewSession {
+    pub id: SessionId,
+    pub token_hash: String,
+    pub variant: Variant,
+    pub seed: u64,
+    pub now: Timestamp,
+    pub rehearsal: bool,
+}
+
+/// What a raffle entry is decided on, inside its transaction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RaffleCheck {
+    /// The session's stage and whether it has entered; `None`: no session.
+    pub session: Option<(SessionStage, bool)>,
+    /// The address has entered already.
+    pub email_taken: bool,
+}
+
+/// A stored batch's idempotency record.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct BatchRecord {
+    pub seq: i64,
+    pub content_hash: String,
+    pub event_count: i64,
+}
+
+/// Sessions of one condition and stage, for the overview.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StageCount {
+    pub condition: Condition,
+    pub stage: SessionStage,
+    pub sessions: i64,
+    /// Seen within the "active now" window.
+    pub active: i64,
+    /// Not abandoned: finished, or seen within the abandonment timeout.
+    pub not_abandoned: i64,
+}
+
+/// One assignment's audit record, as stored and as the overview shows it.
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
+#[schema(as = AssignmentView)]
+pub struct AssignmentRow {
+    #[schema(value_type = String)]
+    pub session_id: SessionId,
+    #[schema(value_type = String)]
+    pub assigned_at: Timestamp,
+    #[schema(value_type = String)]
+    pub policy: AssignmentPolicy,
+    pub counts: String,
+    pub candidates: String,
+    pub draw: i64,
+    #[schema(value_type = String)]
+    pub condition: Condition,
+    /// The server process that decided it (`host:pid`): on PostgreSQL,
+    /// several serve one study.
+    pub decided_by: String,
+}
+
+/// A questionnaire's free comment, as the admin overview lists it.
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize)]
+pub struct CommentRow {
+    pub session_id: SessionId,
+    pub condition: Condition,
+    pub submitted_at: Timestamp,
+    pub comment: String,
+}
+
+/// A row of `sessions.csv`.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SessionExport {
+    #[sqlx(flatten)]
+    pub session: SessionRow,
+    pub batches: i64,
+    pub policy: Option<AssignmentPolicy>,
+    pub counts: Option<String>,
+    pub candidates: Option<String>,
+    pub draw: Option<i64>,
+}
+
+/// An event as stored: the client's JSON and what the server added.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StoredEvent {
+    pub body: String,
+    pub received_at: Timestamp,
+    /// `State::describe` of the replayed state.
+    pub state: String,
+}
+
+/// A row of `events.csv`.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct EventExport {
+    pub session_id: SessionId,
+    pub condition: Condition,
+    pub idx: i64,
+    pub seq: i64,
+    pub body: String,
+    pub received_at: Timestamp,
+    pub state: String,
+    pub trial: i64,
+    pub transition: Option<String>,
+    pub seen: Option<bool>,
+    /// The log's stage after the event.
+    pub stage: shared::LogStage,
+}
+
+/// A row of `surveys.csv`: the answers in item order.
+#[derive(Debug, Clone)]
+pub struct SurveyExport {
+    pub session_id: SessionId,
+    pub condition: Condition,
+    pub submitted_at: Timestamp,
+    pub answers: Vec<i64>,
+    pub comment: String,
+}
+
+/// A raffle entry.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct RaffleEntryRow {
+    pub id: String,
+    pub email: String,
+    pub tickets: i64,
+    pub entered_on: String,
+}
+
+/// A draw to keep.
+#[derive(Debug, Clone)]
+pub struct DrawRecord {
+    pub id: String,
+    pub drawn_at: Timestamp,
+    pub seed: u64,
+    pub requested: i64,
+    pub entries: i64,
+    pub tickets: i64,
+    pub winners: Vec<String>,
+}
+
+/// `events.csv`'s rows, by session and position.
+pub(super) const EVENTS_EXPORT: &str = "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, \
+     e.trial, e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+     ORDER BY e.session_id, e.idx";
