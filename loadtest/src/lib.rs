@@ -11,9 +11,25 @@
 //! same rows (`--raw`), and stream `events.csv` while watching the server's
 //! memory (`--export`).
 //!
+//! **Several processes.** A study on PostgreSQL may be served by several
+//! `sophie serve` processes at once: `--processes N` starts N on the same
+//! `--db` (a `postgres://` URL; an SQLite file is served by one process, so
+//! more than one on a file is refused), and `--url` may name several running
+//! ones (repeated, or separated by commas). Participant i plays every session
+//! at target i mod N ([`target_of`]); with `--retry-elsewhere` a batch that
+//! gets no answer or a 5xx goes to the next target instead, as a load
+//! balancer sends it on when a process dies, and the session stays where it
+//! was answered. The report gives each target's part ([`TargetReport`])
+//! beside the totals; the check of the database runs once, for every
+//! target's acknowledgements (the processes share the database), and the
+//! export is the first target's. `--kill-after` kills the first process
+//! only: the others keep serving while it starts again.
+//!
 //! The bots are `api_client`'s players ([`api_client::Player`] with
 //! [`RetryPolicy::THROUGH_OUTAGES`]), the same code as `sophie simulate
-//! --into`; this crate adds their pacing, the tallies and the checks.
+//! --into`; this crate adds their pacing, the tallies and the checks, and,
+//! for `--retry-elsewhere` only, its own sending of a session's batches
+//! (a player sends to one server).
 //!
 //! **Which server binary.** The server is the real `sophie` executable, a
 //! binary of another package (`sophie-server`), which cargo neither builds
@@ -24,9 +40,10 @@
 //! changed) and runs `target/<profile>/sophie`: `cargo run --release -p
 //! sophie-loadtest` always measures the server of the working tree, never a
 //! stale binary. The tests in `loadtest/tests/` build it the same way, once.
-//! The check of the database reads it with the server's own `Store` (this
-//! crate depends on `sophie-server` as a library for that and for the
-//! content hash of a batch); the raw baseline (`raw.rs`) is the one SQL here.
+//! The check of the database reads it, SQLite or PostgreSQL, with the
+//! server's own `Store` (this crate depends on `sophie-server` as a library
+//! for that, for `--db` as the server reads it and for the content hash of a
+//! batch); the raw baseline (`raw.rs`) is the one SQL here.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -35,15 +52,17 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use api_client::player::{Delivery, Request};
+use api_client::player::{Delivery, LONGEST_RETRY_AFTER, Request};
 use api_client::served::{Output, Served};
-use api_client::{ApiClient, ClientError, Observer, PlayOptions, Player, RetryPolicy};
+use api_client::{ApiClient, ClientError, Observer, PlayError, PlayOptions, Player, RetryPolicy, Session};
 use hdrhistogram::Histogram;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use shared::api::{BatchAccepted, SessionCreated};
+use shared::World;
+use shared::api::{BatchAccepted, EventBatch, SessionCreated};
 use shared::simulate::{StopRule, Teacher};
+use sophie_server::config::StudyDb;
 use sophie_server::domain::sha256_hex;
 use sophie_server::store::Store;
 
@@ -70,18 +89,35 @@ pub struct Args {
     #[arg(long)]
     pub until_events: Option<u64>,
     /// A running server to test; without it, one is started on a fresh database.
-    #[arg(long)]
-    pub url: Option<String>,
-    /// The database of the started server [default: a temporary file, deleted after].
+    /// Repeat it, or separate URLs by commas, for several processes of one
+    /// study: participant i plays at the (i mod N)-th.
+    #[arg(long, value_delimiter = ',')]
+    pub url: Vec<String>,
+    /// How many `sophie serve` processes to start, all on `--db`. More than
+    /// one needs a database they share (a `postgres://` URL): an SQLite file
+    /// is served by one process.
+    #[arg(long, default_value_t = 1)]
+    pub processes: usize,
+    /// The database of the started servers, passed to `sophie serve --db` as
+    /// given: an SQLite file or a `postgres://` URL [default: a temporary
+    /// SQLite file, deleted after].
     #[arg(long)]
     pub db: Option<PathBuf>,
-    /// Kill the started server with SIGKILL after this many seconds, and start it again.
+    /// Kill the started server (the first one, with several) with SIGKILL
+    /// after this many seconds, and start it again.
     #[arg(long)]
     pub kill_after: Option<f64>,
-    /// Also insert the stored event rows straight into SQLite, in transactions of `batch` rows.
+    /// Send a batch that got no answer or a 5xx to the next target, as a load
+    /// balancer does when a process dies (without it: to the same one, until
+    /// it answers); the session's next batches stay where it was answered.
+    #[arg(long)]
+    pub retry_elsewhere: bool,
+    /// Also insert the stored event rows straight into SQLite, in transactions
+    /// of `batch` rows (an SQLite `--db` only).
     #[arg(long)]
     pub raw: bool,
-    /// After the load, stream events.csv and report its time and the server's memory.
+    /// After the load, stream events.csv (from the first target) and report its
+    /// time and the server's memory.
     #[arg(long)]
     pub export: bool,
     /// Who teaches the bots' agents.
@@ -137,6 +173,27 @@ pub struct Report {
     /// Stored events per second over raw SQLite rows per second, same batch size.
     pub ingest_to_raw: Option<f64>,
     pub export: Option<ExportCheck>,
+    /// Each target's part, in the order given (one entry with one target).
+    #[serde(default)]
+    pub targets: Vec<TargetReport>,
+}
+
+/// One target's part of a run: the participants it was given, and what it
+/// answered (with `--retry-elsewhere`, also batches of others' participants).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TargetReport {
+    pub url: String,
+    /// Bot participants whose sessions start here ([`target_of`]).
+    pub participants: usize,
+    pub batches_acknowledged: u64,
+    pub events_acknowledged: u64,
+    /// Its requests that failed and were sent again (here or, with
+    /// `--retry-elsewhere`, for a batch, to the next target).
+    pub retries: u64,
+    /// Requests it refused in a way a bot cannot retry.
+    pub errors: u64,
+    /// Batches sent in the window that it answered.
+    pub latency_ms: Latency,
 }
 
 /// Batch round trips that were answered 200.
@@ -153,6 +210,9 @@ pub struct Latency {
 pub struct Kill {
     pub at_seconds: f64,
     pub restarted_after_ms: f64,
+    /// The process killed (the first target); any others kept serving.
+    #[serde(default)]
+    pub url: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -204,20 +264,79 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs the load (and the checks asked for) and returns the report.
-pub async fn load(args: &Args) -> anyhow::Result<Report> {
+/// Refuses what cannot run, before anything starts.
+pub fn check_args(args: &Args) -> anyhow::Result<()> {
     if args.participants == 0 || args.batch == 0 {
         bail!("--participants and --batch must be at least 1");
     }
-    if args.url.is_some() && (args.kill_after.is_some() || args.raw || args.db.is_some()) {
+    if !args.url.is_empty() && (args.kill_after.is_some() || args.raw || args.db.is_some()) {
         bail!("--kill-after, --raw and --db need the server this command starts (no --url)");
     }
+    if args.url.iter().any(|url| url.trim().is_empty()) {
+        bail!("an empty --url (URLs are separated by commas, or --url is repeated)");
+    }
+    if args.processes == 0 {
+        bail!("--processes must be at least 1");
+    }
+    if !args.url.is_empty() && args.processes != 1 {
+        bail!("--processes starts servers; with --url, name each process's URL instead");
+    }
+    let shared_db = match &args.db {
+        Some(db) => study_db(db)?.shared_by_processes(),
+        None => false,
+    };
+    if args.processes > 1 && !shared_db {
+        let db = match &args.db {
+            Some(file) => format!("--db {}", file.display()),
+            None => "the default temporary file".to_owned(),
+        };
+        bail!(
+            "--processes {} needs a database the processes share (--db postgres://...): \
+             SQLite ({db}) is served by one process",
+            args.processes
+        );
+    }
+    if args.raw && shared_db {
+        bail!("--raw copies the stored rows out of an SQLite file; --db names a PostgreSQL database");
+    }
+    Ok(())
+}
+
+/// `--db` as the server reads it: an SQLite file, or a PostgreSQL database
+/// (`postgres://`, `postgresql://`) that several processes may share.
+fn study_db(db: &Path) -> anyhow::Result<StudyDb> {
+    match db.to_str() {
+        Some(text) => text.parse().map_err(|e: String| anyhow::anyhow!("--db: {e}")),
+        None => Ok(StudyDb::File(db.to_owned())),
+    }
+}
+
+/// The target participant `participant` plays every session at, of
+/// `targets`: round robin, so that each gets every N-th participant.
+pub fn target_of(participant: usize, targets: usize) -> usize {
+    participant % targets.max(1)
+}
+
+/// How many of `participants` each of `targets` gets ([`target_of`]).
+fn participants_per_target(participants: usize, targets: usize) -> Vec<usize> {
+    let mut per_target = vec![0; targets.max(1)];
+    for participant in 0..participants {
+        per_target[target_of(participant, targets)] += 1;
+    }
+    per_target
+}
+
+/// Runs the load (and the checks asked for) and returns the report.
+pub async fn load(args: &Args) -> anyhow::Result<Report> {
+    check_args(args)?;
     let temp = tempfile::tempdir()?;
+    // Passed to `sophie serve --db` as given; read by the check as the server reads it.
     let db = args.db.clone().unwrap_or_else(|| temp.path().join("loadtest.db"));
+    let study = study_db(&db)?;
     let admin_token = sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes());
-    let mut server = match &args.url {
-        Some(_) => None,
-        None => {
+    let mut server = match args.url.is_empty() {
+        false => None,
+        true => {
             let exe = match &args.server_bin {
                 Some(exe) => exe.clone(),
                 None => server_binary()?,
@@ -228,21 +347,30 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
                 admin_token: admin_token.clone(),
                 verify_choices: !args.unverified,
             };
-            let served = own.start(None)?;
+            // One after another: each runs the migrations at its start.
+            let served = (0..args.processes)
+                .map(|_| own.start(None))
+                .collect::<anyhow::Result<Vec<Served>>>()?;
             Some((own, served))
         }
     };
-    let base = match (&args.url, &server) {
-        (Some(url), _) => url.trim_end_matches('/').to_owned(),
-        (None, Some((_, served))) => served.url().to_owned(),
-        (None, None) => unreachable!("a server was started"),
+    let urls: Vec<String> = match &server {
+        Some((_, served)) => served.iter().map(|s| s.url().to_owned()).collect(),
+        None => args
+            .url
+            .iter()
+            .map(|url| url.trim().trim_end_matches('/').to_owned())
+            .collect(),
     };
-    let shared = Arc::new(Shared::new(args));
+    let shared = Arc::new(Shared::new(args, urls.clone()));
     let http = reqwest::Client::builder()
         .pool_max_idle_per_host(args.participants)
         .timeout(Duration::from_secs(30))
         .build()?;
-    let client = ApiClient::with_http(&base, http);
+    let clients: Arc<[ApiClient]> = urls
+        .iter()
+        .map(|url| ApiClient::with_http(url, http.clone()))
+        .collect();
     let bots: Vec<_> = (0..args.participants)
         .map(|i| {
             let seed = args.seed.wrapping_mul(1_000_003).wrapping_add(i as u64);
@@ -252,9 +380,12 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
                 retry: RetryPolicy::THROUGH_OUTAGES,
                 seed,
             };
+            let home = target_of(i, clients.len());
             let bot = Bot {
                 arrives_after: Duration::from_secs_f64(args.ramp * i as f64 / args.participants as f64),
-                player: Player::new(client.clone(), options),
+                home,
+                player: Player::new(clients[home].clone(), options),
+                clients: clients.clone(),
                 shared: shared.clone(),
                 rng: ChaCha8Rng::seed_from_u64(seed),
             };
@@ -264,12 +395,19 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     let kill = match (args.kill_after, server.as_mut()) {
         (Some(after), Some((own, served))) => {
             tokio::time::sleep(Duration::from_secs_f64(after)).await;
-            served.kill()?;
+            // The first process only: any others keep serving meanwhile.
+            let first = &mut served[0];
+            first.kill()?;
             let down = Instant::now();
-            *served = own.start(Some(served.port()))?;
+            let (own, port) = (own.clone(), first.port());
+            // Off the bots' thread, which goes on meanwhile.
+            *first = tokio::task::spawn_blocking(move || own.start(Some(port)))
+                .await
+                .context("restarting the server panicked")??;
             Some(Kill {
                 at_seconds: after,
                 restarted_after_ms: down.elapsed().as_secs_f64() * 1000.0,
+                url: urls[0].clone(),
             })
         }
         _ => None,
@@ -281,12 +419,20 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     let sessions = std::mem::take(&mut *lock(&shared.sessions));
     let latency = lock(&shared.latency).clone();
     let latency_all = lock(&shared.latency_all).clone();
+    // Once, for every target's sessions: the processes share the database.
     let verified = match &server {
-        Some(_) => Some(verify(&db, &sessions).await?),
+        Some(_) => Some(verify(&study, &sessions).await?),
         None => None,
     };
     let export = match args.export {
-        true => Some(export_check(&client, &admin_token, server.as_ref().map(|(_, s)| s)).await?),
+        true => Some(
+            export_check(
+                &clients[0],
+                &admin_token,
+                server.as_ref().map(|(_, served)| &served[0]),
+            )
+            .await?,
+        ),
         false => None,
     };
     drop(server);
@@ -318,6 +464,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         ingest_to_raw: raw.as_ref().map(|r| stored_events_per_s / r.rows_per_s),
         raw,
         export,
+        targets: shared.target_reports(args.participants),
     })
 }
 
@@ -337,8 +484,9 @@ pub fn server_binary() -> anyhow::Result<PathBuf> {
     Ok(exe)
 }
 
-/// How this tool starts its `sophie serve`: on `db`, rate limits off, a
-/// rehearsal (the bots play faster than real time).
+/// How this tool starts its `sophie serve` (each of them): on `db`, rate
+/// limits off, a rehearsal (the bots play faster than real time).
+#[derive(Clone)]
 struct OwnServer {
     exe: PathBuf,
     db: PathBuf,
@@ -390,6 +538,7 @@ fn summarize(h: &Histogram<u64>) -> Latency {
 /// What the bots share: the plan and the tallies.
 struct Shared {
     teacher: Teacher,
+    retry_elsewhere: bool,
     steady_from: Instant,
     sending_until: Instant,
     until_events: Option<u64>,
@@ -405,14 +554,32 @@ struct Shared {
     first_error: Mutex<Option<String>>,
     latency: Mutex<Histogram<u64>>,
     latency_all: Mutex<Histogram<u64>>,
+    /// The targets' URLs, and each one's part of the tallies above.
+    urls: Vec<String>,
+    targets: Vec<TargetTally>,
     /// Every session's acknowledged batches: seq -> (content hash, events).
     sessions: Mutex<HashMap<String, Vec<(String, u64)>>>,
 }
 
+/// One target's part of the tallies.
+struct TargetTally {
+    batches: AtomicU64,
+    events: AtomicU64,
+    retries: AtomicU64,
+    errors: AtomicU64,
+    /// Batches sent in the measured window that it answered.
+    latency: Mutex<Histogram<u64>>,
+}
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")
+}
+
 impl Shared {
-    fn new(args: &Args) -> Shared {
+    fn new(args: &Args, urls: Vec<String>) -> Shared {
         Shared {
             teacher: args.teacher,
+            retry_elsewhere: args.retry_elsewhere,
             steady_from: Instant::now() + Duration::from_secs_f64(args.ramp),
             sending_until: Instant::now() + Duration::from_secs_f64(args.ramp + args.duration),
             until_events: args.until_events,
@@ -425,8 +592,19 @@ impl Shared {
             retries: AtomicU64::new(0),
             errors: AtomicU64::new(0),
             first_error: Mutex::new(None),
-            latency: Mutex::new(Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")),
-            latency_all: Mutex::new(Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")),
+            latency: Mutex::new(histogram()),
+            latency_all: Mutex::new(histogram()),
+            targets: urls
+                .iter()
+                .map(|_| TargetTally {
+                    batches: AtomicU64::new(0),
+                    events: AtomicU64::new(0),
+                    retries: AtomicU64::new(0),
+                    errors: AtomicU64::new(0),
+                    latency: Mutex::new(histogram()),
+                })
+                .collect(),
+            urls,
             sessions: Mutex::new(HashMap::new()),
         }
     }
@@ -447,9 +625,63 @@ impl Shared {
         end.saturating_duration_since(self.steady_from).as_secs_f64()
     }
 
-    fn error(&self, what: String) {
+    /// A batch that `target` answered 200, counted in the total and in its part.
+    fn acknowledged(&self, target: usize, answer: &BatchAccepted, delivery: &Delivery) {
+        let accepted = answer.accepted as u64;
+        let micros = delivery.round_trip.as_micros() as u64;
+        let part = &self.targets[target];
+        let _ = lock(&self.latency_all).record(micros);
+        if self.steady(delivery.sent_at) {
+            let _ = lock(&self.latency).record(micros);
+            let _ = lock(&part.latency).record(micros);
+            self.steady_events.fetch_add(accepted, Ordering::Relaxed);
+        }
+        if answer.duplicate {
+            self.duplicates.fetch_add(1, Ordering::Relaxed);
+        }
+        self.batches.fetch_add(1, Ordering::Relaxed);
+        part.batches.fetch_add(1, Ordering::Relaxed);
+        part.events.fetch_add(accepted, Ordering::Relaxed);
+        let total = self.events.fetch_add(accepted, Ordering::Relaxed) + accepted;
+        if self.until_events.is_some_and(|n| total >= n) {
+            self.stop_sending.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// A request to `target` failed and is sent again.
+    fn retrying(&self, target: usize) {
+        self.retries.fetch_add(1, Ordering::Relaxed);
+        self.targets[target].retries.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A failure no bot retries, of a request to `target`.
+    fn error(&self, target: usize, what: String) {
         self.errors.fetch_add(1, Ordering::Relaxed);
+        self.targets[target].errors.fetch_add(1, Ordering::Relaxed);
+        let what = match self.urls.len() {
+            1 => what,
+            _ => format!("{}: {what}", self.urls[target]),
+        };
         lock(&self.first_error).get_or_insert(what);
+    }
+
+    /// Each target's part, for `participants` dealt round robin.
+    fn target_reports(&self, participants: usize) -> Vec<TargetReport> {
+        let dealt = participants_per_target(participants, self.targets.len());
+        self.urls
+            .iter()
+            .zip(&self.targets)
+            .zip(dealt)
+            .map(|((url, part), participants)| TargetReport {
+                url: url.clone(),
+                participants,
+                batches_acknowledged: part.batches.load(Ordering::Relaxed),
+                events_acknowledged: part.events.load(Ordering::Relaxed),
+                retries: part.retries.load(Ordering::Relaxed),
+                errors: part.errors.load(Ordering::Relaxed),
+                latency_ms: summarize(&lock(&part.latency)),
+            })
+            .collect()
     }
 }
 
@@ -461,7 +693,11 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
 /// One bot participant: sessions one after another while sending lasts.
 struct Bot {
     arrives_after: Duration,
+    /// The target its sessions start at ([`target_of`]), its player's.
+    home: usize,
     player: Player,
+    /// Every target, for `--retry-elsewhere`.
+    clients: Arc<[ApiClient]>,
     shared: Arc<Shared>,
     rng: ChaCha8Rng,
 }
@@ -480,38 +716,145 @@ impl Bot {
 
     /// One participant's session; false if the bot should stop.
     async fn session(&mut self) -> bool {
+        let shared = self.shared.clone();
         let mut tally = Tally {
-            shared: &self.shared,
+            shared: &shared,
+            target: self.home,
             session_id: None,
             acknowledged: Vec::new(),
         };
-        let result = self
-            .player
-            .play_session(self.shared.teacher, StopRule::default(), &mut tally)
-            .await;
+        let result = match shared.retry_elsewhere {
+            false => self
+                .player
+                .play_session(shared.teacher, StopRule::default(), &mut tally)
+                .await
+                .map(drop),
+            true => self.play_moving(&mut tally).await,
+        };
         let Tally {
+            target,
             session_id,
             acknowledged,
             ..
         } = tally;
         let go_on = match result {
-            Ok(_) => true,
+            Ok(()) => true,
             Err(e) => {
-                self.shared.error(e.to_string());
+                shared.error(target, e.to_string());
                 // A batch refused ends its session; a failed consent, the bot.
                 matches!(e.request(), Some(Request::Batch(_)))
             }
         };
         if let Some(id) = session_id {
-            lock(&self.shared.sessions).insert(id, acknowledged);
+            lock(&shared.sessions).insert(id, acknowledged);
         }
         go_on
+    }
+
+    /// [`Player::play_session`] (consent, then the session's batches, paced
+    /// the same), except that a batch that gets no answer or a 5xx is sent
+    /// to the next target ([`Bot::send_moving`]).
+    async fn play_moving(&mut self, tally: &mut Tally<'_>) -> Result<(), PlayError> {
+        let created = self.player.consent(tally).await?;
+        let (plan, variant) = api_client::player::plan(&created, tally.shared.teacher, StopRule::default())?;
+        let log = shared::simulate::play(World::get(variant), &plan);
+        let session = Session::from(&created);
+        let options = *self.player.options();
+        let mut next = Instant::now();
+        for (seq, events) in log.chunks(options.batch_size.max(1)).enumerate() {
+            let seq = seq as u64;
+            if !tally.may_send(seq) {
+                return Ok(());
+            }
+            tokio::time::sleep_until(next.into()).await;
+            next = Instant::now() + options.interval;
+            let sent_at = Instant::now();
+            tally.sending(seq, sent_at);
+            let batch = EventBatch {
+                seq,
+                events: events.iter().collect::<Vec<&shared::Event>>(),
+            };
+            let body = serde_json::to_vec(&batch).expect("a batch serialises");
+            let (answer, round_trip, attempts) = self.send_moving(seq, &session, &body, tally).await?;
+            let delivery = Delivery {
+                sent_at,
+                round_trip,
+                attempts,
+            };
+            tally.acknowledged(events, &answer, &delivery);
+        }
+        Ok(())
+    }
+
+    /// Sends one batch to `tally.target`, and on to the next target whenever
+    /// it gets no answer or a 5xx (at once, and after the policy's growing
+    /// wait once every target has failed it in turn); a 429 is waited out
+    /// where it came from. The answer, its round trip and the attempts made.
+    async fn send_moving(
+        &mut self,
+        seq: u64,
+        session: &Session,
+        body: &[u8],
+        tally: &mut Tally<'_>,
+    ) -> Result<(BatchAccepted, Duration, u32), PlayError> {
+        let request = Request::Batch(seq);
+        let policy = self.player.options().retry;
+        let started = Instant::now();
+        let mut backoff = policy.first_wait;
+        let mut attempts = 0;
+        let mut failed_in_turn = 0;
+        loop {
+            attempts += 1;
+            let began = Instant::now();
+            let client = &self.clients[tally.target];
+            let error = match client.post_batch_body(session, body.to_vec()).await {
+                Ok(answer) => return Ok((answer, began.elapsed(), attempts)),
+                Err(error) => error,
+            };
+            let limited = error.is_rate_limited();
+            if !(limited || error.is_transient()) {
+                return Err(PlayError::Refused {
+                    request,
+                    source: Box::new(error),
+                });
+            }
+            let failing_for = started.elapsed();
+            if policy.give_up_after.is_some_and(|limit| failing_for > limit) {
+                return Err(PlayError::GaveUp {
+                    request,
+                    failing_for,
+                    source: Box::new(error),
+                });
+            }
+            tally.retrying(request, &error);
+            let jittered = backoff.mul_f64(0.8 + 0.4 * self.rng.random::<f64>());
+            let wait = match (limited, error.retry_after()) {
+                // That process's own limit, as it says.
+                (true, Some(asked)) => asked.clamp(Duration::from_secs(1), LONGEST_RETRY_AFTER),
+                (true, None) => jittered,
+                (false, _) => {
+                    tally.target = (tally.target + 1) % self.clients.len();
+                    failed_in_turn += 1;
+                    match failed_in_turn % self.clients.len() {
+                        0 => jittered,
+                        _ => Duration::ZERO,
+                    }
+                }
+            };
+            if !wait.is_zero() {
+                tokio::time::sleep(wait).await;
+                backoff = (backoff * 2).min(policy.longest_wait);
+            }
+        }
     }
 }
 
 /// One session's acknowledgements, and the run's tallies.
 struct Tally<'a> {
     shared: &'a Shared,
+    /// The target its requests go to: its bot's home, or with
+    /// `--retry-elsewhere` where its last batch was answered.
+    target: usize,
     session_id: Option<String>,
     /// Per acknowledged batch, in order: its content hash and events stored.
     acknowledged: Vec<(String, u64)>,
@@ -531,27 +874,13 @@ impl Observer for Tally<'_> {
     }
 
     fn retrying(&mut self, _request: Request, _error: &ClientError) {
-        self.shared.retries.fetch_add(1, Ordering::Relaxed);
+        self.shared.retrying(self.target);
     }
 
     fn acknowledged(&mut self, events: &[shared::Event], answer: &BatchAccepted, delivery: &Delivery) {
-        let shared = self.shared;
-        let accepted = answer.accepted as u64;
-        let micros = delivery.round_trip.as_micros() as u64;
-        let _ = lock(&shared.latency_all).record(micros);
-        if shared.steady(delivery.sent_at) {
-            let _ = lock(&shared.latency).record(micros);
-            shared.steady_events.fetch_add(accepted, Ordering::Relaxed);
-        }
-        if answer.duplicate {
-            shared.duplicates.fetch_add(1, Ordering::Relaxed);
-        }
-        shared.batches.fetch_add(1, Ordering::Relaxed);
-        let total = shared.events.fetch_add(accepted, Ordering::Relaxed) + accepted;
-        if shared.until_events.is_some_and(|n| total >= n) {
-            shared.stop_sending.store(true, Ordering::Relaxed);
-        }
-        self.acknowledged.push((content_hash(events), accepted));
+        self.shared.acknowledged(self.target, answer, delivery);
+        self.acknowledged
+            .push((content_hash(events), answer.accepted as u64));
     }
 }
 
@@ -563,7 +892,10 @@ fn content_hash(events: &[shared::Event]) -> String {
 /// Checks the database against the acknowledgements: each acknowledged
 /// batch is stored with its content, and a session's stored events are
 /// exactly its acknowledged batches' events.
-async fn verify(db: &Path, sessions: &HashMap<String, Vec<(String, u64)>>) -> anyhow::Result<Verification> {
+async fn verify(
+    db: &StudyDb,
+    sessions: &HashMap<String, Vec<(String, u64)>>,
+) -> anyhow::Result<Verification> {
     let store = Store::open(db).await?;
     let mut lost = 0;
     let mut mismatched = 0;
@@ -677,11 +1009,17 @@ fn print_table(r: &Report) {
     if let Some(e) = &r.first_error {
         println!("first error            {e}");
     }
+    if r.targets.len() > 1 {
+        print_targets(&r.targets);
+    }
     if let Some(k) = &r.kill {
         println!(
             "killed (SIGKILL)       at {:.1} s, serving again after {:.0} ms",
             k.at_seconds, k.restarted_after_ms
         );
+        if r.targets.len() > 1 {
+            println!("                       only {}; the others kept serving", k.url);
+        }
     }
     if let Some(v) = &r.verified {
         println!(
@@ -708,5 +1046,171 @@ fn print_table(r: &Report) {
         if let (Some(before), Some(peak)) = (e.rss_before_mib, e.peak_after_mib) {
             println!("server memory          {before:.1} MiB before, peak {peak:.1} MiB after");
         }
+    }
+}
+
+/// Each target's part, one line each, under the totals.
+fn print_targets(targets: &[TargetReport]) {
+    let width = targets.iter().map(|t| t.url.len()).max().unwrap_or(0).max(20);
+    println!(
+        "{:<width$}  participants  batches    events  retries  errors  p50 ms  p99 ms",
+        "per target",
+        width = width + 2
+    );
+    for t in targets {
+        println!(
+            "  {:<width$}  {:>12}  {:>7}  {:>8}  {:>7}  {:>6}  {:>6.2}  {:>6.2}",
+            t.url,
+            t.participants,
+            t.batches_acknowledged,
+            t.events_acknowledged,
+            t.retries,
+            t.errors,
+            t.latency_ms.p50,
+            t.latency_ms.p99
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    /// The arguments of a command line, split at whitespace.
+    fn args(line: &str) -> Args {
+        let words = std::iter::once("sophie-loadtest").chain(line.split_whitespace());
+        Cli::try_parse_from(words).unwrap().args
+    }
+
+    fn refusal(line: &str) -> String {
+        check_args(&args(line)).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn participants_are_dealt_to_the_targets_in_turn() {
+        let dealt: Vec<usize> = (0..7).map(|i| target_of(i, 3)).collect();
+        assert_eq!(dealt, [0, 1, 2, 0, 1, 2, 0]);
+        assert!((0..5).all(|i| target_of(i, 1) == 0));
+        assert_eq!(participants_per_target(7, 3), [3, 2, 2]);
+        assert_eq!(participants_per_target(2, 3), [1, 1, 0]);
+        assert_eq!(participants_per_target(200, 1), [200]);
+    }
+
+    #[test]
+    fn urls_are_repeated_or_separated_by_commas() {
+        assert_eq!(args("--url http://a:1/").url, ["http://a:1/"]);
+        assert_eq!(
+            args("--url http://a:1 --url http://b:2").url,
+            ["http://a:1", "http://b:2"]
+        );
+        assert_eq!(
+            args("--url http://a:1,http://b:2 --url http://c:3").url,
+            ["http://a:1", "http://b:2", "http://c:3"]
+        );
+        assert!(args("").url.is_empty());
+        check_args(&args("--url http://a:1,http://b:2 --retry-elsewhere")).unwrap();
+        assert!(refusal("--url http://a:1,").contains("an empty --url"));
+        assert!(refusal("--url http://a:1 --processes 2").contains("--processes starts servers"));
+        assert!(refusal("--url http://a:1 --kill-after 1").contains("need the server this command starts"));
+    }
+
+    #[test]
+    fn several_processes_need_a_database_they_share() {
+        check_args(&args("")).unwrap();
+        check_args(&args("--processes 1 --db /tmp/study.db --raw")).unwrap();
+        check_args(&args("--processes 3 --db postgres://sophie@localhost/study")).unwrap();
+        check_args(&args(
+            "--processes 2 --db postgresql://localhost/study --kill-after 2",
+        ))
+        .unwrap();
+        let file = refusal("--processes 2 --db /tmp/study.db");
+        assert!(
+            file.contains("SQLite (--db /tmp/study.db) is served by one process"),
+            "{file}"
+        );
+        let default = refusal("--processes 2");
+        assert!(default.contains("the default temporary file"), "{default}");
+        assert!(refusal("--processes 0").contains("at least 1"));
+        assert!(refusal("--raw --db postgres://localhost/study").contains("--raw"));
+        assert!(refusal("--db mysql://localhost/study").contains("--db: `mysql://`"));
+        assert!(
+            study_db(Path::new("postgres://u:p@h:5432/db"))
+                .unwrap()
+                .shared_by_processes()
+        );
+        assert!(
+            !study_db(Path::new("data/postgres.db"))
+                .unwrap()
+                .shared_by_processes()
+        );
+    }
+
+    #[test]
+    fn each_target_gets_its_part_and_the_totals_are_their_sum() {
+        let urls = vec![
+            "http://a:1".to_owned(),
+            "http://b:2".to_owned(),
+            "http://c:3".to_owned(),
+        ];
+        let shared = Shared::new(&args("--ramp 0 --duration 600"), urls);
+        let answer = |accepted, duplicate| BatchAccepted {
+            accepted,
+            duplicate,
+            next_seq: 1,
+            stage: shared::api::SessionStage::Training,
+        };
+        let delivery = |ms| Delivery {
+            sent_at: Instant::now(),
+            round_trip: Duration::from_millis(ms),
+            attempts: 1,
+        };
+        for _ in 0..3 {
+            shared.acknowledged(0, &answer(25, false), &delivery(2));
+        }
+        shared.acknowledged(2, &answer(10, true), &delivery(40));
+        shared.retrying(2);
+        shared.error(1, "batch 3: 422 not_replayable: ...".to_owned());
+        let parts = shared.target_reports(7);
+        let urls: Vec<&str> = parts.iter().map(|t| t.url.as_str()).collect();
+        assert_eq!(urls, ["http://a:1", "http://b:2", "http://c:3"]);
+        let column = |f: fn(&TargetReport) -> u64| parts.iter().map(f).collect::<Vec<_>>();
+        assert_eq!(column(|t| t.participants as u64), [3, 2, 2]);
+        assert_eq!(column(|t| t.batches_acknowledged), [3, 0, 1]);
+        assert_eq!(column(|t| t.events_acknowledged), [75, 0, 10]);
+        assert_eq!(column(|t| t.retries), [0, 0, 1]);
+        assert_eq!(column(|t| t.errors), [0, 1, 0]);
+        assert_eq!(column(|t| t.latency_ms.count), [3, 0, 1]);
+        assert!((parts[0].latency_ms.p50 - 2.0).abs() < 0.01 && (parts[0].latency_ms.p99 - 2.0).abs() < 0.01);
+        assert!((parts[2].latency_ms.p99 - 40.0).abs() < 0.1);
+        // The totals, as without targets.
+        assert_eq!(shared.batches.load(Ordering::Relaxed), 4);
+        assert_eq!(shared.events.load(Ordering::Relaxed), 85);
+        assert_eq!(shared.duplicates.load(Ordering::Relaxed), 1);
+        assert_eq!(shared.retries.load(Ordering::Relaxed), 1);
+        assert_eq!(shared.errors.load(Ordering::Relaxed), 1);
+        assert_eq!(lock(&shared.latency).len(), 4);
+        // With several targets, the first error names its target.
+        assert_eq!(
+            lock(&shared.first_error).as_deref(),
+            Some("http://b:2: batch 3: 422 not_replayable: ...")
+        );
+    }
+
+    #[test]
+    fn one_target_keeps_the_first_error_as_it_was() {
+        let shared = Shared::new(&args(""), vec!["http://a:1".to_owned()]);
+        shared.error(0, "consent: 500 internal: ...".to_owned());
+        assert_eq!(
+            lock(&shared.first_error).as_deref(),
+            Some("consent: 500 internal: ...")
+        );
+        assert_eq!(shared.target_reports(200)[0].participants, 200);
     }
 }

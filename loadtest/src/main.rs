@@ -1,5 +1,7 @@
 //! `sophie-loadtest`: the load test of the study server (see the library's
-//! documentation): `cargo run --release -p sophie-loadtest -- --participants 2000 --raw`.
+//! documentation): `cargo run --release -p sophie-loadtest -- --participants 2000 --raw`,
+//! or against several processes of one study: `... -- --processes 3 --db
+//! postgres://... --kill-after 5 --retry-elsewhere`.
 
 use std::process::ExitCode;
 
@@ -11,6 +13,11 @@ use clap::Parser;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// Many bot participants at once against a server on loopback: latency, throughput, no data lost.
+///
+/// Without --url it starts its own `sophie serve` (--processes of them, on one
+/// --db), and checks the database against every batch answered 200. With
+/// several targets, participant i plays at target i mod N, and the report
+/// gives each target's part beside the totals.
 #[derive(Parser)]
 #[command(name = "sophie-loadtest", version)]
 struct Cli {

@@ -12,6 +12,7 @@ use std::sync::OnceLock;
 use futures_util::StreamExt;
 use shared::{Event, Replay, World};
 use sophie_loadtest::Report;
+use sophie_server::config::StudyDb;
 use sophie_server::store::Store;
 
 /// `sophie`: the one `SOPHIE_SERVER_BIN` names (`cargo xtask test` passes
@@ -77,7 +78,7 @@ async fn a_server_killed_under_load_keeps_every_acknowledged_batch_once() {
 
     // Independently of the bots' tally: every stored log is exactly what
     // replay accepts, with no event twice (a duplicate breaks the steps).
-    let store = Store::open(&db).await.unwrap();
+    let store = Store::open(&StudyDb::File(db.clone())).await.unwrap();
     let mut stored_events = 0;
     let mut sessions = store.stream_session_rows();
     let mut rows = Vec::new();
