@@ -149,6 +149,17 @@ async fn two_hundred_parallel_consents_over_two_processes_are_balanced_within_on
     let store = open(&db).await;
     let audit = store.recent_assignments(1000).await.unwrap();
     assert_eq!(audit.len(), 200);
+    // One serialisable decision each: every consent saw all the earlier
+    // ones, so the sessions it counted are 0, 1, …, 199, each once.
+    let mut seen: Vec<u64> = audit
+        .iter()
+        .map(|a| {
+            let counts: BTreeMap<String, u64> = serde_json::from_str(&a.counts).unwrap();
+            counts.values().sum()
+        })
+        .collect();
+    seen.sort_unstable();
+    assert_eq!(seen, (0..200).collect::<Vec<u64>>());
     let deciders: BTreeSet<&str> = audit.iter().map(|a| a.decided_by.as_str()).collect();
     assert_eq!(deciders.len(), 2, "{deciders:?}");
     for pid in [a.pid(), b.pid()] {
@@ -157,6 +168,59 @@ async fn two_hundred_parallel_consents_over_two_processes_are_balanced_within_on
             "{deciders:?}"
         );
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+#[ignore = "needs PostgreSQL: SOPHIE_TEST_POSTGRES (cargo xtask test starts one)"]
+async fn consents_through_two_stores_are_one_decision_each_even_when_the_choice_is_slow() {
+    use shared::{Condition, Variant};
+    use sophie_server::clock::Timestamp;
+    use sophie_server::config::AssignmentPolicy;
+    use sophie_server::domain::SessionId;
+    use sophie_server::store::NewSession;
+    // Two stores on one database are two processes' pools. The choice
+    // sleeps between the count and the insert, so that without one lock
+    // over both, consents would count the same sessions and crowd into one
+    // condition.
+    let db = fresh_database();
+    let stores = [open(&db).await, open(&db).await];
+    let conditions = [Condition::Baseline, Condition::Guidance];
+    let now = Timestamp::parse("2026-12-16T10:00:00.000Z").unwrap();
+    let consents = (0..40).map(|i| {
+        let store = stores[i % 2].clone();
+        tokio::spawn(async move {
+            let new = NewSession {
+                id: SessionId::new(),
+                token_hash: format!("token {i}"),
+                variant: Variant::Online,
+                seed: i as u64,
+                now,
+                rehearsal: false,
+            };
+            store
+                .create_session(new, &conditions, now, None, |counts| {
+                    std::thread::sleep(Duration::from_millis(10));
+                    sophie_server::assign::assign(AssignmentPolicy::Balanced, counts, &mut rand::rng())
+                })
+                .await
+                .unwrap()
+                .unwrap()
+        })
+    });
+    let mut seen = Vec::new();
+    let mut by_condition: BTreeMap<Condition, usize> = BTreeMap::new();
+    for consent in consents.collect::<Vec<_>>() {
+        let assignment = consent.await.unwrap();
+        seen.push(assignment.counts.iter().map(|(_, n)| n).sum::<u64>());
+        *by_condition.entry(assignment.condition).or_default() += 1;
+    }
+    seen.sort_unstable();
+    assert_eq!(
+        seen,
+        (0..40).collect::<Vec<u64>>(),
+        "each consent saw every earlier one"
+    );
+    assert_eq!(by_condition.values().collect::<Vec<_>>(), [&20, &20]);
 }
 
 #[tokio::test]
@@ -170,6 +234,22 @@ async fn a_batch_sent_to_one_process_and_retried_on_the_other_is_stored_once() {
     let (plan, variant) = plan(&created, Teacher::Expert, StopRule::default()).unwrap();
     let log = shared::simulate::play(World::get(variant), &plan);
     let first = &log[..25];
+    // A batch that does not follow from the log is refused alike by both,
+    // with the same answer, and stores nothing.
+    let unfollowed = &log[1..26];
+    let refused_a = on_a
+        .post_batch(&session, &batch(0, unfollowed))
+        .await
+        .unwrap_err();
+    let refused_b = on_b
+        .post_batch(&session, &batch(0, unfollowed))
+        .await
+        .unwrap_err();
+    assert_eq!(refused_a.status(), Some(422), "{refused_a:?}");
+    assert_eq!(
+        (refused_a.status(), refused_a.code()),
+        (refused_b.status(), refused_b.code())
+    );
     let stored = on_a.post_batch(&session, &batch(0, first)).await.unwrap();
     assert!(!stored.duplicate);
     let again = on_b.post_batch(&session, &batch(0, first)).await.unwrap();
@@ -199,6 +279,145 @@ async fn a_batch_sent_to_one_process_and_retried_on_the_other_is_stored_once() {
     // Both processes serve the session's stored log back.
     assert_eq!(on_a.session(&session).await.unwrap().events.len(), 50);
     assert_eq!(on_b.session(&session).await.unwrap().events.len(), 50);
+    // The same batch at the same moment on both: one stores it, the other
+    // waits for that commit and answers that it is stored.
+    for _ in 0..20 {
+        let created = on_a.create_session().await.unwrap();
+        let session = Session::from(&created);
+        let (bot, variant) =
+            api_client::player::plan(&created, Teacher::Expert, StopRule::default()).unwrap();
+        let log = shared::simulate::play(World::get(variant), &bot);
+        let first = batch(0, &log[..25]);
+        let (from_a, from_b) = tokio::join!(
+            on_a.post_batch(&session, &first),
+            on_b.post_batch(&session, &first)
+        );
+        let (from_a, from_b) = (from_a.unwrap(), from_b.unwrap());
+        assert!(from_a.duplicate != from_b.duplicate, "{from_a:?} {from_b:?}");
+        let id = created.session_id.parse().unwrap();
+        assert_eq!(store.event_count(&id).await.unwrap(), 25);
+    }
+}
+
+#[tokio::test]
+#[ignore = "needs PostgreSQL: SOPHIE_TEST_POSTGRES (cargo xtask test starts one)"]
+async fn a_sign_in_on_one_process_works_on_the_other_and_signing_out_ends_it_on_both() {
+    let db = fresh_database();
+    let (a, b) = (serve(&db), serve(&db));
+    let http = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    let signed_in = http
+        .post(format!("{}/admin/login", a.url()))
+        .form(&[("token", TOKEN)])
+        .send()
+        .await
+        .unwrap();
+    let cookie = signed_in
+        .headers()
+        .get_all(reqwest::header::SET_COOKIE)
+        .iter()
+        .map(|v| v.to_str().unwrap().split(';').next().unwrap().to_owned())
+        .find(|c| c.starts_with("sophie_admin="))
+        .expect("the sign-in cookie");
+    let overview = |url: &str| {
+        http.get(format!("{url}/admin/api/overview"))
+            .header(reqwest::header::COOKIE, &cookie)
+            .send()
+    };
+    assert_eq!(
+        overview(b.url()).await.unwrap().status(),
+        200,
+        "signed in on the other process"
+    );
+    let out = http
+        .post(format!("{}/admin/logout", b.url()))
+        .header(reqwest::header::COOKIE, &cookie)
+        .send()
+        .await
+        .unwrap();
+    assert!(
+        out.status().is_redirection() || out.status().is_success(),
+        "{}",
+        out.status()
+    );
+    assert_eq!(
+        overview(a.url()).await.unwrap().status(),
+        401,
+        "signed out on both"
+    );
+}
+
+/// What one bot got stored: the index of its process, its session, the
+/// `next_seq` of its last acknowledged batch, and the batches of its log.
+type Acknowledged = (usize, String, u64, u64);
+
+/// Bots on the processes at `urls` in turn, each sending its whole log in
+/// batches of 25 and noting what was acknowledged; a bot whose process goes
+/// away stops at its first failure.
+fn bots(urls: &[String], count: u64) -> Vec<tokio::task::JoinHandle<Option<Acknowledged>>> {
+    (0..count)
+        .map(|i| {
+            let home = i as usize % urls.len();
+            let url = urls[home].clone();
+            tokio::spawn(async move {
+                let mut player = player(&url, i);
+                let created = player.consent(&mut ()).await.ok()?;
+                let session = Session::from(&created);
+                let (plan, variant) = plan(&created, Teacher::Expert, StopRule::default()).unwrap();
+                let log = shared::simulate::play(World::get(variant), &plan);
+                let batches = log.chunks(25).count() as u64;
+                let mut acknowledged = 0;
+                for (seq, events) in log.chunks(25).enumerate() {
+                    match player
+                        .client()
+                        .post_batch(&session, &batch(seq as u64, events))
+                        .await
+                    {
+                        Ok(answer) => acknowledged = answer.next_seq,
+                        Err(_) => break,
+                    }
+                    tokio::time::sleep(Duration::from_millis(5)).await;
+                }
+                Some((home, created.session_id, acknowledged, batches))
+            })
+        })
+        .collect()
+}
+
+async fn finished(bots: Vec<tokio::task::JoinHandle<Option<Acknowledged>>>) -> Vec<Acknowledged> {
+    let mut done = Vec::new();
+    for bot in bots {
+        done.extend(bot.await.unwrap());
+    }
+    done
+}
+
+/// Every acknowledged batch is stored, and every stored log (of every
+/// session, acknowledged or not) replays through `shared`.
+async fn nothing_acknowledged_is_lost(db: &str, acknowledged: &[Acknowledged]) {
+    let store = open(db).await;
+    for (_, id, next_seq, _) in acknowledged {
+        let row = store
+            .session(&id.parse().unwrap())
+            .await
+            .unwrap()
+            .expect("the session is stored");
+        assert!(
+            row.next_seq >= *next_seq as i64,
+            "{id}: {} < {next_seq}",
+            row.next_seq
+        );
+    }
+    let sessions: Vec<_> = store.stream_session_rows().try_collect().await.unwrap();
+    assert!(sessions.len() >= acknowledged.len());
+    for row in sessions {
+        let bodies = store.event_bodies(&row.id).await.unwrap();
+        assert_eq!(bodies.len() as i64, row.event_count, "{}", row.id);
+        sophie_server::ingest::batch::replay_stored(World::get(row.variant), row.condition, None, &bodies)
+            .unwrap_or_else(|e| panic!("{}: {e}", row.id));
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -206,75 +425,57 @@ async fn a_batch_sent_to_one_process_and_retried_on_the_other_is_stored_once() {
 async fn sigkill_of_one_process_under_load_loses_no_acknowledged_batch() {
     let db = fresh_database();
     let (mut a, b) = (serve(&db), serve(&db));
-    let urls = [a.url().to_owned(), b.url().to_owned()];
-    // Sessions on both processes, each sending its whole log in batches of
-    // 25 and noting every acknowledged batch; those on the killed process
-    // stop at their first failure.
-    let players = (0..24u64).map(|i| {
-        let url = urls[i as usize % 2].clone();
-        tokio::spawn(async move {
-            let mut player = player(&url, i);
-            let created = match player.consent(&mut ()).await {
-                Ok(created) => created,
-                Err(_) => return None,
-            };
-            let session = Session::from(&created);
-            let (plan, variant) = plan(&created, Teacher::Expert, StopRule::default()).unwrap();
-            let log = shared::simulate::play(World::get(variant), &plan);
-            let mut acknowledged = 0;
-            for (seq, events) in log.chunks(25).enumerate() {
-                match player
-                    .client()
-                    .post_batch(&session, &batch(seq as u64, events))
-                    .await
-                {
-                    Ok(answer) => acknowledged = answer.next_seq,
-                    Err(_) => break,
-                }
-                tokio::time::sleep(Duration::from_millis(5)).await;
-            }
-            Some((created.session_id, acknowledged))
-        })
-    });
-    let players: Vec<_> = players.collect();
+    let bots = bots(&[a.url().to_owned(), b.url().to_owned()], 24);
     tokio::time::sleep(Duration::from_millis(400)).await;
     a.signal(Signal::Kill).unwrap();
     a.wait().unwrap();
-    let mut acknowledged = Vec::new();
-    for player in players {
-        if let Some(done) = player.await.unwrap() {
-            acknowledged.push(done);
-        }
-    }
+    let acknowledged = finished(bots).await;
     assert!(
-        acknowledged.iter().any(|(_, n)| *n > 0),
+        acknowledged.iter().any(|(_, _, n, _)| *n > 0),
         "some batches were stored"
     );
-    let store = open(&db).await;
-    for (id, next_seq) in &acknowledged {
-        let id = id.parse().unwrap();
-        let row = store.session(&id).await.unwrap().expect("the session is stored");
-        assert!(
-            row.next_seq >= *next_seq as i64,
-            "{id}: {} < {next_seq}",
-            row.next_seq
-        );
-        let bodies = store.event_bodies(&id).await.unwrap();
-        assert_eq!(bodies.len() as i64, row.event_count, "{id}");
-        sophie_server::ingest::batch::replay_stored(World::get(row.variant), row.condition, None, &bodies)
-            .unwrap_or_else(|e| panic!("{id}: {e}"));
-    }
+    nothing_acknowledged_is_lost(&db, &acknowledged).await;
     // The other process went on serving all along, and still does.
     assert!(ApiClient::new(b.url()).create_session().await.is_ok());
 }
 
-/// The admin exports of a study, by file name.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: SOPHIE_TEST_POSTGRES (cargo xtask test starts one)"]
+async fn a_graceful_stop_of_one_process_loses_nothing_while_the_other_goes_on() {
+    let db = fresh_database();
+    let (mut a, b) = (serve(&db), serve(&db));
+    let urls = [a.url().to_owned(), b.url().to_owned()];
+    let bots = bots(&urls, 24);
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    a.signal(Signal::Term).unwrap();
+    assert!(a.wait().unwrap().success(), "a stop on SIGTERM is a clean exit");
+    let acknowledged = finished(bots).await;
+    nothing_acknowledged_is_lost(&db, &acknowledged).await;
+    // Every bot of the process that stayed sent its whole log.
+    let on_b: Vec<_> = acknowledged.iter().filter(|(home, ..)| *home == 1).collect();
+    assert_eq!(on_b.len(), 12);
+    for (_, id, next_seq, batches) in on_b {
+        assert_eq!(next_seq, batches, "{id} on the process that stayed");
+    }
+}
+
+/// The admin exports of a study and its analysis (CSV), by name.
 async fn exports(url: &str) -> BTreeMap<&'static str, String> {
     let http = reqwest::Client::new();
     let mut files = BTreeMap::new();
-    for file in ["sessions.csv", "events.csv", "measures.csv", "surveys.csv"] {
+    for file in [
+        "sessions.csv",
+        "events.csv",
+        "measures.csv",
+        "surveys.csv",
+        "analysis",
+    ] {
+        let path = match file {
+            "analysis" => "/admin/analysis?format=csv".to_owned(),
+            csv => format!("/admin/export/{csv}"),
+        };
         let response = http
-            .get(format!("{url}/admin/export/{file}"))
+            .get(format!("{url}{path}"))
             .bearer_auth(TOKEN)
             .send()
             .await

@@ -15,7 +15,8 @@ use crate::domain::SessionId;
 #[derive(Debug)]
 pub enum BatchConnection {
     Sqlite(SqliteBatches),
-    Postgres(PgBatches),
+    /// Boxed: the larger by far, and there is one per process.
+    Postgres(Box<PgBatches>),
 }
 
 impl BatchConnection {
@@ -26,7 +27,7 @@ impl BatchConnection {
     pub fn transaction(&mut self) -> Result<BatchTx<'_>, StoreError> {
         Ok(match self {
             BatchConnection::Sqlite(c) => BatchTx::Sqlite(c.transaction()?),
-            BatchConnection::Postgres(c) => BatchTx::Postgres(c.transaction()?),
+            BatchConnection::Postgres(c) => BatchTx::Postgres(Box::new(c.transaction()?)),
         })
     }
 }
@@ -35,7 +36,8 @@ impl BatchConnection {
 /// others until [`BatchTx::commit`], and dropping it rolls it back.
 pub enum BatchTx<'c> {
     Sqlite(SqliteBatchTx<'c>),
-    Postgres(PgBatchTx<'c>),
+    /// Boxed: the larger by far (one allocation per group of batches).
+    Postgres(Box<PgBatchTx<'c>>),
 }
 
 impl BatchTx<'_> {

@@ -70,7 +70,8 @@ pub struct Store {
 #[derive(Debug)]
 enum Backend {
     Sqlite(sqlite::SqliteDb),
-    Postgres(postgres::PostgresDb),
+    /// Boxed: the larger by far (there is one per store).
+    Postgres(Box<postgres::PostgresDb>),
 }
 
 /// The name of this process in the assignments' audit: host and process id.
@@ -135,7 +136,7 @@ impl Store {
     pub async fn open(db: &StudyDb) -> Result<Store, StoreError> {
         let backend = match db {
             StudyDb::File(path) => Backend::Sqlite(sqlite::SqliteDb::open(path).await?),
-            StudyDb::Postgres(url) => Backend::Postgres(postgres::PostgresDb::open(url).await?),
+            StudyDb::Postgres(url) => Backend::Postgres(Box::new(postgres::PostgresDb::open(url).await?)),
         };
         Ok(Store {
             db: Arc::new(backend),

@@ -33,7 +33,8 @@ const POOL_CONNECTIONS: u32 = 16;
 
 /// PostgreSQL has no turn to hand out: its locks are taken in the
 /// transactions themselves.
-pub(super) type Turn = ();
+#[derive(Debug)]
+pub(super) struct Turn;
 
 /// The PostgreSQL side of a [`Store`](super::Store).
 #[derive(Debug)]
@@ -72,7 +73,9 @@ impl PostgresDb {
         &self.pool
     }
 
-    pub(super) async fn write_turn(&self) -> Turn {}
+    pub(super) async fn write_turn(&self) -> Turn {
+        Turn
+    }
 
     /// A write transaction holding the study's write lock until it ends.
     pub(super) async fn begin_write(&self) -> Result<WriteTx, StoreError> {
@@ -90,9 +93,9 @@ impl PostgresDb {
 
     /// A connection of its own for the batch writer's thread.
     pub(super) fn batch_connection(&self) -> Result<BatchConnection, StoreError> {
-        Ok(BatchConnection::Postgres(batches::PgBatches::open(
+        Ok(BatchConnection::Postgres(Box::new(batches::PgBatches::open(
             self.options.clone(),
-        )?))
+        )?)))
     }
 
     /// Every event, by session and position, streamed by the driver.
@@ -125,6 +128,6 @@ impl std::ops::DerefMut for WriteTx {
 impl WriteTx {
     pub(super) async fn commit(self) -> Result<Turn, StoreError> {
         self.tx.commit().await?;
-        Ok(())
+        Ok(Turn)
     }
 }
