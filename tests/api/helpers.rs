@@ -586,38 +586,7 @@ fn postgres_database(server: &str, path: &Path) -> String {
     if let Some(url) = databases.get(path) {
         return url.clone();
     }
-    let name = format!("t_{}", uuid_like());
-    let admin = server.to_owned();
-    let create = name.clone();
-    std::thread::spawn(move || {
-        use sqlx::Connection;
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        runtime.block_on(async {
-            let mut conn = sqlx::PgConnection::connect(&admin)
-                .await
-                .expect("SOPHIE_TEST_POSTGRES answers");
-            sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {create}")))
-                .execute(&mut conn)
-                .await
-                .expect("a test database");
-            conn.close().await.ok();
-        })
-    })
-    .join()
-    .unwrap();
-    let base = server.rsplit_once('/').map_or(server, |(base, _)| base);
-    let url = format!("{base}/{name}");
+    let url = crate::postgres_support::create_database(server);
     databases.insert(path.to_owned(), url.clone());
     url
-}
-
-/// 32 random hex digits: a database name no other test takes.
-fn uuid_like() -> String {
-    use rand::RngCore;
-    let mut bytes = [0u8; 16];
-    rand::rng().fill_bytes(&mut bytes);
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -15,6 +15,8 @@ mod hardening;
 mod helpers;
 mod openapi;
 mod pages;
+#[path = "../support/postgres.rs"]
+mod postgres_support;
 mod privacy;
 mod security;
 mod tools;

@@ -31,30 +31,12 @@ fn postgres_server() -> String {
     std::env::var("SOPHIE_TEST_POSTGRES").expect(NEEDS)
 }
 
+#[path = "../support/postgres.rs"]
+mod postgres_support;
+
 /// A fresh database on the test server, by URL.
 fn fresh_database() -> String {
-    let server = postgres_server();
-    let name = format!("p_{:032x}", rand::random::<u128>());
-    let admin = server.clone();
-    let create = name.clone();
-    std::thread::spawn(move || {
-        use sqlx::Connection;
-        let runtime = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        runtime.block_on(async {
-            let mut conn = sqlx::PgConnection::connect(&admin).await.expect(NEEDS);
-            sqlx::query(sqlx::AssertSqlSafe(format!("CREATE DATABASE {create}")))
-                .execute(&mut conn)
-                .await
-                .unwrap();
-        })
-    })
-    .join()
-    .unwrap();
-    let base = server.rsplit_once('/').map_or(server.as_str(), |(base, _)| base);
-    format!("{base}/{name}")
+    postgres_support::create_database(&postgres_server())
 }
 
 /// `sophie serve` on `db`, rate limits off (one address plays everyone)

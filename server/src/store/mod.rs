@@ -47,6 +47,7 @@ mod postgres;
 mod rows;
 mod sqlite;
 mod types;
+mod write;
 pub use batches::{BatchConnection, BatchTx};
 pub use error::{StoreError, Unavailable};
 use log::EVENT_BODIES;

@@ -15,11 +15,12 @@ use std::time::Duration;
 
 use futures_util::stream::{BoxStream, StreamExt};
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
-use sqlx::{PgPool, Postgres, Transaction};
+use sqlx::{PgPool, Postgres};
 
 use super::batches::BatchConnection;
 use super::error::StoreError;
 use super::rows::{EVENTS_EXPORT, EventExport};
+use super::write::WriteTx;
 use crate::config::PostgresUrl;
 
 /// The advisory lock of the study's writes ("sophie" in ASCII): one key for
@@ -78,13 +79,13 @@ impl PostgresDb {
     }
 
     /// A write transaction holding the study's write lock until it ends.
-    pub(super) async fn begin_write(&self) -> Result<WriteTx, StoreError> {
+    pub(super) async fn begin_write(&self) -> Result<WriteTx<Postgres, Turn>, StoreError> {
         let mut tx = self.pool.begin().await?;
         sqlx::query("SELECT pg_advisory_xact_lock($1)")
             .bind(WRITES_LOCK)
             .execute(&mut *tx)
             .await?;
-        Ok(WriteTx { tx })
+        Ok(WriteTx::new(tx, Turn))
     }
 
     /// Nothing to empty: PostgreSQL's WAL and its dead rows are the
@@ -104,30 +105,5 @@ impl PostgresDb {
             .fetch(&self.pool)
             .map(|r| r.map_err(StoreError::from))
             .boxed()
-    }
-}
-
-/// A write transaction holding the study's write lock.
-pub(super) struct WriteTx {
-    tx: Transaction<'static, Postgres>,
-}
-
-impl std::ops::Deref for WriteTx {
-    type Target = sqlx::PgConnection;
-    fn deref(&self) -> &Self::Target {
-        &self.tx
-    }
-}
-
-impl std::ops::DerefMut for WriteTx {
-    fn deref_mut(&mut self) -> &mut Self::Target {
-        &mut self.tx
-    }
-}
-
-impl WriteTx {
-    pub(super) async fn commit(self) -> Result<Turn, StoreError> {
-        self.tx.commit().await?;
-        Ok(Turn)
     }
 }

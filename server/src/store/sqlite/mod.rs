@@ -17,12 +17,13 @@ use std::time::Duration;
 use futures_util::stream::BoxStream;
 use shared::Condition;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{Sqlite, SqlitePool, Transaction};
+use sqlx::{Sqlite, SqlitePool};
 
 use super::batches::BatchConnection;
 use super::error::StoreError;
 use super::rows::{EVENTS_EXPORT, EventExport};
 use super::types::Named;
+use super::write::WriteTx;
 
 /// The turn to write: held, every other writer of the file waits.
 pub(super) type Turn = tokio::sync::OwnedMutexGuard<()>;
@@ -161,12 +162,12 @@ impl SqliteDb {
 
     /// A write transaction on the write connection, in its turn, holding
     /// SQLite's write lock from its first read on.
-    pub(super) async fn begin_write(&self) -> Result<WriteTx, StoreError> {
+    pub(super) async fn begin_write(&self) -> Result<WriteTx<Sqlite, Turn>, StoreError> {
         let turn = self.write_turn().await;
-        Ok(WriteTx {
-            tx: self.writer.begin_with("BEGIN IMMEDIATE").await?,
+        Ok(WriteTx::new(
+            self.writer.begin_with("BEGIN IMMEDIATE").await?,
             turn,
-        })
+        ))
     }
 
     /// Empties the WAL after a write whose old data must not stay in the
@@ -217,33 +218,5 @@ impl SqliteDb {
                 stage: r.get::<_, Named<shared::LogStage>>(10)?.0,
             })
         })
-    }
-}
-
-/// A write transaction of the store's pool, in its turn to write.
-pub(super) struct WriteTx {
-    tx: Transaction<'static, Sqlite>,
-    turn: Turn,
-}
-
-impl std::ops::Deref for WriteTx {
-    type Target = sqlx::SqliteConnection;
-    fn deref(&self) -> &Self::Target {
-        &self.tx
-    }
-}
-
-impl std::ops::DerefMut for WriteTx {
-    fn deref_mut(&mut self) -> &mut Self::Target {
-        &mut self.tx
-    }
-}
-
-impl WriteTx {
-    /// Commits; the turn to write is still held until the returned one is
-    /// dropped (for the writes that must empty the WAL before another).
-    pub(super) async fn commit(self) -> Result<Turn, StoreError> {
-        self.tx.commit().await?;
-        Ok(self.turn)
     }
 }
