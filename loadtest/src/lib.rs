@@ -7,9 +7,9 @@
 //!
 //! Without `--url` it starts its own `sophie serve` on a fresh database
 //! (`api_client::served`), so that it can also kill it with SIGKILL mid-run
-//! and start it again (`--kill-after`), compare with raw SQLite inserts of the
-//! same rows (`--raw`), and stream `events.csv` while watching the server's
-//! memory (`--export`).
+//! and start it again (`--kill-after`), compare with raw inserts of the same
+//! rows into the same database, SQLite or PostgreSQL (`--raw`), and stream
+//! `events.csv` while watching the server's memory (`--export`).
 //!
 //! **Several processes.** A study on PostgreSQL may be served by several
 //! `sophie serve` processes at once: `--processes N` starts N on the same
@@ -43,7 +43,7 @@
 //! The check of the database reads it, SQLite or PostgreSQL, with the
 //! server's own `Store` (this crate depends on `sophie-server` as a library
 //! for that, for `--db` as the server reads it and for the content hash of a
-//! batch); the raw baseline (`raw.rs`) is the one SQL here.
+//! batch); the raw baselines (`raw.rs`, `raw/postgres.rs`) are the only SQL here.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -112,10 +112,17 @@ pub struct Args {
     /// it answers); the session's next batches stay where it was answered.
     #[arg(long)]
     pub retry_elsewhere: bool,
-    /// Also insert the stored event rows straight into SQLite, in transactions
-    /// of `batch` rows (an SQLite `--db` only).
+    /// Also insert the stored event rows straight into the database, in
+    /// transactions of `batch` rows: into a fresh SQLite file beside an SQLite
+    /// `--db`; on PostgreSQL, into a table like `events` in the same database
+    /// (dropped after), with `UNNEST` and with `VALUES`, on one connection and
+    /// on `--raw-connections`.
     #[arg(long)]
     pub raw: bool,
+    /// With `--raw` on PostgreSQL: the connections inserting at once in the
+    /// parallel runs, each every N-th transaction [default: 4].
+    #[arg(long)]
+    pub raw_connections: Option<usize>,
     /// After the load, stream events.csv (from the first target) and report its
     /// time and the server's memory.
     #[arg(long)]
@@ -172,6 +179,13 @@ pub struct Report {
     pub raw: Option<raw::RawInsert>,
     /// Stored events per second over raw SQLite rows per second, same batch size.
     pub ingest_to_raw: Option<f64>,
+    /// `--raw` on PostgreSQL: the same rows into a table like `events`.
+    #[serde(default)]
+    pub raw_postgres: Option<raw::postgres::RawPgInsert>,
+    /// Stored events per second over the best raw PostgreSQL rows per second
+    /// (of both statements, one connection or several), same batch size.
+    #[serde(default)]
+    pub ingest_to_raw_postgres: Option<f64>,
     pub export: Option<ExportCheck>,
     /// Each target's part, in the order given (one entry with one target).
     #[serde(default)]
@@ -296,8 +310,13 @@ pub fn check_args(args: &Args) -> anyhow::Result<()> {
             args.processes
         );
     }
-    if args.raw && shared_db {
-        bail!("--raw copies the stored rows out of an SQLite file; --db names a PostgreSQL database");
+    if let Some(connections) = args.raw_connections {
+        if !args.raw || !shared_db {
+            bail!("--raw-connections is for --raw on PostgreSQL (--db postgres://...)");
+        }
+        if connections < 2 {
+            bail!("--raw-connections must be at least 2 (one connection is measured anyway)");
+        }
     }
     Ok(())
 }
@@ -325,6 +344,9 @@ fn participants_per_target(participants: usize, targets: usize) -> Vec<usize> {
     }
     per_target
 }
+
+/// The most stored rows `--raw` inserts again.
+const RAW_ROWS: u64 = 200_000;
 
 /// Runs the load (and the checks asked for) and returns the report.
 pub async fn load(args: &Args) -> anyhow::Result<Report> {
@@ -438,9 +460,14 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     drop(server);
     let events_acknowledged = shared.events.load(Ordering::Relaxed);
     let stored_events_per_s = shared.steady_events.load(Ordering::Relaxed) as f64 / sending_seconds.max(1e-9);
-    let raw = match args.raw {
-        true => Some(raw::insert_rows(&db, args.batch, 200_000).await?),
-        false => None,
+    let (raw, raw_postgres) = match (args.raw, &study) {
+        (false, _) => (None, None),
+        (true, StudyDb::File(_)) => (Some(raw::insert_rows(&db, args.batch, RAW_ROWS).await?), None),
+        (true, StudyDb::Postgres(url)) => {
+            let connections = args.raw_connections.unwrap_or(raw::postgres::DEFAULT_CONNECTIONS);
+            let pg = raw::postgres::insert_rows(url, args.batch, RAW_ROWS, connections).await?;
+            (None, Some(pg))
+        }
     };
     Ok(Report {
         participants: args.participants,
@@ -463,6 +490,11 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         verified,
         ingest_to_raw: raw.as_ref().map(|r| stored_events_per_s / r.rows_per_s),
         raw,
+        ingest_to_raw_postgres: raw_postgres
+            .as_ref()
+            .filter(|r| r.best_rows_per_s > 0.0)
+            .map(|r| stored_events_per_s / r.best_rows_per_s),
+        raw_postgres,
         export,
         targets: shared.target_reports(args.participants),
     })
@@ -1036,6 +1068,11 @@ fn print_table(r: &Report) {
             raw.rows_per_s, raw.rows, raw.rows_per_transaction
         );
     }
+    if let Some(pg) = &r.raw_postgres {
+        for line in raw_postgres_lines(pg, r.ingest_to_raw_postgres) {
+            println!("{line}");
+        }
+    }
     if let Some(e) = &r.export {
         println!(
             "events.csv             {} rows, {:.1} MiB in {:.2} s",
@@ -1047,6 +1084,36 @@ fn print_table(r: &Report) {
             println!("server memory          {before:.1} MiB before, peak {peak:.1} MiB after");
         }
     }
+}
+
+/// `--raw` on PostgreSQL: the faster statement on one connection and on
+/// several, and stored/raw against the best; then every run.
+fn raw_postgres_lines(pg: &raw::postgres::RawPgInsert, ratio: Option<f64>) -> Vec<String> {
+    let (one, par) = (&pg.one_connection, &pg.parallel);
+    let ratio = ratio.map_or_else(|| "-".to_owned(), |r| format!("{r:.2}"));
+    let mut head = format!(
+        "raw PostgreSQL         {:.0} rows/s (1 connection, {} rows in {}-row transactions, {})",
+        one.rows_per_s, pg.rows, pg.rows_per_transaction, one.statement
+    );
+    if par.connections != one.connections {
+        head += &format!(
+            "; {:.0} rows/s ({} connections, {})",
+            par.rows_per_s, par.connections, par.statement
+        );
+    }
+    head += &format!("; stored/raw = {ratio}");
+    let runs: Vec<String> = pg
+        .runs
+        .iter()
+        .map(|run| {
+            let plural = if run.connections == 1 { "" } else { "s" };
+            format!(
+                "{} {:.0} ({} connection{plural})",
+                run.statement, run.rows_per_s, run.connections
+            )
+        })
+        .collect();
+    vec![head, format!("  every run (rows/s)   {}", runs.join(", "))]
 }
 
 /// Each target's part, one line each, under the totals.
@@ -1138,7 +1205,7 @@ mod tests {
         let default = refusal("--processes 2");
         assert!(default.contains("the default temporary file"), "{default}");
         assert!(refusal("--processes 0").contains("at least 1"));
-        assert!(refusal("--raw --db postgres://localhost/study").contains("--raw"));
+        check_args(&args("--raw --db postgres://localhost/study")).unwrap();
         assert!(refusal("--db mysql://localhost/study").contains("--db: `mysql://`"));
         assert!(
             study_db(Path::new("postgres://u:p@h:5432/db"))
@@ -1150,6 +1217,71 @@ mod tests {
                 .unwrap()
                 .shared_by_processes()
         );
+    }
+
+    #[test]
+    fn raw_runs_on_either_database_and_its_connections_on_postgres_only() {
+        check_args(&args("--raw")).unwrap();
+        check_args(&args("--raw --db /tmp/study.db")).unwrap();
+        check_args(&args("--raw --db postgres://localhost/study")).unwrap();
+        check_args(&args(
+            "--raw --db postgres://localhost/study --processes 2 --raw-connections 8",
+        ))
+        .unwrap();
+        assert_eq!(args("--raw").raw_connections, None);
+        assert_eq!(args("--raw-connections 3").raw_connections, Some(3));
+        for line in [
+            "--raw --raw-connections 4",
+            "--raw --db /tmp/study.db --raw-connections 4",
+            "--db postgres://localhost/study --raw-connections 4",
+        ] {
+            assert!(
+                refusal(line).contains("--raw-connections is for --raw on PostgreSQL"),
+                "{line}"
+            );
+        }
+        assert!(refusal("--raw --db postgres://h/s --raw-connections 1").contains("at least 2"));
+        assert!(refusal("--url http://a:1 --raw").contains("need the server this command starts"));
+    }
+
+    #[test]
+    fn raw_postgres_names_the_faster_statement_of_each_run() {
+        use raw::postgres::{PgRun, RawPgInsert, Statement};
+        let run = |statement, connections, rows_per_s| PgRun {
+            statement,
+            connections,
+            seconds: 1.0,
+            rows_per_s,
+        };
+        let pg = RawPgInsert {
+            rows: 24_000,
+            rows_per_transaction: 25,
+            runs: vec![
+                run(Statement::Unnest, 1, 3_010.4),
+                run(Statement::Values, 1, 2_900.0),
+                run(Statement::Unnest, 4, 8_000.0),
+                run(Statement::Values, 4, 9_100.0),
+            ],
+            one_connection: run(Statement::Unnest, 1, 3_010.4),
+            parallel: run(Statement::Values, 4, 9_100.0),
+            best_rows_per_s: 9_100.0,
+        };
+        let lines = raw_postgres_lines(&pg, Some(0.456));
+        assert_eq!(
+            lines[0],
+            "raw PostgreSQL         3010 rows/s (1 connection, 24000 rows in 25-row transactions, UNNEST); \
+             9100 rows/s (4 connections, VALUES); stored/raw = 0.46"
+        );
+        assert_eq!(
+            lines[1],
+            "  every run (rows/s)   UNNEST 3010 (1 connection), VALUES 2900 (1 connection), \
+             UNNEST 8000 (4 connections), VALUES 9100 (4 connections)"
+        );
+        assert!(raw_postgres_lines(&pg, None)[0].ends_with("stored/raw = -"));
+        // In the JSON report, the statements in lower case.
+        let json = serde_json::to_value(&pg).unwrap();
+        assert_eq!(json["parallel"]["statement"], "values");
+        assert_eq!(json["one_connection"]["connections"], 1);
     }
 
     #[test]

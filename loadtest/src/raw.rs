@@ -4,6 +4,7 @@
 //! statement, in transactions of the load's batch size. No HTTP, no replay,
 //! no async driver: what SQLite itself takes on this machine. SQL outside
 //! the server's store on purpose, because bypassing the store is the point.
+//! On a PostgreSQL `--db`, [`postgres`] measures PostgreSQL's own ceiling instead.
 
 use std::path::Path;
 use std::time::Instant;
@@ -12,6 +13,8 @@ use anyhow::Context;
 use rusqlite::types::Value;
 use rusqlite::{Connection, params, params_from_iter};
 use serde::{Deserialize, Serialize};
+
+pub mod postgres;
 
 /// The server's migrations, each one's SQL applied in order: the same schema.
 static MIGRATIONS: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/sqlite");

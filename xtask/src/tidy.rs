@@ -49,6 +49,10 @@ const SQL_ALLOWLIST: &[(&str, &str)] = &[
         "the load tool's raw-SQLite baseline is a second store on purpose",
     ),
     (
+        "loadtest/src/raw/postgres.rs",
+        "the load tool's raw-PostgreSQL baseline is a second store on purpose",
+    ),
+    (
         "tests/api/forensics.rs",
         "reads the database file as someone holding a copy of it would, to see what it gives away",
     ),

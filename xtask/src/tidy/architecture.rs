@@ -27,6 +27,10 @@ const MADE_BY_RUNS: &[(&str, &str)] = &[
         "the WASM build (`cargo xtask build-wasm`) writes it",
     ),
     ("data/study.db", "`cargo xtask run` creates the study database"),
+    (
+        "data/postgres/",
+        "`cargo xtask run --postgres` creates its local PostgreSQL cluster",
+    ),
     ("target/", "build and test output"),
 ];
 
