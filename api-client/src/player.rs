@@ -3,10 +3,12 @@
 //! assigned, its log sent in numbered batches, the questionnaire. The one
 //! implementation behind `sophie simulate --into` (every failure but a 429
 //! is final) and the load tool's bots (which also send again what a killed
-//! server never answered, and pace their batches). An [`Observer`] sees
-//! each batch acknowledged and each request sent again.
+//! server never answered, and pace their batches; with several servers of
+//! one study, [`Player::with_failover`], the next one at once). An
+//! [`Observer`] sees each batch acknowledged and each request sent again.
 
 use std::fmt;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
@@ -145,6 +147,9 @@ pub struct Delivery {
     /// The attempt that was answered: request to answer.
     pub round_trip: Duration,
     pub attempts: u32,
+    /// Which of the player's clients answered (always 0 but with
+    /// [`Player::with_failover`]).
+    pub client: usize,
 }
 
 /// What a player tells while it plays; every method has a default that does nothing.
@@ -240,33 +245,53 @@ pub fn plan(
     Ok((plan, variant))
 }
 
-/// Plays simulated participants into one server.
+/// Plays simulated participants into one server, or into several that
+/// serve one study.
 #[derive(Debug, Clone)]
 pub struct Player {
-    client: ApiClient,
+    /// Never empty; requests go to `clients[at]`.
+    clients: Vec<ApiClient>,
+    at: usize,
     options: PlayOptions,
     rng: ChaCha8Rng,
 }
 
 impl Player {
     pub fn new(client: ApiClient, options: PlayOptions) -> Player {
+        Player::with_failover(vec![client], options)
+    }
+
+    /// A player of several servers of one study (processes on one
+    /// database), the first one first: a request that gets no answer or a
+    /// 5xx, where the policy sends it again, goes to the next one at once,
+    /// and the policy's wait comes only once every one has failed it in
+    /// turn; a 429 is waited out where it came from. A session stays where
+    /// its last request was answered; the next consent starts at the first.
+    ///
+    /// # Panics
+    /// With no client.
+    pub fn with_failover(clients: Vec<ApiClient>, options: PlayOptions) -> Player {
+        assert!(!clients.is_empty(), "a player needs a server");
         Player {
-            client,
+            clients,
+            at: 0,
             rng: ChaCha8Rng::seed_from_u64(options.seed),
             options,
         }
     }
 
+    /// The client the next request goes to.
     pub fn client(&self) -> &ApiClient {
-        &self.client
+        &self.clients[self.at]
     }
 
     pub fn options(&self) -> &PlayOptions {
         &self.options
     }
 
-    /// A new session, consent given.
+    /// A new session, consent given (asked of the first client first).
     pub async fn consent(&mut self, observer: &mut impl Observer) -> Result<SessionCreated, PlayError> {
+        self.at = 0;
         let (created, _) = self
             .retried(Request::Consent, observer, |client| client.create_session())
             .await?;
@@ -310,6 +335,7 @@ impl Player {
                 sent_at,
                 round_trip,
                 attempts,
+                client: self.at,
             };
             observer.acknowledged(events, &answer, &delivery);
         }
@@ -333,7 +359,8 @@ impl Player {
     }
 
     /// `attempt` with this player's client, sent again as its
-    /// [`RetryPolicy`] says (see [`retrying`]).
+    /// [`RetryPolicy`] says (see [`retrying`]), to the next client first
+    /// when there are several.
     async fn retried<'p, T, F, Fut>(
         &'p mut self,
         request: Request,
@@ -344,9 +371,38 @@ impl Player {
         F: FnMut(&'p ApiClient) -> Fut,
         Fut: Future<Output = Result<T, ClientError>>,
     {
-        let Player { client, options, rng } = self;
-        let client = &*client;
-        retrying(&options.retry, rng, request, observer, || attempt(client)).await
+        let Player {
+            clients,
+            at,
+            options,
+            rng,
+        } = self;
+        let clients = &*clients;
+        // Atomic only so that the player's futures stay `Send`.
+        let current = AtomicUsize::new(*at);
+        let mut failed_in_turn = 0;
+        let next_client = || {
+            if clients.len() < 2 {
+                return false;
+            }
+            current.store(
+                (current.load(Ordering::Relaxed) + 1) % clients.len(),
+                Ordering::Relaxed,
+            );
+            failed_in_turn += 1;
+            failed_in_turn % clients.len() != 0
+        };
+        let answered = retrying(
+            &options.retry,
+            rng,
+            request,
+            observer,
+            || attempt(&clients[current.load(Ordering::Relaxed)]),
+            next_client,
+        )
+        .await;
+        *at = current.into_inner();
+        answered
     }
 
     /// Consent, then the whole session `teacher` plays for the condition and
@@ -372,13 +428,16 @@ impl Player {
 }
 
 /// Calls `attempt` until it succeeds or fails in a way `policy` does not
-/// retry; the answer, with the answered attempt's round trip and the attempts made.
+/// retry; the answer, with the answered attempt's round trip and the
+/// attempts made. After a failure that is not a 429, `elsewhere` may move
+/// the attempts on (to another server) and say to go again at once.
 async fn retrying<T, F, Fut>(
     policy: &RetryPolicy,
     rng: &mut ChaCha8Rng,
     request: Request,
     observer: &mut impl Observer,
     mut attempt: F,
+    mut elsewhere: impl FnMut() -> bool,
 ) -> Result<(T, (Duration, u32)), PlayError>
 where
     F: FnMut() -> Fut,
@@ -410,6 +469,9 @@ where
             });
         }
         observer.retrying(request, &error);
+        if !limited && elsewhere() {
+            continue;
+        }
         let wait = match error.retry_after().filter(|_| limited) {
             // The server said how long: as it says.
             Some(asked) => asked.clamp(Duration::from_secs(1), LONGEST_RETRY_AFTER),

@@ -251,6 +251,56 @@ async fn limits_only_stops_at_a_5xx_and_through_outages_sends_it_again() {
 }
 
 #[tokio::test]
+async fn with_failover_a_5xx_goes_to_the_next_server_at_once_and_the_session_stays_there() {
+    /// Which client answered each acknowledged batch.
+    #[derive(Default)]
+    struct Answered(Vec<usize>);
+    impl Observer for Answered {
+        fn acknowledged(&mut self, _: &[Event], _: &BatchAccepted, delivery: &api_client::player::Delivery) {
+            self.0.push(delivery.client);
+        }
+    }
+    // The first server takes consents and fails every batch; the second
+    // takes everything.
+    let failing = |request: &Received, _: usize| match request.path.as_str() {
+        "/api/sessions" => (201, vec![], serde_json::to_string(&created()).unwrap()),
+        _ => (503, vec![], error("unavailable")),
+    };
+    let (first, first_log) = scripted(failing).await;
+    let (second, second_log) = scripted(|request, _| study(request, 99)).await;
+    let options = PlayOptions {
+        batch_size: 10,
+        retry: RetryPolicy::THROUGH_OUTAGES,
+        ..PlayOptions::default()
+    };
+    let clients = vec![ApiClient::new(&first), ApiClient::new(&second)];
+    let mut player = Player::with_failover(clients, options);
+    let mut answered = Answered::default();
+    let played = player
+        .play_session(Teacher::Expert, SHORT, &mut answered)
+        .await
+        .unwrap();
+    assert!(played.delivered.complete);
+    assert!(
+        answered.0.len() > 1 && answered.0.iter().all(|c| *c == 1),
+        "{:?}",
+        answered.0
+    );
+    let received = |log: &Arc<Mutex<Vec<Received>>>| log.lock().unwrap().clone();
+    let paths =
+        |log: &Arc<Mutex<Vec<Received>>>| received(log).into_iter().map(|r| r.path).collect::<Vec<_>>();
+    // The first server saw the consent and batch 0 once; the rest went on.
+    assert_eq!(paths(&first_log), ["/api/sessions", "/api/sessions/s1/events"]);
+    assert_eq!(paths(&second_log).len(), answered.0.len());
+    let (to_first, to_second) = (received(&first_log), received(&second_log));
+    assert_eq!(to_first[1].body, to_second[0].body, "the same batch, sent on");
+    // A new session starts at the first server again.
+    player.consent(&mut ()).await.unwrap();
+    assert_eq!(paths(&first_log).len(), 3);
+    assert_eq!(paths(&second_log).len(), answered.0.len());
+}
+
+#[tokio::test]
 async fn a_full_session_is_not_sent_again_nor_a_refused_batch() {
     for code in ["session_full", "seq_conflict"] {
         let status = if code == "session_full" { 429 } else { 409 };

@@ -16,8 +16,8 @@
 //! `--db` (a `postgres://` URL; an SQLite file is served by one process, so
 //! more than one on a file is refused), and `--url` may name several running
 //! ones (repeated, or separated by commas). Participant i plays every session
-//! at target i mod N ([`target_of`]); with `--retry-elsewhere` a batch that
-//! gets no answer or a 5xx goes to the next target instead, as a load
+//! at target i mod N ([`target_of`]); with `--retry-elsewhere` a request
+//! that gets no answer or a 5xx goes to the next target instead, as a load
 //! balancer sends it on when a process dies, and the session stays where it
 //! was answered. The report gives each target's part ([`TargetReport`])
 //! beside the totals; the check of the database runs once, for every
@@ -27,9 +27,9 @@
 //!
 //! The bots are `api_client`'s players ([`api_client::Player`] with
 //! [`RetryPolicy::THROUGH_OUTAGES`]), the same code as `sophie simulate
-//! --into`; this crate adds their pacing, the tallies and the checks, and,
-//! for `--retry-elsewhere` only, its own sending of a session's batches
-//! (a player sends to one server).
+//! --into`; this crate adds their pacing, the tallies and the checks. With
+//! `--retry-elsewhere` a bot's player holds every target, from its home on
+//! ([`api_client::Player::with_failover`]).
 //!
 //! **Which server binary.** The server is the real `sophie` executable, a
 //! binary of another package (`sophie-server`), which cargo neither builds
@@ -52,15 +52,14 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use api_client::player::{Delivery, LONGEST_RETRY_AFTER, Request};
+use api_client::player::{Delivery, Request};
 use api_client::served::{Output, Served};
-use api_client::{ApiClient, ClientError, Observer, PlayError, PlayOptions, Player, RetryPolicy, Session};
+use api_client::{ApiClient, ClientError, Observer, PlayOptions, Player, RetryPolicy};
 use hdrhistogram::Histogram;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use shared::World;
-use shared::api::{BatchAccepted, EventBatch, SessionCreated};
+use shared::api::{BatchAccepted, SessionCreated};
 use shared::simulate::{StopRule, Teacher};
 use sophie_server::config::StudyDb;
 use sophie_server::domain::sha256_hex;
@@ -107,9 +106,10 @@ pub struct Args {
     /// after this many seconds, and start it again.
     #[arg(long)]
     pub kill_after: Option<f64>,
-    /// Send a batch that got no answer or a 5xx to the next target, as a load
-    /// balancer does when a process dies (without it: to the same one, until
-    /// it answers); the session's next batches stay where it was answered.
+    /// Send a request (a consent, a batch) that got no answer or a 5xx to the
+    /// next target, as a load balancer does when a process dies (without it:
+    /// to the same one, until it answers); the session's next batches stay
+    /// where it was answered.
     #[arg(long)]
     pub retry_elsewhere: bool,
     /// Also insert the stored event rows straight into the database, in
@@ -403,11 +403,20 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
                 seed,
             };
             let home = target_of(i, clients.len());
+            let player = match args.retry_elsewhere {
+                // Every target, from its home on: the player moves on by itself.
+                true => Player::with_failover(
+                    (0..clients.len())
+                        .map(|k| clients[(home + k) % clients.len()].clone())
+                        .collect(),
+                    options,
+                ),
+                false => Player::new(clients[home].clone(), options),
+            };
             let bot = Bot {
                 arrives_after: Duration::from_secs_f64(args.ramp * i as f64 / args.participants as f64),
                 home,
-                player: Player::new(clients[home].clone(), options),
-                clients: clients.clone(),
+                player,
                 shared: shared.clone(),
                 rng: ChaCha8Rng::seed_from_u64(seed),
             };
@@ -570,7 +579,6 @@ fn summarize(h: &Histogram<u64>) -> Latency {
 /// What the bots share: the plan and the tallies.
 struct Shared {
     teacher: Teacher,
-    retry_elsewhere: bool,
     steady_from: Instant,
     sending_until: Instant,
     until_events: Option<u64>,
@@ -611,7 +619,6 @@ impl Shared {
     fn new(args: &Args, urls: Vec<String>) -> Shared {
         Shared {
             teacher: args.teacher,
-            retry_elsewhere: args.retry_elsewhere,
             steady_from: Instant::now() + Duration::from_secs_f64(args.ramp),
             sending_until: Instant::now() + Duration::from_secs_f64(args.ramp + args.duration),
             until_events: args.until_events,
@@ -725,11 +732,11 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
 /// One bot participant: sessions one after another while sending lasts.
 struct Bot {
     arrives_after: Duration,
-    /// The target its sessions start at ([`target_of`]), its player's.
+    /// The target its sessions start at ([`target_of`]), its player's
+    /// first (with `--retry-elsewhere` the player holds every target, from
+    /// this one on).
     home: usize,
     player: Player,
-    /// Every target, for `--retry-elsewhere`.
-    clients: Arc<[ApiClient]>,
     shared: Arc<Shared>,
     rng: ChaCha8Rng,
 }
@@ -751,18 +758,16 @@ impl Bot {
         let shared = self.shared.clone();
         let mut tally = Tally {
             shared: &shared,
+            home: self.home,
             target: self.home,
             session_id: None,
             acknowledged: Vec::new(),
         };
-        let result = match shared.retry_elsewhere {
-            false => self
-                .player
-                .play_session(shared.teacher, StopRule::default(), &mut tally)
-                .await
-                .map(drop),
-            true => self.play_moving(&mut tally).await,
-        };
+        let result = self
+            .player
+            .play_session(shared.teacher, StopRule::default(), &mut tally)
+            .await
+            .map(drop);
         let Tally {
             target,
             session_id,
@@ -782,108 +787,13 @@ impl Bot {
         }
         go_on
     }
-
-    /// [`Player::play_session`] (consent, then the session's batches, paced
-    /// the same), except that a batch that gets no answer or a 5xx is sent
-    /// to the next target ([`Bot::send_moving`]).
-    async fn play_moving(&mut self, tally: &mut Tally<'_>) -> Result<(), PlayError> {
-        let created = self.player.consent(tally).await?;
-        let (plan, variant) = api_client::player::plan(&created, tally.shared.teacher, StopRule::default())?;
-        let log = shared::simulate::play(World::get(variant), &plan);
-        let session = Session::from(&created);
-        let options = *self.player.options();
-        let mut next = Instant::now();
-        for (seq, events) in log.chunks(options.batch_size.max(1)).enumerate() {
-            let seq = seq as u64;
-            if !tally.may_send(seq) {
-                return Ok(());
-            }
-            tokio::time::sleep_until(next.into()).await;
-            next = Instant::now() + options.interval;
-            let sent_at = Instant::now();
-            tally.sending(seq, sent_at);
-            let batch = EventBatch {
-                seq,
-                events: events.iter().collect::<Vec<&shared::Event>>(),
-            };
-            let body = serde_json::to_vec(&batch).expect("a batch serialises");
-            let (answer, round_trip, attempts) = self.send_moving(seq, &session, &body, tally).await?;
-            let delivery = Delivery {
-                sent_at,
-                round_trip,
-                attempts,
-            };
-            tally.acknowledged(events, &answer, &delivery);
-        }
-        Ok(())
-    }
-
-    /// Sends one batch to `tally.target`, and on to the next target whenever
-    /// it gets no answer or a 5xx (at once, and after the policy's growing
-    /// wait once every target has failed it in turn); a 429 is waited out
-    /// where it came from. The answer, its round trip and the attempts made.
-    async fn send_moving(
-        &mut self,
-        seq: u64,
-        session: &Session,
-        body: &[u8],
-        tally: &mut Tally<'_>,
-    ) -> Result<(BatchAccepted, Duration, u32), PlayError> {
-        let request = Request::Batch(seq);
-        let policy = self.player.options().retry;
-        let started = Instant::now();
-        let mut backoff = policy.first_wait;
-        let mut attempts = 0;
-        let mut failed_in_turn = 0;
-        loop {
-            attempts += 1;
-            let began = Instant::now();
-            let client = &self.clients[tally.target];
-            let error = match client.post_batch_body(session, body.to_vec()).await {
-                Ok(answer) => return Ok((answer, began.elapsed(), attempts)),
-                Err(error) => error,
-            };
-            let limited = error.is_rate_limited();
-            if !(limited || error.is_transient()) {
-                return Err(PlayError::Refused {
-                    request,
-                    source: Box::new(error),
-                });
-            }
-            let failing_for = started.elapsed();
-            if policy.give_up_after.is_some_and(|limit| failing_for > limit) {
-                return Err(PlayError::GaveUp {
-                    request,
-                    failing_for,
-                    source: Box::new(error),
-                });
-            }
-            tally.retrying(request, &error);
-            let jittered = backoff.mul_f64(0.8 + 0.4 * self.rng.random::<f64>());
-            let wait = match (limited, error.retry_after()) {
-                // That process's own limit, as it says.
-                (true, Some(asked)) => asked.clamp(Duration::from_secs(1), LONGEST_RETRY_AFTER),
-                (true, None) => jittered,
-                (false, _) => {
-                    tally.target = (tally.target + 1) % self.clients.len();
-                    failed_in_turn += 1;
-                    match failed_in_turn % self.clients.len() {
-                        0 => jittered,
-                        _ => Duration::ZERO,
-                    }
-                }
-            };
-            if !wait.is_zero() {
-                tokio::time::sleep(wait).await;
-                backoff = (backoff * 2).min(policy.longest_wait);
-            }
-        }
-    }
 }
 
 /// One session's acknowledgements, and the run's tallies.
 struct Tally<'a> {
     shared: &'a Shared,
+    /// Its bot's home: the player's client `k` is target `home + k`.
+    home: usize,
     /// The target its requests go to: its bot's home, or with
     /// `--retry-elsewhere` where its last batch was answered.
     target: usize,
@@ -910,6 +820,7 @@ impl Observer for Tally<'_> {
     }
 
     fn acknowledged(&mut self, events: &[shared::Event], answer: &BatchAccepted, delivery: &Delivery) {
+        self.target = (self.home + delivery.client) % self.shared.targets.len();
         self.shared.acknowledged(self.target, answer, delivery);
         self.acknowledged
             .push((content_hash(events), answer.accepted as u64));
@@ -1302,6 +1213,7 @@ mod tests {
             sent_at: Instant::now(),
             round_trip: Duration::from_millis(ms),
             attempts: 1,
+            client: 0,
         };
         for _ in 0..3 {
             shared.acknowledged(0, &answer(25, false), &delivery(2));

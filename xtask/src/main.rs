@@ -532,14 +532,16 @@ fn postgres_tests(task: &str) -> Result<()> {
     let started = Instant::now();
     let cluster = postgres::Cluster::throwaway()?;
     println!("{} in {:.1?}", cluster.url(), started.elapsed());
-    let mut api: Vec<&str> = vec!["test", "-p", "sophie-server", "--test", "api", "--"];
+    // `--workspace`, as the workspace's tests just ran: the same features,
+    // so nothing is compiled again (with `-p sophie-server` cargo resolves
+    // the features anew and rebuilds the server and its dependents).
+    let mut api: Vec<&str> = vec!["test", "--workspace", "--test", "api", "--"];
     for skip in SQLITE_ONLY {
         api.extend(["--skip", skip]);
     }
     let processes = [
         "test",
-        "-p",
-        "sophie-server",
+        "--workspace",
         "--test",
         "processes",
         "--",

@@ -163,7 +163,10 @@ impl Store {
 
     /// A connection of its own for the batch writer's thread.
     pub fn batch_connection(&self) -> Result<BatchConnection, StoreError> {
-        on_db!(self, db => db.batch_connection())
+        Ok(match &*self.db {
+            Backend::Sqlite(db) => BatchConnection::Sqlite(db.batch_connection()?),
+            Backend::Postgres(db) => BatchConnection::Postgres(Box::new(db.batch_connection()?)),
+        })
     }
 
     // ---- settings ----

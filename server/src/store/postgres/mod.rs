@@ -17,7 +17,6 @@ use futures_util::stream::{BoxStream, StreamExt};
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::{PgPool, Postgres};
 
-use super::batches::BatchConnection;
 use super::error::StoreError;
 use super::rows::{EVENTS_EXPORT, EventExport};
 use super::write::WriteTx;
@@ -93,10 +92,8 @@ impl PostgresDb {
     pub(super) async fn empty_wal(&self, _turn: &Turn, _after: &str) {}
 
     /// A connection of its own for the batch writer's thread.
-    pub(super) fn batch_connection(&self) -> Result<BatchConnection, StoreError> {
-        Ok(BatchConnection::Postgres(Box::new(batches::PgBatches::open(
-            self.options.clone(),
-        )?)))
+    pub(super) fn batch_connection(&self) -> Result<batches::PgBatches, StoreError> {
+        batches::PgBatches::open(self.options.clone())
     }
 
     /// Every event, by session and position, streamed by the driver.

@@ -19,7 +19,6 @@ use shared::Condition;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Sqlite, SqlitePool};
 
-use super::batches::BatchConnection;
 use super::error::StoreError;
 use super::rows::{EVENTS_EXPORT, EventExport};
 use super::types::Named;
@@ -193,11 +192,8 @@ impl SqliteDb {
     }
 
     /// A connection of its own for the batch writer's thread.
-    pub(super) fn batch_connection(&self) -> Result<BatchConnection, StoreError> {
-        Ok(BatchConnection::Sqlite(batches::SqliteBatches::open(
-            &self.path,
-            self.gate.clone(),
-        )?))
+    pub(super) fn batch_connection(&self) -> Result<batches::SqliteBatches, StoreError> {
+        batches::SqliteBatches::open(&self.path, self.gate.clone())
     }
 
     /// Every event, by session and position (millions of rows: read on a
