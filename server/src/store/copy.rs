@@ -279,7 +279,7 @@ impl Store {
         .boxed()
     }
 
-    /// Whether this store is on PostgreSQL (for messages).
+    /// Which database this store is on, by name (for messages).
     pub fn kind(&self) -> &'static str {
         match &*self.db {
             Backend::Sqlite(_) => "SQLite",

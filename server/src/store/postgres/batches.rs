@@ -100,10 +100,10 @@ struct Rows {
     batch_received: Vec<String>,
 }
 
-/// A session's row as the group leaves it.
+/// What the group's appends to a session set beside its head: when it
+/// was last seen, and when it first reached each stage.
 #[derive(Debug, Clone, Copy)]
 struct Moved {
-    head: LogHead,
     now: Timestamp,
     reached: [Option<Timestamp>; 3],
 }
@@ -116,7 +116,8 @@ pub struct PgBatchTx<'c> {
     /// The heads of the sessions locked by this transaction, as its
     /// appends have moved them on.
     heads: HashMap<SessionId, LogHead>,
-    /// Sessions appended to in this transaction.
+    /// Sessions appended to in this transaction (their new heads are in
+    /// `heads`).
     stored: HashMap<SessionId, Moved>,
     rows: Rows,
     /// Neither committed nor rolled back yet.
@@ -254,11 +255,9 @@ impl PgBatchTx<'_> {
         self.heads.insert(*session_id, moved);
         let reached_now = reached(checked.stage, now);
         let entry = self.stored.entry(*session_id).or_insert(Moved {
-            head: moved,
             now,
             reached: [None; 3],
         });
-        entry.head = moved;
         entry.now = now;
         for (first, now) in entry.reached.iter_mut().zip(reached_now) {
             *first = first.or(now);
@@ -277,10 +276,11 @@ impl PgBatchTx<'_> {
         let mut seen_at = Vec::with_capacity(sessions.len());
         let [mut started, mut ready, mut tested] = [(); 3].map(|_| Vec::with_capacity(sessions.len()));
         for (id, moved) in &sessions {
+            let head = self.heads[id];
             ids.push(id.to_string());
-            next_seq.push(moved.head.next_seq);
-            event_count.push(moved.head.event_count);
-            stage.push(moved.head.stage.name());
+            next_seq.push(head.next_seq);
+            event_count.push(head.event_count);
+            stage.push(head.stage.name());
             seen_at.push(moved.now.to_string());
             started.push(text(moved.reached[0]));
             ready.push(text(moved.reached[1]));
