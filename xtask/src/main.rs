@@ -657,6 +657,7 @@ fn node_against_server(task: &str, what: &str, args: &[String]) -> Result<()> {
             .current_dir(root().join(BROWSER_TESTS))
             .env("SOPHIE_BASE_URL", &base_url)
             .env("SOPHIE_ADMIN_TOKEN", &token)
+            .env("SOPHIE_SERVER_BIN", served::target_binary(&root(), "debug"))
             .env("CHROMIUM", CHROMIUM),
     );
     drop(server);

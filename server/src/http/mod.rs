@@ -7,6 +7,7 @@ pub mod admin;
 pub mod analysis;
 pub mod api;
 pub mod auth;
+pub mod client;
 pub mod connections;
 pub mod csv;
 pub mod error;
