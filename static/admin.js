@@ -2,13 +2,16 @@
 // refreshes the numbers in place. A file of its own, not an inline script:
 // the Content-Security-Policy runs scripts from this origin's files only.
 (function () {
+  // The study's path prefix behind a reverse proxy ("" without one), from the page.
+  const meta = document.querySelector('meta[name="sophie-base"]');
+  const base = meta ? meta.content : '';
   function cells(values) {
     return values.map(function (v) { return '<td class="num">' + esc(v) + '</td>'; }).join('');
   }
   function esc(s) { return String(s).replace(/[&<>"']/g, function (c) { return '&#' + c.charCodeAt(0) + ';'; }); }
   async function refresh() {
     try {
-      const r = await fetch('/admin/api/overview', { credentials: 'same-origin' });
+      const r = await fetch(base + '/admin/api/overview', { credentials: 'same-origin' });
       if (!r.ok) return;
       const o = await r.json();
       document.getElementById('completed').textContent = o.completed;
@@ -28,4 +31,19 @@
     } catch (e) { /* the next poll tries again */ }
   }
   if (document.getElementById('by-stage')) setInterval(refresh, 5000);
+})();
+
+// "Copy" beside the study URL: selects the field and copies it (the field
+// stays selectable by hand where the clipboard is not allowed).
+(function () {
+  document.querySelectorAll('button[data-copy]').forEach(function (button) {
+    button.addEventListener('click', function () {
+      const field = document.getElementById(button.dataset.copy);
+      if (!field) return;
+      field.select();
+      if (navigator.clipboard) {
+        navigator.clipboard.writeText(field.value).then(function () { button.textContent = 'Copied'; }, function () {});
+      }
+    });
+  });
 })();

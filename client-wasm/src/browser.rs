@@ -260,7 +260,7 @@ impl Dom {
             // The link exists only once the server has the whole log.
             let link = element::<HtmlAnchorElement>(&self.document, "a")?;
             link.set_id("to-survey");
-            link.set_href("/survey");
+            link.set_href(&format!("{}/survey", base_of(&self.root)));
             link.set_text_content(Some("Continue to the questionnaire"));
             self.next.append_child(&link)?;
             self.root.class_list().add_1("sophie-done")?;
@@ -483,6 +483,12 @@ fn queue_on<E: wasm_bindgen::convert::FromWasmAbi + 'static>(
     listen(target, kind, move |e: E| queue.borrow_mut().push_back(input(&e)))
 }
 
+/// The study's path prefix behind a reverse proxy (`data-base` of #game,
+/// `/kitchen`), which every URL of the client starts with; `""` without one.
+fn base_of(root: &HtmlElement) -> String {
+    root.get_attribute("data-base").unwrap_or_default()
+}
+
 /// Starts the game inside `root` (the page's `#game`).
 #[wasm_bindgen]
 pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
@@ -498,7 +504,11 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
     let perf = w.performance().ok_or("no performance clock")?;
     let queue: Queue = Rc::default();
     let network = WebNetwork {
-        session_url: format!("/api/sessions/{}", js_sys::encode_uri_component(&page.session_id)),
+        session_url: format!(
+            "{}/api/sessions/{}",
+            base_of(&root),
+            js_sys::encode_uri_component(&page.session_id)
+        ),
         queue: queue.clone(),
     };
     let storage = WebStorage(w.local_storage().ok().flatten());

@@ -13,6 +13,11 @@ use secrecy::SecretString;
 use serde::{Deserialize, Serialize};
 use shared::{Condition, SessionConfig, Variant};
 
+use crate::recruitment::{Arrival, ArrivalError, Recruitment};
+
+mod proxy;
+pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
+
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -27,16 +32,37 @@ pub struct ServerSettings {
     /// The study's database: an SQLite file (its folder is created at
     /// start) or a PostgreSQL server.
     pub db: StudyDb,
-    /// Served at `/static/*`.
-    pub static_dir: PathBuf,
+    /// What `/static/*` serves: `None` (the default), the files of `static/`
+    /// embedded in the binary when it was built (`http::static_files`), so the
+    /// binary alone serves a study; a folder, that folder read from disk, for
+    /// development (an edit shows without a rebuild).
+    pub static_dir: Option<PathBuf>,
     /// `None`: a random token is generated at first start and stored.
     pub admin_token: Option<SecretString>,
     /// Every cookie gets the `Secure` attribute (the server is reached over HTTPS).
     pub secure_cookies: bool,
+    /// Where participants reach the server (behind a reverse proxy): its path
+    /// prefix is on every link, redirect and cookie, and `https` makes cookies
+    /// `Secure`. `None`: the server's own address, no prefix.
+    pub public_url: Option<PublicUrl>,
+    /// Peers whose `Forwarded` / `X-Forwarded-For` names the client (`http::client`).
+    pub trusted_proxies: TrustedProxies,
     /// Per client address, on the routes that create something or check the admin token.
     pub rate_limits: RateLimits,
     /// Timeouts and the bound on open connections (`connections`).
     pub connections: ConnectionLimits,
+}
+
+impl ServerSettings {
+    /// Whether cookies are `Secure`: `secure_cookies`, or a `public_url` of `https`.
+    pub fn cookies_are_secure(&self) -> bool {
+        self.secure_cookies || self.public_url.as_ref().is_some_and(PublicUrl::is_https)
+    }
+
+    /// The path prefix of every link, redirect and cookie: `""` without a `public_url`.
+    pub fn path_prefix(&self) -> &str {
+        self.public_url.as_ref().map_or("", PublicUrl::prefix)
+    }
 }
 
 impl Default for ServerSettings {
@@ -44,9 +70,11 @@ impl Default for ServerSettings {
         Self {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             db: StudyDb::File(PathBuf::from("data/study.db")),
-            static_dir: PathBuf::from("static"),
+            static_dir: None,
             admin_token: None,
             secure_cookies: false,
+            public_url: None,
+            trusted_proxies: TrustedProxies::default(),
             rate_limits: RateLimits::default(),
             connections: ConnectionLimits::default(),
         }
@@ -423,6 +451,9 @@ pub struct StudyConfig {
     /// (to measure what it costs); a real study always verifies.
     pub verify_choices: bool,
     pub limits: SessionLimits,
+    /// How participants arrive (an anonymous link, or a platform that pays
+    /// them) and where each is sent back to.
+    pub recruitment: Recruitment,
 }
 
 /// What one session may send. The defaults are far above what an honest
@@ -483,6 +514,7 @@ impl Default for StudyConfig {
             rehearsal: false,
             verify_choices: true,
             limits: SessionLimits::default(),
+            recruitment: Recruitment::Link,
         }
     }
 }
@@ -509,6 +541,8 @@ struct ServerFile {
     static_dir: Option<PathBuf>,
     admin_token: Option<String>,
     secure_cookies: Option<bool>,
+    public_url: Option<PublicUrl>,
+    trusted_proxies: Option<TrustedProxies>,
     rate_limits: Option<RateLimits>,
     connections: Option<ConnectionLimits>,
 }
@@ -522,6 +556,9 @@ pub struct Overrides {
     pub static_dir: Option<PathBuf>,
     pub admin_token: Option<SecretString>,
     pub secure_cookies: Option<bool>,
+    pub public_url: Option<PublicUrl>,
+    /// `None`: as the layers below say (an empty list given is `None` too).
+    pub trusted_proxies: Option<TrustedProxies>,
     /// `Some(false)` turns the rate limits off.
     pub rate_limits: Option<bool>,
     /// `Some(true)`: the study is a rehearsal ([`StudyConfig::rehearsal`]).
@@ -575,13 +612,19 @@ impl Settings {
             server.db = db;
         }
         if let Some(dir) = flags.static_dir {
-            server.static_dir = dir;
+            server.static_dir = Some(dir);
         }
         if let Some(token) = flags.admin_token {
             server.admin_token = Some(token);
         }
         if let Some(secure) = flags.secure_cookies {
             server.secure_cookies = secure;
+        }
+        if let Some(url) = flags.public_url {
+            server.public_url = Some(url);
+        }
+        if let Some(proxies) = flags.trusted_proxies {
+            server.trusted_proxies = proxies;
         }
         if let Some(enabled) = flags.rate_limits {
             server.rate_limits.enabled = enabled;
@@ -625,9 +668,11 @@ impl Settings {
             server: ServerSettings {
                 addr: server_file.addr.unwrap_or(defaults.addr),
                 db: server_file.db.unwrap_or(defaults.db),
-                static_dir: server_file.static_dir.unwrap_or(defaults.static_dir),
+                static_dir: server_file.static_dir.or(defaults.static_dir),
                 admin_token: server_file.admin_token.map(SecretString::from),
                 secure_cookies: server_file.secure_cookies.unwrap_or(defaults.secure_cookies),
+                public_url: server_file.public_url,
+                trusted_proxies: server_file.trusted_proxies.unwrap_or_default(),
                 rate_limits: server_file.rate_limits.unwrap_or(defaults.rate_limits),
                 connections: server_file.connections.unwrap_or(defaults.connections),
             },
@@ -654,9 +699,16 @@ impl Settings {
             "SOPHIE_STUDY" => {}
             "SOPHIE_ADDR" => self.server.addr = parse(value)?,
             "SOPHIE_DB" => self.server.db = parse(value)?,
-            "SOPHIE_STATIC_DIR" => self.server.static_dir = PathBuf::from(value),
+            "SOPHIE_STATIC_DIR" => {
+                // Empty: the embedded files, as when the variable is unset.
+                self.server.static_dir = Some(PathBuf::from(value)).filter(|dir| !dir.as_os_str().is_empty())
+            }
             "SOPHIE_ADMIN_TOKEN" => self.server.admin_token = Some(SecretString::from(value)),
             "SOPHIE_SECURE_COOKIES" => self.server.secure_cookies = boolean(value)?,
+            "SOPHIE_PUBLIC_URL" => self.server.public_url = Some(parse(value)?),
+            "SOPHIE_TRUSTED_PROXIES" => {
+                self.server.trusted_proxies = TrustedProxies::parse_list(value).map_err(|e| e.to_string())?
+            }
             "SOPHIE_RATE_LIMITS" => self.server.rate_limits.enabled = boolean(value)?,
             "SOPHIE_HEADER_READ_TIMEOUT_MS" => self.server.connections.header_read_timeout_ms = parse(value)?,
             "SOPHIE_REQUEST_BODY_TIMEOUT_MS" => {
@@ -728,6 +780,7 @@ impl StudyConfig {
         if self.abandoned_after_minutes == 0 {
             return invalid("abandoned_after_minutes must be at least 1".into());
         }
+        self.recruitment.validate().map_err(ConfigError::Invalid)?;
         if !self.verify_choices && !self.rehearsal {
             return invalid("verify_choices = false is only for a rehearsal (rehearsal = true)".into());
         }
@@ -747,6 +800,22 @@ impl StudyConfig {
             );
         }
         Ok(())
+    }
+
+    /// Who arrives with these parameters (a study URL's query, a consent
+    /// form's fields). A rehearsal of a platform's study also takes
+    /// participants with none of the platform's ids (`sophie simulate
+    /// --into`'s bots, a researcher trying the flow), as anonymous ones.
+    pub fn arrival<'a>(&self, get: impl Fn(&str) -> Option<&'a str>) -> Result<Arrival, ArrivalError> {
+        let none_given = self
+            .recruitment
+            .parameter_names()
+            .iter()
+            .all(|name| get(name).is_none());
+        if self.rehearsal && none_given {
+            return Ok(Arrival::Anonymous);
+        }
+        self.recruitment.arrival(get)
     }
 
     /// What the game of a session with this seed runs on (`data-config` and
@@ -950,6 +1019,25 @@ mod tests {
     }
 
     #[test]
+    fn the_static_files_are_the_embedded_ones_unless_a_folder_is_named() {
+        let defaults = Settings::load(Overrides::default(), Vec::new()).unwrap();
+        assert_eq!(defaults.server.static_dir, None);
+        let from_file = Settings::from_toml("[server]\nstatic_dir = \"file-static\"\n").unwrap();
+        assert_eq!(from_file.server.static_dir, Some(PathBuf::from("file-static")));
+        let from_env =
+            Settings::load(Overrides::default(), env(&[("SOPHIE_STATIC_DIR", "env-static")])).unwrap();
+        assert_eq!(from_env.server.static_dir, Some(PathBuf::from("env-static")));
+        let emptied = Settings::load(Overrides::default(), env(&[("SOPHIE_STATIC_DIR", "")])).unwrap();
+        assert_eq!(emptied.server.static_dir, None);
+        let flags = Overrides {
+            static_dir: Some(PathBuf::from("flag-static")),
+            ..Default::default()
+        };
+        let from_flag = Settings::load(flags, env(&[("SOPHIE_STATIC_DIR", "env-static")])).unwrap();
+        assert_eq!(from_flag.server.static_dir, Some(PathBuf::from("flag-static")));
+    }
+
+    #[test]
     fn a_study_database_is_a_file_or_a_postgres_url_and_its_password_is_never_shown() {
         assert_eq!("data/x.db".parse(), Ok(StudyDb::File(PathBuf::from("data/x.db"))));
         let db: StudyDb = "postgres://sophie:hunter2@db.lab:5432/study".parse().unwrap();
@@ -975,6 +1063,7 @@ mod tests {
         assert_eq!(s.study, StudyConfig::default());
         assert_eq!(s.server.addr, ServerSettings::default().addr);
         assert_eq!(s.server.db, ServerSettings::default().db);
+        assert_eq!(s.server.static_dir, ServerSettings::default().static_dir);
         assert_eq!(s.server.secure_cookies, ServerSettings::default().secure_cookies);
         assert_eq!(s.server.rate_limits, RateLimits::default());
         assert_eq!(s.server.connections, ConnectionLimits::default());
@@ -1089,5 +1178,233 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.to_string().contains("dance"), "{err}");
+    }
+
+    /// Every key of a study file, as `(path, name, is_table)`: the study's from
+    /// its defaults (every optional value set, each platform of
+    /// `[recruitment]` once), the server's from `ServerFile`.
+    fn every_study_file_key() -> std::collections::BTreeSet<(String, String, bool)> {
+        use crate::recruitment::{CompletionCodes, MturkSettings, PoolSettings, ProlificSettings};
+        fn walk(
+            prefix: &str,
+            table: &toml::Table,
+            out: &mut std::collections::BTreeSet<(String, String, bool)>,
+        ) {
+            for (name, value) in table {
+                let path = if prefix.is_empty() {
+                    name.clone()
+                } else {
+                    format!("{prefix}.{name}")
+                };
+                match value {
+                    toml::Value::Table(inner) => {
+                        out.insert((path.clone(), name.clone(), true));
+                        walk(&path, inner, out);
+                    }
+                    toml::Value::Array(items)
+                        if items.iter().all(toml::Value::is_table) && !items.is_empty() =>
+                    {
+                        out.insert((path.clone(), name.clone(), true));
+                        for item in items {
+                            walk(&path, item.as_table().expect("a table"), out);
+                        }
+                    }
+                    _ => {
+                        out.insert((path, name.clone(), false));
+                    }
+                }
+            }
+        }
+        let codes = CompletionCodes {
+            completed: "C1".into(),
+            no_consent: Some("C2".into()),
+            withdrew: Some("C3".into()),
+            already_took_part: Some("C4".into()),
+            unsupported_browser: Some("C5".into()),
+        };
+        let platforms = [
+            Recruitment::Link,
+            Recruitment::Prolific(ProlificSettings { codes: codes.clone() }),
+            Recruitment::Mturk(MturkSettings {
+                codes: codes.clone(),
+                submit_to: vec!["https://www.mturk.com".into()],
+            }),
+            Recruitment::Pool(PoolSettings {
+                name: "the SONA system".into(),
+                redirect: "https://pool.example.org/?id={label}&code={code}".into(),
+                codes,
+            }),
+        ];
+        let mut keys = std::collections::BTreeSet::new();
+        for recruitment in platforms {
+            let study = StudyConfig {
+                assignment_seed: Some(1),
+                recruitment,
+                ..StudyConfig::default()
+            };
+            let table = toml::Table::try_from(&study).expect("the study serialises to TOML");
+            walk("", &table, &mut keys);
+        }
+        // `ServerFile` is read only, so its keys are listed here; the
+        // destructuring stops compiling when a field is added or renamed.
+        let ServerFile {
+            addr: _,
+            db: _,
+            static_dir: _,
+            admin_token: _,
+            secure_cookies: _,
+            public_url: _,
+            trusted_proxies: _,
+            rate_limits: _,
+            connections: _,
+        } = ServerFile::default();
+        let server_keys = [
+            ("addr", "\"127.0.0.1:8080\""),
+            ("db", "\"data/study.db\""),
+            ("static_dir", "\"static\""),
+            ("admin_token", "\"t\""),
+            ("secure_cookies", "false"),
+            ("public_url", "\"https://study.example.org/kitchen\""),
+            ("trusted_proxies", "[\"127.0.0.1\"]"),
+        ];
+        let mut server: toml::Table = toml::from_str(
+            &server_keys
+                .iter()
+                .map(|(key, value)| format!("{key} = {value}\n"))
+                .collect::<String>(),
+        )
+        .unwrap();
+        server.insert(
+            "rate_limits".into(),
+            toml::Value::try_from(RateLimits::default()).unwrap(),
+        );
+        server.insert(
+            "connections".into(),
+            toml::Value::try_from(ConnectionLimits::default()).unwrap(),
+        );
+        let mut file = toml::Table::new();
+        file.insert("server".into(), toml::Value::Table(server));
+        Settings::from_toml(&toml::to_string(&file).unwrap())
+            .expect("every listed server key is one the file accepts");
+        walk("", &file, &mut keys);
+        keys
+    }
+
+    #[test]
+    fn the_study_file_reference_names_every_key_and_environment_variable() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/study-file.md");
+        let doc = std::fs::read_to_string(path).unwrap();
+        let keys = every_study_file_key();
+        for (path, name) in [
+            ("recruitment.platform", "platform"),
+            ("recruitment.codes.completed", "completed"),
+            ("recruitment.submit_to", "submit_to"),
+            ("recruitment.redirect", "redirect"),
+            ("server.rate_limits.consent.burst", "burst"),
+        ] {
+            assert!(
+                keys.contains(&(path.into(), name.into(), false)),
+                "the walk found {path}: {keys:?}"
+            );
+        }
+        let mut missing: Vec<String> = keys
+            .iter()
+            .filter(|(path, name, table)| {
+                let named = doc.contains(&format!("`{name}`"));
+                let headed = *table
+                    && (doc.contains(&format!("`[{path}]`")) || doc.contains(&format!("`[[{path}]]`")));
+                !named && !headed
+            })
+            .map(|(path, _, _)| path.clone())
+            .collect();
+        // Every environment variable that `apply_env` reads.
+        let source = include_str!("config.rs");
+        let source = &source[..source.find("#[cfg(test)]").unwrap()];
+        for piece in source.split('"').skip(1).step_by(2) {
+            if piece.starts_with("SOPHIE_")
+                && piece.len() > "SOPHIE_".len()
+                && piece.chars().all(|c| c.is_ascii_uppercase() || c == '_')
+                && !doc.contains(&format!("`{piece}`"))
+            {
+                missing.push(piece.to_owned());
+            }
+        }
+        missing.dedup();
+        assert!(
+            missing.is_empty(),
+            "docs/study-file.md does not name (as `key` in backticks) these keys of the study file: {missing:?}"
+        );
+    }
+
+    fn load(file: &str, env: &[(&str, &str)], flags: Overrides) -> Result<Settings, ConfigError> {
+        let dir = tempfile::tempdir().unwrap();
+        let study = dir.path().join("study.toml");
+        std::fs::write(&study, file).unwrap();
+        let flags = Overrides {
+            study: Some(study),
+            ..flags
+        };
+        let env = env.iter().map(|(k, v)| (k.to_string(), v.to_string()));
+        Settings::load(flags, env)
+    }
+
+    #[test]
+    fn the_public_url_and_the_proxies_come_from_the_file_the_environment_or_the_flags() {
+        let file = "[server]\npublic_url = \"https://a.example/x\"\ntrusted_proxies = [\"10.0.0.0/8\"]\n";
+        let from_file = load(file, &[], Default::default()).unwrap().server;
+        assert_eq!(from_file.path_prefix(), "/x");
+        assert!(from_file.cookies_are_secure(), "https");
+        assert!(from_file.trusted_proxies.contains("10.1.1.1".parse().unwrap()));
+
+        let env = [
+            ("SOPHIE_PUBLIC_URL", "http://b.example/y/"),
+            ("SOPHIE_TRUSTED_PROXIES", "127.0.0.1,::1"),
+        ];
+        let from_env = load(file, &env, Default::default()).unwrap().server;
+        assert_eq!(from_env.path_prefix(), "/y");
+        assert!(!from_env.cookies_are_secure(), "http");
+        assert!(from_env.trusted_proxies.contains("::1".parse().unwrap()));
+        assert!(!from_env.trusted_proxies.contains("10.1.1.1".parse().unwrap()));
+
+        let flags = Overrides {
+            public_url: Some(PublicUrl::parse("http://c.example").unwrap()),
+            trusted_proxies: Some(vec![ProxyRange::parse("192.0.2.0/24").unwrap()].into()),
+            ..Default::default()
+        };
+        let from_flags = load(file, &env, flags).unwrap().server;
+        assert_eq!(from_flags.path_prefix(), "");
+        assert!(from_flags.trusted_proxies.contains("192.0.2.7".parse().unwrap()));
+        assert!(!from_flags.trusted_proxies.contains("127.0.0.1".parse().unwrap()));
+
+        let defaults = load("", &[], Default::default()).unwrap().server;
+        assert_eq!(defaults.public_url, None);
+        assert!(defaults.trusted_proxies.is_empty());
+    }
+
+    #[test]
+    fn a_bad_public_url_or_proxy_is_a_configuration_error_that_says_why() {
+        let bad_file = load(
+            "[server]\npublic_url = \"https://a.example/?q\"\n",
+            &[],
+            Default::default(),
+        );
+        let message = bad_file.unwrap_err().to_string();
+        assert!(message.contains("query"), "{message}");
+        let bad_env = load(
+            "",
+            &[("SOPHIE_TRUSTED_PROXIES", "127.0.0.1,proxy.lan")],
+            Default::default(),
+        );
+        let message = bad_env.unwrap_err().to_string();
+        assert!(
+            message.contains("SOPHIE_TRUSTED_PROXIES") && message.contains("proxy.lan"),
+            "{message}"
+        );
+        let bad_scheme = load(
+            "",
+            &[("SOPHIE_PUBLIC_URL", "ftp://a.example")],
+            Default::default(),
+        );
+        assert!(bad_scheme.unwrap_err().to_string().contains("http or https"));
     }
 }

@@ -11,7 +11,7 @@
 //! - [`service`]: every participant and admin rule, once, with its own error.
 //! - [`ingest`]: the batch writer (group commit, replays kept in memory).
 //! - [`store`]: all SQL, typed rows.
-//! - [`domain`], [`assign`], [`config`], [`clock`], [`text`]: values and pure rules.
+//! - [`domain`], [`assign`], [`config`], [`clock`], [`recruitment`], [`text`]: values and pure rules.
 //!
 //! [`startup`] only wires them; [`cli`] holds the commands, `serve` among them.
 
@@ -28,6 +28,7 @@ pub mod assign;
 pub mod clock;
 pub mod config;
 pub mod domain;
+pub mod recruitment;
 pub mod text;
 
 pub use startup::Application;

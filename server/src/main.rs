@@ -35,6 +35,8 @@ enum Command {
     AdminToken(cli::admin_token::Args),
     /// The study's database: `copy` moves a whole study between SQLite and PostgreSQL.
     Db(cli::db::Args),
+    /// A consistent copy of a running SQLite study into a new file, checked (PostgreSQL: use pg_dump).
+    Backup(cli::backup::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Analyze(args) => cli::analyze::run(&args),
         Command::AdminToken(args) => cli::admin_token::run(&args),
         Command::Db(args) => cli::db::run(&args),
+        Command::Backup(args) => cli::backup::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

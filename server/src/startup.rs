@@ -73,6 +73,8 @@ impl Application {
         let state = AppState {
             services,
             admin_token: Arc::new(admin_token),
+            metrics: Arc::new(crate::http::metrics::Metrics::new()),
+            public_url: server.public_url.clone(),
         };
         let listener = listen(server.addr).map_err(|source| StartError::Bind {
             addr: server.addr,

@@ -32,7 +32,7 @@ use crate::helpers::{ADMIN_TOKEN, Output, Signal, eventually, serve, serve_comma
 /// Whether this process runs as root (its effective uid, the second of
 /// `/proc/self/status`'s `Uid:` line, is 0), as `test` needs: when not,
 /// says on stderr that `test` is skipped, and the test returns at once.
-fn needs_root(test: &str) -> bool {
+pub fn needs_root(test: &str) -> bool {
     let effective_uid = std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|status| {
@@ -91,12 +91,12 @@ fn assert_unavailable<T: std::fmt::Debug>(answer: Result<T, ClientError>, why: &
 
 /// A tmpfs of `size` at a new folder, unmounted on drop (needs root:
 /// see [`needs_root`]).
-struct SmallDisk {
-    path: PathBuf,
+pub struct SmallDisk {
+    pub path: PathBuf,
 }
 
 impl SmallDisk {
-    fn mount(size: &str) -> SmallDisk {
+    pub fn mount(size: &str) -> SmallDisk {
         let path = std::env::temp_dir().join(format!("sophie-full-{}-{}", std::process::id(), rand_suffix()));
         std::fs::create_dir_all(&path).unwrap();
         let status = Command::new("mount")
@@ -110,7 +110,7 @@ impl SmallDisk {
 
     /// Remounts it read-only, as the kernel does a disk with errors (only
     /// once no file on it is open for writing: else `mount` says it is busy).
-    fn remount_read_only(&self) {
+    pub fn remount_read_only(&self) {
         let status = Command::new("mount")
             .args(["-o", "remount,ro"])
             .arg(&self.path)

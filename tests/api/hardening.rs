@@ -553,7 +553,6 @@ async fn serve_with_token(
     let server = ServerSettings {
         addr: SocketAddr::from(([127, 0, 0, 1], 0)),
         db: crate::helpers::study_db(db),
-        static_dir: db.parent().unwrap().to_owned(),
         admin_token: Some(token.to_owned().into()),
         ..ServerSettings::default()
     };

@@ -115,7 +115,7 @@ pub async fn spawn_app_with_server(
     let mut server = ServerSettings {
         addr: SocketAddr::from(([127, 0, 0, 1], 0)),
         db: study_db(&dir.path().join("db").join("study.db")),
-        static_dir: static_dir.clone(),
+        static_dir: Some(static_dir.clone()),
         admin_token: None,
         ..ServerSettings::default()
     };

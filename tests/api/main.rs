@@ -14,9 +14,13 @@ mod forgery;
 mod hardening;
 mod helpers;
 mod openapi;
+mod ops;
 mod pages;
 #[path = "../support/postgres.rs"]
 mod postgres_support;
 mod privacy;
+mod proxy;
+mod recruitment;
 mod security;
+mod standalone;
 mod tools;

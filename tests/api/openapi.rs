@@ -40,6 +40,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/thanks"),
     ("get", "/withdraw"),
     ("post", "/withdraw"),
+    ("get", "/unsupported"),
     ("post", "/api/sessions"),
     ("get", "/api/sessions/{id}"),
     ("post", "/api/sessions/{id}/events"),
@@ -48,6 +49,9 @@ const ROUTES: &[(&str, &str)] = &[
     ("post", "/api/raffle"),
     ("get", "/api/study"),
     ("get", "/api/openapi.json"),
+    ("get", "/healthz"),
+    ("get", "/readyz"),
+    ("get", "/metrics"),
     ("get", "/admin"),
     ("get", "/admin/login"),
     ("post", "/admin/login"),
@@ -60,6 +64,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/export/measures.csv"),
     ("get", "/admin/export/surveys.csv"),
     ("get", "/admin/export/codebook"),
+    ("get", "/admin/export/participants.csv"),
     ("post", "/admin/sessions/{id}/exclude"),
     ("delete", "/admin/sessions/{id}/exclude"),
     ("get", "/admin/raffle/export.csv"),
@@ -76,7 +81,11 @@ const RATE_LIMITED: &[(&str, &str)] = &[
 ];
 
 /// The operations that never reach the database (so never answer 503).
-const NO_DATABASE: &[(&str, &str)] = &[("get", "/api/openapi.json"), ("get", "/admin/login")];
+const NO_DATABASE: &[(&str, &str)] = &[
+    ("get", "/api/openapi.json"),
+    ("get", "/admin/login"),
+    ("get", "/healthz"),
+];
 
 /// The methods a route may take; HEAD and OPTIONS are left to the router.
 const METHODS: &[&str] = &["get", "post", "put", "patch", "delete"];
@@ -442,6 +451,9 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/"),
         call("get", "/api/study"),
         call("get", "/api/openapi.json"),
+        call("get", "/healthz"),
+        call("get", "/readyz"),
+        call("get", "/metrics").auth(Auth::Admin),
         call("get", "/consent"),
         call("post", "/consent").form(&[("choice", "agree")]),
         call("get", "/play").auth(Auth::Cookie(playing)),
@@ -469,6 +481,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/thanks").auth(browser_cookie.clone()),
         call("get", "/withdraw").auth(browser_cookie.clone()),
         call("post", "/withdraw").auth(browser_cookie.clone()),
+        call("get", "/unsupported"),
         call("delete", "/api/sessions/{id}")
             .param("id", &deleted.id)
             .auth(bearer(&deleted)),
@@ -486,6 +499,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/admin/export/measures.csv").auth(Auth::Admin),
         call("get", "/admin/export/surveys.csv").auth(Auth::Admin),
         call("get", "/admin/export/codebook").auth(Auth::Admin),
+        call("get", "/admin/export/participants.csv").auth(Auth::Admin),
         call("post", "/admin/sessions/{id}/exclude")
             .param("id", &played.id)
             .auth(Auth::Admin)
@@ -760,6 +774,12 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "id,email,tickets,entered_on",
     ),
     (
+        "participants.csv",
+        "/admin/export/participants.csv",
+        "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
+         completed_at,excluded",
+    ),
+    (
         "analysis.csv",
         "/admin/analysis?a=baseline&b=undo&format=csv",
         "kind,a,b,measure,hypothesis,n_a,n_b,mean_a,mean_b,pct_change,t,df,p,welch_p,\
@@ -808,7 +828,16 @@ async fn the_exports_have_the_contracts_columns_and_the_codebook_describes_exact
         let header = text.lines().next().expect("a header line");
         assert_eq!(header, *columns, "{file}: the header the contract gives");
         let export = crate::helpers::Csv::parse(&text);
-        assert!(!export.rows.is_empty(), "{file}: rows to read");
+        // This study recruits by its anonymous link: no platform ids
+        // (`recruitment.rs` reads participants.csv's rows).
+        if *file == "participants.csv" {
+            assert!(
+                export.rows.is_empty(),
+                "{file}: an anonymous link stores no platform ids"
+            );
+        } else {
+            assert!(!export.rows.is_empty(), "{file}: rows to read");
+        }
         assert_eq!(
             described[*file], export.header,
             "{file}: the codebook describes the fetched header's columns, in order, no more, no fewer"

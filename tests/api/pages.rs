@@ -35,7 +35,7 @@ async fn play_renders_the_conditions_instructions_and_the_mount_point() {
             let config_text = attribute(&html, "data-config", '\'');
             let config: Value = serde_json::from_str(config_text).unwrap();
             let expected = format!(
-                "<div id=\"game\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
+                "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
                 condition.name()
             );
             assert!(html.contains(&expected), "{html}");

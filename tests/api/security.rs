@@ -178,8 +178,9 @@ fn the_stylesheets_and_scripts_the_pages_name_are_in_the_static_folder() {
     let mut named = HashSet::new();
     for entry in std::fs::read_dir(root.join("server/templates")).unwrap() {
         let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
-        for (i, _) in text.match_indices("\"/static/") {
-            named.insert(text[i + 1..].split('"').next().unwrap().to_owned());
+        // Under the path prefix of a public URL (`{{ base }}`, empty without one).
+        for (i, _) in text.match_indices("\"{{ base }}/static/") {
+            named.insert(text[i + 11..].split('"').next().unwrap().to_owned());
         }
     }
     assert!(

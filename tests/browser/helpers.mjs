@@ -32,9 +32,15 @@ export function launch() {
       "--disable-background-networking",
       "--disable-component-update",
       "--disable-sync",
+      // The recruitment platforms' sites resolve nowhere: a participant sent
+      // back to one is caught by the tests (`waitForRequest`), never sent.
+      `--host-resolver-rules=${PLATFORM_HOSTS.map((host) => `MAP ${host} ~NOTFOUND`).join(", ")}`,
     ],
   });
 }
+
+/// The platforms' hosts that the browser tests' Chromium never reaches.
+export const PLATFORM_HOSTS = ["app.prolific.com", "www.mturk.com", "workersandbox.mturk.com"];
 
 /// Console messages that are not a fault of the page: a request that failed
 /// or was answered with an error status, which the tests provoke on purpose

@@ -60,6 +60,12 @@ export async function startServer({ name = "server", study, args = [], bin = SER
     }
     rmSync(dir, { recursive: true, force: true });
   };
-  after(stop);
+  running.push(stop);
   return { url, token, dir, stop, child };
 }
+
+// Every server a test file started is stopped when the file ends. Registered
+// once, here, at the file's top level: `after` called inside a `before`
+// hook would run as soon as that hook ends.
+const running = [];
+after(() => Promise.all(running.splice(0).map((stop) => stop())));

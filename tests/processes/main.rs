@@ -178,6 +178,7 @@ async fn consents_through_two_stores_are_one_decision_each_even_when_the_choice_
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                recruit: None,
             };
             store
                 .create_session(new, &conditions, now, None, |counts| {
@@ -186,7 +187,8 @@ async fn consents_through_two_stores_are_one_decision_each_even_when_the_choice_
                 })
                 .await
                 .unwrap()
-                .unwrap()
+                .created()
+                .expect("a session")
         })
     });
     let mut seen = Vec::new();

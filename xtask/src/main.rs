@@ -211,6 +211,15 @@ fn setup() -> Result<()> {
         run_cmd("apt-get", &["install", "-y", "chromium", "chromium-driver"])?;
     }
 
+    // The reverse proxy of `tests/browser/proxy.test.mjs`, which runs `deploy/Caddyfile`.
+    step("setup: Caddy");
+    if output("caddy", &["version"]).is_some() {
+        println!("caddy is installed");
+    } else {
+        run_cmd("apt-get", &["update"])?;
+        run_cmd("apt-get", &["install", "-y", "caddy"])?;
+    }
+
     step("setup: npm packages of the browser tests");
     let dir = root().join(BROWSER_TESTS);
     let lock = fs::read(dir.join("package-lock.json")).context("reading tests/browser/package-lock.json")?;
@@ -617,6 +626,8 @@ fn start_rehearsal(admin_token: &str) -> Result<(Server, String)> {
 
 /// `target/debug/sophie serve` (`api_client::served`, as the tests and the
 /// load tool start it), its log in `tests/browser/artifacts/server.log`.
+/// Without `--static-dir`: the browser tests play the files built into the
+/// binary, as a copied binary serves them.
 fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, String)> {
     let root = root();
     let nanos = SystemTime::now().duration_since(UNIX_EPOCH)?.as_nanos();
@@ -625,7 +636,7 @@ fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, Strin
     fs::create_dir_all(&artifacts)?;
     let log = fs::File::create(artifacts.join("server.log"))?;
     let served = Served::command(served::target_binary(&root, "debug"), &db)
-        .args(["--admin-token", admin_token, "--static-dir", "static"])
+        .args(["--admin-token", admin_token])
         .args(flags)
         .current_dir(&root)
         .stderr(Output::File(log))

@@ -86,24 +86,33 @@ async fn copy_and_check(source: &Store, target: &Store) -> anyhow::Result<Report
             bail!("the copy of `{table}` has {m} rows where the source has {n}");
         }
     }
-    let sessions: Vec<_> = target.stream_session_rows().try_collect().await?;
+    let replayed = every_log_replays(target).await?;
+    Ok(Report {
+        from_kind: source.kind(),
+        to_kind: target.kind(),
+        counts,
+        replayed,
+    })
+}
+
+/// Checks that every session of `store` holds as many events as its row
+/// says and that its log replays through `shared`, as the server would
+/// replay it (also `sophie backup`'s check of its copy); returns how many
+/// sessions it replayed.
+pub(crate) async fn every_log_replays(store: &Store) -> anyhow::Result<usize> {
+    let sessions: Vec<_> = store.stream_session_rows().try_collect().await?;
     for session in &sessions {
-        let bodies = target.event_bodies(&session.id).await?;
+        let bodies = store.event_bodies(&session.id).await?;
         if bodies.len() as i64 != session.event_count {
             bail!(
-                "session {} has {} events on the target where its row says {}",
+                "session {} has {} events on the copy where its row says {}",
                 session.id,
                 bodies.len(),
                 session.event_count
             );
         }
         replay_stored(World::get(session.variant), session.condition, None, &bodies)
-            .with_context(|| format!("session {}'s log on the target", session.id))?;
+            .with_context(|| format!("session {}'s log on the copy", session.id))?;
     }
-    Ok(Report {
-        from_kind: source.kind(),
-        to_kind: target.kind(),
-        counts,
-        replayed: sessions.len(),
-    })
+    Ok(sessions.len())
 }

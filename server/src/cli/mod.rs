@@ -2,6 +2,7 @@
 
 pub mod admin_token;
 pub mod analyze;
+pub mod backup;
 pub mod db;
 pub mod fill;
 pub mod serve;

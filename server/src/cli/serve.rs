@@ -25,12 +25,22 @@ pub struct ServeArgs {
     /// The admin token [env SOPHIE_ADMIN_TOKEN]; without one, a random token is generated at first start and stored.
     #[arg(long)]
     pub admin_token: Option<String>,
-    /// The folder served at /static [default: static; env SOPHIE_STATIC_DIR].
+    /// Serve /static from this folder, read from disk, for development [env SOPHIE_STATIC_DIR];
+    /// without one, the files of static/ built into this binary (the game client included).
     #[arg(long)]
     pub static_dir: Option<PathBuf>,
     /// Mark every cookie `Secure`: the server is reached over HTTPS [env SOPHIE_SECURE_COOKIES].
     #[arg(long)]
     pub secure_cookies: bool,
+    /// Where participants reach the study, behind a reverse proxy: http(s), host, optional port and
+    /// path prefix (https://study.example.org/kitchen); links, redirects and cookies carry the prefix,
+    /// https makes cookies Secure [env SOPHIE_PUBLIC_URL].
+    #[arg(long)]
+    pub public_url: Option<crate::config::PublicUrl>,
+    /// A reverse proxy (an address or a CIDR range) whose Forwarded / X-Forwarded-For header names
+    /// the client; repeatable [env SOPHIE_TRUSTED_PROXIES, comma-separated].
+    #[arg(long = "trusted-proxy", value_name = "ADDR_OR_CIDR")]
+    pub trusted_proxies: Vec<crate::config::ProxyRange>,
     /// Turn the rate limits off, e.g. for a load test [env SOPHIE_RATE_LIMITS=false].
     #[arg(long)]
     pub no_rate_limits: bool,
@@ -66,6 +76,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         static_dir: args.static_dir,
         admin_token: args.admin_token.map(SecretString::from),
         secure_cookies: args.secure_cookies.then_some(true),
+        public_url: args.public_url,
+        trusted_proxies: (!args.trusted_proxies.is_empty()).then(|| args.trusted_proxies.into()),
         rate_limits: args.no_rate_limits.then_some(false),
         rehearsal: args.rehearsal.then_some(true),
         header_read_timeout_ms: args.header_read_timeout_ms,
@@ -75,6 +87,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     };
     let settings = Settings::load(overrides, std::env::vars())?;
     let db = settings.server.db.to_string();
+    // Behind a reverse proxy, the researcher opens the admin side at the public address.
+    let public_admin = settings.server.public_url.as_ref().map(|url| url.join("/admin"));
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async move {
         let app = Application::build(settings).await?;
@@ -96,7 +110,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
                     "as configured (--admin-token, SOPHIE_ADMIN_TOKEN or the study file)".to_owned()
                 }
             };
-            writeln!(out, "admin: {url}/admin  token: {token}")?;
+            let admin = public_admin.unwrap_or_else(|| format!("{url}/admin"));
+            writeln!(out, "admin: {admin}  token: {token}")?;
             out.flush()?;
         }
         app.run_until(stop).await?;

@@ -24,6 +24,7 @@ use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::accepts_html;
 use crate::http::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
 use crate::http::templates;
+use crate::recruitment::Outcome;
 use crate::service::admin::{self, DrawResult, Overview};
 use crate::service::exports;
 use crate::store::{SessionRow, Store, StoreError};
@@ -40,6 +41,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         routes!(export_events),
         routes!(export_measures),
         routes!(export_surveys),
+        routes!(export_participants),
         routes!(export_codebook),
         routes!(raffle_export),
         routes!(raffle_draw),
@@ -112,6 +114,7 @@ async fn overview_page(
             comments_shown => COMMENTS_SHOWN,
             rehearsal => study.rehearsal,
             verify_choices => study.verify_choices,
+            recruitment => recruitment_view(&state, &headers),
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
@@ -123,6 +126,35 @@ async fn overview_page(
         return Ok((AppendHeaders([(SET_COOKIE, cookie)]), Html(html)).into_response());
     }
     Ok(Html(html).into_response())
+}
+
+/// The overview's recruitment: the study URL to paste into the platform,
+/// and the completion codes.
+fn recruitment_view(state: &AppState, headers: &HeaderMap) -> minijinja::Value {
+    let recruitment = &state.study.recruitment;
+    let base = match &state.public_url {
+        Some(url) => url.join(""),
+        // Without a public_url: the address the researcher reached.
+        None => {
+            let host = headers
+                .get(axum::http::header::HOST)
+                .and_then(|h| h.to_str().ok())
+                .unwrap_or("localhost");
+            format!("http://{host}")
+        }
+    };
+    let codes: Option<Vec<minijinja::Value>> = recruitment.codes().map(|codes| {
+        Outcome::ALL
+            .iter()
+            .map(|&o| context! { outcome => o.name(), code => codes.of(o) })
+            .collect()
+    });
+    context! {
+        platform => recruitment.name(),
+        name => recruitment.display_name(),
+        study_url => recruitment.study_url(&base),
+        codes,
+    }
 }
 
 /// The sign-in form.
@@ -316,6 +348,22 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
         produce(sink, store.stream_sessions(), |row| {
             let abandoned = crate::domain::abandoned(row.session.stage, row.session.last_seen_at, cutoff);
             Ok(exports::session_row(&row, abandoned))
+        })
+        .await
+    })
+}
+
+/// The recruitment platform's ids of each session that came through one
+/// (to pay participants): the only export that holds them.
+#[utoipa::path(get, path = "/admin/export/participants.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
+async fn export_participants(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::participants_columns());
+    csv::csv_response("participants.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_participants(), |row| {
+            Ok(exports::participant_row(&row))
         })
         .await
     })

@@ -1,11 +1,11 @@
 //! The JSON API of `docs/api.md`: sessions, event batches, survey, withdrawal,
 //! raffle, study. Used by the WASM client (cookie) and by bots (bearer).
 
-use axum::Json;
 use axum::extract::{Path, State};
 use axum::http::header::SET_COOKIE;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, IntoResponse, Response};
+use axum::{Extension, Json};
 use shared::api::{
     BatchAccepted, CreateSession, EventBatch, RaffleEntered, RaffleEntry, SessionCreated, SessionStage,
     SessionView, StudyInfo, SurveyStored, SurveySubmission,
@@ -16,7 +16,8 @@ use utoipa_axum::routes;
 use crate::http::AppState;
 use crate::http::auth::{self, authorize_session};
 use crate::http::error::{ApiError, ErrorBody};
-use crate::http::json::{JsonBody, JsonBytes, JsonOrEmpty};
+use crate::http::json::{JsonBody, JsonBytes, JsonOrEmpty, QueryFields};
+use crate::http::metrics::BatchAcknowledged;
 use crate::service::batches;
 use crate::service::participant::{self, Questionnaire, RaffleError, Starter};
 
@@ -35,14 +36,17 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Creates a session after consent and assigns its condition.
 #[utoipa::path(post, path = "/api/sessions", tag = "sessions", request_body = CreateSession,
+    params(crate::http::participant::RecruitmentIds),
     responses(
         (status = 201, description = "Session created; the session cookie is set too", body = SessionCreated),
-        (status = 409, description = "A page in a browser that already played or has a session (a script's cookies do not count), or the study is complete", body = ErrorBody),
+        (status = 400, description = "A platform's study: its ids missing (`recruitment_ids_missing`) or malformed (`recruitment_ids_malformed`)", body = ErrorBody),
+        (status = 409, description = "A page in a browser that already played or has a session (a script's cookies do not count), or the study is complete, or the platform's participant took part before (`already_took_part`), or an MTurk preview (`hit_not_accepted`)", body = ErrorBody),
         (status = 422, description = "No consent (also: no body at all)", body = ErrorBody),
     ))]
 async fn create_session(
     State(state): State<AppState>,
     headers: HeaderMap,
+    query: QueryFields,
     JsonOrEmpty(body): JsonOrEmpty<CreateSession>,
 ) -> Result<Response, ApiError> {
     if body.consent != Some(true) {
@@ -51,12 +55,15 @@ async fn create_session(
             "a session is created only with consent: send {\"consent\": true}",
         ));
     }
+    // A platform's study takes its participants' ids in the query, under
+    // the names of its study URL.
+    let arrival = state.study.arrival(|name| query.get(name))?;
     let starter = if from_browser_page(&headers) {
         auth::browser(&state, &headers).await?
     } else {
         Starter::Script
     };
-    let created = participant::create_session(&state, starter).await?;
+    let created = participant::create_session(&state, starter, arrival).await?;
     let body = SessionCreated {
         session_id: created.id.to_string(),
         token: created.token.as_str().to_owned(),
@@ -146,7 +153,11 @@ async fn post_events(
     let session = auth::authorize_session_key(&state, &headers, &id).await?;
     let appended = batches::append(&state, &session, batch).await?;
     let finished = appended.stage.finished();
-    let answer = Json(appended);
+    let acknowledged = BatchAcknowledged {
+        events: appended.accepted,
+        duplicate: appended.duplicate,
+    };
+    let answer = (Extension(acknowledged), Json(appended));
     if finished {
         Ok((AppendHeaders([(SET_COOKIE, auth::finished_cookie())]), answer).into_response())
     } else {

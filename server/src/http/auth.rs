@@ -9,10 +9,9 @@
 //! client's sign-in bucket, so guesses on any admin route are rate limited
 //! as on the sign-in form.
 
-use std::net::SocketAddr;
 use std::sync::Arc;
 
-use axum::extract::{ConnectInfo, FromRequestParts, OptionalFromRequestParts, Request, State};
+use axum::extract::{FromRequestParts, OptionalFromRequestParts, Request, State};
 use axum::http::header::{AUTHORIZATION, COOKIE, SET_COOKIE};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue};
@@ -22,6 +21,7 @@ use secrecy::ExposeSecret;
 
 use crate::domain::{AdminSessionId, SessionId, SessionToken, secrets_equal};
 use crate::http::AppState;
+use crate::http::client::ClientAddr;
 use crate::http::error::ApiError;
 use crate::http::security::{self, RateLimiter};
 use crate::service::participant::Starter;
@@ -234,9 +234,11 @@ async fn check_admin(state: &AppState, headers: &HeaderMap) -> Result<AdminCheck
 
 /// Whether [`admin_gate`] guards `path`: everything under `/admin` but the
 /// sign-in form and the sign-out, which need no credential (the sign-in
-/// has a rate limit of its own; signing out only ends what the cookie names).
+/// has a rate limit of its own; signing out only ends what the cookie names),
+/// and `/metrics`, which takes the admin token too (guesses there are limited
+/// as everywhere).
 fn gated(path: &str) -> bool {
-    security::is_admin_path(path) && !matches!(path, "/admin/login" | "/admin/logout")
+    (security::is_admin_path(path) && !matches!(path, "/admin/login" | "/admin/logout")) || path == "/metrics"
 }
 
 /// What [`admin_gate`] needs: the state and the rate limiter (`None`: the
@@ -267,10 +269,7 @@ pub async fn admin_gate(State(gate): State<AdminGate>, mut request: Request, nex
         }
         AdminCheck::Missing => next.run(request).await,
         AdminCheck::Failed { cookie } => {
-            let peer = request
-                .extensions()
-                .get::<ConnectInfo<SocketAddr>>()
-                .map(|ConnectInfo(peer)| peer.ip());
+            let peer = ClientAddr::of(&request);
             let refused = match (&gate.limiter, peer) {
                 (Some(limiter), Some(ip)) => limiter.check_admin_failure(ip).err(),
                 _ => None,

@@ -6,8 +6,10 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{Html, IntoResponse, Response};
 
+use crate::http::metrics::DatabaseFailure;
 use crate::ingest::AppendError;
 use crate::ingest::batch::LogError;
+use crate::recruitment::ArrivalError;
 use crate::service::admin::DrawError;
 use crate::service::batches::{BatchRefused, ViewError};
 use crate::service::caps::CapExceeded;
@@ -73,6 +75,14 @@ pub enum ApiError {
     /// busy); nothing was stored, and the same request can be sent again.
     #[error("{}", .0.message())]
     Unavailable(Unavailable),
+    /// 503 of `/readyz`: the database failed its write for a reason that
+    /// is not its state (logged, never shown).
+    #[error("the study's database did not take a write; the server's log says why")]
+    NotReady,
+    /// 500: the database failed in a way that is not its state (a bug, a
+    /// value it cannot read): logged, never shown.
+    #[error("database: {0}")]
+    Database(String),
     /// 500: logged, never shown.
     #[error("internal error: {0}")]
     Internal(String),
@@ -108,6 +118,25 @@ impl ApiError {
     }
 }
 
+impl ApiError {
+    /// `/readyz`'s answer to a failed write: a 503 whatever the failure.
+    pub fn not_ready(e: StoreError) -> Self {
+        match ApiError::from(e) {
+            ApiError::Database(_) => ApiError::NotReady,
+            other => other,
+        }
+    }
+
+    /// Which way the database failed, if it did.
+    fn database_failure(&self) -> Option<DatabaseFailure> {
+        match self {
+            ApiError::Unavailable(reason) => Some(DatabaseFailure::Unavailable(*reason)),
+            ApiError::NotReady | ApiError::Database(_) => Some(DatabaseFailure::Other),
+            _ => None,
+        }
+    }
+}
+
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e.unavailable() {
@@ -115,7 +144,10 @@ impl From<StoreError> for ApiError {
                 tracing::warn!("the database is unavailable: {e}");
                 ApiError::Unavailable(reason)
             }
-            None => ApiError::internal("store", e),
+            None => {
+                tracing::error!("store: {e}");
+                ApiError::Database(e.to_string())
+            }
         }
     }
 }
@@ -151,11 +183,15 @@ impl IntoResponse for ApiError {
                 Some(*index),
                 event_type.clone(),
             ),
-            ApiError::Unavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "unavailable", None, None),
-            ApiError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal", None, None),
+            ApiError::Unavailable(_) | ApiError::NotReady => {
+                (StatusCode::SERVICE_UNAVAILABLE, "unavailable", None, None)
+            }
+            ApiError::Internal(_) | ApiError::Database(_) => {
+                (StatusCode::INTERNAL_SERVER_ERROR, "internal", None, None)
+            }
         };
         let message = match &self {
-            ApiError::Internal(_) => {
+            ApiError::Internal(_) | ApiError::Database(_) => {
                 "something went wrong on the server; the request was not stored".to_owned()
             }
             other => other.to_string(),
@@ -168,6 +204,9 @@ impl IntoResponse for ApiError {
         };
         let mut response = (status, Json(body)).into_response();
         with_retry_after(&mut response);
+        if let Some(failure) = self.database_failure() {
+            response.extensions_mut().insert(failure);
+        }
         if let ApiError::SessionLimit { retry_after_secs, .. } = self {
             response
                 .headers_mut()
@@ -187,8 +226,40 @@ impl From<CreateError> for ApiError {
             CreateError::AlreadyPlayed => "already_played",
             CreateError::HasSession(_) => "session_exists",
             CreateError::StudyComplete => "study_complete",
+            CreateError::AlreadyTookPart => "already_took_part",
+            CreateError::Preview => "hit_not_accepted",
         };
         ApiError::conflict(code, e.to_string())
+    }
+}
+
+impl From<ArrivalError> for ApiError {
+    fn from(e: ArrivalError) -> Self {
+        let code = match e {
+            ArrivalError::Missing { .. } => "recruitment_ids_missing",
+            ArrivalError::Malformed { .. } => "recruitment_ids_malformed",
+        };
+        ApiError::BadRequest {
+            code,
+            message: e.to_string(),
+        }
+    }
+}
+
+impl From<ArrivalError> for PageError {
+    fn from(e: ArrivalError) -> Self {
+        let title = match e {
+            ArrivalError::Missing { .. } => "This link is incomplete",
+            ArrivalError::Malformed { .. } => "This link is not right",
+        };
+        PageError::new(
+            StatusCode::BAD_REQUEST,
+            title,
+            format!(
+                "The study cannot start from this link: {e}. Nothing was stored. Please open the study again from \
+                 where you found it; if this keeps happening, tell the researchers."
+            ),
+        )
     }
 }
 
@@ -323,6 +394,8 @@ pub struct PageError {
     pub message: String,
     /// A link onwards: (href, label).
     pub link: Option<(String, String)>,
+    /// Which way the database failed, if it did (for `http::metrics`).
+    pub database: Option<DatabaseFailure>,
 }
 
 impl PageError {
@@ -332,7 +405,16 @@ impl PageError {
             title: title.into(),
             message: message.into(),
             link: None,
+            database: None,
         }
+    }
+
+    /// A link under the message; `href` is a path of this server (`/play`),
+    /// which the page puts under the path prefix.
+    /// The page of a path that names nothing.
+    pub fn not_found() -> Self {
+        PageError::new(StatusCode::NOT_FOUND, "Page not found", "There is no such page.")
+            .with_link("/", "To the study's start page")
     }
 
     pub fn with_link(mut self, href: &str, label: &str) -> Self {
@@ -355,13 +437,19 @@ impl From<StoreError> for PageError {
         match e.unavailable() {
             Some(reason) => {
                 tracing::warn!("the database is unavailable: {e}");
-                PageError::new(
-                    StatusCode::SERVICE_UNAVAILABLE,
-                    "Please try again in a moment",
-                    format!("The study could not save this just now: {}.", reason.message()),
-                )
+                PageError {
+                    database: Some(DatabaseFailure::Unavailable(reason)),
+                    ..PageError::new(
+                        StatusCode::SERVICE_UNAVAILABLE,
+                        "Please try again in a moment",
+                        format!("The study could not save this just now: {}.", reason.message()),
+                    )
+                }
             }
-            None => PageError::internal("store", e),
+            None => PageError {
+                database: Some(DatabaseFailure::Other),
+                ..PageError::internal("store", e)
+            },
         }
     }
 }
@@ -383,6 +471,16 @@ impl From<CreateError> for PageError {
                 StatusCode::CONFLICT,
                 "The study is complete",
                 "Thank you for your interest: the study already has all the participants it needs.",
+            ),
+            CreateError::AlreadyTookPart => PageError::new(
+                StatusCode::CONFLICT,
+                "You have already taken part",
+                "Thank you! You have already taken part in this study. Each person plays only once.",
+            ),
+            CreateError::Preview => PageError::new(
+                StatusCode::CONFLICT,
+                "Accept the HIT to begin",
+                "This is a preview of the HIT. Accept it on Mechanical Turk to begin; nothing was stored.",
             ),
         }
     }
@@ -407,6 +505,9 @@ impl IntoResponse for PageError {
         };
         with_retry_after(&mut response);
         close_after_timeout(&mut response);
+        if let Some(failure) = self.database {
+            response.extensions_mut().insert(failure);
+        }
         response
     }
 }

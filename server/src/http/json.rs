@@ -203,6 +203,27 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
 #[derive(Debug, Default)]
 pub struct FormFields(pub HashMap<String, String>);
 
+/// A request's query parameters (a participant's link: a platform's ids).
+/// Read leniently: a query that does not parse has no parameters, and the
+/// use case then says which it misses.
+#[derive(Debug, Clone, Default)]
+pub struct QueryFields(HashMap<String, String>);
+
+impl QueryFields {
+    pub fn get(&self, name: &str) -> Option<&str> {
+        self.0.get(name).map(String::as_str)
+    }
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for QueryFields {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        let query = parts.uri.query().unwrap_or_default();
+        Ok(QueryFields(serde_urlencoded::from_str(query).unwrap_or_default()))
+    }
+}
+
 impl FormFields {
     pub fn get(&self, name: &str) -> Option<&str> {
         self.0.get(name).map(String::as_str)

@@ -12,10 +12,14 @@ pub mod connections;
 pub mod csv;
 pub mod error;
 pub mod json;
+pub mod metrics;
 pub mod openapi;
+pub mod ops;
 pub mod participant;
+pub mod prefix;
 pub mod security;
 pub mod state;
+pub mod static_files;
 pub mod templates;
 
 pub use state::AppState;
@@ -26,7 +30,6 @@ use axum::Json;
 use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
-use tower_http::services::ServeDir;
 use tower_http::trace::TraceLayer;
 use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -52,6 +55,7 @@ use crate::http::error::{ApiError, PageError};
         (name = "study", description = "The study's public facts"),
         (name = "admin", description = "The researcher's side: admin token or login cookie"),
         (name = "exports", description = "Streamed CSV exports and their codebook"),
+        (name = "operations", description = "Health, readiness and metrics, for the people who run the server"),
     )
 )]
 struct ApiDoc;
@@ -83,6 +87,7 @@ fn areas() -> OpenApiRouter<AppState> {
         .merge(api::router())
         .merge(admin::router())
         .merge(analysis::router())
+        .merge(ops::router())
         .routes(routes!(openapi_json))
 }
 
@@ -115,9 +120,7 @@ async fn fallback(admin: Option<crate::http::auth::Admin>, uri: Uri) -> Response
     if path.starts_with("/api/") || path.starts_with("/admin/") {
         ApiError::NotFound(format!("no route {path}")).into_response()
     } else {
-        PageError::new(StatusCode::NOT_FOUND, "Page not found", "There is no such page.")
-            .with_link("/", "To the study's start page")
-            .into_response()
+        PageError::not_found().into_response()
     }
 }
 
@@ -155,14 +158,17 @@ async fn trim_trailing_slash(mut request: Request) -> Request {
 /// The whole application's router: the areas, then (from the inside out)
 /// the rate limits, the admin side's gate (`auth::admin_gate`), the refusal
 /// of cross-site requests, `Cache-Control: no-store` under `/admin` (these
-/// on the trimmed path), the trailing-slash trim, `Secure` cookies if
-/// configured, the security headers (`routes::security`) and the request log.
+/// on the trimmed path), the trailing-slash trim, the client's address
+/// (`client::client_addr`, which the limits read), the path prefix of a
+/// `public_url` (`prefix::behind_prefix`), `Secure` cookies if configured
+/// or over https, the security headers (`routes::security`) and the request log.
 pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let (router, _) = areas().split_for_parts();
     let routes = router
-        .nest_service("/static", ServeDir::new(&server.static_dir))
+        .nest_service("/static", static_files::router(server.static_dir.as_deref()))
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
+        .layer(axum::middleware::from_fn(metrics::mark_route))
         .layer(DefaultBodyLimit::max(json::BODY_LIMIT))
         .with_state(state.clone());
     // A layer of the outer router runs before the inner one routes.
@@ -177,6 +183,8 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
             security::rate_limit,
         ));
     }
+    let request_metrics = state.metrics.clone();
+    let form_targets = state.study.recruitment.form_targets();
     let gate = crate::http::auth::AdminGate { state, limiter };
     app = app
         .layer(axum::middleware::from_fn_with_state(
@@ -185,8 +193,18 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         ))
         .layer(axum::middleware::from_fn(security::refuse_cross_site))
         .layer(axum::middleware::from_fn(security::no_store_under_admin))
-        .layer(axum::middleware::map_request(trim_trailing_slash));
-    if server.secure_cookies {
+        .layer(axum::middleware::map_request(trim_trailing_slash))
+        .layer(axum::middleware::from_fn_with_state(
+            Arc::new(server.trusted_proxies.clone()),
+            client::client_addr,
+        ));
+    if let Some(prefix) = prefix::PathPrefix::new(server.path_prefix()) {
+        app = app.layer(axum::middleware::from_fn_with_state(
+            prefix,
+            prefix::behind_prefix,
+        ));
+    }
+    if server.cookies_are_secure() {
         app = app.layer(axum::middleware::map_response(security::secure_cookies));
     }
     // The request log names the method and the path only: never a header
@@ -194,5 +212,10 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let trace = TraceLayer::new_for_http().make_span_with(|request: &Request| {
         tracing::debug_span!("request", method = %request.method(), path = %request.uri().path())
     });
-    security::with_headers(app).layer(trace)
+    // Counted around everything, so refusals before routing count too.
+    app = app.layer(axum::middleware::from_fn_with_state(
+        request_metrics,
+        metrics::count_requests,
+    ));
+    security::with_headers(app, &form_targets).layer(trace)
 }

@@ -28,7 +28,11 @@ pub const RATE_LIMITED: &[(&str, &str)] = &[
 
 /// The operations that never reach the database (so never answer 503).
 /// (Every other admin operation may read a sign-in.)
-pub const NO_DATABASE: &[(&str, &str)] = &[("get", "/api/openapi.json"), ("get", "/admin/login")];
+pub const NO_DATABASE: &[(&str, &str)] = &[
+    ("get", "/api/openapi.json"),
+    ("get", "/admin/login"),
+    ("get", "/healthz"),
+];
 
 /// See the module's documentation.
 pub struct CommonErrors;

@@ -15,8 +15,9 @@ use shared::api::{COMMENT_LIMIT, SURVEY_ITEMS, SessionStage};
 
 use crate::http::AppState;
 use crate::http::error::PageError;
-use crate::http::json::FormFields;
+use crate::http::json::{FormFields, QueryFields};
 use crate::http::templates::{self, json_attribute};
+use crate::recruitment::{Arrival, Exit, Outcome, Recruit};
 use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, SurveyError};
 use crate::store::SessionRow;
 
@@ -29,6 +30,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         routes!(raffle_page, raffle_submit),
         routes!(thanks),
         routes!(withdraw_page, withdraw_submit),
+        routes!(unsupported),
     ]
     .into_iter()
     .fold(OpenApiRouter::new(), OpenApiRouter::routes)
@@ -123,13 +125,41 @@ async fn current(
     }
 }
 
-/// The introduction: the study, its steps, "please play only once", the raffle.
+/// The introduction: the study, its steps, "please play only once", the
+/// raffle. A platform's participant arrives with the platform's ids (the
+/// study URL's query): they are checked here and carried on to the consent
+/// form; one who took part before is sent back with the platform's code.
 #[utoipa::path(get, path = "/", tag = "participant",
-    responses((status = 200, description = "The introduction page", content_type = "text/html")))]
-async fn intro(State(state): State<AppState>, headers: HeaderMap) -> Result<Html<String>, PageError> {
+    params(RecruitmentIds),
+    responses(
+        (status = 200, description = "The introduction page (an MTurk preview: without a way in)", content_type = "text/html"),
+        (status = 303, description = "A platform's participant who took part before: back to the platform"),
+        (status = 400, description = "A platform's study URL without its ids, or with malformed ones: a page that says which", content_type = "text/html"),
+    ))]
+async fn intro(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    query: QueryFields,
+) -> Result<Response, PageError> {
     let study = &state.study;
     let in_session = current(&state, &headers).await?.is_some();
-    page(
+    // A browser with a session goes on with it, whatever its link says.
+    let arrival = if in_session {
+        Arrival::Anonymous
+    } else {
+        study.arrival(|name| query.get(name))?
+    };
+    if let Arrival::Recruit(recruit) = &arrival
+        && participant::took_part(&state, recruit).await?
+    {
+        return exit(&state, recruit, Outcome::AlreadyTookPart);
+    }
+    let (ids, preview) = match &arrival {
+        Arrival::Recruit(recruit) => (Some(recruit.query()), false),
+        Arrival::Preview => (None, true),
+        Arrival::Anonymous => (None, false),
+    };
+    Ok(page(
         "intro.html",
         context! {
             title => "Welcome",
@@ -140,11 +170,97 @@ async fn intro(State(state): State<AppState>, headers: HeaderMap) -> Result<Html
             completed => state.store.completed().await?,
             target => study.target,
             in_session,
+            preview,
+            platform => study.recruitment.display_name(),
+            platform_study => study.recruitment.is_platform(),
+            consent_query => ids.as_deref().map(|q| format!("?{q}")).unwrap_or_default(),
         },
-    )
+    )?
+    .into_response())
 }
 
-fn consent_context(state: &AppState, error: Option<&str>) -> minijinja::Value {
+/// A platform's ids in the study URL, under the platform's own names (only
+/// those of the study's platform are read).
+#[derive(utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(non_snake_case, dead_code)]
+pub struct RecruitmentIds {
+    /// Prolific: the participant's id (24 hexadecimal digits).
+    PROLIFIC_PID: Option<String>,
+    /// Prolific: the study's id.
+    STUDY_ID: Option<String>,
+    /// Prolific: this attempt's id.
+    SESSION_ID: Option<String>,
+    /// MTurk: the assignment (`ASSIGNMENT_ID_NOT_AVAILABLE` in a preview).
+    assignmentId: Option<String>,
+    /// MTurk: the HIT.
+    hitId: Option<String>,
+    /// MTurk: the worker.
+    workerId: Option<String>,
+    /// MTurk: the site that takes the answer.
+    turkSubmitTo: Option<String>,
+    /// Another pool: the participant's label.
+    participant: Option<String>,
+}
+
+/// Where a platform's participant goes at `outcome`: back to the platform
+/// with its code, MTurk's answer form, or a page that says to go back.
+fn exit(state: &AppState, recruit: &Recruit, outcome: Outcome) -> Result<Response, PageError> {
+    tracing::info!(
+        platform = recruit.platform(),
+        outcome = outcome.name(),
+        "back to the platform"
+    );
+    let platform = state.study.recruitment.display_name();
+    match state.study.recruitment.exit(recruit, outcome) {
+        Exit::Redirect(url) => Ok(Redirect::to(&url).into_response()),
+        Exit::MturkSubmit {
+            action,
+            assignment_id,
+            code,
+        } => Ok(page(
+            "mturk_submit.html",
+            context! {
+                title => "Thank you",
+                study_title => &state.study.title,
+                action,
+                assignment_id,
+                code,
+            },
+        )?
+        .into_response()),
+        Exit::ReturnBy => {
+            let (title, said) = match outcome {
+                Outcome::Completed => ("Thank you!", "Your session is complete."),
+                Outcome::NoConsent => (
+                    "No problem",
+                    "Thank you for considering the study. Nothing about you was stored.",
+                ),
+                Outcome::Withdrew => (
+                    "Your data was deleted",
+                    "Everything this study stored about your session has been deleted.",
+                ),
+                Outcome::AlreadyTookPart => (
+                    "You have already taken part",
+                    "Thank you! You have already taken part in this study; each person plays only once.",
+                ),
+                Outcome::UnsupportedBrowser => (
+                    "This browser cannot run the game",
+                    "The game needs WebAssembly and a canvas, which this browser does not offer.",
+                ),
+            };
+            let status = if outcome == Outcome::AlreadyTookPart {
+                StatusCode::CONFLICT
+            } else {
+                StatusCode::OK
+            };
+            let message = format!("{said} Please go back to {platform} to finish there.");
+            Ok((status, message_page(state, title, &message)?).into_response())
+        }
+    }
+}
+
+fn consent_context(state: &AppState, recruit: Option<&Recruit>, error: Option<&str>) -> minijinja::Value {
     let sections: Vec<minijinja::Value> = state
         .study
         .consent
@@ -166,21 +282,52 @@ fn consent_context(state: &AppState, error: Option<&str>) -> minijinja::Value {
         sections,
         contact => &state.study.contact,
         error,
+        ids => recruit.map(|r| r.parameters().into_iter().map(|(name, value)| context! { name, value }).collect::<Vec<_>>()),
     }
 }
 
-/// The consent form.
+/// The platform's ids of a consent (the link's query, or the form's hidden
+/// fields): a page that says what is wrong, a preview, or who consents.
+async fn arrival_for_consent(
+    state: &AppState,
+    arrival: Arrival,
+) -> Result<Result<Arrival, Response>, PageError> {
+    match &arrival {
+        Arrival::Preview => Err(CreateError::Preview.into()),
+        Arrival::Recruit(recruit) if participant::took_part(state, recruit).await? => {
+            Ok(Err(exit(state, recruit, Outcome::AlreadyTookPart)?))
+        }
+        _ => Ok(Ok(arrival)),
+    }
+}
+
+/// The consent form (a platform's ids, from the introduction's link, become its hidden fields).
 #[utoipa::path(get, path = "/consent", tag = "participant",
+    params(RecruitmentIds),
     responses(
+        (status = 400, description = "A platform's study without its ids, or with malformed ones", content_type = "text/html"),
         (status = 200, description = "The consent form", content_type = "text/html"),
         (status = 303, description = "This browser has a session: on to /play"),
         (status = 409, description = "This browser already played", content_type = "text/html"),
     ))]
-async fn consent_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
+async fn consent_page(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    query: QueryFields,
+) -> Result<Response, PageError> {
     if let Some(elsewhere) = not_for_consent(&state, &headers).await? {
         return Ok(elsewhere);
     }
-    Ok(page("consent.html", consent_context(&state, None))?.into_response())
+    let arrival = state.study.arrival(|name| query.get(name))?;
+    let arrival = match arrival_for_consent(&state, arrival).await? {
+        Ok(arrival) => arrival,
+        Err(elsewhere) => return Ok(elsewhere),
+    };
+    let recruit = match &arrival {
+        Arrival::Recruit(recruit) => Some(recruit),
+        _ => None,
+    };
+    Ok(page("consent.html", consent_context(&state, recruit, None))?.into_response())
 }
 
 /// A browser that played is refused; one with a session goes back to
@@ -199,9 +346,10 @@ async fn not_for_consent(state: &AppState, headers: &HeaderMap) -> Result<Option
     request_body(content = ConsentForm, content_type = "application/x-www-form-urlencoded",
         description = "`choice=agree` or `choice=decline`"),
     responses(
-        (status = 303, description = "Session created: on to /play"),
+        (status = 303, description = "Session created: on to /play; declined, or took part before, on a platform: back to the platform with its code"),
         (status = 200, description = "Declined: a polite exit", content_type = "text/html"),
-        (status = 409, description = "This browser already played, or the study is complete", content_type = "text/html"),
+        (status = 400, description = "A platform's study without its ids (the form's hidden fields), or with malformed ones", content_type = "text/html"),
+        (status = 409, description = "This browser already played, or the study is complete, or an MTurk preview", content_type = "text/html"),
         (status = 422, description = "No choice made", content_type = "text/html"),
     ))]
 async fn consent_submit(
@@ -209,9 +357,18 @@ async fn consent_submit(
     headers: HeaderMap,
     form: FormFields,
 ) -> Result<Response, PageError> {
-    match consent_choice(&form) {
+    let choice = consent_choice(&form);
+    let arrival = state.study.arrival(|name| form.get(name))?;
+    let recruit = match &arrival {
+        Arrival::Recruit(recruit) => Some(recruit.clone()),
+        _ => None,
+    };
+    match choice {
         Some(Choice::Agree) => {}
         Some(Choice::Decline) => {
+            if let Some(recruit) = &recruit {
+                return exit(&state, recruit, Outcome::NoConsent);
+            }
             return Ok(message_page(
                 &state,
                 "No problem",
@@ -223,14 +380,25 @@ async fn consent_submit(
             return page_with_status(
                 StatusCode::UNPROCESSABLE_ENTITY,
                 "consent.html",
-                consent_context(&state, Some("Please choose \"I agree\" or \"No thanks\".")),
+                consent_context(
+                    &state,
+                    recruit.as_ref(),
+                    Some("Please choose \"I agree\" or \"No thanks\"."),
+                ),
             );
         }
     }
     let starter = auth::browser(&state, &headers).await?;
-    let created = match participant::create_session(&state, starter).await {
+    let created = match participant::create_session(&state, starter, arrival).await {
         Ok(created) => created,
         Err(CreateError::HasSession(_)) => return Ok(Redirect::to("/play").into_response()),
+        Err(CreateError::AlreadyTookPart) if recruit.is_some() => {
+            return exit(
+                &state,
+                recruit.as_ref().expect("a recruit"),
+                Outcome::AlreadyTookPart,
+            );
+        }
         Err(e) => return Err(e.into()),
     };
     Ok((
@@ -294,6 +462,7 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
             guidance => condition.has_guidance(),
             gaze => condition == shared::Condition::GazeGuide,
             object_rewards => state.study.object_rewards,
+            platform => state.study.recruitment.is_platform().then(|| state.study.recruitment.display_name()),
         },
     )?
     .into_response())
@@ -542,8 +711,8 @@ fn capitalise(s: &str) -> String {
 #[utoipa::path(get, path = "/thanks", tag = "participant",
     security((), ("session_cookie" = [])),
     responses(
-        (status = 200, description = "Thanks", content_type = "text/html"),
-        (status = 303, description = "The game is not over: back to /play"),
+        (status = 200, description = "Thanks (MTurk: the form that submits the assignment)", content_type = "text/html"),
+        (status = 303, description = "The game is not over: back to /play; a platform's participant: back to the platform with the completion code"),
     ))]
 async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     let session = current(&state, &headers).await?;
@@ -554,6 +723,11 @@ async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Res
     }
     if let Some((_, SessionStage::Tested)) = &session {
         return Ok(Redirect::to("/survey").into_response());
+    }
+    if let Some((row, _)) = &session
+        && let Some(recruit) = participant::recruit_of(&state, &row.id).await?
+    {
+        return exit(&state, &recruit, Outcome::Completed);
     }
     Ok(page(
         "thanks.html",
@@ -586,7 +760,10 @@ fn withdraw_form(state: &AppState, in_session: bool) -> Result<Html<String>, Pag
 /// Deletes everything of this browser's session.
 #[utoipa::path(post, path = "/withdraw", tag = "participant",
     request_body(content_type = "application/x-www-form-urlencoded", description = "No fields (the button)"),
-    responses((status = 200, description = "Deleted", content_type = "text/html")))]
+    responses(
+        (status = 200, description = "Deleted", content_type = "text/html"),
+        (status = 303, description = "Deleted, a platform's participant: back to the platform with the withdrawal code"),
+    ))]
 async fn withdraw_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
@@ -596,9 +773,14 @@ async fn withdraw_submit(
     let Some((session, _)) = current(&state, &headers).await? else {
         return Ok(withdraw_form(&state, false)?.into_response());
     };
-    participant::withdraw(&state, &session.id).await?;
+    let recruit = participant::withdraw(&state, &session.id).await?;
     tracing::info!(session = %session.id, "session withdrawn");
     let cleared: HeaderValue = auth::clear_session_cookie();
+    if let Some(recruit) = recruit {
+        let mut response = exit(&state, &recruit, Outcome::Withdrew)?;
+        response.headers_mut().append(SET_COOKIE, cleared);
+        return Ok(response);
+    }
     Ok((
         AppendHeaders([(SET_COOKIE, cleared)]),
         message_page(
@@ -608,4 +790,39 @@ async fn withdraw_submit(
         )?,
     )
         .into_response())
+}
+
+/// A browser that cannot run the game (no WebAssembly or no canvas), as the
+/// introduction's and the game's checks find: a platform's participant goes
+/// back with the platform's code, others read why.
+#[utoipa::path(get, path = "/unsupported", tag = "participant",
+    params(RecruitmentIds),
+    responses(
+        (status = 200, description = "Why the game cannot run here", content_type = "text/html"),
+        (status = 303, description = "A platform's participant: back to the platform with its code"),
+        (status = 400, description = "A platform's study without its ids, or with malformed ones", content_type = "text/html"),
+    ))]
+async fn unsupported(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    query: QueryFields,
+) -> Result<Response, PageError> {
+    // The session's own ids first (the game's check), else the link's.
+    let recruit = match current(&state, &headers).await? {
+        Some((session, _)) => participant::recruit_of(&state, &session.id).await?,
+        None => match state.study.arrival(|name| query.get(name))? {
+            Arrival::Recruit(recruit) => Some(recruit),
+            Arrival::Anonymous | Arrival::Preview => None,
+        },
+    };
+    if let Some(recruit) = recruit {
+        return exit(&state, &recruit, Outcome::UnsupportedBrowser);
+    }
+    Ok(message_page(
+        &state,
+        "This browser cannot run the game",
+        "The game needs WebAssembly and a canvas, which this browser does not offer. Please try a current version \
+         of Firefox, Chrome, Edge or Safari.",
+    )?
+    .into_response())
 }

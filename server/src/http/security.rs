@@ -13,12 +13,12 @@
 //! forgotten. An IPv6 client is counted by its /64 network, which one host
 //! usually holds whole.
 
-use std::net::{IpAddr, Ipv6Addr, SocketAddr};
+use std::net::{IpAddr, Ipv6Addr};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use axum::extract::{ConnectInfo, Request, State};
+use axum::extract::{Request, State};
 use axum::http::header::{
     CACHE_CONTROL, CONTENT_SECURITY_POLICY, HOST, ORIGIN, REFERRER_POLICY, RETRY_AFTER, SET_COOKIE,
     X_CONTENT_TYPE_OPTIONS, X_FRAME_OPTIONS,
@@ -30,6 +30,7 @@ use governor::clock::Clock;
 use tower_http::set_header::SetResponseHeaderLayer;
 
 use crate::config::RateLimits;
+use crate::http::client::ClientAddr;
 use crate::http::error::{ApiError, PageError};
 use crate::service::rate::{keyed, retry_after_secs};
 
@@ -39,16 +40,30 @@ use crate::service::rate::{keyed, retry_after_secs};
 /// origin (no `style` attributes or `<style>` blocks in the templates; the
 /// game sets styles through the CSSOM, which CSP allows); images from this
 /// origin (the analysis' SVG figures) and `data:` (the empty favicon).
-pub const CSP: &str = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; style-src 'self'; \
-                       img-src 'self' data:; connect-src 'self'; object-src 'none'; base-uri 'none'; \
-                       form-action 'self'; frame-ancestors 'none'";
+/// Forms post to this origin only, and to the recruitment platform's
+/// (`form_targets`): MTurk's answer form, and the redirects of the consent,
+/// survey, raffle and withdrawal forms back to the platform, which a
+/// browser holds to `form-action` too.
+pub fn csp(form_targets: &[String]) -> String {
+    let form_action = std::iter::once("'self'")
+        .chain(form_targets.iter().map(String::as_str))
+        .collect::<Vec<_>>()
+        .join(" ");
+    format!(
+        "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; style-src 'self'; \
+         img-src 'self' data:; connect-src 'self'; object-src 'none'; base-uri 'none'; \
+         form-action {form_action}; frame-ancestors 'none'"
+    )
+}
 
-/// The security headers on every response that does not set its own.
-pub fn with_headers(router: axum::Router) -> axum::Router {
+/// The security headers on every response that does not set its own;
+/// `form_targets` as [`csp`] takes them.
+pub fn with_headers(router: axum::Router, form_targets: &[String]) -> axum::Router {
+    let csp = HeaderValue::from_str(&csp(form_targets)).expect("origins are header-safe text");
     router
         .layer(SetResponseHeaderLayer::if_not_present(
             CONTENT_SECURITY_POLICY,
-            HeaderValue::from_static(CSP),
+            csp,
         ))
         .layer(SetResponseHeaderLayer::if_not_present(
             X_CONTENT_TYPE_OPTIONS,
@@ -272,17 +287,18 @@ fn client_key(ip: IpAddr) -> IpAddr {
 
 /// The middleware: a request of a limited route from a client whose bucket
 /// is empty gets a 429 with `Retry-After` (JSON under `/api/`, a page
-/// elsewhere) and reaches no handler, so nothing of it is stored. Without
-/// the peer's address (a server not started by `Application::run_until`)
-/// nothing is limited.
+/// elsewhere) and reaches no handler, so nothing of it is stored. The
+/// client is `ClientAddr`'s (behind a trusted proxy, the one it names);
+/// without one (a server not started by `Application::run_until`) nothing
+/// is limited.
 pub async fn rate_limit(State(limiter): State<Arc<RateLimiter>>, request: Request, next: Next) -> Response {
     let Some(bucket) = Bucket::of(request.method(), request.uri().path()) else {
         return next.run(request).await;
     };
-    let Some(ConnectInfo(peer)) = request.extensions().get::<ConnectInfo<SocketAddr>>().copied() else {
+    let Some(client) = ClientAddr::of(&request) else {
         return next.run(request).await;
     };
-    match limiter.check(bucket, peer.ip()) {
+    match limiter.check(bucket, client) {
         Ok(()) => next.run(request).await,
         Err(wait) => {
             tracing::info!(?bucket, "rate limited");

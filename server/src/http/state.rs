@@ -1,17 +1,23 @@
-//! What every handler can reach: the services, and the admin token that
-//! signs the researcher in (a matter of HTTP only).
+//! What every handler can reach: the services, the admin token that
+//! signs the researcher in, and the metrics of `/metrics` (matters of HTTP only).
 
 use std::ops::Deref;
 use std::sync::Arc;
 
 use secrecy::SecretString;
 
+use crate::config::PublicUrl;
+use crate::http::metrics::Metrics;
 use crate::service::Services;
 
 #[derive(Clone)]
 pub struct AppState {
     pub services: Services,
     pub admin_token: Arc<SecretString>,
+    pub metrics: Arc<Metrics>,
+    /// The server's address as participants reach it (`public_url`), for
+    /// the links the admin pages hand out; `None`: the request's `Host`.
+    pub public_url: Option<PublicUrl>,
 }
 
 // Handlers reach the services' parts (`state.store`, `state.study`) as

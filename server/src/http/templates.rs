@@ -15,7 +15,7 @@ macro_rules! templates {
     };
 }
 
-static TEMPLATES: [(&str, &str); 12] = templates![
+static TEMPLATES: [(&str, &str); 13] = templates![
     "base.html",
     "message.html",
     "intro.html",
@@ -25,6 +25,7 @@ static TEMPLATES: [(&str, &str); 12] = templates![
     "raffle.html",
     "thanks.html",
     "withdraw.html",
+    "mturk_submit.html",
     "admin.html",
     "admin_login.html",
     "analysis.html",
@@ -42,9 +43,13 @@ static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
 });
 
 /// Renders a template with a context (`minijinja::context!` or any
-/// serialisable value).
+/// serialisable value), and `base`: the path prefix every absolute link
+/// starts with (`http::prefix`; `""` without a `public_url`).
 pub fn render(name: &str, context: impl Into<Value>) -> Result<String, minijinja::Error> {
-    ENV.get_template(name)?.render(context)
+    // Safe as it is: a prefix holds only letters, digits and `-._~%/` (`config::PublicUrl`).
+    let base = Value::from_safe_string(crate::http::prefix::current().to_string());
+    ENV.get_template(name)?
+        .render(minijinja::context! { base, ..context.into() })
 }
 
 /// JSON for a single-quoted HTML attribute (`data-config='...'`): the

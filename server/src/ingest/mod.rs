@@ -99,6 +99,11 @@ impl BatchWriter {
         Ok(BatchWriter { queue })
     }
 
+    /// Batches waiting for the writer now (not those of the group it is writing).
+    pub fn queued(&self) -> usize {
+        self.queue.max_capacity() - self.queue.capacity()
+    }
+
     /// Appends a batch; answers once it is committed (or refused).
     pub async fn append(&self, append: Append) -> Result<Appended, AppendError> {
         let (reply, answer) = oneshot::channel();

@@ -5,7 +5,7 @@
 use shared::{Event, EventKind, Measure, Measures};
 
 use crate::config::StudyConfig;
-use crate::store::{EventExport, RaffleEntryRow, SessionExport, SurveyExport};
+use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
 
 /// The version of the exports' layout; it changes whenever a column's
 /// meaning, order or type changes. Every export carries it in the
@@ -293,6 +293,25 @@ pub fn raffle_columns() -> Vec<Column> {
     ]
 }
 
+/// `participants.csv`: the platform's ids of each session that came
+/// through a recruitment platform, to pay its participants. The only export
+/// with them; a withdrawal deletes a session's row.
+pub fn participants_columns() -> Vec<Column> {
+    columns![
+        "session_id", "string", "" => "The session (as in sessions.csv).";
+        "platform", "string", "" => "prolific, mturk or pool.";
+        "participant_id", "string", "" => "The platform's participant: Prolific's PROLIFIC_PID, MTurk's workerId, the pool's participant label.";
+        "study_id", "string", "" => "Prolific's STUDY_ID or MTurk's hitId; empty for a pool.";
+        "attempt_id", "string", "" => "Prolific's SESSION_ID or MTurk's assignmentId; empty for a pool.";
+        "condition", "string", "" => "The assigned condition.";
+        "stage", "string", "" => "consented, started, ready, tested or surveyed (as in sessions.csv).";
+        "completed", "boolean", "" => "Whether the questionnaire was answered: the participant was sent back with the completion code.";
+        "created_at", "datetime", TIME => "Consent.";
+        "completed_at", "datetime", TIME => "When the questionnaire was answered; empty if not.";
+        "excluded", "boolean", "" => "Whether the researcher excluded the session from analyses.";
+    ]
+}
+
 /// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
 /// row per comparison of B against A.
 pub fn analysis_columns() -> Vec<Column> {
@@ -326,6 +345,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("measures.csv", measures_columns()),
         ("surveys.csv", surveys_columns(study)),
         ("raffle/export.csv", raffle_columns()),
+        ("participants.csv", participants_columns()),
         ("analysis.csv", analysis_columns()),
     ]
 }
@@ -482,6 +502,23 @@ pub fn raffle_row(row: &RaffleEntryRow) -> Vec<String> {
         text_cell(&row.email),
         row.tickets.to_string(),
         row.entered_on.clone(),
+    ]
+}
+
+pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
+    let optional = |v: &Option<String>| v.clone().unwrap_or_default();
+    vec![
+        row.session_id.clone(),
+        row.platform.clone(),
+        text_cell(&row.participant),
+        optional(&row.study),
+        optional(&row.attempt),
+        row.condition.clone(),
+        row.stage.clone(),
+        boolean(row.surveyed_at.is_some()),
+        row.created_at.clone(),
+        optional(&row.surveyed_at),
+        boolean(row.excluded),
     ]
 }
 

@@ -8,9 +8,12 @@ use shared::api::{COMMENT_LIMIT, SessionStage};
 use shared::{Condition, SessionConfig, Variant};
 
 use crate::assign::assign;
-use crate::domain::{Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed};
+use crate::domain::{
+    Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, sha256_hex,
+};
+use crate::recruitment::{Arrival, Recruit};
 use crate::service::Services;
-use crate::store::{NewSession, RaffleCheck, SessionRow, StoreError};
+use crate::store::{Creation, NewRecruit, NewSession, RaffleCheck, SessionRow, StoreError};
 
 /// Who asks to start a session. One play per browser is a browser's
 /// matter: a script that keeps the cookies it was sent still starts as many
@@ -65,14 +68,41 @@ pub enum CreateError {
     HasSession(SessionId),
     #[error("the study has all the participants it needs; thank you for your interest")]
     StudyComplete,
+    #[error("this participant of the platform has already taken part: each person plays once")]
+    AlreadyTookPart,
+    #[error("the HIT is not accepted yet: accept it on MTurk to begin")]
+    Preview,
 }
 
 /// Consent given: creates the session and assigns its condition atomically.
-pub async fn create_session(services: &Services, starter: Starter) -> Result<Created, CreateError> {
-    starter.may_start()?;
+/// A platform's participant (`arrival`) plays once: a second consent with
+/// the same platform id is refused, whatever the browser.
+pub async fn create_session(
+    services: &Services,
+    starter: Starter,
+    arrival: Arrival,
+) -> Result<Created, CreateError> {
+    let recruit = match arrival {
+        Arrival::Anonymous => None,
+        Arrival::Preview => return Err(CreateError::Preview),
+        Arrival::Recruit(recruit) => Some(recruit),
+    };
+    match starter.may_start() {
+        // For a platform's participant, a browser that played means the
+        // platform's outcome of a second attempt.
+        Err(CreateError::AlreadyPlayed) if recruit.is_some() => return Err(CreateError::AlreadyTookPart),
+        other => other?,
+    }
     let study = &services.study;
     let token = SessionToken::generate();
     let seed = new_seed();
+    let recruit = match recruit {
+        Some(recruit) => Some(NewRecruit {
+            participant_hash: participant_hash(services, &recruit).await?,
+            recruit,
+        }),
+        None => None,
+    };
     let new = NewSession {
         id: SessionId::new(),
         token_hash: token.hash(),
@@ -80,18 +110,23 @@ pub async fn create_session(services: &Services, starter: Starter) -> Result<Cre
         seed,
         now: services.clock.timestamp(),
         rehearsal: study.rehearsal,
+        recruit,
     };
     let id = new.id;
     let since = services.clock.minutes_ago(study.abandoned_after_minutes);
     let close_at = study.close_at_target.then_some(study.target);
-    let assignment = services
+    let creation = services
         .store
         .create_session(new, &study.conditions, since, close_at, |counts| {
             let mut rng = services.assign_rng.lock().expect("assignment rng lock");
             assign(study.assignment, counts, &mut *rng)
         })
-        .await?
-        .ok_or(CreateError::StudyComplete)?;
+        .await?;
+    let assignment = match creation {
+        Creation::Created(assignment) => assignment,
+        Creation::StudyComplete => return Err(CreateError::StudyComplete),
+        Creation::AlreadyTookPart => return Err(CreateError::AlreadyTookPart),
+    };
     tracing::info!(session = %id, condition = %assignment.condition, "session created");
     Ok(Created {
         id,
@@ -100,6 +135,43 @@ pub async fn create_session(services: &Services, starter: Starter) -> Result<Cre
         variant: study.variant,
         config: study.session_config(seed),
     })
+}
+
+/// The settings key of the study's secret that hashes platform ids.
+const RECRUITMENT_KEY: &str = "recruitment_key";
+
+/// A platform participant's one-play key: a hash of the id under the
+/// study's own secret, so that the database keeps no id after a withdrawal
+/// and a list of ids cannot be matched against it without the secret.
+async fn participant_hash(services: &Services, recruit: &Recruit) -> Result<String, StoreError> {
+    let key = match services.store.setting(RECRUITMENT_KEY).await? {
+        Some(key) => key,
+        None => {
+            services
+                .store
+                .setting_or_insert(RECRUITMENT_KEY, new_random_id)
+                .await?
+        }
+    };
+    Ok(sha256_hex(
+        format!("{key}:{}:{}", recruit.platform(), recruit.participant()).as_bytes(),
+    ))
+}
+
+/// Whether a platform's participant has consented before (a session, kept
+/// or withdrawn).
+pub async fn took_part(services: &Services, recruit: &Recruit) -> Result<bool, StoreError> {
+    let hash = participant_hash(services, recruit).await?;
+    services.store.recruit_seen(recruit.platform(), &hash).await
+}
+
+/// The platform ids of a session, if it came through a platform.
+pub async fn recruit_of(services: &Services, session_id: &SessionId) -> Result<Option<Recruit>, StoreError> {
+    Ok(services
+        .store
+        .recruit(session_id)
+        .await?
+        .and_then(|row| row.recruit()))
 }
 
 /// Why a questionnaire was not stored.
@@ -220,9 +292,12 @@ pub async fn enter_raffle(
     Ok(raffle.tickets_per_entry)
 }
 
-/// Withdrawal: the session and everything of it are deleted.
-pub async fn withdraw(services: &Services, session_id: &SessionId) -> Result<bool, StoreError> {
-    let deleted = services.store.delete_session(session_id).await?;
+/// Withdrawal: the session and everything of it are deleted, its platform
+/// ids too. Returns the platform's participant, to send back with the
+/// platform's code (`None`: an anonymous session, or none).
+pub async fn withdraw(services: &Services, session_id: &SessionId) -> Result<Option<Recruit>, StoreError> {
+    let recruit = recruit_of(services, session_id).await?;
+    services.store.delete_session(session_id).await?;
     tracing::info!("a session was withdrawn");
-    Ok(deleted)
+    Ok(recruit)
 }

@@ -140,11 +140,30 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
         "admin_sessions",
         &[("id_hash", Text), ("created_at", Text), ("expires_at", Text)],
     ),
+    (
+        "recruits",
+        &[
+            ("session_id", Text),
+            ("platform", Text),
+            ("participant", Text),
+            ("study", Text),
+            ("attempt", Text),
+            ("submit_to", Text),
+        ],
+    ),
+    (
+        "recruits_seen",
+        &[
+            ("platform", Text),
+            ("participant_hash", Text),
+            ("first_seen_at", Text),
+        ],
+    ),
 ];
 
 /// Settings that describe the database file itself, not the study: the
 /// target keeps its own.
-const SETTINGS_OF_THE_FILE: &[&str] = &["free_space_zeroed"];
+const SETTINGS_OF_THE_FILE: &[&str] = &["free_space_zeroed", super::health::READY_PROBE];
 
 /// One value of a row, whichever database it came from.
 #[derive(Debug, Clone, PartialEq)]

@@ -37,9 +37,11 @@ macro_rules! on_db {
     };
 }
 
+pub mod backup;
 mod batches;
 pub mod copy;
 mod error;
+mod health;
 #[cfg(any(test, feature = "test-support"))]
 mod inspect;
 mod log;
@@ -215,13 +217,30 @@ impl Store {
         counting_since: Timestamp,
         close_at: Option<u32>,
         choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
-    ) -> Result<Option<Assignment>, StoreError> {
+    ) -> Result<Creation, StoreError> {
         on_db!(self, db => {
             let mut tx = db.begin_write().await?;
             if let Some(target) = close_at {
                 let completed: i64 = sqlx::query_scalar(COUNT_COMPLETED).fetch_one(&mut *tx).await?;
                 if completed >= i64::from(target) {
-                    return Ok(None);
+                    return Ok(Creation::StudyComplete);
+                }
+            }
+            if let Some(recruit) = &new.recruit {
+                // One play per platform participant, decided in the same
+                // transaction as the session (two consents at once: one wins).
+                let first = sqlx::query(
+                    "INSERT INTO recruits_seen (platform, participant_hash, first_seen_at) VALUES ($1, $2, $3) \
+                     ON CONFLICT (platform, participant_hash) DO NOTHING",
+                )
+                .bind(recruit.recruit.platform())
+                .bind(&recruit.participant_hash)
+                .bind(new.now)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+                if first == 0 {
+                    return Ok(Creation::AlreadyTookPart);
                 }
             }
             let sql = format!(
@@ -270,9 +289,54 @@ impl Store {
             .bind(&*self.process)
             .execute(&mut *tx)
             .await?;
+            if let Some(NewRecruit { recruit, .. }) = &new.recruit {
+                sqlx::query(
+                    "INSERT INTO recruits (session_id, platform, participant, study, attempt, submit_to) \
+                     VALUES ($1, $2, $3, $4, $5, $6)",
+                )
+                .bind(new.id)
+                .bind(recruit.platform())
+                .bind(recruit.participant())
+                .bind(recruit.study())
+                .bind(recruit.attempt())
+                .bind(recruit.submit_to())
+                .execute(&mut *tx)
+                .await?;
+            }
             tx.commit().await?;
-            Ok(Some(assignment))
+            Ok(Creation::Created(assignment))
         })
+    }
+
+    /// Whether a platform's participant (by the keyed hash of its id) has
+    /// consented before.
+    pub async fn recruit_seen(&self, platform: &str, participant_hash: &str) -> Result<bool, StoreError> {
+        on_db!(self, db => Ok(sqlx::query_scalar::<_, i64>(
+                "SELECT COUNT(*) FROM recruits_seen WHERE platform = $1 AND participant_hash = $2",
+            )
+            .bind(platform)
+            .bind(participant_hash)
+            .fetch_one(db.readers())
+            .await? > 0))
+    }
+
+    /// The platform ids of a session, if it came through a platform.
+    pub async fn recruit(&self, session_id: &SessionId) -> Result<Option<RecruitRow>, StoreError> {
+        on_db!(self, db => Ok(sqlx::query_as(
+                "SELECT platform, participant, study, attempt, submit_to FROM recruits WHERE session_id = $1",
+            )
+            .bind(session_id)
+            .fetch_optional(db.readers())
+            .await?))
+    }
+
+    /// Every session's platform ids with what the researcher pays on, in
+    /// the order sessions were created (`participants.csv`).
+    pub fn stream_participants(&self) -> BoxStream<'_, Result<ParticipantRow, StoreError>> {
+        const SQL: &str = "SELECT s.id AS session_id, r.platform, r.participant, r.study, r.attempt, \
+             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded \
+             FROM recruits r JOIN sessions s ON s.id = r.session_id ORDER BY s.created_at, s.id";
+        on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
     }
 
     pub async fn session(&self, id: &SessionId) -> Result<Option<SessionRow>, StoreError> {
@@ -432,6 +496,7 @@ impl Store {
         let deleted = on_db!(self, db => {
             let mut tx = db.begin_write().await?;
             for sql in [
+                "DELETE FROM recruits WHERE session_id = $1",
                 "DELETE FROM events WHERE session_id = $1",
                 "DELETE FROM batches WHERE session_id = $1",
                 "DELETE FROM surveys WHERE session_id = $1",
@@ -802,6 +867,7 @@ mod tests {
             seed: 7,
             now,
             rehearsal: false,
+            recruit: None,
         };
         let mut rng = rand::rng();
         store
@@ -810,7 +876,8 @@ mod tests {
             })
             .await
             .unwrap()
-            .unwrap();
+            .created()
+            .expect("a session");
     }
 
     impl Store {

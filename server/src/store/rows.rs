@@ -3,9 +3,11 @@
 
 use shared::{Condition, Variant};
 
+use crate::assign::Assignment;
 use crate::clock::Timestamp;
 use crate::config::AssignmentPolicy;
 use crate::domain::{SessionId, SessionStage};
+use crate::recruitment::Recruit;
 
 /// What never changes about a session: which it is and what it plays.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -74,6 +76,73 @@ pub struct NewSession {
     pub seed: u64,
     pub now: Timestamp,
     pub rehearsal: bool,
+    /// The platform's participant, if the study recruits through one.
+    pub recruit: Option<NewRecruit>,
+}
+
+/// A platform's participant as stored: the ids (deleted on withdrawal) and
+/// the keyed hash that counts one play (kept).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NewRecruit {
+    pub recruit: Recruit,
+    pub participant_hash: String,
+}
+
+/// What a consent came to.
+#[derive(Debug, Clone)]
+pub enum Creation {
+    Created(Assignment),
+    /// `close_at_target` and the target is reached.
+    StudyComplete,
+    /// The platform's participant has played before.
+    AlreadyTookPart,
+}
+
+impl Creation {
+    /// The assignment of a created session.
+    pub fn created(self) -> Option<Assignment> {
+        match self {
+            Creation::Created(assignment) => Some(assignment),
+            Creation::StudyComplete | Creation::AlreadyTookPart => None,
+        }
+    }
+}
+
+/// A session's platform ids, as `participants.csv` exports them.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct ParticipantRow {
+    pub session_id: String,
+    pub platform: String,
+    pub participant: String,
+    pub study: Option<String>,
+    pub attempt: Option<String>,
+    pub condition: String,
+    pub stage: String,
+    pub created_at: String,
+    pub surveyed_at: Option<String>,
+    pub excluded: bool,
+}
+
+/// A session's platform ids as stored.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct RecruitRow {
+    pub platform: String,
+    pub participant: String,
+    pub study: Option<String>,
+    pub attempt: Option<String>,
+    pub submit_to: Option<String>,
+}
+
+impl RecruitRow {
+    pub fn recruit(self) -> Option<Recruit> {
+        Recruit::from_stored(
+            &self.platform,
+            self.participant,
+            self.study,
+            self.attempt,
+            self.submit_to,
+        )
+    }
 }
 
 /// What a raffle entry is decided on, inside its transaction.

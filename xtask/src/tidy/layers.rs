@@ -18,7 +18,7 @@ const SERVER_LAYERS_RULE: &str = "server-layers";
 /// The server's layers, lowest first. A module may name modules of its own
 /// layer (if no cycle results) and of the layers below, never above.
 pub const SERVER_LAYERS: &[&[&str]] = &[
-    &["assign", "clock", "config", "domain", "text"],
+    &["assign", "clock", "config", "domain", "recruitment", "text"],
     &["store"],
     &["ingest"],
     &["service"],
