@@ -56,15 +56,24 @@ fn location(response: &reqwest::Response) -> String {
     response.headers()[LOCATION].to_str().unwrap().to_owned()
 }
 
-/// A session created through the JSON API with a platform's ids in the
-/// query; its cookie too (the API sets it).
-async fn consent_with(app: &TestApp, query: &str) -> (Session, String) {
-    let response = app
-        .request(Method::POST, &format!("/api/sessions?{query}"))
+/// `GET path` without cookies.
+async fn get(app: &TestApp, path: &str) -> reqwest::Response {
+    app.request(Method::GET, path).send().await.unwrap()
+}
+
+/// `POST /api/sessions?{query}` with consent given.
+async fn api_consent(app: &TestApp, query: &str) -> reqwest::Response {
+    app.request(Method::POST, &format!("/api/sessions?{query}"))
         .json(&json!({"consent": true}))
         .send()
         .await
-        .unwrap();
+        .unwrap()
+}
+
+/// A session created through the JSON API with a platform's ids in the
+/// query; its cookie too (the API sets it).
+async fn consent_with(app: &TestApp, query: &str) -> (Session, String) {
+    let response = api_consent(app, query).await;
     assert_eq!(response.status(), StatusCode::CREATED);
     let cookie = set_cookies(&response).join("; ");
     let body: Value = response.json().await.unwrap();
@@ -87,22 +96,14 @@ async fn a_prolific_participant_goes_from_the_study_url_to_the_completion_code()
     .await;
     // The introduction carries the ids on to the consent form, whose hidden
     // fields carry them to the consent.
-    let intro = app
-        .request(Method::GET, &format!("/?{}", prolific_query(PID)))
-        .send()
-        .await
-        .unwrap();
+    let intro = get(&app, &format!("/?{}", prolific_query(PID))).await;
     assert_eq!(intro.status(), StatusCode::OK);
     let html = intro.text().await.unwrap();
     assert!(
         html.contains(&format!("/consent?{}", prolific_query(PID).replace('&', "&amp;"))),
         "{html}"
     );
-    let consent = app
-        .request(Method::GET, &format!("/consent?{}", prolific_query(PID)))
-        .send()
-        .await
-        .unwrap();
+    let consent = get(&app, &format!("/consent?{}", prolific_query(PID))).await;
     assert_eq!(consent.status(), StatusCode::OK);
     let html = consent.text().await.unwrap();
     for (name, value) in [
@@ -204,11 +205,7 @@ async fn a_prolific_link_without_its_ids_or_with_malformed_ones_is_a_page_that_s
     ];
     for (query, named) in &cases {
         for path in ["/", "/consent"] {
-            let response = app
-                .request(Method::GET, &format!("{path}?{query}"))
-                .send()
-                .await
-                .unwrap();
+            let response = get(&app, &format!("{path}?{query}")).await;
             assert_eq!(response.status(), StatusCode::BAD_REQUEST, "{path}?{query}");
             let page = response.text().await.unwrap();
             assert!(page.contains(named), "{path}?{query} names {named}: {page}");
@@ -221,12 +218,7 @@ async fn a_prolific_link_without_its_ids_or_with_malformed_ones_is_a_page_that_s
         let response = app.post_form("/consent", "", &form).await;
         assert_eq!(response.status(), StatusCode::BAD_REQUEST, "consent with {query}");
         // The JSON API.
-        let response = app
-            .request(Method::POST, &format!("/api/sessions?{query}"))
-            .json(&json!({"consent": true}))
-            .send()
-            .await
-            .unwrap();
+        let response = api_consent(&app, query).await;
         assert_eq!(response.status(), StatusCode::BAD_REQUEST, "api with {query}");
         let body: Value = response.json().await.unwrap();
         let code = body["error"].as_str().unwrap();
@@ -267,11 +259,7 @@ async fn the_same_prolific_participant_is_refused_by_the_server_in_any_browser_e
     // Another browser (no cookies): the introduction, the consent form, the
     // consent itself and the JSON API all refuse, with Prolific's code.
     for path in ["/", "/consent"] {
-        let response = app
-            .request(Method::GET, &format!("{path}?{}", prolific_query(PID)))
-            .send()
-            .await
-            .unwrap();
+        let response = get(&app, &format!("{path}?{}", prolific_query(PID))).await;
         assert_eq!(response.status(), StatusCode::SEE_OTHER, "{path}");
         assert_eq!(location(&response), format!("{COMPLETE}REPEAT"));
     }
@@ -279,12 +267,7 @@ async fn the_same_prolific_participant_is_refused_by_the_server_in_any_browser_e
     assert_eq!(second.status(), StatusCode::SEE_OTHER);
     assert_eq!(location(&second), format!("{COMPLETE}REPEAT"));
     assert!(set_cookies(&second).is_empty(), "no session cookie");
-    let api = app
-        .request(Method::POST, &format!("/api/sessions?{}", prolific_query(PID)))
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+    let api = api_consent(&app, &prolific_query(PID)).await;
     assert_eq!(api.status(), StatusCode::CONFLICT);
     assert_eq!(api.json::<Value>().await.unwrap()["error"], "already_took_part");
     assert_eq!(sessions_stored(&app).await, 1);
@@ -325,11 +308,7 @@ async fn declining_consent_and_an_unsupported_browser_go_back_to_prolific_with_t
         .await;
     assert_eq!(declined.status(), StatusCode::SEE_OTHER);
     assert_eq!(location(&declined), format!("{COMPLETE}NOCONSENT"));
-    let unsupported = app
-        .request(Method::GET, &format!("/unsupported?{}", prolific_query(PID)))
-        .send()
-        .await
-        .unwrap();
+    let unsupported = get(&app, &format!("/unsupported?{}", prolific_query(PID))).await;
     assert_eq!(location(&unsupported), format!("{COMPLETE}NOWASM"));
     assert_eq!(sessions_stored(&app).await, 0, "declining stores nothing");
     // Not having consented, the participant may still take part.
@@ -405,15 +384,7 @@ async fn an_mturk_preview_starts_nothing_and_an_accepted_assignment_ends_with_th
         )
         .await;
     assert_eq!(consent.status(), StatusCode::CONFLICT);
-    let api = app
-        .request(
-            Method::POST,
-            "/api/sessions?assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE",
-        )
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+    let api = api_consent(&app, "assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE").await;
     assert_eq!(api.json::<Value>().await.unwrap()["error"], "hit_not_accepted");
     assert_eq!(sessions_stored(&app).await, 0, "a preview stores nothing");
 
@@ -441,15 +412,7 @@ async fn an_mturk_preview_starts_nothing_and_an_accepted_assignment_ends_with_th
     );
 
     // One play per worker, whatever the assignment.
-    let again = app
-        .request(
-            Method::POST,
-            &format!("/api/sessions?{}", mturk_query("A1WORKER", "3ASSIGNTWO")),
-        )
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+    let again = api_consent(&app, &mturk_query("A1WORKER", "3ASSIGNTWO")).await;
     assert_eq!(again.status(), StatusCode::CONFLICT);
     let page = app
         .request(
@@ -474,18 +437,9 @@ async fn mturk_ids_that_are_missing_malformed_or_send_elsewhere_are_refused() {
         "assignmentId=3A&hitId=3H&workerId=A1&turkSubmitTo=https%3A%2F%2Fevil.example".to_owned(),
         "assignmentId=3A&hitId=3H&workerId=A1&turkSubmitTo=javascript%3Aalert(1)".to_owned(),
     ] {
-        let page = app
-            .request(Method::GET, &format!("/?{query}"))
-            .send()
-            .await
-            .unwrap();
+        let page = get(&app, &format!("/?{query}")).await;
         assert_eq!(page.status(), StatusCode::BAD_REQUEST, "{query}");
-        let api = app
-            .request(Method::POST, &format!("/api/sessions?{query}"))
-            .json(&json!({"consent": true}))
-            .send()
-            .await
-            .unwrap();
+        let api = api_consent(&app, &query).await;
         assert_eq!(api.status(), StatusCode::BAD_REQUEST, "{query}");
     }
     assert_eq!(sessions_stored(&app).await, 0);
@@ -515,11 +469,7 @@ async fn another_pool_takes_a_label_and_sends_it_back_through_its_template() {
         "participant=a%20b",
         "participant=%3Cscript%3E",
     ] {
-        let page = app
-            .request(Method::GET, &format!("/?{bad}"))
-            .send()
-            .await
-            .unwrap();
+        let page = get(&app, &format!("/?{bad}")).await;
         assert_eq!(page.status(), StatusCode::BAD_REQUEST, "{bad}");
     }
     let declined = app
@@ -557,11 +507,7 @@ async fn another_pool_takes_a_label_and_sends_it_back_through_its_template() {
 #[tokio::test]
 async fn an_anonymous_link_ignores_platform_ids_and_stores_none() {
     let app = spawn_app().await;
-    let intro = app
-        .request(Method::GET, &format!("/?{}", prolific_query(PID)))
-        .send()
-        .await
-        .unwrap();
+    let intro = get(&app, &format!("/?{}", prolific_query(PID))).await;
     assert_eq!(intro.status(), StatusCode::OK);
     let (session, _) = consent_with(&app, &prolific_query(PID)).await;
     assert!(!app.dump().await.contains(PID));
@@ -585,11 +531,6 @@ async fn a_rehearsal_of_a_platform_study_takes_simulated_participants_without_id
     assert!(!session.id.is_empty());
     assert!(app.export("/admin/export/participants.csv").await.rows.is_empty());
     // Ids that are given are still checked.
-    let bad = app
-        .request(Method::POST, "/api/sessions?PROLIFIC_PID=nope")
-        .json(&json!({"consent": true}))
-        .send()
-        .await
-        .unwrap();
+    let bad = api_consent(&app, "PROLIFIC_PID=nope").await;
     assert_eq!(bad.status(), StatusCode::BAD_REQUEST);
 }
