@@ -1,7 +1,8 @@
 // Participants from recruitment platforms, in Chromium, through the real
 // server: a Prolific participant from the study URL to the completion
 // redirect (caught, never sent: the platform's host resolves nowhere), one
-// who declines, the same PROLIFIC_PID again; an MTurk preview and an
+// who declines, the same PROLIFIC_PID again, a browser without WebAssembly
+// (offered the way back before consenting); an MTurk preview and an
 // accepted assignment whose externalSubmit form is posted to a local
 // stand-in for MTurk.
 import assert from "node:assert/strict";
@@ -168,6 +169,21 @@ test("a Prolific link without its ids gets a page that says what is wrong", asyn
   const response = await page.goto(`${prolific.url}/?PROLIFIC_PID=${PID}`);
   assert.equal(response.status(), 400);
   await assert.doesNotReject(page.getByText("STUDY_ID, SESSION_ID").waitFor());
+  await context.close();
+});
+
+test("a browser without WebAssembly is offered the way back to Prolific with the unsupported-browser code", async () => {
+  const context = await browser().newContext();
+  await context.addInitScript(() => {
+    delete globalThis.WebAssembly;
+  });
+  const page = await context.newPage();
+  await page.goto(prolificUrl(prolific, "fedcba9876543210fedcba98"));
+  await page.locator("#unsupported").waitFor();
+  assert.ok(await page.locator("#begin").isHidden(), "no way into a game that cannot start");
+  const back = await sentTo(page, COMPLETE, () => page.getByRole("link", { name: "go back to Prolific" }).click());
+  assert.equal(back.searchParams.get("cc"), "NOWASM");
+  assert.ok(!(await sessionsStored(prolific)).some((row) => row.includes("fedcba9876543210fedcba98")));
   await context.close();
 });
 
