@@ -652,12 +652,24 @@ fn start_server_with(admin_token: &str, flags: &[&str]) -> Result<(Server, Strin
     Ok((Server { served, db }, url))
 }
 
+/// Builds `target/debug/sophie` as `cargo test --workspace` builds it (the
+/// same features, so after the workspace's tests nothing but what changed
+/// is compiled again; `cargo build -p sophie-server` resolves the features
+/// anew and rebuilds the server and its dependencies, about five minutes
+/// here). After the WASM build only the server, which embeds it, and what
+/// links it are rebuilt.
+pub(crate) fn build_debug_server(task: &str) -> Result<()> {
+    step(&format!(
+        "{task}: cargo test --workspace --no-run (target/debug/sophie)"
+    ));
+    run_cmd("cargo", &["test", "--workspace", "--no-run"])
+}
+
 /// Builds the server, starts it on a free port with a fresh database and
 /// runs Node in tests/browser against it (`what` names the run in the
 /// step line of `task` and in the error).
 fn node_against_server(task: &str, what: &str, args: &[String]) -> Result<()> {
-    step(&format!("{task}: cargo build -p sophie-server"));
-    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
+    build_debug_server(task)?;
     step(&format!("{task}: {what}"));
     let token = random_hex(24)?;
     let (server, base_url) = start_server(&token)?;

@@ -233,8 +233,7 @@ fn schemathesis(
 /// document with every check; fails when Schemathesis reports a failure.
 pub fn run() -> Result<()> {
     let started = Instant::now();
-    step("schemathesis: cargo build -p sophie-server");
-    run_cmd("cargo", &["build", "-p", "sophie-server"])?;
+    crate::build_debug_server("schemathesis")?;
     if installed_version().as_deref() != Some(VERSION) {
         bail!("schemathesis {VERSION} is not in {VENV}: run `cargo xtask setup`");
     }
