@@ -80,8 +80,7 @@ async fn embedded(UrlPath(path): UrlPath<String>, request: HeaderMap) -> Respons
 
 /// A strong entity tag: the first 128 bits of the content's SHA-256, in hex.
 fn entity_tag(sha256: &[u8; 32]) -> String {
-    let hex: String = sha256[..16].iter().map(|byte| format!("{byte:02x}")).collect();
-    format!("\"{hex}\"")
+    format!("\"{}\"", crate::domain::hex(&sha256[..16]))
 }
 
 /// `If-None-Match`: `*`, or a list of tags compared weakly (RFC 9110 §13.1.2).
