@@ -1,6 +1,7 @@
-// The admin overview's live activity: polls /admin/api/overview and
-// refreshes the numbers in place. A file of its own, not an inline script:
-// the Content-Security-Policy runs scripts from this origin's files only.
+// The admin overview's live activity: follows /admin/api/overview/live
+// (server-sent events, an `overview` at each change, at most one a second)
+// and refreshes the numbers in place. A file of its own, not an inline
+// script: the Content-Security-Policy runs scripts from this origin's files only.
 (function () {
   // The study's path prefix behind a reverse proxy ("" without one), from the page.
   const meta = document.querySelector('meta[name="sophie-base"]');
@@ -9,28 +10,56 @@
     return values.map(function (v) { return '<td class="num">' + esc(v) + '</td>'; }).join('');
   }
   function esc(s) { return String(s).replace(/[&<>"']/g, function (c) { return '&#' + c.charCodeAt(0) + ';'; }); }
-  async function refresh() {
+  // An assignment's counts ({"baseline": 3, ...}) or candidates (["baseline", ...])
+  // as words, as the page writes them.
+  function counts(text) {
     try {
-      const r = await fetch(base + '/admin/api/overview', { credentials: 'same-origin' });
-      if (!r.ok) return;
-      const o = await r.json();
-      document.getElementById('completed').textContent = o.completed;
-      document.getElementById('active-now').textContent = o.active_now;
-      document.getElementById('updated').textContent = o.now;
-      document.querySelector('#by-stage tbody').innerHTML = o.conditions.map(function (c) {
-        return '<tr><td>' + esc(c.condition) + '</td>' + cells(c.by_stage.concat([c.total])) + '</tr>';
-      }).join('');
-      document.querySelector('#funnel tbody').innerHTML = o.conditions.map(function (c) {
-        const f = c.funnel, a = c.abandoned;
-        return '<tr><td>' + esc(c.condition) + '</td>' + cells([f.consented, f.started, f.tested, f.surveyed, c.active, a.consented, a.training, a.testing, c.completion]) + '</tr>';
-      }).join('');
-      document.querySelector('#assignments tbody').innerHTML = o.recent_assignments.map(function (a) {
-        return '<tr>' + [a.assigned_at, a.session_id, a.policy, a.counts, a.candidates].map(function (v) { return '<td>' + esc(v) + '</td>'; }).join('') +
-          '<td class="num">' + esc(a.draw) + '</td><td>' + esc(a.condition) + '</td></tr>';
-      }).join('');
-    } catch (e) { /* the next poll tries again */ }
+      const o = JSON.parse(text);
+      if (Array.isArray(o)) return o.join(', ');
+      return Object.keys(o).map(function (k) { return k + ' ' + o[k]; }).join(' · ');
+    } catch (e) { return text; }
   }
-  if (document.getElementById('by-stage')) setInterval(refresh, 5000);
+  function sessionLink(id) {
+    return '<a href="' + esc(base + '/admin/sessions/' + id) + '"><code>' + esc(id) + '</code></a>';
+  }
+  function show(o) {
+    document.getElementById('completed').textContent = o.completed;
+    document.getElementById('active-now').textContent = o.active_now;
+    document.getElementById('updated').textContent = o.now;
+    document.querySelector('#by-stage tbody').innerHTML = o.conditions.map(function (c) {
+      return '<tr><td>' + esc(c.condition) + '</td>' + cells(c.by_stage.concat([c.total])) + '</tr>';
+    }).join('');
+    document.querySelector('#funnel tbody').innerHTML = o.conditions.map(function (c) {
+      const f = c.funnel, a = c.abandoned;
+      return '<tr><td>' + esc(c.condition) + '</td>' + cells([f.consented, f.started, f.tested, f.surveyed, c.active, a.consented, a.training, a.testing, c.completion]) + '</tr>';
+    }).join('');
+    document.querySelector('#assignments tbody').innerHTML = o.recent_assignments.map(function (a) {
+      return '<tr><td>' + esc(a.assigned_at) + '</td><td>' + sessionLink(a.session_id) + '</td><td>' + esc(a.policy) + '</td><td>' +
+        esc(counts(a.counts)) + '</td><td>' + esc(counts(a.candidates)) + '</td><td class="num">' + esc(a.draw) + '</td><td>' + esc(a.condition) + '</td></tr>';
+    }).join('');
+    const playing = document.querySelector('#playing-now tbody');
+    if (playing) {
+      playing.innerHTML = o.playing_now.map(function (s) {
+        return '<tr><td>' + sessionLink(s.session_id) + '</td><td>' + esc(s.condition) + '</td><td>' + esc(s.stage) + '</td><td class="num">' + esc(s.events) +
+          '</td><td>' + esc(s.last_seen_at) + '</td><td><a class="live-badge" href="' + esc(base + '/admin/sessions/' + s.session_id) + '">watch</a></td></tr>';
+      }).join('');
+      document.getElementById('playing-count').textContent = o.playing_now.length;
+    }
+    document.body.dataset.overviewUpdates = String(Number(document.body.dataset.overviewUpdates || 0) + 1);
+  }
+  if (!document.getElementById('by-stage')) return;
+  if (window.EventSource) {
+    // EventSource reconnects by itself after a network error.
+    const source = new EventSource(base + '/admin/api/overview/live');
+    source.addEventListener('overview', function (e) { show(JSON.parse(e.data)); });
+  } else {
+    setInterval(async function () {
+      try {
+        const r = await fetch(base + '/admin/api/overview', { credentials: 'same-origin' });
+        if (r.ok) show(await r.json());
+      } catch (e) { /* the next poll tries again */ }
+    }, 5000);
+  }
 })();
 
 // "Copy" beside the study URL: selects the field and copies it (the field

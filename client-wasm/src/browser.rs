@@ -3,7 +3,9 @@
 //! `performance.now()`, `localStorage` and `fetch` (`keepalive` for the
 //! page's last words), queues DOM
 //! events for the game, runs the `requestAnimationFrame` loop and paints the
-//! scene's display list on the canvas.
+//! scene's display list on the canvas. It also hosts the researcher's
+//! viewer (`start_viewer`, built with the `viewer` feature only), which paints
+//! the same scene and sends nothing.
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
@@ -624,4 +626,199 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
             .unchecked_ref(),
     )?;
     Ok(Client { app })
+}
+
+/// The researcher's viewer (`start_viewer`), only in the viewer's build
+/// (`--features viewer`, `static/pkg-viewer/`): the participant's download
+/// carries none of it.
+#[cfg(feature = "viewer")]
+mod researcher {
+    use super::*;
+    use crate::viewer::Viewer;
+
+    /// The researcher's viewer in the page: its canvas and its frame loop.
+    struct ViewerApp {
+        viewer: Viewer,
+        ctx: CanvasRenderingContext2d,
+        cmds: Vec<Cmd>,
+        dash: JsValue,
+        solid: JsValue,
+        pixel_ratio: f64,
+        last_frame: Option<f64>,
+    }
+
+    impl ViewerApp {
+        fn paint(&mut self) -> Result<(), JsValue> {
+            self.viewer.draw(&mut self.cmds);
+            let ratio = self.pixel_ratio;
+            self.ctx.set_transform(ratio, 0.0, 0.0, ratio, 0.0, 0.0)?;
+            paint(&self.ctx, &self.cmds, &self.dash, &self.solid)
+        }
+
+        /// One animation frame at `now` (the frame's timestamp, ms).
+        fn frame(&mut self, now: f64) -> Result<(), JsValue> {
+            let elapsed = self.last_frame.map_or(0.0, |last| (now - last).max(0.0));
+            self.last_frame = Some(now);
+            self.viewer.advance(elapsed);
+            self.paint()
+        }
+    }
+
+    /// The handle `static/viewer.js` keeps: the viewer's controls and views.
+    /// It takes no input on the canvas and sends nothing to the server.
+    #[wasm_bindgen(js_name = Viewer)]
+    pub struct ViewerHandle {
+        app: Rc<RefCell<ViewerApp>>,
+    }
+
+    #[wasm_bindgen(js_class = Viewer)]
+    impl ViewerHandle {
+        /// Loads (or reloads) the session's log: the JSON of `/admin/api/sessions/{id}/log`.
+        pub fn load(&self, log_json: &str) -> Result<(), JsValue> {
+            let mut app = self.app.borrow_mut();
+            let result = app.viewer.load(log_json);
+            app.paint()?;
+            result.map_err(|e| JsValue::from_str(&e))
+        }
+
+        /// Appends a live `batch`: `"appended"`, `"stale"` (held already) or
+        /// `"reload"` (it begins after the events held: load the log again).
+        pub fn append(&self, batch_json: &str) -> Result<String, JsValue> {
+            self.app
+                .borrow_mut()
+                .viewer
+                .append(batch_json)
+                .map(|a| a.name().to_owned())
+                .map_err(|e| JsValue::from_str(&e))
+        }
+
+        pub fn play(&self) {
+            self.app.borrow_mut().viewer.play();
+        }
+
+        pub fn pause(&self) {
+            self.app.borrow_mut().viewer.pause();
+        }
+
+        pub fn set_speed(&self, speed: f64) {
+            self.app.borrow_mut().viewer.set_speed(speed);
+        }
+
+        pub fn step_by(&self, n: i32) {
+            self.app.borrow_mut().viewer.step_by(i64::from(n));
+        }
+
+        pub fn seek_index(&self, index: u32) {
+            self.app.borrow_mut().viewer.seek_index(index as usize);
+        }
+
+        /// The moment right after the k-th action; false if there is none.
+        pub fn seek_step(&self, k: u32) -> bool {
+            self.app.borrow_mut().viewer.seek_step(k)
+        }
+
+        pub fn seek_trial(&self, n: u32) -> bool {
+            self.app.borrow_mut().viewer.seek_trial(n)
+        }
+
+        /// The last event at or before `t_ms` (the timeline's clicks).
+        pub fn seek_time(&self, t_ms: f64) {
+            self.app.borrow_mut().viewer.seek_time(t_ms);
+        }
+
+        pub fn go_live(&self) {
+            self.app.borrow_mut().viewer.go_live();
+        }
+
+        pub fn cursor(&self) -> u32 {
+            self.app.borrow().viewer.cursor() as u32
+        }
+
+        /// How many events the viewer holds.
+        pub fn events_count(&self) -> u32 {
+            self.app.borrow().viewer.events().len() as u32
+        }
+
+        /// The `t_ms` of the moment right after the k-th action, if there is one.
+        pub fn t_ms_of_step(&self, k: u32) -> Option<f64> {
+            let app = self.app.borrow();
+            let index = app.viewer.mind().index_of_step(k)?;
+            app.viewer.events().get(index).map(|e| e.t_ms as f64)
+        }
+
+        /// Cursor, events, step, trial, playing, speed, live and the current `Moment`.
+        pub fn state_json(&self) -> String {
+            self.app.borrow().viewer.state().to_string()
+        }
+
+        /// The timeline's marks.
+        pub fn timeline_json(&self) -> String {
+            // Through `Value`, as `state_json`: one serialiser of these types in the build.
+            serde_json::to_value(self.app.borrow().viewer.mind().marks())
+                .map_or_else(|_| "[]".into(), |v| v.to_string())
+        }
+
+        /// The `Moment` after event `index`, or `null`.
+        pub fn moment_json(&self, index: u32) -> String {
+            let app = self.app.borrow();
+            let moment = app.viewer.mind().moments().get(index as usize);
+            serde_json::to_value(moment).map_or_else(|_| "null".into(), |v| v.to_string())
+        }
+    }
+
+    /// Starts the researcher's viewer in `root` (the admin page's `#viewer`):
+    /// a canvas of its own and a `requestAnimationFrame` loop. The log comes
+    /// through the handle's `load` and `append`.
+    #[wasm_bindgen]
+    pub fn start_viewer(root: HtmlElement) -> Result<ViewerHandle, JsValue> {
+        let w = window();
+        let document = w.document().ok_or("no document")?;
+        let stage = element::<HtmlElement>(&document, "div")?;
+        stage.set_class_name("viewer-stage");
+        let canvas = element::<HtmlCanvasElement>(&document, "canvas")?;
+        canvas.set_id("viewer-scene");
+        canvas.set_class_name("viewer-canvas");
+        canvas.set_attribute("role", "img")?;
+        canvas.set_attribute("aria-label", "Sophie's kitchen as the participant saw it")?;
+        let pixel_ratio = w.device_pixel_ratio().clamp(1.0, 3.0);
+        canvas.set_width((scene::WIDTH * pixel_ratio) as u32);
+        canvas.set_height((scene::HEIGHT * pixel_ratio) as u32);
+        stage.append_child(&canvas)?;
+        root.append_child(&stage)?;
+        let ctx = canvas
+            .get_context("2d")?
+            .ok_or("no 2d canvas")?
+            .dyn_into::<CanvasRenderingContext2d>()?;
+        let app = Rc::new(RefCell::new(ViewerApp {
+            viewer: Viewer::new(),
+            ctx,
+            cmds: Vec::with_capacity(256),
+            dash: js_sys::Array::of2(&JsValue::from_f64(8.0), &JsValue::from_f64(6.0)).into(),
+            solid: js_sys::Array::new().into(),
+            pixel_ratio,
+            last_frame: None,
+        }));
+        let tick: FrameCallback = Rc::default();
+        let again = tick.clone();
+        let looped = app.clone();
+        *tick.borrow_mut() = Some(Closure::new(move |now: f64| {
+            if let Ok(mut app) = looped.try_borrow_mut()
+                && let Err(e) = app.frame(now)
+            {
+                web_sys::console::error_2(&"sophie viewer: frame failed".into(), &e);
+            }
+            if let Some(f) = again.borrow().as_ref() {
+                let _ = window().request_animation_frame(f.as_ref().unchecked_ref());
+            }
+        }));
+        app.borrow_mut().paint()?;
+        w.request_animation_frame(
+            tick.borrow()
+                .as_ref()
+                .expect("set above")
+                .as_ref()
+                .unchecked_ref(),
+        )?;
+        Ok(ViewerHandle { app })
+    }
 }

@@ -4,8 +4,9 @@
 //! The game logic is plain Rust that runs natively in tests: [`game::Game`]
 //! drives `shared`'s learner on a fixed timestep, [`outbox::Outbox`] gets
 //! every event to the server, [`scene`] lays out and paints the kitchen as a
-//! display list, [`teach`] turns pointer gestures into messages. The clock,
-//! the storage and the network are the traits of [`ports`]. Only the
+//! display list, [`teach`] turns pointer gestures into messages, and
+//! [`viewer`] replays a session in the same scene for the researcher. The
+//! clock, the storage and the network are the traits of [`ports`]. Only the
 //! `browser` module (compiled for wasm32) calls web-sys.
 //!
 //! ```
@@ -48,6 +49,7 @@ pub mod ports;
 pub mod scene;
 pub mod session;
 pub mod teach;
+pub mod viewer;
 
 #[cfg(target_arch = "wasm32")]
 mod browser;

@@ -454,6 +454,86 @@ pub struct StudyConfig {
     /// How participants arrive (an anonymous link, or a platform that pays
     /// them) and where each is sent back to.
     pub recruitment: Recruitment,
+    /// The code book of the researcher's annotations of sessions.
+    pub annotations: AnnotationsConfig,
+}
+
+/// `[annotations]`: the codes a researcher may mark a session's moments with.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnnotationsConfig {
+    pub codes: Vec<AnnotationCode>,
+}
+
+/// One code of the code book.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnnotationCode {
+    pub code: String,
+    #[serde(default)]
+    pub description: String,
+}
+
+/// The longest code, in characters.
+pub const CODE_LIMIT: usize = 60;
+
+fn code(code: &str, description: &str) -> AnnotationCode {
+    AnnotationCode {
+        code: code.to_owned(),
+        description: description.to_owned(),
+    }
+}
+
+/// The source study's findings about how people teach, as codes.
+impl Default for AnnotationsConfig {
+    fn default() -> Self {
+        Self {
+            codes: vec![
+                code(
+                    "reward as guidance",
+                    "A reward about an object, meant to point the agent to it rather than to judge its last action.",
+                ),
+                code(
+                    "anticipatory reward",
+                    "A reward for an action the agent has not yet taken.",
+                ),
+                code("positive bias", "Markedly more positive than negative messages."),
+                code("fading reward", "Rewards stop as the agent improves."),
+            ],
+        }
+    }
+}
+
+impl AnnotationsConfig {
+    /// Each code not empty, at most [`CODE_LIMIT`] characters, without white
+    /// space around it, and listed once.
+    fn validate(&self) -> Result<(), String> {
+        for (i, entry) in self.codes.iter().enumerate() {
+            let c = &entry.code;
+            if c.trim().is_empty() {
+                return Err(format!("annotations.codes: code {} is empty", i + 1));
+            }
+            if c.trim() != c {
+                return Err(format!(
+                    "annotations.codes: code `{c}` begins or ends with white space"
+                ));
+            }
+            if c.chars().count() > CODE_LIMIT {
+                return Err(format!(
+                    "annotations.codes: code `{c}` is longer than {CODE_LIMIT} characters"
+                ));
+            }
+            if self.codes[..i].iter().any(|e| e.code == *c) {
+                return Err(format!("annotations.codes: code `{c}` is listed twice"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The entry of `code`, if the code book has it.
+    pub fn get(&self, code: &str) -> Option<&AnnotationCode> {
+        self.codes.iter().find(|e| e.code == code)
+    }
 }
 
 /// What one session may send. The defaults are far above what an honest
@@ -515,6 +595,7 @@ impl Default for StudyConfig {
             verify_choices: true,
             limits: SessionLimits::default(),
             recruitment: Recruitment::Link,
+            annotations: AnnotationsConfig::default(),
         }
     }
 }
@@ -781,6 +862,7 @@ impl StudyConfig {
             return invalid("abandoned_after_minutes must be at least 1".into());
         }
         self.recruitment.validate().map_err(ConfigError::Invalid)?;
+        self.annotations.validate().map_err(ConfigError::Invalid)?;
         if !self.verify_choices && !self.rehearsal {
             return invalid("verify_choices = false is only for a rehearsal (rehearsal = true)".into());
         }
@@ -1161,6 +1243,32 @@ mod tests {
     fn the_admin_token_never_prints() {
         let s = Settings::load(Overrides::default(), env(&[("SOPHIE_ADMIN_TOKEN", "s3cret")])).unwrap();
         assert!(!format!("{s:?}").contains("s3cret"));
+    }
+
+    #[test]
+    fn a_bad_code_book_is_refused_with_the_code_named() {
+        let s =
+            Settings::from_toml("[annotations]\ncodes = [{ code = \"echo\", description = \"Repeats.\" }]\n")
+                .unwrap();
+        assert_eq!(s.study.annotations.codes.len(), 1);
+        assert!(s.study.validate().is_ok());
+        assert_eq!(StudyConfig::default().annotations.codes.len(), 4);
+        for (codes, says) in [
+            ("[{ code = \"\" }]", "empty"),
+            ("[{ code = \" echo\" }]", "white space"),
+            (
+                &format!("[{{ code = \"{}\" }}]", "x".repeat(61))[..],
+                "longer than 60",
+            ),
+            ("[{ code = \"echo\" }, { code = \"echo\" }]", "twice"),
+        ] {
+            let s = Settings::from_toml(&format!("[annotations]\ncodes = {codes}\n")).unwrap();
+            let err = s.study.validate().unwrap_err().to_string();
+            assert!(
+                err.contains("annotations.codes") && err.contains(says),
+                "{codes}: {err}"
+            );
+        }
     }
 
     #[test]

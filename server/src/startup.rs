@@ -19,6 +19,7 @@ use crate::service::Services;
 pub use crate::service::admin::AdminTokenSource;
 use crate::service::admin::settle_admin_token;
 use crate::service::caps::BatchRate;
+use crate::service::live::Live;
 use crate::store::{Store, StoreError};
 
 /// Why the server did not start.
@@ -60,6 +61,7 @@ impl Application {
         };
         let services = Services {
             batches: BatchWriter::start(&store)?,
+            live: Live::new(store.shared_by_processes()),
             store,
             world: World::get(study.variant),
             batch_rate: server
@@ -124,6 +126,12 @@ impl Application {
     /// (`connections`: timeouts and the bound on open connections).
     pub async fn run_until(self, shutdown: impl Future<Output = ()> + Send + 'static) -> std::io::Result<()> {
         let store = self.state.store.clone();
+        let live = self.state.live.clone();
+        // The live streams end first: the graceful shutdown waits for every answer.
+        let shutdown = async move {
+            shutdown.await;
+            live.close();
+        };
         crate::http::connections::serve(self.listener, self.router, self.connections, shutdown).await;
         store.close().await;
         Ok(())

@@ -187,6 +187,8 @@ pub enum Mode {
 /// A finished action waiting for its Q update at the next choice.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
+    /// The state the action was taken in.
+    state: StateId,
     /// Index of the taken transition in the world's edge table (and the Q-table).
     edge: usize,
     action: ActionId,
@@ -194,6 +196,26 @@ struct Pending {
     reward: f64,
     terminal: bool,
     was_undo: bool,
+}
+
+/// The Q update of a finished action at the next choice:
+/// Q(s,a) += alpha (target - Q(s,a)), target = r_env + H (terminal) or
+/// r_env + H + gamma max Q(s').
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QUpdate {
+    /// The state the action was taken in.
+    pub state: StateId,
+    pub action: Action,
+    /// The environment reward of the transition.
+    pub reward: f64,
+    /// The cycle's human rewards, summed.
+    pub human_sum: f64,
+    /// `human_sum` clamped to [-1, 1].
+    pub h: f64,
+    pub terminal: bool,
+    pub q_before: f64,
+    pub target: f64,
+    pub q_after: f64,
 }
 
 /// One learner: a tabular Q-learner whose condition sets its pre-action
@@ -284,8 +306,38 @@ impl<'w> Agent<'w> {
 
     /// A* = { a : Q(s,a) >= max Q(s,.) - beta }, as indices into the state's edges.
     fn a_star(&self, state: StateId) -> Picks {
-        let threshold = self.max_q(state) - self.config.beta;
-        Picks::where_(self.q_row(state), |q| q >= threshold)
+        self.a_star_in(self.q_row(state))
+    }
+
+    /// A* of a row of Q values.
+    fn a_star_in(&self, row: &[f64]) -> Picks {
+        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let threshold = max - self.config.beta;
+        Picks::where_(row, |q| q >= threshold)
+    }
+
+    /// The Q values of the next choice's state, in the order of its edges,
+    /// as that choice sees them: with the pending update made (it changes
+    /// this row only when the pending action was taken in this state).
+    pub fn q_at_choice(&self) -> Vec<f64> {
+        let mut row = self.q_row(self.state).to_vec();
+        if let Some(p) = &self.pending {
+            let start = self.world.edge_offset(self.state);
+            if (start..start + row.len()).contains(&p.edge) {
+                row[p.edge - start] = self.update_of(p).q_after;
+            }
+        }
+        row
+    }
+
+    /// A* at the next choice ([`Agent::q_at_choice`]), in the order of the
+    /// state's edges. Changes nothing.
+    pub fn a_star_at_choice(&self) -> Vec<Action> {
+        let edges = self.world.edges(self.state);
+        self.a_star_in(&self.q_at_choice())
+            .iter()
+            .map(|i| self.world.action(edges[i].action))
+            .collect()
     }
 
     /// The greedy actions of a state: exact ties of the highest Q.
@@ -344,24 +396,47 @@ impl<'w> Agent<'w> {
         seen
     }
 
-    /// Applies the pending Q update with the cycle's human rewards:
-    /// r = r_env + clamp(H, -1, 1); target r (terminal) or r + gamma max Q(s').
-    fn learn(&mut self) {
-        let Some(p) = self.pending.take() else {
-            return;
-        };
+    /// The Q update `learn` makes of a pending action with this cycle's
+    /// human rewards so far (the one computation of it).
+    fn update_of(&self, p: &Pending) -> QUpdate {
         let h = self.human_sum.clamp(-1.0, 1.0);
-        self.human_sum = 0.0;
         let r = p.reward + h;
         let target = if p.terminal {
             r
         } else {
             r + self.config.gamma * self.max_q(p.next)
         };
-        let alpha = self.config.alpha;
-        let q = &mut self.q[p.edge];
-        *q += alpha * (target - *q);
-        self.last_h = h;
+        let q_before = self.q[p.edge];
+        QUpdate {
+            state: p.state,
+            action: self.world.action(p.action),
+            reward: p.reward,
+            human_sum: self.human_sum,
+            h,
+            terminal: p.terminal,
+            q_before,
+            target,
+            q_after: q_before + self.config.alpha * (target - q_before),
+        }
+    }
+
+    /// The Q update the next choice (or "Sophie is Ready!") will make, with
+    /// the human rewards received so far; `None` when no action waits for
+    /// one. Changes nothing (the researcher's viewer shows it).
+    pub fn pending_update(&self) -> Option<QUpdate> {
+        self.pending.as_ref().map(|p| self.update_of(p))
+    }
+
+    /// Applies the pending Q update with the cycle's human rewards:
+    /// r = r_env + clamp(H, -1, 1); target r (terminal) or r + gamma max Q(s').
+    fn learn(&mut self) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let update = self.update_of(&p);
+        self.human_sum = 0.0;
+        self.q[p.edge] = update.q_after;
+        self.last_h = update.h;
         // Nothing is undone across a reset, and an undo is never undone.
         self.undo_offer = if p.terminal || p.was_undo {
             None
@@ -472,6 +547,7 @@ impl<'w> Agent<'w> {
                 // A driver that executes without choosing first still learns.
                 self.learn();
                 self.pending = Some(Pending {
+                    state: self.state,
                     edge: edge_index,
                     action: id,
                     next: edge.next,

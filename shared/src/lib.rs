@@ -23,6 +23,7 @@ pub mod events;
 pub mod inconsistency;
 pub mod learner;
 pub mod measures;
+pub mod mind;
 mod named;
 pub mod replay;
 pub mod session;
@@ -36,9 +37,10 @@ pub mod world;
 pub use config::KitchenConfig;
 pub use events::{Event, EventKind, parse_events};
 pub use learner::{
-    Agent, Choice, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult,
+    Agent, Choice, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, QUpdate, TestOutcome, TestResult,
 };
 pub use measures::{Measure, Measures, measures};
+pub use mind::{Mind, Moment};
 pub use replay::{LogStage, Replay, ReplayError};
 pub use session::SessionConfig;
 pub use world::{Action, Dir, Kitchen, Object, Outcome, Place, State, StateId, Step, Variant, World};

@@ -2,6 +2,7 @@
 //! 127.0.0.1 port 0 with a fresh temporary SQLite file per test.
 
 mod analysis;
+mod annotations;
 mod assignment;
 mod bad_inputs;
 mod bot;
@@ -13,6 +14,7 @@ mod forensics;
 mod forgery;
 mod hardening;
 mod helpers;
+mod live;
 mod openapi;
 mod ops;
 mod pages;

@@ -69,7 +69,25 @@ const ROUTES: &[(&str, &str)] = &[
     ("delete", "/admin/sessions/{id}/exclude"),
     ("get", "/admin/raffle/export.csv"),
     ("post", "/admin/raffle/draw"),
+    ("get", "/admin/api/codebook"),
+    ("get", "/admin/api/sessions/{id}/annotations"),
+    ("post", "/admin/api/sessions/{id}/annotations"),
+    ("patch", "/admin/api/annotations/{annotation_id}"),
+    ("delete", "/admin/api/annotations/{annotation_id}"),
+    ("get", "/admin/export/annotations.csv"),
+    ("get", "/admin/sessions"),
+    ("get", "/admin/sessions/{id}"),
+    ("get", "/admin/api/sessions"),
+    ("get", "/admin/api/sessions/{id}"),
+    ("get", "/admin/api/sessions/{id}/log"),
+    ("get", "/admin/api/sessions/{id}/live"),
+    ("get", "/admin/api/sessions/{id}/mind"),
+    ("get", "/admin/api/overview/live"),
 ];
+
+/// The live streams (server-sent events): their answer never ends, so a
+/// probe reads its head only.
+const STREAMS: &[&str] = &["/admin/api/sessions/{id}/live", "/admin/api/overview/live"];
 
 /// The operations a client may be refused for sending too many of (429).
 const RATE_LIMITED: &[(&str, &str)] = &[
@@ -408,12 +426,34 @@ async fn probe(
     call: &Call,
     mismatches: &mut Vec<String>,
 ) -> StatusCode {
-    let (status, content_type, body) = send(call.request(app)).await;
+    let (status, content_type, body) = if STREAMS.contains(&call.template) {
+        head(call.request(app)).await
+    } else {
+        send(call.request(app)).await
+    };
     if let Err(mismatch) = check_documented(doc, call, status, &content_type) {
         let body: String = body.chars().take(200).collect();
         mismatches.push(format!("{} ({what}): {mismatch}; body: {body}", call.name()));
     }
     status
+}
+
+/// As [`send`], for a stream: the body only when it is an error's (a 200's
+/// stream is dropped unread).
+async fn head(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
+    let response = request.send().await.unwrap();
+    let status = response.status();
+    let content_type = response
+        .headers()
+        .get(CONTENT_TYPE)
+        .map(|v| v.to_str().unwrap().to_owned())
+        .unwrap_or_default();
+    let body = if status.is_success() {
+        String::new()
+    } else {
+        response.text().await.unwrap()
+    };
+    (status, content_type, body)
 }
 
 /// A well-formed request on every documented operation, in an order in
@@ -435,6 +475,23 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         .await;
     let admin_cookie = set_cookies(&signed_in).join("; ");
     assert!(admin_cookie.starts_with("sophie_admin="), "{admin_cookie}");
+    // A session with a log, and an annotation of it to change and delete.
+    let coded = app.consent().await;
+    app.send_log(
+        &coded,
+        &shared::simulate::play(coded.world(), &short_plan(&coded)),
+        64,
+    )
+    .await;
+    let annotation = fetch_json(
+        app.admin(
+            Method::POST,
+            &format!("/admin/api/sessions/{}/annotations", coded.id),
+        )
+        .json(&json!({"step": 1, "code": "positive bias", "coder": "probe"})),
+    )
+    .await;
+    let annotation_id = annotation["id"].to_string();
 
     let bearer = |s: &Session| Auth::Bearer(s.token.clone());
     let browser_cookie = Auth::Cookie(cookie);
@@ -511,6 +568,40 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("post", "/admin/raffle/draw")
             .auth(Auth::Admin)
             .json(json!({"winners": 1})),
+        call("get", "/admin/api/codebook").auth(Auth::Admin),
+        call("get", "/admin/api/sessions/{id}/annotations")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("post", "/admin/api/sessions/{id}/annotations")
+            .param("id", &coded.id)
+            .auth(Auth::Admin)
+            .json(json!({"step": 0, "span": 1, "code": "fading reward", "note": "probed", "coder": "probe"})),
+        call("patch", "/admin/api/annotations/{annotation_id}")
+            .param("annotation_id", &annotation_id)
+            .auth(Auth::Admin)
+            .json(json!({"note": "probed again"})),
+        call("delete", "/admin/api/annotations/{annotation_id}")
+            .param("annotation_id", &annotation_id)
+            .auth(Auth::Admin),
+        call("get", "/admin/export/annotations.csv").auth(Auth::Admin),
+        call("get", "/admin/sessions").auth(Auth::Admin),
+        call("get", "/admin/sessions/{id}")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("get", "/admin/api/sessions").auth(Auth::Admin),
+        call("get", "/admin/api/sessions/{id}")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("get", "/admin/api/sessions/{id}/log")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("get", "/admin/api/sessions/{id}/live")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("get", "/admin/api/sessions/{id}/mind")
+            .param("id", &coded.id)
+            .auth(Auth::Admin),
+        call("get", "/admin/api/overview/live").auth(Auth::Admin),
     ]
 }
 
@@ -566,6 +657,7 @@ async fn the_server_answers_no_undocumented_route() {
     let concrete = |path: &str| {
         path.replace("{id}", &session.id)
             .replace("{name}", "measure-trials.svg")
+            .replace("{annotation_id}", "1")
     };
     let mut answered = Vec::new();
     let mut send = async |method: &str, path: &str| {
@@ -593,7 +685,6 @@ async fn the_server_answers_no_undocumented_route() {
     for (method, path) in [
         ("get", concrete("/api/sessions/{id}/events")),
         ("get", concrete("/api/sessions/{id}/survey")),
-        ("get", concrete("/admin/sessions/{id}")),
         ("get", "/admin/export/raffle.csv".to_owned()),
         ("get", "/admin/export".to_owned()),
         ("get", "/admin/raffle".to_owned()),
@@ -780,6 +871,11 @@ const EXPORTS: &[(&str, &str, &str)] = &[
          completed_at,excluded",
     ),
     (
+        "annotations.csv",
+        "/admin/export/annotations.csv",
+        "session,step,t_ms,span,code,note,coder",
+    ),
+    (
         "analysis.csv",
         "/admin/analysis?a=baseline&b=undo&format=csv",
         "kind,a,b,measure,hypothesis,n_a,n_b,mean_a,mean_b,pct_change,t,df,p,welch_p,\
@@ -791,7 +887,18 @@ const EXPORTS: &[(&str, &str, &str)] = &[
 async fn the_exports_have_the_contracts_columns_and_the_codebook_describes_exactly_them() {
     let app = spawn_app().await;
     for email in [Some("winner@example.org"), None] {
-        app.surveyed_session(email).await;
+        let session = app.surveyed_session(email).await;
+        let path = format!("/admin/api/sessions/{}/annotations", session.id);
+        let body = json!({"step": 1, "code": "positive bias", "coder": "probe"});
+        assert_eq!(
+            app.admin(Method::POST, &path)
+                .json(&body)
+                .send()
+                .await
+                .unwrap()
+                .status(),
+            StatusCode::CREATED
+        );
     }
     let codebook = app.export("/admin/export/codebook").await;
     assert_eq!(

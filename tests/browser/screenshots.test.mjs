@@ -1,7 +1,8 @@
 // The documentation's screenshots, taken from the real product so that they
 // stay true: a Prolific study from the introduction (with Prolific's ids)
 // to the redirect back to Prolific, the game in each of the four
-// conditions, and the researcher's pages. They are written to
+// conditions, a researcher watching one of them live, and the
+// researcher's pages, a stored session replayed among them. They are written to
 // docs/screenshots/; the last test checks that every screenshot a document
 // cites (`screenshots/NAME.png` in docs/*.md) was written by this run.
 //
@@ -209,7 +210,7 @@ async function filledStudy() {
 }
 
 test("the participant's pages and the game in each condition, on Prolific", async () => {
-  const { url } = await startServer({ name: "screenshots", study: STUDY });
+  const { url, token } = await startServer({ name: "screenshots", study: STUDY });
   const participants = [];
   for (let i = 0; i < 4; i++) participants.push(await arrive(url, i));
   assert.deepEqual(
@@ -218,6 +219,18 @@ test("the participant's pages and the game in each condition, on Prolific", asyn
     "balanced assignment gives the first four participants the four conditions",
   );
   await Promise.all(participants.map(trainAndShoot));
+
+  // A researcher watching the gaze-guide participant live.
+  const gazing = participants.find((p) => p.condition === "gaze-guide");
+  const watched = await gazing.page.locator("#game").getAttribute("data-session-id");
+  const researcher = await browser().newContext({ viewport: { width: 1400, height: 1000 } });
+  await researcher.setExtraHTTPHeaders({ Authorization: `Bearer ${token}` });
+  const viewer = await researcher.newPage();
+  await viewer.goto(`${url}/admin/sessions/${watched}`);
+  await viewer.waitForFunction(() => window.sophieViewerReady === true, null, { timeout: 30_000 });
+  assert.equal(await viewer.evaluate(() => window.sophieViewer.state.live), true);
+  await shoot(viewer.locator("#viewer-section"), "viewer-live.png");
+  await researcher.close();
 
   // The first to finish the test shows the score, answers the survey and
   // goes back to Prolific with the completion code.
@@ -256,6 +269,13 @@ test("the researcher's overview, the Prolific study URL and the analysis", async
   await page.goto(`${url}/admin/analysis`);
   await page.locator("h1").waitFor();
   await shoot(page, "analysis.png");
+  // A simulated session replayed at a step, with the agent's mind.
+  const list = await (await fetch(`${url}/admin/api/sessions?stage=surveyed`, { headers: { Authorization: `Bearer ${token}` } })).json();
+  await page.setViewportSize({ width: 1400, height: 1000 });
+  await page.goto(`${url}/admin/sessions/${list.sessions[0].session_id}?step=12`);
+  await page.waitForFunction(() => window.sophieViewerReady === true, null, { timeout: 30_000 });
+  assert.equal(await page.evaluate(() => window.sophieViewer.state.step), 12);
+  await shoot(page.locator("#viewer-section"), "viewer-replay.png");
   await context.close();
 });
 

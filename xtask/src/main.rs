@@ -243,20 +243,41 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
+/// The two builds of the client: the participant's game, and the
+/// researcher's viewer (the same crate with `--features viewer`), each
+/// optimised for size into its own folder of `static/`.
+const WASM_BUNDLES: [(&str, &str, &str); 2] = [
+    ("", "static/pkg", "sophie_client"),
+    ("viewer", "static/pkg-viewer", "sophie_viewer"),
+];
+
 fn build_wasm() -> Result<()> {
-    step("build-wasm: cargo build (release, wasm32, optimised for size)");
+    for (features, folder, name) in WASM_BUNDLES {
+        build_wasm_bundle(features, folder, name)?;
+    }
+    Ok(())
+}
+
+fn build_wasm_bundle(features: &str, folder: &str, name: &str) -> Result<()> {
+    step(&format!(
+        "build-wasm: cargo build (release, wasm32, optimised for size) -> {folder}"
+    ));
     // The client's size profile is set here rather than in the workspace,
     // so that the server's release build keeps the defaults.
+    let mut args = vec![
+        "build",
+        "--release",
+        "--target",
+        WASM_TARGET,
+        "-p",
+        "sophie-client",
+    ];
+    if !features.is_empty() {
+        args.extend(["--features", features]);
+    }
     check(
         Command::new("cargo")
-            .args([
-                "build",
-                "--release",
-                "--target",
-                WASM_TARGET,
-                "-p",
-                "sophie-client",
-            ])
+            .args(&args)
             .env("CARGO_PROFILE_RELEASE_OPT_LEVEL", "z")
             .env("CARGO_PROFILE_RELEASE_LTO", "true")
             .env("CARGO_PROFILE_RELEASE_CODEGEN_UNITS", "1")
@@ -266,7 +287,7 @@ fn build_wasm() -> Result<()> {
     step("build-wasm: wasm-bindgen --target web");
     let root = root();
     let input = root.join("target/wasm32-unknown-unknown/release/sophie_client.wasm");
-    let pkg = root.join("static/pkg");
+    let pkg = root.join(folder);
     fs::create_dir_all(&pkg)?;
     run_cmd(
         "wasm-bindgen",
@@ -274,13 +295,15 @@ fn build_wasm() -> Result<()> {
             "--target",
             "web",
             "--no-typescript",
+            "--out-name",
+            name,
             "--out-dir",
             path_str(&pkg)?,
             path_str(&input)?,
         ],
     )?;
     step("build-wasm: wasm-opt -Oz");
-    let wasm = pkg.join("sophie_client_bg.wasm");
+    let wasm = pkg.join(format!("{name}_bg.wasm"));
     let before = fs::metadata(&wasm)?.len();
     let wasm_opt = root.join(BROWSER_TESTS).join("node_modules/.bin/wasm-opt");
     if !wasm_opt.exists() {
@@ -306,7 +329,7 @@ fn build_wasm() -> Result<()> {
     let gzipped = gzip_size(&wasm)?;
     let kb = |bytes: u64| bytes as f64 / 1024.0;
     println!(
-        "static/pkg/sophie_client_bg.wasm: {:.1} KB before wasm-opt, {:.1} KB after, {:.1} KB ({gzipped} bytes) gzipped -9",
+        "{folder}/{name}_bg.wasm: {:.1} KB before wasm-opt, {:.1} KB after, {:.1} KB ({gzipped} bytes) gzipped -9",
         kb(before),
         kb(after),
         kb(gzipped)
@@ -458,7 +481,7 @@ fn test() -> Result<()> {
     setup()?;
     fmt_check("test")?;
     clippy_workspace("test")?;
-    step("test: cargo clippy (client, wasm32)");
+    step("test: cargo clippy (client, wasm32, with the viewer)");
     run_cmd(
         "cargo",
         &[
@@ -467,6 +490,8 @@ fn test() -> Result<()> {
             "sophie-client",
             "--target",
             WASM_TARGET,
+            "--features",
+            "viewer",
             "--",
             "-D",
             "warnings",

@@ -28,6 +28,10 @@ const MAX_EXAMPLES: &str = "40";
 const SIMULATED: &str = "8";
 /// `DELETE /api/sessions/{id}` (its `operationId`).
 const WITHDRAWAL: &str = "delete_session";
+/// The live streams (server-sent events): an answer that never ends by
+/// design, which a test of whole answers would wait for; the API tests
+/// (`tests/api/live.rs`) read them.
+const STREAMS: [&str; 2] = ["session_live", "overview_live"];
 
 fn venv_bin(name: &str) -> PathBuf {
     root().join(VENV).join("bin").join(name)
@@ -158,6 +162,11 @@ parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
 include-path-regex = "^/admin/sessions/\\{id\\}"
 parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
 
+# A session's annotations: the played session's (any other id is a 404).
+[[operations]]
+include-path-regex = "^/admin/api/sessions/\\{id\\}"
+parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
+
 # A figure of the analysis of the simulated participants.
 [[operations]]
 include-operation-id = "figure"
@@ -261,7 +270,14 @@ pub fn run() -> Result<()> {
         &admin_token,
         &session,
         "all",
-        &["--exclude-operation-id", WITHDRAWAL],
+        &[
+            "--exclude-operation-id",
+            WITHDRAWAL,
+            "--exclude-operation-id",
+            STREAMS[0],
+            "--exclude-operation-id",
+            STREAMS[1],
+        ],
     )
     .and_then(|()| {
         schemathesis(

@@ -62,7 +62,7 @@ fn login_form(state: &AppState, status: StatusCode, error: Option<&str>) -> Resp
 
 /// The 401 of the admin's pages: the sign-in form for a browser, the JSON
 /// error of every other admin route for a script.
-fn not_signed_in(state: &AppState, headers: &HeaderMap, error: Option<&str>) -> Response {
+pub(crate) fn not_signed_in(state: &AppState, headers: &HeaderMap, error: Option<&str>) -> Response {
     if accepts_html(headers) {
         login_form(state, StatusCode::UNAUTHORIZED, error)
     } else {

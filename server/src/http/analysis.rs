@@ -292,8 +292,20 @@ async fn analysis_page(
 ) -> Result<Response, ApiError> {
     let format = query.format()?;
     let (report, sessions) = compute(&state, &query).await?;
+    // The researcher's coding, counted per code and condition.
+    let coded = || async {
+        crate::service::annotations::counts(&state, &state.study.conditions)
+            .await
+            .map_err(ApiError::from)
+    };
     match format {
-        "json" => Ok(axum::Json(report).into_response()),
+        "json" => {
+            let mut json = serde_json::to_value(&report)
+                .map_err(|e| ApiError::internal("writing the analysis JSON", e))?;
+            json["annotations"] = serde_json::to_value(coded().await?)
+                .map_err(|e| ApiError::internal("writing the analysis JSON", e))?;
+            Ok(axum::Json(json).into_response())
+        }
         "csv" => {
             let body =
                 render::report_csv(&report).map_err(|e| ApiError::internal("writing the analysis CSV", e))?;
@@ -320,6 +332,7 @@ async fn analysis_page(
                     query => query_string(&query),
                     report => minijinja::value::Serde(&report),
                     figures => minijinja::value::Serde(&figures),
+                    annotations => minijinja::value::Serde(&coded().await?),
                     text => render::report_text(&report),
                 },
             )

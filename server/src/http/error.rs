@@ -11,9 +11,11 @@ use crate::ingest::AppendError;
 use crate::ingest::batch::LogError;
 use crate::recruitment::ArrivalError;
 use crate::service::admin::DrawError;
+use crate::service::annotations::AnnotationError;
 use crate::service::batches::{BatchRefused, ViewError};
 use crate::service::caps::CapExceeded;
 use crate::service::participant::{CreateError, RaffleError, SurveyError};
+use crate::service::sessions::SessionError;
 use crate::store::{StoreError, Unavailable};
 
 pub use shared::api::ErrorBody;
@@ -33,6 +35,9 @@ pub enum ApiError {
     /// 404.
     #[error("{0}")]
     NotFound(String),
+    /// 404 with a code of its own (`session_not_found`, `annotation_not_found`).
+    #[error("{message}")]
+    Missing { code: &'static str, message: String },
     /// 409: the request conflicts with what is stored.
     #[error("{message}")]
     Conflict { code: &'static str, message: String },
@@ -159,6 +164,7 @@ impl IntoResponse for ApiError {
             ApiError::Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", None, None),
             ApiError::CrossSite(_) => (StatusCode::FORBIDDEN, "cross_site", None, None),
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
+            ApiError::Missing { code, .. } => (StatusCode::NOT_FOUND, *code, None, None),
             ApiError::BodyTimeout => (StatusCode::REQUEST_TIMEOUT, "body_timeout", None, None),
             ApiError::Conflict { code, .. } => (StatusCode::CONFLICT, *code, None, None),
             ApiError::TooLarge => (StatusCode::PAYLOAD_TOO_LARGE, "too_large", None, None),
@@ -376,12 +382,52 @@ impl From<ViewError> for ApiError {
     }
 }
 
+impl From<SessionError> for ApiError {
+    fn from(e: SessionError) -> Self {
+        match e {
+            SessionError::Store(e) => e.into(),
+            e @ SessionError::NotFound(_) => ApiError::NotFound(e.to_string()),
+            e @ SessionError::Corrupt { .. } => ApiError::internal("stored log", e),
+            e @ SessionError::StepBeyondLog { .. } => {
+                ApiError::unprocessable("step_beyond_log", e.to_string())
+            }
+            e @ SessionError::EventBeyondLog { .. } => {
+                ApiError::unprocessable("event_beyond_log", e.to_string())
+            }
+        }
+    }
+}
+
 impl From<DrawError> for ApiError {
     fn from(e: DrawError) -> Self {
         match e {
             DrawError::Store(e) => e.into(),
             e @ DrawError::InvalidWinners => ApiError::unprocessable("invalid_winners", e.to_string()),
             DrawError::NoRandomness(e) => ApiError::internal("random seed", e),
+        }
+    }
+}
+
+impl From<AnnotationError> for ApiError {
+    fn from(e: AnnotationError) -> Self {
+        let message = e.to_string();
+        let missing = |code| ApiError::Missing {
+            code,
+            message: message.clone(),
+        };
+        let malformed = |code| ApiError::BadRequest {
+            code,
+            message: message.clone(),
+        };
+        match e {
+            AnnotationError::Store(e) => e.into(),
+            AnnotationError::SessionNotFound(_) => missing("session_not_found"),
+            AnnotationError::AnnotationNotFound(_) => missing("annotation_not_found"),
+            AnnotationError::UnknownCode(_) => ApiError::unprocessable("unknown_code", message),
+            AnnotationError::StepBeyondLog { .. } => ApiError::unprocessable("step_beyond_log", message),
+            AnnotationError::SpanBeyondLog { .. } => ApiError::unprocessable("span_beyond_log", message),
+            AnnotationError::NoteTooLong => malformed("note_too_long"),
+            AnnotationError::InvalidCoder => malformed("invalid_coder"),
         }
     }
 }

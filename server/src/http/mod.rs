@@ -5,6 +5,7 @@
 
 pub mod admin;
 pub mod analysis;
+pub mod annotations;
 pub mod api;
 pub mod auth;
 pub mod client;
@@ -18,6 +19,7 @@ pub mod ops;
 pub mod participant;
 pub mod prefix;
 pub mod security;
+pub mod sessions;
 pub mod state;
 pub mod static_files;
 pub mod templates;
@@ -86,7 +88,9 @@ fn areas() -> OpenApiRouter<AppState> {
         .merge(participant::router())
         .merge(api::router())
         .merge(admin::router())
+        .merge(sessions::router())
         .merge(analysis::router())
+        .merge(annotations::router())
         .merge(ops::router())
         .routes(routes!(openapi_json))
 }

@@ -15,7 +15,7 @@ macro_rules! templates {
     };
 }
 
-static TEMPLATES: [(&str, &str); 13] = templates![
+static TEMPLATES: [(&str, &str); 15] = templates![
     "base.html",
     "message.html",
     "intro.html",
@@ -29,12 +29,15 @@ static TEMPLATES: [(&str, &str); 13] = templates![
     "admin.html",
     "admin_login.html",
     "analysis.html",
+    "sessions.html",
+    "session.html",
 ];
 
 static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
     let mut env = Environment::new();
     // Not left to the file name: every template escapes for HTML.
     env.set_auto_escape_callback(|_| AutoEscape::Html);
+    env.add_filter("counts", counts);
     for (name, source) in TEMPLATES {
         env.add_template(name, source)
             .expect("the built-in templates parse");
@@ -50,6 +53,22 @@ pub fn render(name: &str, context: impl Into<Value>) -> Result<String, minijinja
     let base = Value::from_safe_string(crate::http::prefix::current().to_string());
     ENV.get_template(name)?
         .render(minijinja::context! { base, ..context.into() })
+}
+
+/// An assignment's counts or candidates as stored (`{"baseline": 3, ...}`,
+/// `["baseline", ...]`) as words: `baseline 3 · guidance 2`, `baseline,
+/// guidance`; any other text as it is.
+fn counts(text: &str) -> String {
+    let name = |v: &serde_json::Value| v.as_str().map_or_else(|| v.to_string(), str::to_owned);
+    match serde_json::from_str::<serde_json::Value>(text) {
+        Ok(serde_json::Value::Object(map)) => map
+            .iter()
+            .map(|(condition, n)| format!("{condition} {n}"))
+            .collect::<Vec<_>>()
+            .join(" · "),
+        Ok(serde_json::Value::Array(items)) => items.iter().map(name).collect::<Vec<_>>().join(", "),
+        _ => text.to_owned(),
+    }
 }
 
 /// JSON for a single-quoted HTML attribute (`data-config='...'`): the

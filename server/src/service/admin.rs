@@ -13,6 +13,7 @@ use crate::clock::Timestamp;
 use crate::domain::{SEED_LIMIT, admin_token_tag, new_admin_token, new_random_id};
 use crate::service::Services;
 use crate::service::raffle;
+use crate::service::sessions::{self, SessionSummary};
 use crate::store::{AssignmentRow, DrawRecord, StageCount, Store, StoreError};
 
 #[derive(Debug, Clone, Copy, Default, Serialize, ToSchema)]
@@ -65,6 +66,9 @@ pub struct Overview {
     pub conditions: Vec<ConditionOverview>,
     /// The latest assignments, with the counts each saw.
     pub recent_assignments: Vec<AssignmentRow>,
+    /// The sessions being played now (unfinished, seen within the "active
+    /// now" window), newest first: each opens a live viewer.
+    pub playing_now: Vec<SessionSummary>,
 }
 
 /// Folds the per-(condition, stage) counts into the overview's rows.
@@ -139,6 +143,7 @@ pub async fn overview(state: &Services) -> Result<Overview, StoreError> {
         stages: SessionStage::ALL.to_vec(),
         conditions,
         recent_assignments: state.store.recent_assignments(20).await?,
+        playing_now: sessions::playing_now(state).await?,
     })
 }
 

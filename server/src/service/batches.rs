@@ -11,6 +11,7 @@ use crate::ingest::batch::Batch;
 use crate::ingest::{Append, AppendError, Appended};
 use crate::service::Services;
 use crate::service::caps::{self, CapExceeded};
+use crate::service::live::Change;
 use crate::store::{SessionKey, SessionRow, StoreError};
 
 /// Why a batch was refused; nothing of it was stored.
@@ -62,7 +63,11 @@ pub async fn append(
         events_per_session: limits.events_per_session,
         now: Timestamp::new(now),
     };
-    Ok(services.batches.append(append).await?)
+    let appended = services.batches.append(append).await?;
+    if !appended.duplicate {
+        services.live.publish(Change::Batch(session.id));
+    }
+    Ok(appended)
 }
 
 /// Why a session's view could not be made.

@@ -5,6 +5,7 @@
 use shared::{Event, EventKind, Measure, Measures};
 
 use crate::config::StudyConfig;
+use crate::store::annotations::AnnotationRow;
 use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
 
 /// The version of the exports' layout; it changes whenever a column's
@@ -312,6 +313,32 @@ pub fn participants_columns() -> Vec<Column> {
     ]
 }
 
+/// `annotations.csv`: the researcher's coding of sessions, one row per
+/// annotation, by session, step and id.
+pub fn annotations_columns() -> Vec<Column> {
+    columns![
+        "session", "string", "" => "The annotated session (session_id of sessions.csv).";
+        "step", "integer", "actions" => "Where: 0 is the log's first event; k is right after the session's k-th action (the event of events.csv of type action with step k - 1).";
+        "t_ms", "integer", "ms" => "The log's client time at the step (that event's t_ms), computed by the server.";
+        "span", "integer", "actions" => "Steps after step that the code covers (0: the moment only).";
+        "code", "string", "" => format!("A code of the study file's [annotations] code book. {FORMULA_NOTE}");
+        "note", "string", "" => format!("The coder's note; may be empty. {FORMULA_NOTE}");
+        "coder", "string", "" => format!("Who coded. {FORMULA_NOTE}");
+    ]
+}
+
+pub fn annotation_row(row: &AnnotationRow) -> Vec<String> {
+    vec![
+        row.session_id.to_string(),
+        row.step.to_string(),
+        row.t_ms.to_string(),
+        row.span.to_string(),
+        text_cell(&row.code),
+        text_cell(&row.note),
+        text_cell(&row.coder),
+    ]
+}
+
 /// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
 /// row per comparison of B against A.
 pub fn analysis_columns() -> Vec<Column> {
@@ -346,6 +373,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("surveys.csv", surveys_columns(study)),
         ("raffle/export.csv", raffle_columns()),
         ("participants.csv", participants_columns()),
+        ("annotations.csv", annotations_columns()),
         ("analysis.csv", analysis_columns()),
     ]
 }

@@ -6,12 +6,15 @@
 
 pub mod admin;
 pub mod analysis;
+pub mod annotations;
 pub mod batches;
 pub mod caps;
 pub mod exports;
+pub mod live;
 pub mod participant;
 pub mod raffle;
 pub mod rate;
+pub mod sessions;
 
 use std::sync::{Arc, Mutex};
 
@@ -36,4 +39,6 @@ pub struct Services {
     pub assign_rng: Arc<Mutex<StdRng>>,
     /// Batches per second per session (off with the rate limits).
     pub batch_rate: Option<Arc<caps::BatchRate>>,
+    /// What changed, for the live viewer and the overview's stream.
+    pub live: live::Live,
 }

@@ -13,6 +13,7 @@ use crate::domain::{
 };
 use crate::recruitment::{Arrival, Recruit};
 use crate::service::Services;
+use crate::service::live::Change;
 use crate::store::{Creation, NewRecruit, NewSession, RaffleCheck, SessionRow, StoreError};
 
 /// Who asks to start a session. One play per browser is a browser's
@@ -128,6 +129,7 @@ pub async fn create_session(
         Creation::AlreadyTookPart => return Err(CreateError::AlreadyTookPart),
     };
     tracing::info!(session = %id, condition = %assignment.condition, "session created");
+    services.live.publish(Change::Created(id));
     Ok(Created {
         id,
         token,
@@ -237,7 +239,9 @@ pub async fn submit_survey(
             Some(SessionStage::Tested) => Ok(()),
             Some(_) => Err(SurveyError::NotTested),
         })
-        .await
+        .await?;
+    services.live.publish(Change::Surveyed(*session_id));
+    Ok(())
 }
 
 /// Why a raffle entry was not stored.
@@ -298,6 +302,7 @@ pub async fn enter_raffle(
 pub async fn withdraw(services: &Services, session_id: &SessionId) -> Result<Option<Recruit>, StoreError> {
     let recruit = recruit_of(services, session_id).await?;
     services.store.delete_session(session_id).await?;
+    services.live.publish(Change::Withdrawn(*session_id));
     tracing::info!("a session was withdrawn");
     Ok(recruit)
 }

@@ -159,6 +159,21 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
             ("first_seen_at", Text),
         ],
     ),
+    (
+        "annotations",
+        &[
+            ("id", Int),
+            ("session_id", Text),
+            ("step", Int),
+            ("span", Int),
+            ("t_ms", Int),
+            ("code", Text),
+            ("note", Text),
+            ("coder", Text),
+            ("created_at", Text),
+            ("updated_at", Text),
+        ],
+    ),
 ];
 
 /// Settings that describe the database file itself, not the study: the

@@ -37,6 +37,7 @@ macro_rules! on_db {
     };
 }
 
+pub mod annotations;
 pub mod backup;
 mod batches;
 pub mod copy;
@@ -49,6 +50,7 @@ mod postgres;
 mod rows;
 mod sqlite;
 mod types;
+mod viewing;
 mod write;
 pub use batches::{BatchConnection, BatchTx};
 pub use error::{StoreError, Unavailable};
@@ -497,6 +499,7 @@ impl Store {
             let mut tx = db.begin_write().await?;
             for sql in [
                 "DELETE FROM recruits WHERE session_id = $1",
+                "DELETE FROM annotations WHERE session_id = $1",
                 "DELETE FROM events WHERE session_id = $1",
                 "DELETE FROM batches WHERE session_id = $1",
                 "DELETE FROM surveys WHERE session_id = $1",
@@ -726,16 +729,35 @@ impl Store {
     }
 
     pub fn stream_surveys(&self) -> BoxStream<'_, Result<SurveyExport, StoreError>> {
+        self.stream_surveys_where(None)
+    }
+
+    /// The questionnaires, all or one session's.
+    fn stream_surveys_where<'a>(
+        &'a self,
+        session: Option<&'a SessionId>,
+    ) -> BoxStream<'a, Result<SurveyExport, StoreError>> {
         use sqlx::Row;
         let sql = format!(
             "SELECT v.session_id, s.condition, v.submitted_at, {}, v.comment FROM surveys v \
-             JOIN sessions s ON s.id = v.session_id ORDER BY v.session_id",
+             JOIN sessions s ON s.id = v.session_id {} ORDER BY v.session_id",
             (1..=crate::config::SURVEY_ITEMS)
                 .map(|i| format!("v.q{i}"))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            if session.is_some() {
+                "WHERE v.session_id = $1"
+            } else {
+                ""
+            },
         );
-        on_db!(self, db => sqlx::query(AssertSqlSafe(sql))
+        on_db!(self, db => {
+            let query = sqlx::query(AssertSqlSafe(sql));
+            let query = match session {
+                Some(id) => query.bind(id),
+                None => query,
+            };
+            query
             .fetch(db.readers())
             .map(|r| {
                 let row = r?;
@@ -749,7 +771,8 @@ impl Store {
                     comment: row.try_get("comment")?,
                 })
             })
-            .boxed())
+            .boxed()
+        })
     }
 
     /// Every session (for `measures.csv`), in id order.

@@ -276,3 +276,21 @@ pub struct DrawRecord {
 pub(super) const EVENTS_EXPORT: &str = "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, \
      e.trial, e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
      ORDER BY e.session_id, e.idx";
+
+/// A stored batch as the server received it.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct BatchReceipt {
+    pub seq: i64,
+    pub event_count: i64,
+    pub received_at: Timestamp,
+}
+
+/// One stored event with the batch it came in.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct LoggedEvent {
+    pub idx: i64,
+    pub seq: i64,
+    /// The event's JSON as the client sent it (canonical).
+    pub body: String,
+    pub received_at: Timestamp,
+}

@@ -26,6 +26,10 @@ const MADE_BY_RUNS: &[(&str, &str)] = &[
         "static/pkg/",
         "the WASM build (`cargo xtask build-wasm`) writes it",
     ),
+    (
+        "static/pkg-viewer/",
+        "the WASM build (`cargo xtask build-wasm`) writes the viewer's build there",
+    ),
     ("data/study.db", "`cargo xtask run` creates the study database"),
     (
         "data/postgres/",
