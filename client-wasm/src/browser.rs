@@ -491,6 +491,22 @@ fn base_of(root: &HtmlElement) -> String {
     root.get_attribute("data-base").unwrap_or_default()
 }
 
+/// Calls `frame` with the frame's timestamp on every animation frame, from
+/// the next one on, for as long as the page lives.
+fn every_frame(mut frame: impl FnMut(f64) + 'static) -> Result<(), JsValue> {
+    let tick: FrameCallback = Rc::default();
+    let again = tick.clone();
+    *tick.borrow_mut() = Some(Closure::new(move |now: f64| {
+        frame(now);
+        if let Some(f) = again.borrow().as_ref() {
+            let _ = window().request_animation_frame(f.as_ref().unchecked_ref());
+        }
+    }));
+    let first = tick.borrow();
+    window().request_animation_frame(first.as_ref().expect("set above").as_ref().unchecked_ref())?;
+    Ok(())
+}
+
 /// Starts the game inside `root` (the page's `#game`).
 #[wasm_bindgen]
 pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
@@ -604,27 +620,14 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
         })?;
     }
 
-    // The requestAnimationFrame loop.
-    let tick: FrameCallback = Rc::default();
-    let again = tick.clone();
+    // The first frame is drawn now, not a frame later.
+    app.borrow_mut().frame()?;
     let looped = app.clone();
-    *tick.borrow_mut() = Some(Closure::new(move |_: f64| {
+    every_frame(move |_| {
         if let Err(e) = looped.borrow_mut().frame() {
             web_sys::console::error_2(&"sophie: frame failed".into(), &e);
         }
-        if let Some(f) = again.borrow().as_ref() {
-            let _ = window().request_animation_frame(f.as_ref().unchecked_ref());
-        }
-    }));
-    // The first frame is drawn now, not a frame later.
-    app.borrow_mut().frame()?;
-    w.request_animation_frame(
-        tick.borrow()
-            .as_ref()
-            .expect("set above")
-            .as_ref()
-            .unchecked_ref(),
-    )?;
+    })?;
     Ok(Client { app })
 }
 
@@ -798,27 +801,15 @@ mod researcher {
             pixel_ratio,
             last_frame: None,
         }));
-        let tick: FrameCallback = Rc::default();
-        let again = tick.clone();
+        app.borrow_mut().paint()?;
         let looped = app.clone();
-        *tick.borrow_mut() = Some(Closure::new(move |now: f64| {
+        every_frame(move |now| {
             if let Ok(mut app) = looped.try_borrow_mut()
                 && let Err(e) = app.frame(now)
             {
                 web_sys::console::error_2(&"sophie viewer: frame failed".into(), &e);
             }
-            if let Some(f) = again.borrow().as_ref() {
-                let _ = window().request_animation_frame(f.as_ref().unchecked_ref());
-            }
-        }));
-        app.borrow_mut().paint()?;
-        w.request_animation_frame(
-            tick.borrow()
-                .as_ref()
-                .expect("set above")
-                .as_ref()
-                .unchecked_ref(),
-        )?;
+        })?;
         Ok(ViewerHandle { app })
     }
 }

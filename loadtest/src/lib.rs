@@ -25,6 +25,13 @@
 //! export is the first target's. `--kill-after` kills the first process
 //! only: the others keep serving while it starts again.
 //!
+//! **Watchers.** `--watchers N` adds admin viewers to the load: N follow one
+//! live session (`/admin/api/sessions/{id}/live`, server-sent events), the
+//! same one, picked from the overview and replaced when it is over, and one
+//! follows `/admin/api/overview/live`; each parses every message. The report
+//! gives what they received and how far behind the bots' 200s they parsed
+//! each batch ([`watchers`]), beside the batch latency with them watching.
+//!
 //! The bots are `api_client`'s players ([`api_client::Player`] with
 //! [`RetryPolicy::THROUGH_OUTAGES`]), the same code as `sophie simulate
 //! --into`; this crate adds their pacing, the tallies and the checks. With
@@ -66,6 +73,7 @@ use sophie_server::domain::sha256_hex;
 use sophie_server::store::Store;
 
 pub mod raw;
+pub mod watchers;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
@@ -144,6 +152,15 @@ pub struct Args {
     /// this tool's profile: `target/<profile>/sophie`].
     #[arg(long)]
     pub server_bin: Option<PathBuf>,
+    /// Admin viewers during the load: N follow one live session (the same
+    /// one; the next when it is over), one more the live overview
+    /// (`watchers.rs`).
+    #[arg(long, default_value_t = 0)]
+    pub watchers: usize,
+    /// The admin token of the `--url` servers (for `--watchers`, `--export`);
+    /// the servers this command starts are given it [default: a fresh one].
+    #[arg(long)]
+    pub admin_token: Option<String>,
 }
 
 /// What a run measured and checked.
@@ -190,6 +207,9 @@ pub struct Report {
     /// Each target's part, in the order given (one entry with one target).
     #[serde(default)]
     pub targets: Vec<TargetReport>,
+    /// `--watchers`: what the admin viewers saw, and how far behind the bots.
+    #[serde(default)]
+    pub watch: Option<watchers::WatchReport>,
 }
 
 /// One target's part of a run: the participants it was given, and what it
@@ -253,6 +273,7 @@ impl Report {
     /// Whether every check passed.
     pub fn passed(&self) -> bool {
         self.errors == 0
+            && self.watch.as_ref().is_none_or(|w| w.stream_errors == 0)
             && self
                 .verified
                 .as_ref()
@@ -291,6 +312,9 @@ pub fn check_args(args: &Args) -> anyhow::Result<()> {
     }
     if args.processes == 0 {
         bail!("--processes must be at least 1");
+    }
+    if !args.url.is_empty() && args.watchers > 0 && args.admin_token.is_none() {
+        bail!("--watchers with --url needs the servers' --admin-token");
     }
     if !args.url.is_empty() && args.processes != 1 {
         bail!("--processes starts servers; with --url, name each process's URL instead");
@@ -355,7 +379,10 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     // Passed to `sophie serve --db` as given; read by the check as the server reads it.
     let db = args.db.clone().unwrap_or_else(|| temp.path().join("loadtest.db"));
     let study = study_db(&db)?;
-    let admin_token = sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes());
+    let admin_token = match &args.admin_token {
+        Some(token) => token.clone(),
+        None => sha256_hex(format!("loadtest-{}", std::process::id()).as_bytes()),
+    };
     let mut server = match args.url.is_empty() {
         false => None,
         true => {
@@ -423,6 +450,21 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
             tokio::spawn(bot.run())
         })
         .collect();
+    // The viewers, at the first target (a session's stream is its server's).
+    let (stop_watching, stopped) = tokio::sync::watch::channel(false);
+    let watching = shared.watch.clone().map(|watch| {
+        let watching = Arc::new(watchers::Watching {
+            watch,
+            http: reqwest::Client::builder()
+                .connect_timeout(Duration::from_secs(30))
+                .build()
+                .expect("an HTTP client"),
+            base_url: urls[0].clone(),
+            admin_token: admin_token.clone(),
+        });
+        let load = shared.clone();
+        tokio::spawn(watching.run(stopped, move || load.may_send()))
+    });
     let kill = match (args.kill_after, server.as_mut()) {
         (Some(after), Some((own, served))) => {
             tokio::time::sleep(Duration::from_secs_f64(after)).await;
@@ -445,6 +487,10 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
     };
     for bot in bots {
         bot.await.context("a bot panicked")?;
+    }
+    let _ = stop_watching.send(true);
+    if let Some(watching) = watching {
+        watching.await.context("a watcher panicked")?;
     }
     let sending_seconds = shared.window();
     let sessions = std::mem::take(&mut *lock(&shared.sessions));
@@ -506,6 +552,7 @@ pub async fn load(args: &Args) -> anyhow::Result<Report> {
         raw_postgres,
         export,
         targets: shared.target_reports(args.participants),
+        watch: shared.watch.as_ref().map(|w| w.report()),
     })
 }
 
@@ -599,6 +646,8 @@ struct Shared {
     targets: Vec<TargetTally>,
     /// Every session's acknowledged batches: seq -> (content hash, events).
     sessions: Mutex<HashMap<String, Vec<(String, u64)>>>,
+    /// `--watchers`: the viewers' tallies, and the bots' 200s for the watched session.
+    watch: Option<Arc<watchers::Watch>>,
 }
 
 /// One target's part of the tallies.
@@ -645,6 +694,7 @@ impl Shared {
                 .collect(),
             urls,
             sessions: Mutex::new(HashMap::new()),
+            watch: (args.watchers > 0).then(|| Arc::new(watchers::Watch::new(args.watchers))),
         }
     }
 
@@ -761,6 +811,7 @@ impl Bot {
             home: self.home,
             target: self.home,
             session_id: None,
+            seq: 0,
             acknowledged: Vec::new(),
         };
         let result = self
@@ -798,6 +849,8 @@ struct Tally<'a> {
     /// `--retry-elsewhere` where its last batch was answered.
     target: usize,
     session_id: Option<String>,
+    /// The batch being sent.
+    seq: u64,
     /// Per acknowledged batch, in order: its content hash and events stored.
     acknowledged: Vec<(String, u64)>,
 }
@@ -811,7 +864,8 @@ impl Observer for Tally<'_> {
         self.shared.may_send()
     }
 
-    fn sending(&mut self, _seq: u64, at: Instant) {
+    fn sending(&mut self, seq: u64, at: Instant) {
+        self.seq = seq;
         *lock(&self.shared.last_send_started) = Some(at);
     }
 
@@ -822,6 +876,9 @@ impl Observer for Tally<'_> {
     fn acknowledged(&mut self, events: &[shared::Event], answer: &BatchAccepted, delivery: &Delivery) {
         self.target = (self.home + delivery.client) % self.shared.targets.len();
         self.shared.acknowledged(self.target, answer, delivery);
+        if let (Some(watch), Some(id)) = (&self.shared.watch, &self.session_id) {
+            watch.acknowledged(id, self.seq, Instant::now());
+        }
         self.acknowledged
             .push((content_hash(events), answer.accepted as u64));
     }
@@ -984,6 +1041,11 @@ fn print_table(r: &Report) {
             println!("{line}");
         }
     }
+    if let Some(w) = &r.watch {
+        for line in watch_lines(w) {
+            println!("{line}");
+        }
+    }
     if let Some(e) = &r.export {
         println!(
             "events.csv             {} rows, {:.1} MiB in {:.2} s",
@@ -1025,6 +1087,33 @@ fn raw_postgres_lines(pg: &raw::postgres::RawPgInsert, ratio: Option<f64>) -> Ve
         })
         .collect();
     vec![head, format!("  every run (rows/s)   {}", runs.join(", "))]
+}
+
+/// `--watchers`: what they saw, and the lag behind the bots' 200s.
+fn watch_lines(w: &watchers::WatchReport) -> Vec<String> {
+    let l = &w.lag_ms;
+    let mut lines = vec![
+        format!(
+            "watchers               {} on one session at a time ({} sessions), 1 on the overview",
+            w.watchers, w.sessions_watched
+        ),
+        format!(
+            "  messages             {} batch, {} log, {} overview",
+            w.batch_messages, w.log_messages, w.overview_messages
+        ),
+        format!(
+            "  lag behind the 200   p50 {:.2}  p90 {:.2}  p99 {:.2}  max {:.2}  (ms, n = {}; {} before the 200, {} unmatched)",
+            l.p50, l.p90, l.p99, l.max, l.count, w.seen_before_ack, w.unmatched_batches
+        ),
+    ];
+    if w.stream_errors > 0 {
+        lines.push(format!(
+            "  stream errors        {} (first: {})",
+            w.stream_errors,
+            w.first_stream_error.as_deref().unwrap_or("-")
+        ));
+    }
+    lines
 }
 
 /// Each target's part, one line each, under the totals.
@@ -1097,6 +1186,16 @@ mod tests {
         assert!(refusal("--url http://a:1,").contains("an empty --url"));
         assert!(refusal("--url http://a:1 --processes 2").contains("--processes starts servers"));
         assert!(refusal("--url http://a:1 --kill-after 1").contains("need the server this command starts"));
+    }
+
+    #[test]
+    fn watchers_at_running_servers_need_their_admin_token() {
+        assert_eq!(args("").watchers, 0);
+        assert_eq!(args("--watchers 50").watchers, 50);
+        check_args(&args("--watchers 50")).unwrap();
+        check_args(&args("--url http://a:1 --watchers 5 --admin-token secret")).unwrap();
+        check_args(&args("--url http://a:1")).unwrap();
+        assert!(refusal("--url http://a:1 --watchers 5").contains("needs the servers' --admin-token"));
     }
 
     #[test]

@@ -129,3 +129,39 @@ fn a_small_run_is_verified_with_the_raw_baseline_and_the_export() {
         "one row per stored event"
     );
 }
+
+#[test]
+fn watchers_follow_one_live_session_after_another_behind_the_bots() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("study.db");
+    // Sessions of about 30 batches every 50 ms: several end during the run.
+    let (report, stdout) = loadtest(
+        "--participants 6 --ramp 0.2 --duration 6 --interval-ms 50 --watchers 3",
+        &db,
+    );
+    assert!(report.passed(), "{stdout}");
+    let watch = report.watch.as_ref().expect("the watchers' report");
+    assert_eq!(watch.watchers, 3);
+    assert_eq!(watch.stream_errors, 0, "{stdout}");
+    assert!(watch.sessions_watched >= 1, "{stdout}");
+    assert!(
+        watch.log_messages >= 3,
+        "each watcher had the whole log first: {stdout}"
+    );
+    assert!(watch.batch_messages > 0, "{stdout}");
+    assert!(
+        watch.overview_messages >= 1,
+        "the overview comes at once: {stdout}"
+    );
+    // Every batch message is matched to its bot's 200, or counted apart.
+    assert_eq!(
+        watch.lag_ms.count + watch.unmatched_batches,
+        watch.batch_messages,
+        "{stdout}"
+    );
+    assert!(watch.seen_before_ack <= watch.lag_ms.count);
+    // Without --watchers, no viewer and no report of them.
+    let quiet_db = dir.path().join("quiet.db");
+    let (quiet, stdout) = loadtest("--participants 2 --ramp 0 --duration 0.5", &quiet_db);
+    assert!(quiet.watch.is_none(), "{stdout}");
+}

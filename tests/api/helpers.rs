@@ -501,13 +501,17 @@ where
 /// Sends a request; returns the status, the content type and the body.
 pub async fn send(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
     let response = request.send().await.unwrap();
-    let status = response.status();
-    let content_type = response
+    let (status, content_type) = (response.status(), content_type(&response));
+    (status, content_type, response.text().await.unwrap())
+}
+
+/// The answer's `Content-Type`, or `""`.
+pub fn content_type(response: &reqwest::Response) -> String {
+    response
         .headers()
         .get(CONTENT_TYPE)
         .map(|v| v.to_str().unwrap().to_owned())
-        .unwrap_or_default();
-    (status, content_type, response.text().await.unwrap())
+        .unwrap_or_default()
 }
 
 /// A browser come through the consent form to the game.

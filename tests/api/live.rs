@@ -266,6 +266,14 @@ async fn a_session_record_has_its_measures_answers_batches_and_exclusion() {
     assert!(html.contains(r#"data-live="false""#));
     assert!(html.contains("talked to the experimenter"));
     assert!(html.contains("/static/viewer.js"));
+    for bad in ["?step=two", "?step=-1", "?step=2147483648"] {
+        let response = app
+            .admin(Method::GET, &format!("/admin/sessions/{}{bad}", session.id))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status(), StatusCode::UNPROCESSABLE_ENTITY, "{bad}");
+    }
 
     let unknown = uuid_like();
     for path in [

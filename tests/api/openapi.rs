@@ -442,12 +442,7 @@ async fn probe(
 /// stream is dropped unread).
 async fn head(request: reqwest::RequestBuilder) -> (StatusCode, String, String) {
     let response = request.send().await.unwrap();
-    let status = response.status();
-    let content_type = response
-        .headers()
-        .get(CONTENT_TYPE)
-        .map(|v| v.to_str().unwrap().to_owned())
-        .unwrap_or_default();
+    let (status, content_type) = (response.status(), crate::helpers::content_type(&response));
     let body = if status.is_success() {
         String::new()
     } else {

@@ -161,6 +161,7 @@ async fn sessions_page(
     responses(
         (status = 200, description = "The session's page", content_type = "text/html"),
         (status = 404, description = "No such session", body = ErrorBody),
+        (status = 422, description = "A `step` that is not a whole number", body = ErrorBody),
     ))]
 async fn session_page(
     admin: Option<Admin>,
@@ -174,7 +175,22 @@ async fn session_page(
     }
     let id = session_id(&id)?;
     let record = sessions::record(&state, &id).await?;
-    let step = query.get("step").and_then(|s| s.trim().parse::<u32>().ok());
+    // A step as the document declares it (int32, not negative).
+    let step = query
+        .get("step")
+        .map(|v| {
+            v.trim()
+                .parse::<u32>()
+                .ok()
+                .filter(|&s| i32::try_from(s).is_ok())
+                .ok_or_else(|| {
+                    ApiError::unprocessable(
+                        "invalid_query",
+                        format!("`step` must be a whole number, not `{v}`"),
+                    )
+                })
+        })
+        .transpose()?;
     page(
         "session.html",
         context! {
