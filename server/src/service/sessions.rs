@@ -97,8 +97,13 @@ pub struct SessionList {
 /// Sessions shown at most in one list.
 pub const LIST_LIMIT: usize = 500;
 
-fn summary(services: &Services, row: &SessionRow) -> SessionSummary {
-    let active_since = services.clock.minutes_ago(services.study.active_within_minutes);
+/// The "active now" window's start: a session seen since is being played
+/// (unless finished).
+fn active_since(services: &Services) -> Timestamp {
+    services.clock.minutes_ago(services.study.active_within_minutes)
+}
+
+fn summary(row: &SessionRow, active_since: Timestamp) -> SessionSummary {
     SessionSummary {
         session_id: row.id,
         condition: row.condition,
@@ -116,21 +121,22 @@ fn summary(services: &Services, row: &SessionRow) -> SessionSummary {
 pub async fn list(services: &Services, filter: &SessionFilter) -> Result<SessionList, StoreError> {
     let rows = services.store.sessions_newest_first().await?;
     let matched: Vec<&SessionRow> = rows.iter().filter(|row| filter.admits(row)).collect();
+    let since = active_since(services);
     Ok(SessionList {
         matched: matched.len(),
         sessions: matched
             .into_iter()
             .take(LIST_LIMIT)
-            .map(|row| summary(services, row))
+            .map(|row| summary(row, since))
             .collect(),
     })
 }
 
 /// The sessions being played now, newest first (the overview's list).
 pub async fn playing_now(services: &Services) -> Result<Vec<SessionSummary>, StoreError> {
-    let since = services.clock.minutes_ago(services.study.active_within_minutes);
+    let since = active_since(services);
     let rows = services.store.playing_since(since, LIST_LIMIT as i64).await?;
-    Ok(rows.iter().map(|row| summary(services, row)).collect())
+    Ok(rows.iter().map(|row| summary(row, since)).collect())
 }
 
 /// A questionnaire's answers beside their statements.
@@ -273,7 +279,7 @@ pub async fn record(services: &Services, id: &SessionId) -> Result<SessionRecord
     });
     let batches = batch_lines(&services.store.batch_receipts(id).await?);
     Ok(SessionRecord {
-        summary: summary(services, &row),
+        summary: summary(&row, active_since(services)),
         variant: row.variant,
         started_at: row.started_at,
         ready_at: row.ready_at,
