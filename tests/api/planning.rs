@@ -19,20 +19,93 @@ fn json(args: &[&str]) -> Value {
     serde_json::from_str(&sophie(args)).unwrap()
 }
 
-/// The source's table 5.1 gives t = −2.24 for F with 14 per group: d =
-/// 2.24·sqrt(2/14) = 0.8466 towards the hypothesis, and the one-tailed
-/// pooled t first reaches power 0.8 at n = 18 (SciPy:
-/// `1 - nct.cdf(t.ppf(0.95, 2n-2), 2n-2, d*sqrt(n/2))` is 0.77958 at 17 and
-/// 0.80067 at 18).
+/// `--from-source` for the source's own t, with the noncentral t's n
+/// computed once with SciPy (`1 - nct.cdf(t.ppf(0.95, 2n-2), 2n-2,
+/// d*sqrt(n/2))`, the first n whose power reaches 0.8).
+struct FromSource {
+    reference: &'static str,
+    t: f64,
+    df: f64,
+    /// The source's group sizes (printed, or the equal split of df + 2).
+    n: (u64, u64),
+    split_assumed: bool,
+    printed: &'static str,
+    smallest_n: u64,
+}
+
+/// Table 5.1 prints t(96) = −3.76 for F: the split of 98 assumed equal, d
+/// = 3.76·sqrt(2/49) = 0.75963, power 0.79776 at 22 and 0.81360 at 23.
+/// Table 3.1 prints t(18) = 2.48 of A − B for trials with 10 and 10: d =
+/// 2.48·sqrt(2/10) = 1.10909, power 0.77043 at 10 and 0.80693 at 11.
+/// Table 4.1 prints t(51) = −2.22 for guidance at low uncertainty: 53 split
+/// 26/27, d = 0.60999, power 0.79005 at 33 and 0.80074 at 34.
+const FROM_SOURCE: [FromSource; 3] = [
+    FromSource {
+        reference: "5.1.F",
+        t: -3.76,
+        df: 96.0,
+        n: (49, 49),
+        split_assumed: true,
+        printed: "t(96) = \u{2212}3.76",
+        smallest_n: 23,
+    },
+    FromSource {
+        reference: "3.1.trials",
+        t: -2.48,
+        df: 18.0,
+        n: (10, 10),
+        split_assumed: false,
+        printed: "t(18) = 2.48",
+        smallest_n: 11,
+    },
+    FromSource {
+        reference: "4.1.pct_guidance_low",
+        t: -2.22,
+        df: 51.0,
+        n: (26, 27),
+        split_assumed: true,
+        printed: "t(51) = \u{2212}2.22",
+        smallest_n: 34,
+    },
+];
+
 #[test]
 fn from_source_gives_the_n_the_source_t_implies() {
+    for case in FROM_SOURCE {
+        let doc = json(&["power", "--from-source", case.reference, "--format", "json"]);
+        let effect = &doc["effect_size"];
+        let what = case.reference;
+        assert_eq!(effect["from"], "source", "{what}");
+        assert_eq!(effect["source_t"], case.t, "{what}");
+        assert_eq!(effect["source_df"], case.df, "{what}");
+        assert_eq!(
+            (effect["n_a"].as_u64(), effect["n_b"].as_u64()),
+            (Some(case.n.0), Some(case.n.1)),
+            "{what}"
+        );
+        assert_eq!(effect["split_assumed"], case.split_assumed, "{what}");
+        let d = case.t.abs() * (1.0 / case.n.0 as f64 + 1.0 / case.n.1 as f64).sqrt();
+        assert!(
+            (effect["d"].as_f64().unwrap() - d).abs() < 1e-12,
+            "{what}: {effect}"
+        );
+        assert!(
+            effect["source_printed"]
+                .as_str()
+                .unwrap()
+                .starts_with(case.printed),
+            "{what}: {effect}"
+        );
+        assert_eq!(doc["smallest_n"]["analytic"], case.smallest_n, "{what}");
+        let text = sophie(&["power", "--from-source", case.reference]);
+        assert!(text.contains(case.printed), "{what}: {text}");
+        assert_eq!(text.contains("ASSUMED"), case.split_assumed, "{what}: {text}");
+        assert!(
+            text.contains(&format!("analytic (noncentral t):    {}", case.smallest_n)),
+            "{what}: {text}"
+        );
+    }
     let doc = json(&["power", "--from-source", "5.1.F", "--format", "json"]);
-    let effect = &doc["effect_size"];
-    assert_eq!(effect["from"], "source");
-    assert_eq!(effect["source_t"], -2.24);
-    assert_eq!(effect["source_df"], 26.0);
-    assert!((effect["d"].as_f64().unwrap() - 0.846_640_419_540_669).abs() < 1e-12);
-    assert_eq!(doc["smallest_n"]["analytic"], 18);
     assert_eq!(doc["comparison"]["a"], "baseline");
     assert_eq!(doc["comparison"]["b"], "undo");
     assert_eq!(doc["comparison"]["measure"], "failures");
@@ -43,7 +116,7 @@ fn from_source_gives_the_n_the_source_t_implies() {
         .find(|p| p["n"] == 15)
         .unwrap();
     // SciPy, the same expression at n = 15.
-    let expected = 0.731_434_957_731_358_9;
+    let expected = 0.649_813_356_193_312_6;
     assert!(
         (at_15["analytic_power"].as_f64().unwrap() - expected).abs() < 1e-6,
         "{at_15}"
@@ -214,12 +287,30 @@ fn compare_source_sets_the_source_beside_the_simulation() {
     ]);
     let tables = doc["tables"].as_array().unwrap();
     let ids: Vec<&str> = tables.iter().map(|t| t["table"].as_str().unwrap()).collect();
-    assert_eq!(ids, ["3.1", "4.1", "5.1"]);
+    assert_eq!(ids, ["3.1", "3.2", "4.1", "5.1"]);
+    let kitchens: Vec<&str> = tables.iter().map(|t| t["variant"].as_str().unwrap()).collect();
+    assert_eq!(
+        kitchens,
+        ["online", "lab", "online", "online"],
+        "each table in its study's kitchen"
+    );
+    let teachers: Vec<&str> = tables.iter().map(|t| t["teacher"].as_str().unwrap()).collect();
+    assert_eq!(teachers, ["expert", "people", "people", "people"]);
     let guidance = &tables[0];
     assert_eq!(
         (guidance["a"].as_str(), guidance["b"].as_str()),
         (Some("baseline"), Some("guidance"))
     );
+    let first = &guidance["rows"][0]["source"];
+    assert_eq!(
+        (first["mean_a"].as_f64(), first["mean_b"].as_f64()),
+        (Some(6.4), Some(4.5))
+    );
+    assert_eq!(
+        (first["printed_t"].as_f64(), first["t"].as_f64()),
+        (Some(2.48), Some(-2.48))
+    );
+    assert_eq!(first["printed_p"], ".01");
     for row in guidance["rows"].as_array().unwrap() {
         let source = &row["source"];
         let (a, b) = (
@@ -231,6 +322,7 @@ fn compare_source_sets_the_source_beside_the_simulation() {
         assert_eq!(row["simulated"]["n_a"], 15);
         assert!(row["simulated"]["comparison"]["t"].is_number(), "{row}");
     }
+    assert_eq!(doc["first_study"]["simulated"]["players"], 15);
     let text = sophie(&[
         "simulate",
         "--compare-source",
@@ -240,12 +332,43 @@ fn compare_source_sets_the_source_beside_the_simulation() {
         "baseline,undo",
     ]);
     assert!(text.contains("Table 5.1"), "{text}");
+    assert!(text.contains("ASSUMED"), "5.1 prints only df: {text}");
     assert!(
         !text.contains("Table 3.1"),
         "only tables whose conditions were simulated: {text}"
     );
+    assert!(text.contains("The first study"), "{text}");
     refused(
         &["simulate", "--compare-source", "--conditions", "baseline"],
         "none of the source's tables",
     );
+}
+
+/// Without --sessions, each table is set beside the source's own n: 10
+/// and 10 expert-taught agents for 3.1, the equal split of df + 2 otherwise.
+#[test]
+fn compare_source_plays_the_source_s_n() {
+    let doc = json(&[
+        "simulate",
+        "--compare-source",
+        "--conditions",
+        "baseline,guidance",
+        "--format",
+        "json",
+    ]);
+    let sizes: Vec<(u64, u64)> = doc["tables"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["sessions_a"].as_u64().unwrap(),
+                t["sessions_b"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(sizes, [(10, 10), (14, 14)]);
+    assert_eq!(doc["tables"][0]["rows"][0]["simulated"]["n_a"], 10);
+    assert_eq!(doc["first_study"]["simulated"]["players"], 18);
+    assert_eq!(doc["first_study"]["variant"], "lab");
 }

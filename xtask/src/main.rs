@@ -477,37 +477,139 @@ fn exec(mut command: Command) -> Result<()> {
     Ok(())
 }
 
+/// The full run. The WASM client is built before anything that compiles
+/// the server, which embeds it: the server and every test binary that
+/// links it are then compiled once, not again for the browser tests.
+/// Incremental compilation is off (`CARGO_INCREMENTAL=0`): from a fresh
+/// clone its caches only cost time and disk. Each part's time is printed at
+/// the end, the installs apart.
 fn test() -> Result<()> {
-    setup()?;
-    fmt_check("test")?;
-    clippy_workspace("test")?;
-    step("test: cargo clippy (client, wasm32, with the viewer)");
-    run_cmd(
-        "cargo",
-        &[
-            "clippy",
-            "-p",
-            "sophie-client",
-            "--target",
-            WASM_TARGET,
-            "--features",
-            "viewer",
-            "--",
-            "-D",
-            "warnings",
-        ],
-    )?;
-    workspace_tests("test")?;
-    postgres_tests("test")?;
+    // SAFETY: set before any thread is started; every cargo below inherits it.
+    unsafe { std::env::set_var("CARGO_INCREMENTAL", "0") };
+    prune_incremental()?;
+    let mut timer = Timer::start();
+    timer.part("setup (installs)", setup)?;
+    timer.part("fmt", || fmt_check("test"))?;
+    timer.part("WASM build (game and viewer)", build_wasm)?;
+    timer.part("clippy (workspace)", || clippy_workspace("test"))?;
+    timer.part("clippy (client, wasm32)", || {
+        step("test: cargo clippy (client, wasm32, with the viewer)");
+        run_cmd(
+            "cargo",
+            &[
+                "clippy",
+                "-p",
+                "sophie-client",
+                "--target",
+                WASM_TARGET,
+                "--features",
+                "viewer",
+                "--",
+                "-D",
+                "warnings",
+            ],
+        )
+    })?;
+    timer.part("cargo test --workspace (build and run)", || {
+        workspace_tests("test")
+    })?;
+    timer.part("API and process tests on PostgreSQL", || postgres_tests("test"))?;
     // Event-log parsing and replay under libFuzzer, 20 s per target.
-    fuzz::smoke(20)?;
-    schemathesis::run()?;
+    timer.part("fuzz smoke (build and run)", || fuzz::smoke(20))?;
+    timer.part("Schemathesis", schemathesis::run)?;
     // Builds `shared` for wasm32 and runs its cross-target determinism test
     // under Node (wasm-bindgen-test-runner, set in .cargo/config.toml).
-    step("test: cargo test -p sophie-shared (wasm32, under Node)");
-    run_cmd("cargo", &["test", "-p", "sophie-shared", "--target", WASM_TARGET])?;
-    build_wasm()?;
-    browser_tests()
+    timer.part("shared on wasm32 under Node", || {
+        step("test: cargo test -p sophie-shared (wasm32, under Node)");
+        run_cmd("cargo", &["test", "-p", "sophie-shared", "--target", WASM_TARGET])
+    })?;
+    timer.part("browser tests", browser_tests)?;
+    timer.finish();
+    Ok(())
+}
+
+/// Deletes the incremental caches of earlier builds (the quick loop's):
+/// the full run does not read them, and they grow without bound.
+fn prune_incremental() -> Result<()> {
+    let target = root().join("target");
+    let Ok(entries) = fs::read_dir(&target) else {
+        return Ok(());
+    };
+    let mut freed = 0;
+    for entry in entries.flatten() {
+        let profiles = [entry.path().join("incremental")].into_iter().chain(
+            fs::read_dir(entry.path())
+                .into_iter()
+                .flatten()
+                .flatten()
+                .map(|e| e.path().join("incremental")),
+        );
+        for cache in profiles.filter(|p| p.is_dir()) {
+            freed += du(&cache).unwrap_or(0);
+            fs::remove_dir_all(&cache).with_context(|| format!("removing {}", cache.display()))?;
+        }
+    }
+    if freed > 0 {
+        println!("removed incremental caches: {:.1} GB", freed as f64 / 1e9);
+    }
+    Ok(())
+}
+
+/// The time of each part of a run, printed at its end with `target/`'s size.
+struct Timer {
+    started: Instant,
+    parts: Vec<(&'static str, std::time::Duration)>,
+}
+
+impl Timer {
+    fn start() -> Timer {
+        Timer {
+            started: Instant::now(),
+            parts: Vec::new(),
+        }
+    }
+
+    fn part(&mut self, name: &'static str, run: impl FnOnce() -> Result<()>) -> Result<()> {
+        let started = Instant::now();
+        let result = run();
+        self.parts.push((name, started.elapsed()));
+        if result.is_err() {
+            self.print();
+        }
+        result
+    }
+
+    fn print(&self) {
+        step("test: where the time went");
+        let installs = self.parts.first().map_or(0.0, |(_, d)| d.as_secs_f64());
+        for (name, took) in &self.parts {
+            println!("{:>8.1} s  {name}", took.as_secs_f64());
+        }
+        let all = self.started.elapsed().as_secs_f64();
+        println!(
+            "{all:>8.1} s  in all ({:.1} min; {:.1} min without the installs)",
+            all / 60.0,
+            (all - installs) / 60.0
+        );
+        match du(&root().join("target")) {
+            Some(bytes) => println!("target/ holds {:.1} GB", bytes as f64 / 1e9),
+            None => println!("target/: size unknown"),
+        }
+    }
+
+    fn finish(self) {
+        self.print();
+    }
+}
+
+/// The bytes of the files under `dir`, as `du` counts them.
+fn du(dir: &Path) -> Option<u64> {
+    let out = Command::new("du").args(["-sb"]).arg(dir).output().ok()?;
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 /// `cargo xtask test --quick`: the developers' inner loop, the steps of the

@@ -76,8 +76,10 @@ pub struct Args {
     /// The power to reach.
     #[arg(long, default_value_t = 0.8)]
     pub target: f64,
-    #[arg(long, default_value = "online")]
-    pub variant: Variant,
+    /// The kitchen: the source table's own for `--comparison` and
+    /// `--from-source`, else `online`.
+    #[arg(long)]
+    pub variant: Option<Variant>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     #[arg(long, value_enum, default_value = "table")]
@@ -137,9 +139,14 @@ pub struct EffectSize {
     /// Defined values behind d (simulated participants, or the source's).
     pub n_a: u64,
     pub n_b: u64,
-    /// The source's t and df, for `--from-source`.
+    /// The source's t (of B − A) and df, for `--from-source`.
     pub source_t: Option<f64>,
     pub source_df: Option<f64>,
+    /// The t and p as the source prints them: `t(96) = −3.76, p <.001`.
+    pub source_printed: Option<String>,
+    /// For `--from-source`: true when the source prints only df and n_a,
+    /// n_b are the equal split of df + 2 (an assumption, not the source's).
+    pub split_assumed: Option<bool>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -214,12 +221,12 @@ fn check(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The comparison the arguments name.
-/// A source row's figures and its table's group sizes.
+/// A source row's figures (its table's group sizes among them) and the
+/// t as printed.
 struct SourceEffect {
     figures: SourceFigures,
-    n_a: u32,
-    n_b: u32,
+    printed: String,
+    variant: Variant,
 }
 
 /// The comparison the arguments name, and the source row it is, if any.
@@ -229,8 +236,8 @@ fn comparison(args: &Args) -> anyhow::Result<(Comparison, Option<SourceEffect>)>
         let (table, row) = tables.find(reference)?;
         let source = SourceEffect {
             figures: table.figures(row),
-            n_a: table.n_a,
-            n_b: table.n_b,
+            printed: format!("{}, p {}", table.printed_t(row), row.printed_p),
+            variant: table.variant,
         };
         let what = Comparison {
             a: table.a,
@@ -383,8 +390,8 @@ impl Progress {
 }
 
 /// Simulates every study of the run and computes the curve.
-fn simulate(args: &Args, what: Comparison, ns: &[u32]) -> anyhow::Result<PowerReport> {
-    let world = World::get(args.variant);
+fn simulate(args: &Args, what: Comparison, variant: Variant, ns: &[u32]) -> anyhow::Result<PowerReport> {
+    let world = World::get(variant);
     let mut progress = Progress::new(args.studies * ns.len() as u64);
     let mut by_n = Vec::with_capacity(ns.len());
     let (mut a, mut b) = (Moments::default(), Moments::default());
@@ -438,6 +445,8 @@ fn simulate(args: &Args, what: Comparison, ns: &[u32]) -> anyhow::Result<PowerRe
             n_b: b.n,
             source_t: None,
             source_df: None,
+            source_printed: None,
+            split_assumed: None,
         }
     });
     let d = effect.as_ref().map(|e| e.d).filter(|d| d.is_finite());
@@ -467,7 +476,7 @@ fn simulate(args: &Args, what: Comparison, ns: &[u32]) -> anyhow::Result<PowerRe
     Ok(PowerReport {
         comparison: what,
         teacher: Some(args.teacher.name().to_owned()),
-        variant: args.variant,
+        variant,
         alpha: args.alpha,
         target: args.target,
         seed: args.seed,
@@ -480,7 +489,11 @@ fn simulate(args: &Args, what: Comparison, ns: &[u32]) -> anyhow::Result<PowerRe
 
 /// The analytic curve for the effect size of the source's own t.
 fn from_source(args: &Args, what: Comparison, source: SourceEffect, ns: &[u32]) -> PowerReport {
-    let SourceEffect { figures, n_a, n_b } = source;
+    let SourceEffect {
+        figures,
+        printed,
+        variant,
+    } = source;
     let d = figures.effect;
     let curve = ns
         .iter()
@@ -498,7 +511,7 @@ fn from_source(args: &Args, what: Comparison, source: SourceEffect, ns: &[u32]) 
     PowerReport {
         comparison: what,
         teacher: None,
-        variant: args.variant,
+        variant: args.variant.unwrap_or(variant),
         alpha: args.alpha,
         target: args.target,
         seed: args.seed,
@@ -509,10 +522,12 @@ fn from_source(args: &Args, what: Comparison, source: SourceEffect, ns: &[u32]) 
             mean_a: Some(figures.mean_a),
             mean_b: Some(figures.mean_b),
             sd_pooled: None,
-            n_a: u64::from(n_a),
-            n_b: u64::from(n_b),
+            n_a: u64::from(figures.n_a),
+            n_b: u64::from(figures.n_b),
             source_t: Some(figures.t),
             source_df: Some(figures.df),
+            source_printed: Some(printed),
+            split_assumed: Some(figures.split_assumed),
         }),
         curve,
         smallest_n: SmallestN {
@@ -528,7 +543,10 @@ pub fn power(args: &Args) -> anyhow::Result<PowerReport> {
     let ns = parse_range(&args.n)?;
     match comparison(args)? {
         (what, Some(source)) if args.from_source.is_some() => Ok(from_source(args, what, source, &ns)),
-        (what, _) => simulate(args, what, &ns),
+        (what, source) => {
+            let variant = args.variant.or(source.map(|s| s.variant)).unwrap_or_default();
+            simulate(args, what, variant, &ns)
+        }
     }
 }
 
@@ -574,11 +592,24 @@ pub fn text(report: &PowerReport) -> String {
         Some(e) if e.from == "source" => {
             let _ = writeln!(
                 out,
-                "Effect size from the source's t = {} with df = {} (n {}/{}): d = {:.3} towards the hypothesis",
-                cell(e.source_t, 2),
+                "The source prints {}; as t of B \u{2212} A: t({}) = {}",
+                e.source_printed.as_deref().unwrap_or("n/a"),
                 cell(e.source_df, 0),
-                e.n_a,
-                e.n_b,
+                cell(e.source_t, 2),
+            );
+            let split = if e.split_assumed == Some(true) {
+                format!(
+                    "n {}/{}, an equal split of df + 2 = {} ASSUMED: the source prints only df",
+                    e.n_a,
+                    e.n_b,
+                    e.n_a + e.n_b
+                )
+            } else {
+                format!("n {}/{} as the source prints them", e.n_a, e.n_b)
+            };
+            let _ = writeln!(
+                out,
+                "Effect size from the source's t ({split}): d = {:.3} towards the hypothesis",
                 e.d
             );
         }

@@ -5,12 +5,14 @@
 
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::sync::LazyLock;
 
 use anyhow::Context;
 use serde_json::json;
 use shared::analysis::{Row, View, default_views, table};
 use shared::measures::MEASURE_COLUMNS;
-use shared::source::{SourceTable, SourceTables};
+use shared::simulate::Teacher;
+use shared::source::{FIRST_STUDY, SourceTable, SourceTables, TaughtBy, TeachingFigures};
 use shared::teacher::Population;
 use shared::{Condition, Measures, Variant, World};
 
@@ -26,12 +28,16 @@ pub enum Format {
 
 #[derive(clap::Args)]
 pub struct Args {
-    #[arg(long, default_value = "online")]
-    pub variant: Variant,
-    /// A preset (`expert`, `noisy`, `none`) or a teacher file (TOML), whose
-    /// parameters may be distributions that each participant draws from.
-    #[arg(long, default_value = "expert", value_parser = super::teachers::parse_teacher)]
-    pub teacher: Population,
+    /// The kitchen (`online` by default; with --compare-source, each
+    /// table's own unless given).
+    #[arg(long)]
+    pub variant: Option<Variant>,
+    /// A preset (`expert`, `noisy`, `none`, `people`) or a teacher file
+    /// (TOML), whose parameters may be distributions that each participant
+    /// draws from. `expert` by default; with --compare-source, the expert
+    /// beside Table 3.1 and `people` beside the others unless given.
+    #[arg(long, value_parser = super::teachers::parse_teacher)]
+    pub teacher: Option<Population>,
     /// Comma-separated conditions.
     #[arg(
         long,
@@ -39,9 +45,10 @@ pub struct Args {
         default_value = "baseline,guidance,gaze-guide,undo"
     )]
     pub conditions: Vec<Condition>,
-    /// Sessions per condition.
-    #[arg(long, default_value_t = 30)]
-    pub sessions: u64,
+    /// Sessions per condition (30 by default; with --compare-source, the
+    /// source's n of each table unless given).
+    #[arg(long)]
+    pub sessions: Option<u64>,
     /// Session i of a condition uses seed S + i.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -69,6 +76,25 @@ pub struct Args {
     pub db: Option<crate::config::StudyDb>,
 }
 
+/// Sessions per condition when `--sessions` is not given.
+const DEFAULT_SESSIONS: u64 = 30;
+
+static EXPERT: LazyLock<Population> = LazyLock::new(|| Population::preset(Teacher::Expert));
+
+impl Args {
+    fn sessions(&self) -> u64 {
+        self.sessions.unwrap_or(DEFAULT_SESSIONS)
+    }
+
+    fn variant(&self) -> Variant {
+        self.variant.unwrap_or_default()
+    }
+
+    fn teacher(&self) -> &Population {
+        self.teacher.as_ref().unwrap_or(&EXPERT)
+    }
+}
+
 /// One simulated session and its measures.
 pub struct Simulated {
     pub condition: Condition,
@@ -76,28 +102,38 @@ pub struct Simulated {
     pub measures: Measures,
 }
 
-/// The sessions of the study the arguments describe, condition by
-/// condition, seed by seed.
-fn participants(args: &Args) -> impl Iterator<Item = Participant> + '_ {
-    args.conditions.iter().flat_map(move |&condition| {
-        (0..args.sessions).map(move |i| Participant {
-            condition,
-            seed: args.seed.wrapping_add(i),
-        })
+/// `sessions` sessions of `condition`, session i with seed S + i.
+fn participants(condition: Condition, sessions: u64, seed: u64) -> impl Iterator<Item = Participant> {
+    (0..sessions).map(move |i| Participant {
+        condition,
+        seed: seed.wrapping_add(i),
     })
 }
 
-/// Plays every session of the study, handing each chunk of results, in
-/// order, to `each`, so that no more than a chunk is held at a time.
+/// The sessions of the study the arguments describe, condition by
+/// condition, seed by seed.
+fn study(args: &Args) -> Vec<Participant> {
+    let sessions = args.sessions();
+    args.conditions
+        .iter()
+        .flat_map(|&condition| participants(condition, sessions, args.seed))
+        .collect()
+}
+
+/// Plays every session of `all` in `variant`'s kitchen, taught by
+/// `teacher`, handing each chunk of results, in order, to `each`, so that
+/// no more than a chunk is held at a time.
 fn simulate_in_chunks(
-    args: &Args,
+    variant: Variant,
+    teacher: &Population,
+    all: &[Participant],
+    threads: Option<usize>,
     mut each: impl FnMut(&[Simulated]) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    let world = World::get(args.variant);
-    let all: Vec<Participant> = participants(args).collect();
-    let pool = pool(args.threads)?;
+    let world = World::get(variant);
+    let pool = pool(threads)?;
     for chunk in all.chunks(CHUNK) {
-        let measured = pool.install(|| measure_all(world, &args.teacher, chunk))?;
+        let measured = pool.install(|| measure_all(world, teacher, chunk))?;
         let simulated: Vec<Simulated> = chunk
             .iter()
             .zip(measured)
@@ -154,15 +190,21 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let mut writer = csv::Writer::from_writer(&mut out);
             let header = ["condition", "seed"].into_iter().chain(MEASURE_COLUMNS);
             writer.write_record(header)?;
-            simulate_in_chunks(args, |chunk| {
-                for s in chunk {
-                    let cells = [s.condition.to_string(), s.seed.to_string()]
-                        .into_iter()
-                        .chain(s.measures.cells());
-                    writer.write_record(cells)?;
-                }
-                Ok(())
-            })?;
+            simulate_in_chunks(
+                args.variant(),
+                args.teacher(),
+                &study(args),
+                args.threads,
+                |chunk| {
+                    for s in chunk {
+                        let cells = [s.condition.to_string(), s.seed.to_string()]
+                            .into_iter()
+                            .chain(s.measures.cells());
+                        writer.write_record(cells)?;
+                    }
+                    Ok(())
+                },
+            )?;
             writer.flush()?;
         }
         Format::Json => {
@@ -171,24 +213,30 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             write!(
                 out,
                 "{{\"variant\":{},\"teacher\":{},\"sessions\":[",
-                json!(args.variant),
-                json!(args.teacher.name())
+                json!(args.variant()),
+                json!(args.teacher().name())
             )?;
             let mut first = true;
             let mut kept_sessions = Vec::new();
-            simulate_in_chunks(args, |chunk| {
-                for s in chunk {
-                    let mut row = serde_json::Map::new();
-                    row.insert("condition".into(), json!(s.condition));
-                    row.insert("seed".into(), json!(s.seed));
-                    row.extend(s.measures.to_json());
-                    out.write_all(if first { b"\n" } else { b",\n" })?;
-                    serde_json::to_writer(&mut out, &row)?;
-                    first = false;
-                    kept_sessions.push(kept(s));
-                }
-                Ok(())
-            })?;
+            simulate_in_chunks(
+                args.variant(),
+                args.teacher(),
+                &study(args),
+                args.threads,
+                |chunk| {
+                    for s in chunk {
+                        let mut row = serde_json::Map::new();
+                        row.insert("condition".into(), json!(s.condition));
+                        row.insert("seed".into(), json!(s.seed));
+                        row.extend(s.measures.to_json());
+                        out.write_all(if first { b"\n" } else { b",\n" })?;
+                        serde_json::to_writer(&mut out, &row)?;
+                        first = false;
+                        kept_sessions.push(kept(s));
+                    }
+                    Ok(())
+                },
+            )?;
             let comparisons: Vec<_> = comparisons(&kept_sessions, &args.conditions)
                 .iter()
                 .map(|(view, rows)| json!({"a": view.a, "b": view.b, "rows": rows}))
@@ -207,13 +255,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 
 /// "30 sessions per condition, expert teacher, online kitchen, seeds 1..30".
 fn what_was_run(args: &Args) -> String {
+    let sessions = args.sessions();
     format!(
-        "{} sessions per condition, {} teacher, {} kitchen, seeds {}..{}",
-        args.sessions,
-        args.teacher.name(),
-        args.variant,
+        "{sessions} sessions per condition, {} teacher, {} kitchen, seeds {}..{}",
+        args.teacher().name(),
+        args.variant(),
         args.seed,
-        args.seed.wrapping_add(args.sessions.saturating_sub(1))
+        args.seed.wrapping_add(sessions.saturating_sub(1))
     )
 }
 
@@ -239,29 +287,35 @@ fn table_text(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
     }
     writeln!(out, " {:>9}", "outcome")?;
     let mut kept_sessions = Vec::new();
-    simulate_in_chunks(args, |chunk| {
-        for s in chunk {
-            write!(out, "{:<11} {:>6}", s.condition.name(), s.seed)?;
-            for m in shown {
-                let cell = m.of(&s.measures).map_or(String::new(), |v| {
-                    if v.fract() == 0.0 {
-                        format!("{v}")
-                    } else {
-                        format!("{v:.1}")
-                    }
+    simulate_in_chunks(
+        args.variant(),
+        args.teacher(),
+        &study(args),
+        args.threads,
+        |chunk| {
+            for s in chunk {
+                write!(out, "{:<11} {:>6}", s.condition.name(), s.seed)?;
+                for m in shown {
+                    let cell = m.of(&s.measures).map_or(String::new(), |v| {
+                        if v.fract() == 0.0 {
+                            format!("{v}")
+                        } else {
+                            format!("{v:.1}")
+                        }
+                    });
+                    write!(out, " {cell:>9}")?;
+                }
+                let outcome = s.measures.test_outcome.map_or("", |o| match o {
+                    shared::TestOutcome::Goal => "goal",
+                    shared::TestOutcome::Disaster => "disaster",
+                    shared::TestOutcome::Truncated => "truncated",
                 });
-                write!(out, " {cell:>9}")?;
+                writeln!(out, " {outcome:>9}")?;
+                kept_sessions.push(kept(s));
             }
-            let outcome = s.measures.test_outcome.map_or("", |o| match o {
-                shared::TestOutcome::Goal => "goal",
-                shared::TestOutcome::Disaster => "disaster",
-                shared::TestOutcome::Truncated => "truncated",
-            });
-            writeln!(out, " {outcome:>9}")?;
-            kept_sessions.push(kept(s));
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     let tables = comparisons(&kept_sessions, &args.conditions);
     for (view, rows) in &tables {
         writeln!(out, "\n{}", render(view.a, view.b, rows))?;
@@ -292,8 +346,58 @@ pub fn source_tables(file: Option<&PathBuf>) -> anyhow::Result<SourceTables> {
     Ok(tables)
 }
 
+/// A simulated set beside one of the source's tables: the table's kitchen
+/// and teachers, and its n, unless the arguments say otherwise.
+pub struct Beside<'a> {
+    pub table: &'a SourceTable,
+    pub variant: Variant,
+    pub teacher: String,
+    pub sessions_a: u64,
+    pub sessions_b: u64,
+    pub rows: Vec<Row>,
+}
+
+impl Beside<'_> {
+    /// "expert teacher, online kitchen, 10/10 sessions (the source's n)".
+    pub fn what_was_run(&self, seed: u64, own_n: bool) -> String {
+        format!(
+            "{} teacher, {} kitchen, {}/{} sessions{}, seeds from {seed}",
+            self.teacher,
+            self.variant,
+            self.sessions_a,
+            self.sessions_b,
+            if own_n { " (the source's n)" } else { "" }
+        )
+    }
+}
+
+/// Plays `sessions_a` of `a` and `sessions_b` of `b` and keeps what the
+/// comparison tables need of each.
+fn kept_sessions(
+    variant: Variant,
+    teacher: &Population,
+    groups: [(Condition, u64); 2],
+    seed: u64,
+    threads: Option<usize>,
+) -> anyhow::Result<Vec<(Condition, Measures)>> {
+    let all: Vec<Participant> = groups
+        .iter()
+        .flat_map(|&(condition, n)| participants(condition, n, seed))
+        .collect();
+    let mut kept_sessions = Vec::with_capacity(all.len());
+    simulate_in_chunks(variant, teacher, &all, threads, |chunk| {
+        kept_sessions.extend(chunk.iter().map(kept));
+        Ok(())
+    })?;
+    Ok(kept_sessions)
+}
+
 /// The source's tables whose two conditions were simulated, each row's
-/// source figures beside the simulated ones.
+/// source figures beside the simulated ones: each table in its own
+/// study's kitchen, 3.1 beside the expert teacher and the others beside
+/// simulated people, at the source's n, unless `--variant`, `--teacher` or
+/// `--sessions` say otherwise. Then the first study's teaching figures
+/// beside the same people's, when baseline was simulated.
 fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
     let source = source_tables(args.source.as_ref())?;
     let shown: Vec<&SourceTable> = source
@@ -316,55 +420,99 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let mut kept_sessions = Vec::new();
-    simulate_in_chunks(args, |chunk| {
-        kept_sessions.extend(chunk.iter().map(kept));
-        Ok(())
-    })?;
-    let pairs: Vec<(Condition, &Measures)> = kept_sessions.iter().map(|(c, m)| (*c, m)).collect();
-    let comparisons: Vec<(&SourceTable, Vec<Row>)> = shown
-        .iter()
-        .map(|&t| {
-            let view = View {
-                a: t.a,
-                b: t.b,
-                rows: t.rows.iter().map(|r| (r.measure, r.hypothesis)).collect(),
-            };
-            (t, table(&pairs, &view, resamples(pairs.len())))
+    let people = super::teachers::people();
+    let mut sets = Vec::with_capacity(shown.len());
+    for t in shown {
+        let teacher = match (&args.teacher, t.taught_by) {
+            (Some(teacher), _) => teacher,
+            (None, TaughtBy::Expert) => &*EXPERT,
+            (None, TaughtBy::People) => &people,
+        };
+        let variant = args.variant.unwrap_or(t.variant);
+        let (sessions_a, sessions_b) = match args.sessions {
+            Some(n) => (n, n),
+            None => {
+                let (n_a, n_b) = t.split();
+                (u64::from(n_a), u64::from(n_b))
+            }
+        };
+        let kept = kept_sessions(
+            variant,
+            teacher,
+            [(t.a, sessions_a), (t.b, sessions_b)],
+            args.seed,
+            args.threads,
+        )?;
+        let pairs: Vec<(Condition, &Measures)> = kept.iter().map(|(c, m)| (*c, m)).collect();
+        let view = View {
+            a: t.a,
+            b: t.b,
+            rows: t.rows.iter().map(|r| (r.measure, r.hypothesis)).collect(),
+        };
+        sets.push(Beside {
+            table: t,
+            variant,
+            teacher: teacher.name().to_owned(),
+            sessions_a,
+            sessions_b,
+            rows: table(&pairs, &view, resamples(pairs.len())),
+        });
+    }
+    let first_study = if args.conditions.contains(&Condition::Baseline) {
+        let teacher = args.teacher.as_ref().unwrap_or(&people);
+        let players = args.sessions.unwrap_or(u64::from(FIRST_STUDY.players));
+        let variant = args.variant.unwrap_or(FIRST_STUDY.variant);
+        let all: Vec<Participant> = participants(Condition::Baseline, players, args.seed).collect();
+        let mut sessions = Vec::with_capacity(all.len());
+        simulate_in_chunks(variant, teacher, &all, args.threads, |chunk| {
+            sessions.extend(chunk.iter().map(|s| s.measures.clone()));
+            Ok(())
+        })?;
+        let measures: Vec<&Measures> = sessions.iter().collect();
+        Some(super::source_text::FirstStudyBeside {
+            teacher: teacher.name().to_owned(),
+            variant,
+            simulated: TeachingFigures::of(&measures),
         })
-        .collect();
+    } else {
+        None
+    };
+    let own_n = args.sessions.is_none();
     match args.format {
         Format::Table => {
-            writeln!(out, "The source's tables beside {}.", what_was_run(args))?;
             writeln!(
                 out,
-                "The source's figures were entered without a copy of the source at hand: check them before citing them."
+                "The source's tables, as printed, beside simulated studies (seed {}).",
+                args.seed
             )?;
-            for (t, rows) in &comparisons {
-                writeln!(out, "\n{}", super::source_text::side_by_side(t, rows))?;
+            for set in &sets {
+                writeln!(
+                    out,
+                    "\n{}",
+                    super::source_text::side_by_side(set, &set.what_was_run(args.seed, own_n))
+                )?;
+            }
+            if let Some(first) = &first_study {
+                writeln!(out, "\n{}", super::source_text::first_study_text(first))?;
             }
         }
         Format::Csv => {
             let mut writer = csv::Writer::from_writer(out);
             writer.write_record(super::source_text::CSV_HEADER)?;
-            for (t, rows) in &comparisons {
-                for record in super::source_text::csv_records(t, rows) {
+            for set in &sets {
+                for record in super::source_text::csv_records(set) {
                     writer.write_record(record)?;
                 }
             }
             writer.flush()?;
         }
         Format::Json => {
-            let tables: Vec<_> = comparisons
-                .iter()
-                .map(|(t, rows)| super::source_text::json(t, rows))
-                .collect();
+            let tables: Vec<_> = sets.iter().map(super::source_text::json).collect();
             let doc = json!({
-                "variant": args.variant,
-                "teacher": args.teacher.name(),
-                "sessions_per_condition": args.sessions,
                 "seed": args.seed,
+                "sessions_per_condition": args.sessions,
                 "tables": tables,
+                "first_study": first_study,
             });
             writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
         }
@@ -373,17 +521,17 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
 }
 
 fn fill(args: &Args) -> anyhow::Result<()> {
-    let teacher = args.teacher.as_preset().with_context(|| {
+    let teacher = args.teacher().as_preset().with_context(|| {
         format!(
             "--into and --db play through the study's API with a preset teacher (expert, noisy or none), not {}",
-            args.teacher.name()
+            args.teacher().name()
         )
     })?;
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     let participants = runtime.block_on(async {
         match (&args.into, &args.db) {
-            (Some(url), _) => super::fill::fill(url, teacher, args.sessions, args.seed).await,
-            (None, Some(db)) => super::fill::fill_database(db, teacher, args.sessions, args.seed).await,
+            (Some(url), _) => super::fill::fill(url, teacher, args.sessions(), args.seed).await,
+            (None, Some(db)) => super::fill::fill_database(db, teacher, args.sessions(), args.seed).await,
             (None, None) => unreachable!("checked by the caller"),
         }
     })?;

@@ -3,47 +3,69 @@
 
 use std::fmt::Write;
 
+use serde::Serialize;
 use serde_json::json;
+use shared::Variant;
 use shared::analysis::Row;
-use shared::source::{SourceFigures, SourceTable};
+use shared::source::{FIRST_STUDY, FirstStudy, SourceFigures, SourceRow, TeachingFigures, printed_number};
 
+use super::simulate::Beside;
 use crate::service::analysis::render::num;
 
 fn change(pct: Option<f64>) -> String {
     pct.map_or("n/a".to_owned(), |p| format!("{p:+.0}%"))
 }
 
-/// The source row and the simulated row of each measure of `table`.
-fn paired<'a>(
-    table: &'a SourceTable,
-    rows: &'a [Row],
-) -> impl Iterator<Item = (SourceFigures, &'a Row)> + 'a {
-    table.rows.iter().map(|source| {
-        let simulated = rows
+/// The source row, its figures and the simulated row of each measure of
+/// the set's table.
+fn paired<'a>(set: &'a Beside<'_>) -> impl Iterator<Item = (&'a SourceRow, SourceFigures, &'a Row)> + 'a {
+    set.table.rows.iter().map(|source| {
+        let simulated = set
+            .rows
             .iter()
             .find(|r| r.measure == source.measure)
             .expect("the simulated table has the source table's rows");
-        (table.figures(source), simulated)
+        (source, set.table.figures(source), simulated)
     })
 }
 
-/// One table as aligned text: the source's figures, then the simulation's.
-pub fn side_by_side(table: &SourceTable, rows: &[Row]) -> String {
+/// The source's group sizes, and whether they are printed or assumed.
+fn source_n(set: &Beside<'_>) -> String {
+    let (n_a, n_b) = set.table.split();
+    if set.table.groups.split_assumed() {
+        format!(
+            "{n_a}/{n_b} (df + 2 = {}, the equal split ASSUMED: the source prints only df)",
+            n_a + n_b
+        )
+    } else {
+        format!("{n_a}/{n_b} (printed)")
+    }
+}
+
+/// One table as aligned text: the source's figures as printed, then the
+/// simulation's; `simulated` says what was simulated.
+pub fn side_by_side(set: &Beside<'_>, simulated: &str) -> String {
+    let table = set.table;
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Table {}: {}\n{} (B) vs {} (A), one-tailed; source n A/B {}/{}",
-        table.id, table.title, table.b, table.a, table.n_a, table.n_b
+        "Table {}: {}\n{} (B) vs {} (A), one-tailed; the source: {} kitchen, n A/B {}\nsimulated: {simulated}",
+        table.id,
+        table.title,
+        table.b,
+        table.a,
+        table.variant,
+        source_n(set)
     );
     let _ = writeln!(
         out,
-        "{:<36} | {:>9} {:>9} {:>6} {:>12} {:>7} | {:>9} {:>9} {:>6} {:>14} {:>7} {:>9}",
+        "{:<36} | {:>9} {:>9} {:>6} {:>14} {:>18} | {:>9} {:>9} {:>6} {:>14} {:>7} {:>9}",
         "Measure",
         "source A",
         "source B",
         "chg",
-        "t(df)",
-        "p",
+        "printed t",
+        "printed p",
         "sim A",
         "sim B",
         "chg",
@@ -51,19 +73,19 @@ pub fn side_by_side(table: &SourceTable, rows: &[Row]) -> String {
         "p",
         "n A/B"
     );
-    for (source, simulated) in paired(table, rows) {
+    for (row, source, simulated) in paired(set) {
         let label = format!(
             "{} (B {} A)",
             simulated.measure.label(),
             simulated.hypothesis.symbol()
         );
         let source_cells = format!(
-            "{:>9} {:>9} {:>6} {:>12} {:>7}",
-            num(source.mean_a, 2),
-            num(source.mean_b, 2),
+            "{:>9} {:>9} {:>6} {:>14} {:>18}",
+            row.mean_a,
+            row.mean_b,
             change(source.pct_change),
-            format!("{}({})", num(source.t, 2), num(source.df, 0)),
-            num(source.p, 4)
+            format!("{}({})", printed_number(row.printed_t), num(source.df, 0)),
+            row.printed_p
         );
         let simulated_cells = match &simulated.comparison {
             Some(c) => format!(
@@ -82,42 +104,58 @@ pub fn side_by_side(table: &SourceTable, rows: &[Row]) -> String {
             format!("{}/{}", simulated.n_a, simulated.n_b)
         );
     }
+    let sign = match table.printed_sign {
+        shared::source::PrintedSign::AMinusB => {
+            "printed t is of A \u{2212} B (positive where B is lower); the simulated t is of B \u{2212} A"
+        }
+        shared::source::PrintedSign::BMinusA => "printed t and the simulated t are both of B \u{2212} A",
+    };
+    let _ = writeln!(out, "({sign}. {})", table.note);
     out
 }
 
 /// The header of the CSV form.
-pub const CSV_HEADER: [&str; 20] = [
+pub const CSV_HEADER: [&str; 27] = [
     "table",
     "a",
     "b",
     "measure",
     "hypothesis",
+    "source_variant",
     "source_n_a",
     "source_n_b",
+    "source_split_assumed",
     "source_mean_a",
     "source_mean_b",
     "source_pct_change",
+    "source_printed_t",
+    "source_printed_p",
     "source_t",
     "source_df",
     "source_p",
+    "variant",
+    "teacher",
     "n_a",
     "n_b",
     "mean_a",
     "mean_b",
     "pct_change",
     "t",
+    "df",
     "p",
 ];
 
+fn cell(v: Option<f64>) -> String {
+    v.filter(|v| v.is_finite())
+        .map(|v| v.to_string())
+        .unwrap_or_default()
+}
+
 /// The records of one table, each with [`CSV_HEADER`]'s cells.
-pub fn csv_records(table: &SourceTable, rows: &[Row]) -> Vec<Vec<String>> {
-    let cell = |v: Option<f64>| {
-        v.filter(|v| v.is_finite())
-            .map(|v| v.to_string())
-            .unwrap_or_default()
-    };
-    paired(table, rows)
-        .map(|(source, simulated)| {
+pub fn csv_records(set: &Beside<'_>) -> Vec<Vec<String>> {
+    let table = set.table;
+    paired(set)
+        .map(|(row, source, simulated)| {
             let c = simulated.comparison.as_ref();
             vec![
                 table.id.clone(),
@@ -125,20 +163,27 @@ pub fn csv_records(table: &SourceTable, rows: &[Row]) -> Vec<Vec<String>> {
                 table.b.to_string(),
                 simulated.measure.column().to_owned(),
                 format!("b {} a", simulated.hypothesis.symbol()),
-                table.n_a.to_string(),
-                table.n_b.to_string(),
+                table.variant.to_string(),
+                source.n_a.to_string(),
+                source.n_b.to_string(),
+                source.split_assumed.to_string(),
                 cell(Some(source.mean_a)),
                 cell(Some(source.mean_b)),
                 cell(source.pct_change),
+                cell(Some(row.printed_t)),
+                row.printed_p.clone(),
                 cell(Some(source.t)),
                 cell(Some(source.df)),
                 cell(Some(source.p)),
+                set.variant.to_string(),
+                set.teacher.clone(),
                 simulated.n_a.to_string(),
                 simulated.n_b.to_string(),
                 cell(c.map(|c| c.a.mean)),
                 cell(c.map(|c| c.b.mean)),
                 cell(c.and_then(|c| c.pct_change)),
                 cell(c.map(|c| c.t)),
+                cell(c.map(|c| c.df)),
                 cell(c.map(|c| c.p)),
             ]
         })
@@ -147,9 +192,10 @@ pub fn csv_records(table: &SourceTable, rows: &[Row]) -> Vec<Vec<String>> {
 
 /// One table as JSON: the source table's facts and, per measure, `source`
 /// and `simulated`.
-pub fn json(table: &SourceTable, rows: &[Row]) -> serde_json::Value {
-    let rows: Vec<_> = paired(table, rows)
-        .map(|(source, simulated)| {
+pub fn json(set: &Beside<'_>) -> serde_json::Value {
+    let table = set.table;
+    let rows: Vec<_> = paired(set)
+        .map(|(_, source, simulated)| {
             json!({
                 "measure": simulated.measure,
                 "hypothesis": simulated.hypothesis,
@@ -158,13 +204,107 @@ pub fn json(table: &SourceTable, rows: &[Row]) -> serde_json::Value {
             })
         })
         .collect();
+    let (n_a, n_b) = table.split();
     json!({
         "table": table.id,
         "title": table.title,
         "a": table.a,
         "b": table.b,
-        "source_n_a": table.n_a,
-        "source_n_b": table.n_b,
+        "source_variant": table.variant,
+        "source_taught_by": table.taught_by,
+        "source_n_a": n_a,
+        "source_n_b": n_b,
+        "source_split_assumed": table.groups.split_assumed(),
+        "source_printed_sign": table.printed_sign,
+        "source_note": table.note,
+        "variant": set.variant,
+        "teacher": set.teacher,
+        "sessions_a": set.sessions_a,
+        "sessions_b": set.sessions_b,
         "rows": rows,
     })
+}
+
+/// The first study's teaching figures beside a simulated population's.
+#[derive(Debug, Clone, Serialize)]
+pub struct FirstStudyBeside {
+    pub teacher: String,
+    pub variant: Variant,
+    pub simulated: TeachingFigures,
+}
+
+impl FirstStudyBeside {
+    pub fn source(&self) -> FirstStudy {
+        FIRST_STUDY
+    }
+}
+
+/// The first study's figures and the simulated ones, line by line.
+pub fn first_study_text(first: &FirstStudyBeside) -> String {
+    let (s, m) = (FIRST_STUDY, &first.simulated);
+    let opt = |v: Option<f64>, d: usize| v.map_or("n/a".to_owned(), |v| num(v, d));
+    let quarters = m.rewards_per_action_by_quarter.map(|q| opt(q, 2)).join(" / ");
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "The first study (Chapter 2): how {} people taught (lab kitchen, baseline, feedback and object rewards)\nsimulated: {} players, {} teacher, {} kitchen",
+        s.players, m.players, first.teacher, first.variant
+    );
+    let _ = writeln!(out, "{:<58} | {:<22} | simulated", "finding", "source");
+    let mut line = |finding: &str, source: String, simulated: String| {
+        let _ = writeln!(out, "{finding:<58} | {source:<22} | {simulated}");
+    };
+    line(
+        "rewards per action, mean (sd) across players",
+        format!("{} ({})", s.rewards_per_action_mean, s.rewards_per_action_sd),
+        format!(
+            "{} ({})",
+            opt(m.rewards_per_action_mean, 2),
+            opt(m.rewards_per_action_sd, 2)
+        ),
+    );
+    line(
+        "rewards per action by quarter (rise over the first three)",
+        "rises".into(),
+        format!("{quarters}; rising for {} of {}", m.players_rising, m.players),
+    );
+    line(
+        "% positive rewards, mean",
+        format!("{}", s.pct_positive_mean),
+        opt(m.pct_positive_mean, 1),
+    );
+    line(
+        "players mostly positive in the first quarter",
+        "most".into(),
+        format!("{} of {}", m.players_positive_first_quarter, m.players),
+    );
+    line(
+        "players: object rewards about the last object below 50%",
+        format!("{} of {}", s.players_last_object_below_half, s.players),
+        format!(
+            "{} of {} ({} gave object rewards)",
+            m.players_last_object_below_half, m.players, m.players_with_object_rewards
+        ),
+    );
+    line(
+        "players rewarding an empty Bowl/Tray on the Shelf",
+        format!(
+            "{} of {}",
+            s.players_rewarding_empty_container_on_shelf, s.players
+        ),
+        format!(
+            "{} of {}",
+            m.players_rewarding_empty_container_on_shelf, m.players
+        ),
+    );
+    line(
+        "object rewards, first quarter -> last quarter (mean)",
+        "fade".into(),
+        format!(
+            "{} -> {}",
+            opt(m.object_rewards_first_quarter_mean, 2),
+            opt(m.object_rewards_last_quarter_mean, 2)
+        ),
+    );
+    out
 }

@@ -7,16 +7,29 @@ use std::path::Path;
 use shared::simulate::Teacher;
 use shared::teacher::Population;
 
-/// The teachers of `arg`: a preset's name gives the preset; anything else is
+/// `teachers/people.toml`, built in: simulated people, the population the
+/// source's tables of non-experts are set beside.
+const PEOPLE: &str = include_str!("../../../teachers/people.toml");
+
+/// The built-in population of simulated people (`--teacher people`).
+pub fn people() -> Population {
+    parse_teacher_file("people", PEOPLE).expect("teachers/people.toml is a valid teacher file")
+}
+
+/// The teachers of `arg`: a preset's name gives the preset, `people` the
+/// built-in population of simulated people; anything else is
 /// the path of a teacher file, read, parsed and checked. The error names the
 /// file and what is wrong (the line, the parameter, the allowed values).
 pub fn parse_teacher(arg: &str) -> Result<Population, String> {
     if let Ok(preset) = arg.parse::<Teacher>() {
         return Ok(Population::preset(preset));
     }
+    if arg == "people" {
+        return Ok(people());
+    }
     let text = std::fs::read_to_string(Path::new(arg)).map_err(|e| {
         format!(
-            "the teacher {arg:?} is neither a preset (expert, noisy, none) nor a readable teacher file: {e}"
+            "the teacher {arg:?} is neither a preset (expert, noisy, none, people) nor a readable teacher file: {e}"
         )
     })?;
     parse_teacher_file(arg, &text)
@@ -40,8 +53,6 @@ mod tests {
     use shared::{Condition, Variant, World};
 
     use super::*;
-
-    const PEOPLE: &str = include_str!("../../../teachers/people.toml");
 
     #[test]
     fn every_preset_file_is_its_preset() {
