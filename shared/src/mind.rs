@@ -1,11 +1,15 @@
 //! The agent's mind, event by event, for the researcher's viewer: an
-//! incremental [`Replay::verifying`] of a session's log that records after
+//! incremental [`Replay::following`] of a session's log that records after
 //! every event a [`Moment`] (the state, the Q values and A* of the next
 //! choice, the last choice and why, the current cycle's rewards and the Q
 //! update they lead to) and a timeline of [`Mark`]s. Everything comes from
 //! the session's own agent re-run from its seed, so it is exactly what the
 //! agent had; the server serves the same moments as JSON
 //! (`/admin/api/sessions/{id}/mind`) that the viewer computes in the browser.
+//! Any log the world accepts has its mind: a logged choice that is not the
+//! agent's own (a rehearsal without verification) is applied as logged, its
+//! `why` says so, and the Q values stay those of the logged states, actions
+//! and rewards.
 
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +17,7 @@ use crate::events::{Event, EventKind};
 use crate::learner::{Agent, ChosenBy, Condition, QUpdate};
 use crate::replay::{LogStage, Replay, ReplayError};
 use crate::session::SessionConfig;
+use crate::verify::describe;
 use crate::world::{Action, Object, Outcome, StateId, World};
 
 /// What the viewer shows after one event of the log.
@@ -55,7 +60,8 @@ pub struct ActionValue {
     pub in_a_star: bool,
 }
 
-/// An action the agent took, and why.
+/// The last action taken, and why; `why` says when it was not the
+/// agent's own choice.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChoiceNote {
@@ -64,6 +70,7 @@ pub struct ChoiceNote {
     /// The index of its action event.
     pub index: usize,
     pub action: String,
+    /// As logged (what the learner takes it as).
     #[cfg_attr(feature = "openapi", schema(value_type = String))]
     pub chosen_by: ChosenBy,
     pub a_star_size: u32,
@@ -177,10 +184,11 @@ pub struct Mind<'w> {
 }
 
 impl<'w> Mind<'w> {
-    /// The mind of a session before its first event: its own agent, seeded by `config.seed`.
+    /// The mind of a session before its first event: its own agent, seeded
+    /// by `config.seed`, taking every choice as logged.
     pub fn new(world: &'w World, condition: Condition, config: &SessionConfig) -> Self {
         Self {
-            replay: Replay::verifying(world, condition, config),
+            replay: Replay::following(world, condition, config),
             moments: Vec::new(),
             marks: Vec::new(),
             shown: Vec::new(),
@@ -204,7 +212,7 @@ impl<'w> Mind<'w> {
 
     /// The replayed agent, as the log has driven it so far.
     pub fn agent(&self) -> &Agent<'w> {
-        self.replay.agent().expect("a verifying replay has its agent")
+        self.replay.agent().expect("a following replay has its agent")
     }
 
     pub fn moments(&self) -> &[Moment] {
@@ -295,7 +303,14 @@ impl<'w> Mind<'w> {
             } => {
                 action_taken = Some(*action);
                 self.action_indices.push(index);
-                let why = self.why(*chosen_by, *a_star, applied_now);
+                let why = match self.replay.overruled() {
+                    Some(own) => format!(
+                        "logged choice, not the agent's: the agent would have chosen {}; A* = {{{}}}",
+                        describe(own),
+                        self.moments.last().map_or(String::new(), |m| m.a_star.join(", "))
+                    ),
+                    None => self.why(*chosen_by, *a_star, applied_now),
+                };
                 self.choice = Some(ChoiceNote {
                     step: event.step,
                     index,
@@ -365,7 +380,7 @@ impl<'w> Mind<'w> {
             EventKind::TestEnd { .. } => self.marks.push(mark(MarkKind::TestEnd)),
             EventKind::Start | EventKind::Goal | EventKind::Disaster | EventKind::TrialStart => {}
         }
-        let agent = self.replay.agent().expect("a verifying replay has its agent");
+        let agent = self.replay.agent().expect("a following replay has its agent");
         if let (Some(update), Some(cycle)) = (agent.pending_update(), &mut self.cycle) {
             // The agent's own numbers, which the rewards above sum to.
             cycle.sum = update.human_sum;
@@ -475,6 +490,7 @@ pub fn moments(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learner::{Choice, PreActionPhase};
     use crate::simulate::{self, Plan, SimTiming, Teacher};
     use crate::world::Variant;
 
@@ -648,6 +664,198 @@ mod tests {
             serde_json::to_value(&mark).unwrap(),
             serde_json::json!({"index": 3, "step": 1, "t_ms": 10, "kind": "reward", "value": -0.5, "object": null})
         );
+    }
+
+    /// Checks every moment against the learner alone: an agent of another
+    /// seed driven by the logged actions and rewards, which makes no choice
+    /// of its own. The Q values, A* and pending update depend on the states,
+    /// actions and rewards only, so they must agree whoever chose.
+    fn check_against_the_learner(condition: Condition, log: &[Event], moments: &[Moment]) {
+        let world = World::get(Variant::Online);
+        assert_eq!(moments.len(), log.len(), "{condition}: a moment for every event");
+        let mut learner = Agent::new(world, condition, 0x5eed_0f07);
+        for (i, (event, moment)) in log.iter().zip(moments).enumerate() {
+            match &event.kind {
+                EventKind::Reward { value, .. } => {
+                    learner.reward_arrived(*value);
+                }
+                EventKind::Action { .. } => {
+                    learner.execute(event.choice().unwrap()).unwrap();
+                }
+                EventKind::Ready => learner.start_test(),
+                _ => {}
+            }
+            assert_eq!(moment.index, i);
+            let q: Vec<f64> = moment.actions.iter().map(|a| a.q).collect();
+            assert_eq!(q, learner.q_at_choice(), "{condition} event {i}: Q");
+            let a_star: Vec<String> = learner.a_star_at_choice().iter().map(Action::to_string).collect();
+            assert_eq!(moment.a_star, a_star, "{condition} event {i}: A*");
+            if let Some(u) = learner.pending_update() {
+                let note = moment.cycle.as_ref().and_then(|c| c.update.as_ref());
+                assert_eq!(
+                    note.map(|n| n.q_after),
+                    Some(u.q_after),
+                    "{condition} event {i}: update"
+                );
+            }
+            if let EventKind::Action {
+                action, chosen_by, ..
+            } = &event.kind
+            {
+                let choice = moment.choice.as_ref().unwrap();
+                assert_eq!((choice.index, &choice.action), (i, &action.to_string()));
+                assert_eq!(choice.chosen_by, *chosen_by, "as logged");
+            }
+        }
+    }
+
+    const NOT_OWN: &str = "logged choice, not the agent's: the agent would have chosen ";
+
+    /// The action events whose `why` says they were not the agent's choice.
+    fn not_own(moments: &[Moment]) -> Vec<usize> {
+        moments
+            .iter()
+            .filter(|m| m.event == "action")
+            .filter(|m| m.choice.as_ref().unwrap().why.starts_with(NOT_OWN))
+            .map(|m| m.index)
+            .collect()
+    }
+
+    #[test]
+    fn every_moment_of_a_simulator_log_is_its_own_agents() {
+        let world = World::get(Variant::Online);
+        for condition in Condition::ALL {
+            let (plan, log) = session(condition, Teacher::Noisy, 21);
+            let moments = moments(world, condition, &config(&plan), &log).unwrap();
+            check_against_the_learner(condition, &log, &moments);
+            assert_eq!(not_own(&moments), Vec::<usize>::new(), "{condition}");
+        }
+    }
+
+    /// A session of the agent in which every fifth choice (training and
+    /// test) is replaced by another action of the state, `a_star` and
+    /// `chosen_by` kept: the log, and each replaced event with the agent's
+    /// own choice there.
+    fn with_replaced_choices(condition: Condition, seed: u64) -> (Vec<Event>, Vec<(usize, Choice)>) {
+        let world = World::get(Variant::Online);
+        let mut agent = Agent::new(world, condition, seed);
+        let mut log = vec![Event::new(0, 0, EventKind::Start)];
+        let mut replaced = Vec::new();
+        let (mut n, mut t) = (0, 0);
+        let mut act = |agent: &mut Agent, log: &mut Vec<Event>, n: &mut u32, t: u64| {
+            let own = agent.choose_now().unwrap();
+            let mut choice = own;
+            if *n % 5 == 2
+                && let Some(other) = world.available(agent.state()).find(|&a| a != own.action)
+            {
+                choice.action = other;
+                replaced.push((log.len(), own));
+            }
+            log.push(Event::new(*n, t, EventKind::action(choice)));
+            let from = agent.state();
+            let edge = agent.execute(choice).unwrap().transition;
+            *n += 1;
+            world.brings_closer(from, &edge)
+        };
+        for _ in 0..80 {
+            if let PreActionPhase::Gaze(objects) = agent.begin_phase() {
+                for object in objects.iter() {
+                    log.push(Event::new(n, t, EventKind::Gaze { object, ms: 1000 }));
+                }
+            }
+            if let Some(object) = world.available(agent.state()).find_map(|a| a.attention())
+                && condition.has_guidance()
+                && n % 3 == 0
+            {
+                agent.guidance_arrived(object);
+                log.push(Event::new(n, t, EventKind::Guidance { object }));
+            }
+            let closer = act(&mut agent, &mut log, &mut n, t);
+            // A strong "no" makes the undo learner undo.
+            let value = crate::replay::reward(if closer { 0.5 } else { -1.0 });
+            agent.reward_arrived(value);
+            log.push(Event::new(n, t + 1, EventKind::Reward { value, object: None }));
+            t += 1_000;
+        }
+        log.push(Event::new(n, t, EventKind::Ready));
+        agent.start_test();
+        let result = loop {
+            if let crate::learner::Mode::Tested(result) = agent.mode() {
+                break result;
+            }
+            t += 100;
+            act(&mut agent, &mut log, &mut n, t);
+        };
+        let end = EventKind::TestEnd {
+            outcome: result.outcome,
+            steps: result.steps,
+            score: crate::learner::score(world.shortest_solution(), result, 0),
+        };
+        log.push(Event::new(n, t, end));
+        (log, replaced)
+    }
+
+    #[test]
+    fn a_choice_replaced_by_another_legal_action_is_applied_as_logged_and_said() {
+        let world = World::get(Variant::Online);
+        for condition in Condition::ALL {
+            let seed = 13;
+            let config = SessionConfig {
+                seed,
+                ..SessionConfig::default()
+            };
+            let (log, replaced) = with_replaced_choices(condition, seed);
+            assert!(replaced.len() > 10, "{condition}: {}", replaced.len());
+            // Not the agent's log: verification refuses it at the first
+            // replaced choice.
+            let refused = Replay::verified_log(world, condition, &config, &log).unwrap_err();
+            assert_eq!(refused.index, replaced[0].0, "{condition}: {refused}");
+            let moments = moments(world, condition, &config, &log).unwrap();
+            check_against_the_learner(condition, &log, &moments);
+            // Exactly the replaced choices are said not to be the agent's,
+            // each with the agent's own; the agent's RNG then goes on as
+            // it would have, so its later choices are its own again.
+            let indices: Vec<usize> = replaced.iter().map(|&(i, _)| i).collect();
+            assert_eq!(not_own(&moments), indices, "{condition}");
+            for &(i, own) in &replaced {
+                let why = &moments[i].choice.as_ref().unwrap().why;
+                let a_star = moments[i - 1].a_star.join(", ");
+                assert_eq!(*why, format!("{NOT_OWN}{}; A* = {{{a_star}}}", describe(own)));
+            }
+        }
+    }
+
+    #[test]
+    fn a_bot_whose_choices_are_its_own_has_a_mind_at_every_event() {
+        let world = World::get(Variant::Online);
+        for condition in Condition::ALL {
+            for seed in 0..4 {
+                let config = SessionConfig {
+                    seed,
+                    ..SessionConfig::default()
+                };
+                let log = simulate::own_choices(world, condition, seed, 150);
+                // The world takes it, the agent does not.
+                Replay::log(world, condition, &log).unwrap();
+                assert!(Replay::verified_log(world, condition, &config, &log).is_err());
+                let mut mind = Mind::new(world, condition, &config);
+                for event in &log {
+                    mind.push(event).unwrap();
+                }
+                assert_eq!(mind.replay().stage(), LogStage::Tested);
+                check_against_the_learner(condition, &log, mind.moments());
+                let actions = log.iter().filter(|e| e.choice().is_some()).count();
+                let said = not_own(mind.moments()).len();
+                assert!(said * 2 > actions, "{condition} seed {seed}: {said} of {actions}");
+                let k = actions as u32;
+                assert_eq!(mind.index_of_step(k), Some(log.len() - 2));
+            }
+        }
+        // The forgery too: a perfect test after no training.
+        let forged = simulate::forged_perfect_session(world);
+        let moments = moments(world, Condition::Baseline, &SessionConfig::default(), &forged).unwrap();
+        check_against_the_learner(Condition::Baseline, &forged, &moments);
+        assert!(!not_own(&moments).is_empty());
     }
 
     #[test]

@@ -3,12 +3,14 @@
 //! was seen). The server replays every batch before it stores it, with the
 //! session's own agent beside the world ([`Replay::verifying`]), so that
 //! every choice is the agent's; measures are computed from a replayed log.
+//! [`Replay::following`] runs the agent beside the world too, but takes
+//! each choice as logged: the researcher's mind of any stored log.
 
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
 pub use crate::inconsistency::Inconsistency;
-use crate::learner::{Agent, ChosenBy, Condition, HumanReward, TestOutcome, TestResult, score};
+use crate::learner::{Agent, Choice, ChosenBy, Condition, HumanReward, TestOutcome, TestResult, score};
 use crate::named::named_enum;
 use crate::session::SessionConfig;
 use crate::verify::{AgentCheck, T_MS_LIMIT};
@@ -113,9 +115,30 @@ impl<'w> Replay<'w> {
         }
     }
 
-    /// The verified agent, as the log has driven it so far.
+    /// A replay that re-runs the session's agent beside the world, as
+    /// [`Replay::verifying`] does, but takes every choice as logged: where
+    /// the log's choice is not the agent's own, the agent executes the
+    /// logged one (its random numbers drawn as for its own choice) and
+    /// [`Replay::overruled`] says what it would have chosen; gaze and the
+    /// time between actions are not checked. Its Q values are right for any
+    /// log the world accepts (a rehearsal without verification, a forgery),
+    /// since they depend on the states, actions and rewards only.
+    pub fn following(world: &'w World, condition: Condition, config: &SessionConfig) -> Self {
+        Self {
+            agent: Some(Box::new(AgentCheck::following(world, condition, config))),
+            ..Self::new(world, condition)
+        }
+    }
+
+    /// The agent, as the log has driven it so far (a verifying or following replay).
     pub fn agent(&self) -> Option<&Agent<'w>> {
         self.agent.as_deref().map(AgentCheck::agent)
+    }
+
+    /// The agent's own choice at the last action, when the log took another
+    /// one (a following replay; a verifying one refuses such a log).
+    pub fn overruled(&self) -> Option<Choice> {
+        self.agent.as_deref().and_then(AgentCheck::overruled)
     }
 
     pub fn stage(&self) -> LogStage {

@@ -6,7 +6,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::events::{Event, EventKind};
-use crate::learner::{Agent, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, score};
+use crate::learner::{
+    Agent, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult, score,
+};
 use crate::named::named_enum;
 use crate::session::SessionConfig;
 use crate::teacher::TeacherProfile;
@@ -179,13 +181,18 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
     let mut t = 0u64;
     let mut actions = 0u32;
     let mut streak = 0;
+    let mut goals = 0u32;
+    let ready_after_goals = teacher.ready_after_goals.round() as u32;
     events.push(Event::new(0, t, EventKind::Start));
     while actions < plan.stop.max_actions {
         let state = agent.state();
+        // The objects the agent gazes at, which a teacher may read.
+        let mut gazed = 0;
         match agent.begin_phase() {
             PreActionPhase::None => {}
             PreActionPhase::AwaitGuidance => t += timing.guidance_wait_ms,
             PreActionPhase::Gaze(objects) => {
+                gazed = objects.len();
                 for object in objects.iter() {
                     events.push(Event::new(
                         actions,
@@ -199,7 +206,7 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
                 }
             }
         }
-        if plan.condition.has_guidance() && chance(&mut rng, teacher.guidance_rate) {
+        if plan.condition.has_guidance() && chance(&mut rng, teacher.guidance_rate_when_gazing(gazed)) {
             let guided = if chance(&mut rng, teacher.guidance_accuracy) {
                 expert_guidance(world, state, &mut rng)
             } else {
@@ -226,7 +233,7 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         } else {
             -1.0
         };
-        if chance(&mut rng, teacher.feedback_rate) {
+        if chance(&mut rng, teacher.feedback_rate_at(actions - 1)) {
             // The draws in this order: a preset draws only its uncertain ones.
             let mut sign = if chance(&mut rng, 1.0 - teacher.accuracy) {
                 -expert
@@ -240,10 +247,15 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
             let value = HumanReward::try_from(sign * size).expect("a size in [0, 1]");
             // A teacher sometimes says what its message is about, as people
             // did with object rewards; they are learned as plain rewards.
-            let object = if chance(&mut rng, teacher.object_reward_rate) {
-                choice.action.attention()
-            } else {
+            let object = if !chance(&mut rng, teacher.object_reward_rate_at(actions - 1)) {
                 None
+            } else if edge.outcome == Outcome::Continue
+                && chance(&mut rng, 1.0 - teacher.object_reward_accuracy)
+            {
+                // The object the teacher wants used next, named in a reward.
+                expert_guidance(world, edge.next, &mut rng).or(choice.action.attention())
+            } else {
+                choice.action.attention()
             };
             let delay = (teacher.delay_ms.draw(&mut rng).max(0.0).round() as u64).min(latest_delay);
             agent.reward_arrived(value);
@@ -255,6 +267,12 @@ pub fn play_into(world: &World, plan: &Plan, events: &mut Vec<Event>) {
         }
         t += timing.reward_window_ms;
 
+        if edge.outcome == Outcome::Goal {
+            goals += 1;
+            if ready_after_goals > 0 && goals >= ready_after_goals {
+                break;
+            }
+        }
         if edge.outcome != Outcome::Continue {
             let check = agent.check_test(&mut rng, shortest);
             if check.outcome == TestOutcome::Goal && check.steps == shortest {
@@ -325,5 +343,93 @@ pub fn forged_perfect_session(world: &World) -> Vec<Event> {
         score: 100,
     };
     log.push(Event::new(step, 1, end));
+    log
+}
+
+/// A bot whose choices are its own: every action legal in the world (a
+/// random one of the state's, with an `a_star` in range and a `chosen_by`
+/// its stage and condition allow), rewards of random values, guidance and
+/// gaze at random objects, training actions 10 ms apart, and a test whose
+/// `test_end` is the walk's own; but no choice need be the agent's. A study
+/// that verifies choices refuses its log; a rehearsal with `verify_choices
+/// = false` stores it, and the researcher's mind must still explain it.
+pub fn own_choices(world: &World, condition: Condition, seed: u64, training_actions: u32) -> Vec<Event> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let objects = world.variant().objects();
+    let object = |rng: &mut ChaCha8Rng| objects[rng.random_range(0..objects.len())];
+    let mut log = vec![Event::new(0, 0, EventKind::Start)];
+    let mut t = 0;
+    let mut state = world.initial();
+    // A random available action, as the log writes it.
+    let act = |state: StateId, chosen_by, rng: &mut ChaCha8Rng| {
+        let edges = world.edges(state);
+        let edge = edges[rng.random_range(0..edges.len())];
+        let kind = EventKind::Action {
+            action: world.action(edge.action),
+            a_star: rng.random_range(1..=edges.len() as u32),
+            chosen_by,
+        };
+        (edge, kind)
+    };
+    for step in 0..training_actions {
+        t += 10;
+        if condition == Condition::GazeGuide && chance(&mut rng, 0.5) {
+            let gaze = EventKind::Gaze {
+                object: object(&mut rng),
+                ms: rng.random_range(1..2_000),
+            };
+            log.push(Event::new(step, t, gaze));
+        }
+        // A participant's message is logged in every condition.
+        if chance(&mut rng, 0.3) {
+            let guidance = EventKind::Guidance {
+                object: object(&mut rng),
+            };
+            log.push(Event::new(step, t, guidance));
+        }
+        let chosen_by = match rng.random_range(0..3) {
+            1 if condition.has_guidance() => ChosenBy::Guidance,
+            2 if condition == Condition::Undo => ChosenBy::Undo,
+            _ => ChosenBy::Default,
+        };
+        let (edge, kind) = act(state, chosen_by, &mut rng);
+        log.push(Event::new(step, t, kind));
+        state = if edge.outcome == Outcome::Continue {
+            edge.next
+        } else {
+            world.initial()
+        };
+        if chance(&mut rng, 0.7) {
+            // Hundredths, which JSON carries exactly.
+            let value = HumanReward::try_from(f64::from(rng.random_range(-100..=100)) / 100.0)
+                .expect("a reward in [-1, 1]");
+            let object = chance(&mut rng, 0.2).then(|| object(&mut rng));
+            log.push(Event::new(step + 1, t + 1, EventKind::Reward { value, object }));
+        }
+    }
+    t += 10;
+    let training_minutes = t / 60_000;
+    log.push(Event::new(training_actions, t, EventKind::Ready));
+    let mut state = world.initial();
+    let mut steps = 0;
+    let outcome = loop {
+        t += 10;
+        let (edge, kind) = act(state, ChosenBy::Greedy, &mut rng);
+        log.push(Event::new(training_actions + steps, t, kind));
+        steps += 1;
+        match edge.outcome {
+            Outcome::Goal => break TestOutcome::Goal,
+            Outcome::Disaster => break TestOutcome::Disaster,
+            Outcome::Continue if steps >= world.config().test_step_limit => break TestOutcome::Truncated,
+            Outcome::Continue => state = edge.next,
+        }
+    };
+    let result = TestResult { outcome, steps };
+    let end = EventKind::TestEnd {
+        outcome,
+        steps,
+        score: score(world.shortest_solution(), result, training_minutes),
+    };
+    log.push(Event::new(training_actions + steps, t, end));
     log
 }

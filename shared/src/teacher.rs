@@ -25,6 +25,8 @@ pub enum Bounds {
     Size,
     /// Milliseconds: any finite number ≥ 0.
     Millis,
+    /// A count of actions or goals: any finite number ≥ 0 (0: none).
+    Count,
 }
 
 impl Bounds {
@@ -33,7 +35,7 @@ impl Bounds {
         match self {
             Bounds::Probability => (0.0..=1.0).contains(&x),
             Bounds::Size => x > 0.0 && x <= 1.0,
-            Bounds::Millis => x.is_finite() && x >= 0.0,
+            Bounds::Millis | Bounds::Count => x.is_finite() && x >= 0.0,
         }
     }
 
@@ -44,7 +46,7 @@ impl Bounds {
         match self {
             Bounds::Probability => x.clamp(0.0, 1.0),
             Bounds::Size => x.clamp(0.01, 1.0),
-            Bounds::Millis => x.clamp(0.0, f64::MAX),
+            Bounds::Millis | Bounds::Count => x.clamp(0.0, f64::MAX),
         }
     }
 
@@ -61,6 +63,7 @@ impl fmt::Display for Bounds {
             Bounds::Probability => "a number in [0, 1]",
             Bounds::Size => "a number in (0, 1]",
             Bounds::Millis => "a number of milliseconds ≥ 0",
+            Bounds::Count => "a number ≥ 0",
         })
     }
 }
@@ -152,8 +155,39 @@ pub struct TeacherProfile {
     /// The chance the guided object is a shortest-path object (as
     /// `simulate::expert_guidance`); otherwise a random visible object.
     pub guidance_accuracy: f64,
-    /// The chance a message names the object the action was about.
+    /// The chance a message names an object.
     pub object_reward_rate: f64,
+    /// The chance a named object is the one the action was about; else the
+    /// object the teacher wants used next (a shortest-path object, as
+    /// guidance names it): guidance through the reward channel.
+    #[serde(default = "one")]
+    pub object_reward_accuracy: f64,
+    /// Object rewards fade out: their chance falls linearly to 0 over this
+    /// many actions (0: they never fade).
+    #[serde(default)]
+    pub object_reward_fade_actions: f64,
+    /// The chance of feedback after the first action, rising linearly to
+    /// `feedback_rate` over `feedback_ramp_actions` actions (0: no ramp).
+    #[serde(default)]
+    pub first_feedback_rate: f64,
+    #[serde(default)]
+    pub feedback_ramp_actions: f64,
+    /// How far the agent's gaze over several objects (gaze-guide only)
+    /// moves the chance of guiding towards 1: 0 not at all, 1 always guide.
+    #[serde(default)]
+    pub gaze_reading: f64,
+    /// How far the agent's gaze at one object moves the chance of guiding
+    /// towards 0 (the teacher trusts that it knows what to do).
+    #[serde(default)]
+    pub gaze_trust: f64,
+    /// The teacher says "Ready" after the agent's n-th goal in training
+    /// (rounded; 0: only the simulator's stop rule ends training).
+    #[serde(default)]
+    pub ready_after_goals: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl TeacherProfile {
@@ -168,6 +202,13 @@ impl TeacherProfile {
         guidance_rate: 1.0,
         guidance_accuracy: 1.0,
         object_reward_rate: 0.0,
+        object_reward_accuracy: 1.0,
+        object_reward_fade_actions: 0.0,
+        first_feedback_rate: 0.0,
+        feedback_ramp_actions: 0.0,
+        gaze_reading: 0.0,
+        gaze_trust: 0.0,
+        ready_after_goals: 0.0,
     };
 
     /// The expert's feedback 70% of the time, its sign wrong 10% of the
@@ -198,12 +239,21 @@ impl TeacherProfile {
                 });
             }
         }
+        for (field, x) in self.counts() {
+            if !Bounds::Count.contains(x) {
+                return Err(TeacherError::OutOfRange {
+                    field: field.name().to_owned(),
+                    bounds: Bounds::Count,
+                    got: x,
+                });
+            }
+        }
         self.reward_size
             .validate(Field::RewardSize.name(), Bounds::Size)?;
         self.delay_ms.validate(Field::DelayMs.name(), Bounds::Millis)
     }
 
-    fn chances(&self) -> [(Field, f64); 6] {
+    fn chances(&self) -> [(Field, f64); 10] {
         [
             (Field::FeedbackRate, self.feedback_rate),
             (Field::Accuracy, self.accuracy),
@@ -211,7 +261,53 @@ impl TeacherProfile {
             (Field::GuidanceRate, self.guidance_rate),
             (Field::GuidanceAccuracy, self.guidance_accuracy),
             (Field::ObjectRewardRate, self.object_reward_rate),
+            (Field::ObjectRewardAccuracy, self.object_reward_accuracy),
+            (Field::FirstFeedbackRate, self.first_feedback_rate),
+            (Field::GazeReading, self.gaze_reading),
+            (Field::GazeTrust, self.gaze_trust),
         ]
+    }
+
+    fn counts(&self) -> [(Field, f64); 3] {
+        [
+            (Field::ObjectRewardFadeActions, self.object_reward_fade_actions),
+            (Field::FeedbackRampActions, self.feedback_ramp_actions),
+            (Field::ReadyAfterGoals, self.ready_after_goals),
+        ]
+    }
+
+    /// The chance of feedback after action number `i` (0-based).
+    pub fn feedback_rate_at(&self, i: u32) -> f64 {
+        let i = f64::from(i);
+        if self.feedback_ramp_actions > 0.0 && i < self.feedback_ramp_actions {
+            self.first_feedback_rate
+                + (self.feedback_rate - self.first_feedback_rate) * i / self.feedback_ramp_actions
+        } else {
+            self.feedback_rate
+        }
+    }
+
+    /// The chance a message after action number `i` (0-based) names an object.
+    pub fn object_reward_rate_at(&self, i: u32) -> f64 {
+        if self.object_reward_fade_actions > 0.0 {
+            self.object_reward_rate * (1.0 - f64::from(i) / self.object_reward_fade_actions).max(0.0)
+        } else {
+            self.object_reward_rate
+        }
+    }
+
+    /// The chance of guiding at a pre-action phase in which the agent gazed
+    /// at `gazed` objects (0 outside gaze-guide and where no choice has an
+    /// object): `guidance_rate`, moved towards 0 by `gaze_trust` when the
+    /// agent looks at one object (it knows what it will do) and towards 1
+    /// by `gaze_reading` when it looks over several (it is unsure).
+    pub fn guidance_rate_when_gazing(&self, gazed: usize) -> f64 {
+        let rate = self.guidance_rate;
+        match gazed {
+            0 => rate,
+            1 => rate * (1.0 - self.gaze_trust),
+            _ => rate + (1.0 - rate) * self.gaze_reading,
+        }
     }
 }
 
@@ -253,10 +349,17 @@ pub enum Field {
     GuidanceRate,
     GuidanceAccuracy,
     ObjectRewardRate,
+    ObjectRewardAccuracy,
+    ObjectRewardFadeActions,
+    FirstFeedbackRate,
+    FeedbackRampActions,
+    GazeReading,
+    GazeTrust,
+    ReadyAfterGoals,
 }
 
 impl Field {
-    pub const ALL: [Field; 8] = [
+    pub const ALL: [Field; 15] = [
         Field::FeedbackRate,
         Field::Accuracy,
         Field::PositiveBias,
@@ -265,6 +368,13 @@ impl Field {
         Field::GuidanceRate,
         Field::GuidanceAccuracy,
         Field::ObjectRewardRate,
+        Field::ObjectRewardAccuracy,
+        Field::ObjectRewardFadeActions,
+        Field::FirstFeedbackRate,
+        Field::FeedbackRampActions,
+        Field::GazeReading,
+        Field::GazeTrust,
+        Field::ReadyAfterGoals,
     ];
 
     /// The parameter's key, in a profile and in a teacher file.
@@ -278,6 +388,13 @@ impl Field {
             Field::GuidanceRate => "guidance_rate",
             Field::GuidanceAccuracy => "guidance_accuracy",
             Field::ObjectRewardRate => "object_reward_rate",
+            Field::ObjectRewardAccuracy => "object_reward_accuracy",
+            Field::ObjectRewardFadeActions => "object_reward_fade_actions",
+            Field::FirstFeedbackRate => "first_feedback_rate",
+            Field::FeedbackRampActions => "feedback_ramp_actions",
+            Field::GazeReading => "gaze_reading",
+            Field::GazeTrust => "gaze_trust",
+            Field::ReadyAfterGoals => "ready_after_goals",
         }
     }
 
@@ -285,6 +402,9 @@ impl Field {
         match self {
             Field::RewardSize => Bounds::Size,
             Field::DelayMs => Bounds::Millis,
+            Field::ObjectRewardFadeActions | Field::FeedbackRampActions | Field::ReadyAfterGoals => {
+                Bounds::Count
+            }
             _ => Bounds::Probability,
         }
     }
@@ -582,7 +702,8 @@ impl<'de> Deserialize<'de> for IntervalParam {
 }
 
 /// The distributions of a population's parameters: a teacher file's
-/// `[teacher]` table. Every parameter is required.
+/// `[teacher]` table. The first eight parameters are required; the others
+/// default to what leaves the teaching as it was without them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
@@ -594,6 +715,30 @@ pub struct Params {
     pub guidance_rate: Param,
     pub guidance_accuracy: Param,
     pub object_reward_rate: Param,
+    #[serde(default = "Param::one")]
+    pub object_reward_accuracy: Param,
+    #[serde(default = "Param::zero")]
+    pub object_reward_fade_actions: Param,
+    #[serde(default = "Param::zero")]
+    pub first_feedback_rate: Param,
+    #[serde(default = "Param::zero")]
+    pub feedback_ramp_actions: Param,
+    #[serde(default = "Param::zero")]
+    pub gaze_reading: Param,
+    #[serde(default = "Param::zero")]
+    pub gaze_trust: Param,
+    #[serde(default = "Param::zero")]
+    pub ready_after_goals: Param,
+}
+
+impl Param {
+    fn zero() -> Param {
+        Param::Fixed(0.0)
+    }
+
+    fn one() -> Param {
+        Param::Fixed(1.0)
+    }
 }
 
 impl Params {
@@ -608,10 +753,18 @@ impl Params {
             guidance_rate: Param::Fixed(profile.guidance_rate),
             guidance_accuracy: Param::Fixed(profile.guidance_accuracy),
             object_reward_rate: Param::Fixed(profile.object_reward_rate),
+            object_reward_accuracy: Param::Fixed(profile.object_reward_accuracy),
+            object_reward_fade_actions: Param::Fixed(profile.object_reward_fade_actions),
+            first_feedback_rate: Param::Fixed(profile.first_feedback_rate),
+            feedback_ramp_actions: Param::Fixed(profile.feedback_ramp_actions),
+            gaze_reading: Param::Fixed(profile.gaze_reading),
+            gaze_trust: Param::Fixed(profile.gaze_trust),
+            ready_after_goals: Param::Fixed(profile.ready_after_goals),
         }
     }
 
-    fn chances(&self) -> [(Field, Param); 6] {
+    /// Every parameter but the two ranges, with its field.
+    fn numbers(&self) -> [(Field, Param); 13] {
         [
             (Field::FeedbackRate, self.feedback_rate),
             (Field::Accuracy, self.accuracy),
@@ -619,6 +772,13 @@ impl Params {
             (Field::GuidanceRate, self.guidance_rate),
             (Field::GuidanceAccuracy, self.guidance_accuracy),
             (Field::ObjectRewardRate, self.object_reward_rate),
+            (Field::ObjectRewardAccuracy, self.object_reward_accuracy),
+            (Field::ObjectRewardFadeActions, self.object_reward_fade_actions),
+            (Field::FirstFeedbackRate, self.first_feedback_rate),
+            (Field::FeedbackRampActions, self.feedback_ramp_actions),
+            (Field::GazeReading, self.gaze_reading),
+            (Field::GazeTrust, self.gaze_trust),
+            (Field::ReadyAfterGoals, self.ready_after_goals),
         ]
     }
 
@@ -633,6 +793,13 @@ impl Params {
             guidance_rate: self.guidance_rate.fixed_value()?,
             guidance_accuracy: self.guidance_accuracy.fixed_value()?,
             object_reward_rate: self.object_reward_rate.fixed_value()?,
+            object_reward_accuracy: self.object_reward_accuracy.fixed_value()?,
+            object_reward_fade_actions: self.object_reward_fade_actions.fixed_value()?,
+            first_feedback_rate: self.first_feedback_rate.fixed_value()?,
+            feedback_ramp_actions: self.feedback_ramp_actions.fixed_value()?,
+            gaze_reading: self.gaze_reading.fixed_value()?,
+            gaze_trust: self.gaze_trust.fixed_value()?,
+            ready_after_goals: self.ready_after_goals.fixed_value()?,
         })
     }
 }
@@ -692,7 +859,7 @@ impl Population {
     /// them and its sd ≥ 0, a beta's a and b above 0 (for chances and sizes
     /// only).
     pub fn validate(&self) -> Result<(), TeacherError> {
-        for (field, param) in self.teacher.chances() {
+        for (field, param) in self.teacher.numbers() {
             param.validate(field.name(), field.bounds())?;
         }
         self.teacher
@@ -729,6 +896,13 @@ impl Population {
             guidance_rate: chance(p.guidance_rate, 7),
             guidance_accuracy: chance(p.guidance_accuracy, 8),
             object_reward_rate: chance(p.object_reward_rate, 9),
+            object_reward_accuracy: chance(p.object_reward_accuracy, 10),
+            object_reward_fade_actions: p.object_reward_fade_actions.draw(Bounds::Count, &mut rng(11)),
+            first_feedback_rate: chance(p.first_feedback_rate, 12),
+            feedback_ramp_actions: p.feedback_ramp_actions.draw(Bounds::Count, &mut rng(13)),
+            gaze_reading: chance(p.gaze_reading, 14),
+            ready_after_goals: p.ready_after_goals.draw(Bounds::Count, &mut rng(15)),
+            gaze_trust: chance(p.gaze_trust, 16),
         }
     }
 }
@@ -759,12 +933,14 @@ mod tests {
                 guidance_rate: Param::Uniform { low: 0.3, high: 0.9 },
                 guidance_accuracy: Param::Beta { a: 0.5, b: 0.5 },
                 object_reward_rate: Param::Fixed(0.2),
+                ..Params::fixed(TeacherProfile::EXPERT)
             },
         }
     }
 
     use crate::events::{Event, EventKind};
     use crate::simulate::{Plan, SimTiming, StopRule, play};
+    use crate::world::Object;
     use crate::{Condition, Variant, World};
 
     fn session(condition: Condition, teacher: TeacherProfile, seed: u64) -> Vec<Event> {
@@ -1025,5 +1201,141 @@ mod tests {
         let profile: TeacherProfile =
             serde_json::from_value(serde_json::to_value(TeacherProfile::NOISY).unwrap()).unwrap();
         assert_eq!(profile, TeacherProfile::NOISY);
+    }
+
+    /// Exactly `actions` training actions (no stop before).
+    fn long_session(condition: Condition, teacher: TeacherProfile, actions: u32) -> Vec<Event> {
+        let plan = Plan {
+            teacher,
+            stop: StopRule {
+                max_actions: actions,
+                perfect_checks: u32::MAX,
+            },
+            ..Plan::new(condition, Teacher::Expert, 3)
+        };
+        play(World::get(Variant::Online), &plan)
+    }
+
+    #[test]
+    fn feedback_rises_over_its_ramp() {
+        let teacher = TeacherProfile {
+            first_feedback_rate: 0.0,
+            feedback_ramp_actions: 200.0,
+            ..TeacherProfile::EXPERT
+        };
+        assert_eq!(teacher.feedback_rate_at(0), 0.0);
+        assert_eq!(teacher.feedback_rate_at(100), 0.5);
+        assert_eq!(teacher.feedback_rate_at(250), 1.0);
+        let log = long_session(Condition::Baseline, teacher, 300);
+        let in_steps = |range: std::ops::Range<u32>| {
+            log.iter()
+                .filter(|e| matches!(e.kind, EventKind::Reward { .. }) && range.contains(&e.step))
+                .count()
+        };
+        let (early, late) = (in_steps(1..51), in_steps(201..251));
+        assert!(early < 25 && late == 50, "{early} early, {late} late");
+    }
+
+    /// Object rewards stop after their fade, and a teacher of object reward
+    /// accuracy 0 names what to use next, not what was just used.
+    #[test]
+    fn object_rewards_fade_and_can_name_what_to_use_next() {
+        let teacher = TeacherProfile {
+            object_reward_rate: 1.0,
+            object_reward_fade_actions: 100.0,
+            object_reward_accuracy: 0.0,
+            ..TeacherProfile::EXPERT
+        };
+        assert_eq!(teacher.object_reward_rate_at(50), 0.5);
+        assert_eq!(teacher.object_reward_rate_at(100), 0.0);
+        let log = long_session(Condition::Baseline, teacher, 300);
+        let named: Vec<(u32, Object)> = log
+            .iter()
+            .filter_map(|e| match e.kind {
+                EventKind::Reward {
+                    object: Some(object), ..
+                } => Some((e.step, object)),
+                _ => None,
+            })
+            .collect();
+        assert!(!named.is_empty());
+        assert!(named.iter().all(|&(step, _)| step <= 100), "{named:?}");
+        let about_the_action = named.iter().filter(|&&(step, object)| {
+            let action = log.iter().rev().find_map(|e| match e.kind {
+                EventKind::Action { action, .. } if e.step + 1 == step => Some(action),
+                _ => None,
+            });
+            action.and_then(|a| a.attention()) == Some(object)
+        });
+        assert!(about_the_action.count() < named.len(), "some name another object");
+    }
+
+    #[test]
+    fn a_teacher_who_reads_the_gaze_guides_by_it() {
+        let teacher = TeacherProfile {
+            guidance_rate: 0.5,
+            gaze_reading: 1.0,
+            gaze_trust: 1.0,
+            ..TeacherProfile::EXPERT
+        };
+        let rates = [0, 1, 2, 3].map(|n| teacher.guidance_rate_when_gazing(n));
+        assert_eq!(rates, [0.5, 0.0, 1.0, 1.0]);
+        let half = TeacherProfile {
+            gaze_reading: 0.5,
+            gaze_trust: 0.5,
+            ..teacher
+        };
+        assert_eq!([1, 2].map(|n| half.guidance_rate_when_gazing(n)), [0.25, 0.75]);
+        // Whoever does not read the gaze guides as in guidance.
+        assert_eq!(TeacherProfile::NOISY.guidance_rate_when_gazing(1), 0.5);
+        // After a gaze at one object, a trusting teacher never guides.
+        let log = long_session(Condition::GazeGuide, teacher, 200);
+        let mut gazes_before = 0;
+        for e in &log {
+            match e.kind {
+                EventKind::Gaze { .. } => gazes_before += 1,
+                EventKind::Guidance { .. } => assert_ne!(gazes_before, 1, "guided after one gaze"),
+                EventKind::Action { .. } => gazes_before = 0,
+                _ => {}
+            }
+        }
+    }
+
+    #[test]
+    fn a_teacher_says_ready_after_so_many_goals() {
+        let teacher = TeacherProfile {
+            ready_after_goals: 2.0,
+            ..TeacherProfile::EXPERT
+        };
+        let log = long_session(Condition::Baseline, teacher, 5000);
+        let m = crate::measures::measures(World::get(Variant::Online), Condition::Baseline, &log).unwrap();
+        assert_eq!(m.trials - m.failures, 2, "two goals, then Ready: {m:?}");
+        assert!(m.actions < 5000);
+    }
+
+    #[test]
+    fn the_newer_parameters_are_checked_and_default_to_none() {
+        let negative = TeacherProfile {
+            ready_after_goals: -1.0,
+            ..TeacherProfile::EXPERT
+        };
+        assert!(
+            matches!(negative.validate(), Err(TeacherError::OutOfRange { field, .. }) if field == "ready_after_goals")
+        );
+        let mut json = serde_json::to_value(TeacherProfile::EXPERT).unwrap();
+        let newer = [
+            "object_reward_accuracy",
+            "object_reward_fade_actions",
+            "first_feedback_rate",
+            "feedback_ramp_actions",
+            "gaze_reading",
+            "gaze_trust",
+            "ready_after_goals",
+        ];
+        for key in newer {
+            json.as_object_mut().unwrap().remove(key).unwrap();
+        }
+        let without: TeacherProfile = serde_json::from_value(json).unwrap();
+        assert_eq!(without, TeacherProfile::EXPERT);
     }
 }

@@ -316,3 +316,31 @@ fn a_batch_the_agent_refuses_leaves_the_replay_as_it_was() {
     replay.check_batch(&log[half..]).unwrap();
     assert_eq!(replay.stage(), LogStage::Tested);
 }
+
+#[test]
+fn a_following_replay_takes_what_verification_refuses_and_names_the_agents_own_choice() {
+    let world = World::get(Variant::Online);
+    for condition in Condition::ALL {
+        // Choices not the agent's, gaze at random objects, actions 10 ms apart.
+        let log = shared::simulate::own_choices(world, condition, 5, 60);
+        assert!(verify(condition, 5, &log).is_err(), "{condition}");
+        let mut replay = Replay::following(world, condition, &config(5));
+        let mut overruled = 0;
+        for event in &log {
+            replay.apply(event).unwrap();
+            if let (Some(logged), Some(own)) = (event.choice(), replay.overruled()) {
+                assert_ne!(logged, own);
+                overruled += 1;
+            }
+        }
+        assert_eq!(replay.stage(), LogStage::Tested);
+        assert!(overruled > 30, "{condition}: {overruled}");
+        // The agent's own log: nothing overruled.
+        let honest = session(condition, Teacher::Noisy, 5);
+        let mut replay = Replay::following(world, condition, &config(5));
+        for event in &honest {
+            replay.apply(event).unwrap();
+            assert_eq!(replay.overruled(), None, "{condition}");
+        }
+    }
+}

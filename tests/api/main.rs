@@ -15,6 +15,7 @@ mod forgery;
 mod hardening;
 mod helpers;
 mod live;
+mod mind;
 mod openapi;
 mod ops;
 mod pages;

@@ -372,3 +372,27 @@ fn compare_source_plays_the_source_s_n() {
     assert_eq!(doc["first_study"]["simulated"]["players"], 18);
     assert_eq!(doc["first_study"]["variant"], "lab");
 }
+
+/// The researcher's guide's table of every teacher beside the source is
+/// what `simulate --compare-source --format markdown` prints.
+#[test]
+fn the_guide_s_table_of_teachers_is_the_command_s() {
+    let guide = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/researchers-guide.md"
+    ))
+    .unwrap();
+    let (begin, end) = ("<!-- compare-source:begin -->\n", "<!-- compare-source:end -->");
+    let start = guide.find(begin).expect("the guide marks the table's start") + begin.len();
+    let stop = guide.find(end).expect("the guide marks the table's end");
+    let printed = sophie(&["simulate", "--compare-source", "--format", "markdown"]);
+    assert!(
+        printed.contains("| measure | source | expert | noisy | none | people |"),
+        "{printed}"
+    );
+    assert_eq!(
+        &guide[start..stop],
+        printed,
+        "regenerate the guide's table: sophie simulate --compare-source --format markdown"
+    );
+}

@@ -24,6 +24,9 @@ pub enum Format {
     Table,
     Json,
     Csv,
+    /// With --compare-source: every preset and `people` (or `--teacher`)
+    /// beside every table, as Markdown (the researcher's guide's table).
+    Markdown,
 }
 
 #[derive(clap::Args)]
@@ -248,6 +251,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             )?;
         }
         Format::Table => table_text(args, &mut out)?,
+        Format::Markdown => anyhow::bail!("--format markdown is the form of --compare-source"),
     }
     out.flush()?;
     Ok(())
@@ -371,6 +375,89 @@ impl Beside<'_> {
     }
 }
 
+/// Every preset and the people (or `--teacher`), each beside every table
+/// and the first study, as Markdown.
+fn compare_source_markdown(
+    args: &Args,
+    shown: &[&SourceTable],
+    people: Population,
+    out: &mut impl Write,
+) -> anyhow::Result<()> {
+    // Every preset and the people, each beside every table.
+    let teachers: Vec<Population> = match &args.teacher {
+        Some(teacher) => vec![teacher.clone()],
+        None => Teacher::ALL
+            .into_iter()
+            .map(Population::preset)
+            .chain([people])
+            .collect(),
+    };
+    let mut by_teacher = Vec::with_capacity(teachers.len());
+    for teacher in &teachers {
+        let sets = shown
+            .iter()
+            .map(|t| beside(args, t, teacher))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let first = first_study(args, teacher)?;
+        by_teacher.push((sets, first));
+    }
+    write!(out, "{}", super::source_text::markdown(&by_teacher, args.seed))?;
+    Ok(())
+}
+
+/// The simulated set beside table `t` with `teacher`: the table's kitchen
+/// and n unless `--variant` and `--sessions` say otherwise.
+fn beside<'a>(args: &Args, t: &'a SourceTable, teacher: &Population) -> anyhow::Result<Beside<'a>> {
+    let variant = args.variant.unwrap_or(t.variant);
+    let (sessions_a, sessions_b) = match args.sessions {
+        Some(n) => (n, n),
+        None => {
+            let (n_a, n_b) = t.split();
+            (u64::from(n_a), u64::from(n_b))
+        }
+    };
+    let kept = kept_sessions(
+        variant,
+        teacher,
+        [(t.a, sessions_a), (t.b, sessions_b)],
+        args.seed,
+        args.threads,
+    )?;
+    let pairs: Vec<(Condition, &Measures)> = kept.iter().map(|(c, m)| (*c, m)).collect();
+    let view = View {
+        a: t.a,
+        b: t.b,
+        rows: t.rows.iter().map(|r| (r.measure, r.hypothesis)).collect(),
+    };
+    Ok(Beside {
+        table: t,
+        variant,
+        teacher: teacher.name().to_owned(),
+        sessions_a,
+        sessions_b,
+        rows: table(&pairs, &view, resamples(pairs.len())),
+    })
+}
+
+/// The first study's teaching figures beside `teacher`'s: as many baseline
+/// sessions as it had players (or `--sessions`), in its (lab) kitchen.
+fn first_study(args: &Args, teacher: &Population) -> anyhow::Result<super::source_text::FirstStudyBeside> {
+    let players = args.sessions.unwrap_or(u64::from(FIRST_STUDY.players));
+    let variant = args.variant.unwrap_or(FIRST_STUDY.variant);
+    let all: Vec<Participant> = participants(Condition::Baseline, players, args.seed).collect();
+    let mut sessions = Vec::with_capacity(all.len());
+    simulate_in_chunks(variant, teacher, &all, args.threads, |chunk| {
+        sessions.extend(chunk.iter().map(|s| s.measures.clone()));
+        Ok(())
+    })?;
+    let measures: Vec<&Measures> = sessions.iter().collect();
+    Ok(super::source_text::FirstStudyBeside {
+        teacher: teacher.name().to_owned(),
+        variant,
+        simulated: TeachingFigures::of(&measures),
+    })
+}
+
 /// Plays `sessions_a` of `a` and `sessions_b` of `b` and keeps what the
 /// comparison tables need of each.
 fn kept_sessions(
@@ -421,6 +508,9 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
             .join(", ")
     );
     let people = super::teachers::people();
+    if args.format == Format::Markdown {
+        return compare_source_markdown(args, &shown, people, out);
+    }
     let mut sets = Vec::with_capacity(shown.len());
     for t in shown {
         let teacher = match (&args.teacher, t.taught_by) {
@@ -428,52 +518,10 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
             (None, TaughtBy::Expert) => &*EXPERT,
             (None, TaughtBy::People) => &people,
         };
-        let variant = args.variant.unwrap_or(t.variant);
-        let (sessions_a, sessions_b) = match args.sessions {
-            Some(n) => (n, n),
-            None => {
-                let (n_a, n_b) = t.split();
-                (u64::from(n_a), u64::from(n_b))
-            }
-        };
-        let kept = kept_sessions(
-            variant,
-            teacher,
-            [(t.a, sessions_a), (t.b, sessions_b)],
-            args.seed,
-            args.threads,
-        )?;
-        let pairs: Vec<(Condition, &Measures)> = kept.iter().map(|(c, m)| (*c, m)).collect();
-        let view = View {
-            a: t.a,
-            b: t.b,
-            rows: t.rows.iter().map(|r| (r.measure, r.hypothesis)).collect(),
-        };
-        sets.push(Beside {
-            table: t,
-            variant,
-            teacher: teacher.name().to_owned(),
-            sessions_a,
-            sessions_b,
-            rows: table(&pairs, &view, resamples(pairs.len())),
-        });
+        sets.push(beside(args, t, teacher)?);
     }
     let first_study = if args.conditions.contains(&Condition::Baseline) {
-        let teacher = args.teacher.as_ref().unwrap_or(&people);
-        let players = args.sessions.unwrap_or(u64::from(FIRST_STUDY.players));
-        let variant = args.variant.unwrap_or(FIRST_STUDY.variant);
-        let all: Vec<Participant> = participants(Condition::Baseline, players, args.seed).collect();
-        let mut sessions = Vec::with_capacity(all.len());
-        simulate_in_chunks(variant, teacher, &all, args.threads, |chunk| {
-            sessions.extend(chunk.iter().map(|s| s.measures.clone()));
-            Ok(())
-        })?;
-        let measures: Vec<&Measures> = sessions.iter().collect();
-        Some(super::source_text::FirstStudyBeside {
-            teacher: teacher.name().to_owned(),
-            variant,
-            simulated: TeachingFigures::of(&measures),
-        })
+        Some(first_study(args, args.teacher.as_ref().unwrap_or(&people))?)
     } else {
         None
     };
@@ -506,6 +554,7 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
             }
             writer.flush()?;
         }
+        Format::Markdown => unreachable!("written by compare_source_markdown"),
         Format::Json => {
             let tables: Vec<_> = sets.iter().map(super::source_text::json).collect();
             let doc = json!({

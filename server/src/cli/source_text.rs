@@ -308,3 +308,144 @@ pub fn first_study_text(first: &FirstStudyBeside) -> String {
     );
     out
 }
+
+/// Each teacher's simulated sets beside every table and the first study,
+/// as the Markdown tables of the researcher's guide: one column per teacher,
+/// each cell "mean A → mean B (change, t)".
+pub fn markdown(by_teacher: &[(Vec<Beside<'_>>, FirstStudyBeside)], seed: u64) -> String {
+    let mut out = String::new();
+    let Some((first_sets, _)) = by_teacher.first() else {
+        return out;
+    };
+    let teachers: Vec<&str> = by_teacher.iter().map(|(_, f)| f.teacher.as_str()).collect();
+    let header = |out: &mut String, first: &str| {
+        let _ = writeln!(out, "| {first} | source | {} |", teachers.join(" | "));
+        let _ = writeln!(out, "|---|---|{}", "---|".repeat(teachers.len()));
+    };
+    // "+31", "−30" and "0": the sign always, with the typographic minus.
+    let signed = |x: f64, decimals: usize| {
+        let text = num(x, decimals);
+        match text.strip_prefix('-') {
+            Some(rest) => format!("\u{2212}{rest}"),
+            None if x > 0.0 && text.chars().any(|c| c != '0' && c != '.') => format!("+{text}"),
+            None => text,
+        }
+    };
+    let cell = |a: f64, b: f64, change: Option<f64>, t: f64| {
+        let change = change.map_or("n/a".to_owned(), |c| format!("{}%", signed(c, 0)));
+        format!("{} → {} ({change}, t {})", num(a, 1), num(b, 1), signed(t, 2))
+    };
+    for (i, set) in first_sets.iter().enumerate() {
+        let table = set.table;
+        let (n_a, n_b) = table.split();
+        let _ = writeln!(
+            out,
+            "**Table {}** ({} vs {}; the source: {} kitchen, n {n_a}/{n_b}{}; simulated: the same kitchen and n, seed {seed})\n",
+            table.id,
+            table.b,
+            table.a,
+            table.variant,
+            if table.groups.split_assumed() {
+                ", split assumed"
+            } else {
+                ""
+            },
+        );
+        header(&mut out, "measure");
+        for (row, source) in table.rows.iter().map(|r| (r, table.figures(r))) {
+            let mut cells = vec![cell(row.mean_a, row.mean_b, source.pct_change, source.t)];
+            for (sets, _) in by_teacher {
+                let simulated = sets[i]
+                    .rows
+                    .iter()
+                    .find(|r| r.measure == row.measure)
+                    .and_then(|r| r.comparison.as_ref());
+                cells.push(
+                    simulated.map_or("n/a".to_owned(), |c| cell(c.a.mean, c.b.mean, c.pct_change, c.t)),
+                );
+            }
+            let _ = writeln!(
+                out,
+                "| {} (B {} A) | {} |",
+                row.measure.label(),
+                row.hypothesis.symbol(),
+                cells.join(" | ")
+            );
+        }
+        out.push('\n');
+    }
+    let s = FIRST_STUDY;
+    let _ = writeln!(
+        out,
+        "**The first study** ({} players, lab kitchen, baseline; simulated: as many baseline sessions, seed {seed})\n",
+        s.players
+    );
+    header(&mut out, "finding");
+    type Finding = (&'static str, String, fn(&TeachingFigures) -> String);
+    let findings: [Finding; 7] = [
+        (
+            "rewards per action, mean (sd)",
+            format!("{} ({})", s.rewards_per_action_mean, s.rewards_per_action_sd),
+            |m| {
+                let opt = |v: Option<f64>| v.map_or("n/a".to_owned(), |v| num(v, 2));
+                format!(
+                    "{} ({})",
+                    opt(m.rewards_per_action_mean),
+                    opt(m.rewards_per_action_sd)
+                )
+            },
+        ),
+        (
+            "rewards per action by quarter",
+            "rise over the first three".to_owned(),
+            |m| {
+                m.rewards_per_action_by_quarter
+                    .map(|q| q.map_or("n/a".to_owned(), |q| num(q, 2)))
+                    .join(" / ")
+            },
+        ),
+        ("% positive rewards, mean", s.pct_positive_mean.to_string(), |m| {
+            m.pct_positive_mean.map_or("n/a".to_owned(), |v| num(v, 1))
+        }),
+        (
+            "players mostly positive in the first quarter",
+            "most".to_owned(),
+            |m| format!("{} of {}", m.players_positive_first_quarter, m.players),
+        ),
+        (
+            "players: object rewards about the last object below 50%",
+            format!("{} of {}", s.players_last_object_below_half, s.players),
+            |m| format!("{} of {}", m.players_last_object_below_half, m.players),
+        ),
+        (
+            "players rewarding an empty Bowl or Tray on the Shelf",
+            format!(
+                "{} of {}",
+                s.players_rewarding_empty_container_on_shelf, s.players
+            ),
+            |m| {
+                format!(
+                    "{} of {}",
+                    m.players_rewarding_empty_container_on_shelf, m.players
+                )
+            },
+        ),
+        (
+            "object rewards, first → last quarter (mean)",
+            "fade".to_owned(),
+            |m| {
+                let opt = |v: Option<f64>| v.map_or("n/a".to_owned(), |v| num(v, 1));
+                format!(
+                    "{} → {}",
+                    opt(m.object_rewards_first_quarter_mean),
+                    opt(m.object_rewards_last_quarter_mean)
+                )
+            },
+        ),
+    ];
+    for (finding, source, simulated) in findings {
+        let cells: Vec<String> = by_teacher.iter().map(|(_, f)| simulated(&f.simulated)).collect();
+        let _ = writeln!(out, "| {finding} | {source} | {} |", cells.join(" | "));
+    }
+    out
+}

@@ -86,11 +86,14 @@ mod tests {
                 "the same seed, the same teacher"
             );
             assert_eq!(profile.validate(), Ok(()));
-            assert!((0.1..=0.4).contains(&profile.positive_bias));
+            assert!((0.2..=0.5).contains(&profile.positive_bias));
             assert!((0.3..=0.7).contains(&profile.reward_size.low) && profile.reward_size.high == 1.0);
             assert_eq!((profile.delay_ms.low, profile.delay_ms.high), (200.0, 700.0));
-            assert!((0.2..=0.8).contains(&profile.guidance_rate));
-            assert!((0.0..=0.4).contains(&profile.object_reward_rate));
+            assert!((0.4..=0.9).contains(&profile.guidance_rate));
+            assert!((0.1..=0.5).contains(&profile.object_reward_rate));
+            assert!((100.0..=500.0).contains(&profile.object_reward_fade_actions));
+            assert!((0.4..=1.0).contains(&profile.gaze_reading) && profile.gaze_trust <= 0.3);
+            assert!((1.0..=3.0).contains(&profile.ready_after_goals));
         }
         for pair in profiles.windows(2) {
             assert_ne!(pair[0], pair[1]);
@@ -158,6 +161,13 @@ mod tests {
                 &["`positive_bias`", "above"],
             ),
             ("reward_size = 0", &["`reward_size.low`", "(0, 1]"]),
+            // A count below 0, and a chance of the newer parameters above 1.
+            ("ready_after_goals = -1", &["`ready_after_goals`", "a number ≥ 0"]),
+            (
+                "object_reward_fade_actions = { uniform = [-5, 10] }",
+                &["`object_reward_fade_actions`", "≥ 0"],
+            ),
+            ("gaze_reading = 1.5", &["`gaze_reading`", "[0, 1]"]),
             // An unknown distribution.
             (
                 "accuracy = { gamma = { k = 2 } }",

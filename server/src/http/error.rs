@@ -387,7 +387,8 @@ impl From<SessionError> for ApiError {
         match e {
             SessionError::Store(e) => e.into(),
             e @ SessionError::NotFound(_) => ApiError::NotFound(e.to_string()),
-            e @ SessionError::Corrupt { .. } => ApiError::internal("stored log", e),
+            // The request is fine; what is stored is not (a 409, not a 500).
+            e @ SessionError::Corrupt { .. } => ApiError::conflict("stored_log_unusable", e.to_string()),
             e @ SessionError::StepBeyondLog { .. } => {
                 ApiError::unprocessable("step_beyond_log", e.to_string())
             }

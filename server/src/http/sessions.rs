@@ -245,7 +245,11 @@ async fn session_json(
 #[utoipa::path(get, path = "/admin/api/sessions/{id}/log", tag = "admin",
     params(("id" = String, Path, description = "The session id")),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
-    responses((status = 200, body = SessionLog), (status = 404, body = ErrorBody)))]
+    responses(
+        (status = 200, body = SessionLog),
+        (status = 404, body = ErrorBody),
+        (status = 409, description = "`stored_log_unusable`: a stored event does not read back", body = ErrorBody),
+    ))]
 async fn session_log(
     _: Admin,
     State(state): State<AppState>,
@@ -257,7 +261,9 @@ async fn session_log(
 /// The agent's mind at a moment, by the server's replay of the stored log
 /// with the session's own agent: `step=k` (right after the k-th action;
 /// 0 is the first event), or `event=i` (right after event i), or, with
-/// neither, after the last event.
+/// neither, after the last event. Every stored log has its mind: a logged
+/// choice that is not the agent's own (a rehearsal without verification)
+/// is taken as logged, and its `why` says so.
 #[utoipa::path(get, path = "/admin/api/sessions/{id}/mind", tag = "admin",
     params(
         ("id" = String, Path, description = "The session id"),
@@ -268,6 +274,7 @@ async fn session_log(
     responses(
         (status = 200, body = shared::mind::Moment),
         (status = 404, body = ErrorBody),
+        (status = 409, description = "`stored_log_unusable`: the stored log does not replay up to that moment (changed behind the server's back)", body = ErrorBody),
         (status = 422, description = "A step or event beyond the log, or both asked for", body = ErrorBody),
     ))]
 async fn session_mind(
@@ -329,6 +336,7 @@ fn json_event(name: &str, data: &impl serde::Serialize) -> Event {
         (status = 200, description = "`text/event-stream`: `log` (a SessionLog), then `batch` (a BatchAppended) per batch, `gone` on withdrawal",
             content_type = "text/event-stream", body = String),
         (status = 404, body = ErrorBody),
+        (status = 409, description = "`stored_log_unusable`: a stored event does not read back", body = ErrorBody),
     ))]
 async fn session_live(
     _: Admin,

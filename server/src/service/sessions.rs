@@ -174,8 +174,12 @@ pub struct SessionRecord {
     pub exclusion_reason: Option<String>,
     #[schema(value_type = Option<String>)]
     pub excluded_at: Option<Timestamp>,
-    /// The measures of `measures.csv`, in its order; `null` where undefined.
+    /// The measures of `measures.csv`, in its order; `null` where undefined
+    /// (every one, when `log_error` is set).
     pub measures: Vec<MeasureValue>,
+    /// `null`, or why the stored log cannot be used (it does not replay:
+    /// changed behind the server's back), so that no measure is computed.
+    pub log_error: Option<String>,
     pub survey: Option<SurveyRecord>,
     pub batches: Vec<BatchLine>,
 }
@@ -246,22 +250,21 @@ async fn row(services: &Services, id: &SessionId) -> Result<SessionRow, SessionE
 /// One session's record.
 pub async fn record(services: &Services, id: &SessionId) -> Result<SessionRecord, SessionError> {
     let row = row(services, id).await?;
-    let measures = match session_measures(&services.store, &row).await {
-        // The columns of measures.csv after its five identifying ones.
-        Ok(m) => exports::measures_columns()
-            .into_iter()
-            .skip(5)
-            .zip(exports::measure_cells(Some(&m)))
-            .map(|(column, cell)| MeasureValue {
-                name: column.name,
-                value: MeasureCell::of(cell),
-            })
-            .collect(),
+    let (measures, log_error) = match session_measures(&services.store, &row).await {
+        Ok(m) => (Some(m), None),
         Err(AnalysisError::Store(e)) => return Err(e.into()),
-        Err(AnalysisError::StoredLog { session, reason }) => {
-            return Err(SessionError::Corrupt { session, reason });
-        }
+        Err(e @ AnalysisError::StoredLog { .. }) => (None, Some(e.to_string())),
     };
+    // The columns of measures.csv after its five identifying ones.
+    let measures = exports::measures_columns()
+        .into_iter()
+        .skip(5)
+        .zip(exports::measure_cells(measures.as_ref()))
+        .map(|(column, cell)| MeasureValue {
+            name: column.name,
+            value: MeasureCell::of(cell),
+        })
+        .collect();
     let survey = services.store.survey_of(id).await?.map(|s| SurveyRecord {
         submitted_at: s.submitted_at,
         answers: services
@@ -288,6 +291,7 @@ pub async fn record(services: &Services, id: &SessionId) -> Result<SessionRecord
         exclusion_reason: row.exclusion_reason,
         excluded_at: row.excluded_at,
         measures,
+        log_error,
         survey,
         batches,
     })
@@ -403,7 +407,11 @@ pub enum MindAt {
 }
 
 /// The agent's mind at a moment of a session, by `shared`'s replay of the
-/// stored log with the session's own agent.
+/// stored log with the session's own agent, which takes each choice as
+/// logged (`shared::mind`), so that every stored log has its mind, verified
+/// or not. A log that does not replay (changed behind the server's back)
+/// has its moments before the event that does not; a moment from there on
+/// is [`SessionError::Corrupt`].
 pub async fn mind(services: &Services, id: &SessionId, at: MindAt) -> Result<Moment, SessionError> {
     let row = row(services, id).await?;
     let corrupt = |reason: String| SessionError::Corrupt { session: *id, reason };
@@ -411,27 +419,30 @@ pub async fn mind(services: &Services, id: &SessionId, at: MindAt) -> Result<Mom
     let events = parse_stored(&bodies).map_err(|e| corrupt(e.to_string()))?;
     let config = services.study.session_config(row.seed());
     let mut mind = Mind::new(World::get(row.variant), row.condition, &config);
-    for event in &events {
-        mind.push(event)
-            .map_err(|e| corrupt(format!("it does not replay: {e}")))?;
-    }
+    // On error the mind keeps the moments before the event.
+    let failed = mind.extend(&events).err();
     let moments = mind.moments();
     let index = match at {
-        MindAt::Step(step) => mind.index_of_step(step).ok_or(SessionError::StepBeyondLog {
-            step,
-            actions: moments.last().map_or(0, |m| m.step),
-        })?,
-        MindAt::Event(index) if index < moments.len() => index,
-        MindAt::Event(index) => {
-            return Err(SessionError::EventBeyondLog {
+        MindAt::Step(step) => mind.index_of_step(step),
+        MindAt::Event(index) => (index < moments.len()).then_some(index),
+        MindAt::End if failed.is_some() => None,
+        MindAt::End => moments.len().checked_sub(1),
+    };
+    let Some(index) = index else {
+        return Err(match (failed, at) {
+            (Some(e), _) => corrupt(format!(
+                "it does not replay: {e}; the mind is known before that event only"
+            )),
+            (None, MindAt::Step(step)) => SessionError::StepBeyondLog {
+                step,
+                actions: moments.last().map_or(0, |m| m.step),
+            },
+            (None, MindAt::Event(index)) => SessionError::EventBeyondLog {
                 index,
                 events: moments.len(),
-            });
-        }
-        MindAt::End if moments.is_empty() => {
-            return Err(SessionError::EventBeyondLog { index: 0, events: 0 });
-        }
-        MindAt::End => moments.len() - 1,
+            },
+            (None, MindAt::End) => SessionError::EventBeyondLog { index: 0, events: 0 },
+        });
     };
     Ok(moments[index].clone())
 }
