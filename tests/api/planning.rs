@@ -396,3 +396,66 @@ fn the_guide_s_table_of_teachers_is_the_command_s() {
         "regenerate the guide's table: sophie simulate --compare-source --format markdown"
     );
 }
+
+/// `--source FILE`: a table of one's own, in the documented form; a t
+/// signed against its means is refused.
+#[test]
+fn a_source_file_of_one_s_own_is_read_and_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("mine.toml");
+    let table = |printed_t: f64| {
+        format!(
+            r#"[[table]]
+id = "9.1"
+title = "A pilot of our own"
+a = "baseline"
+b = "undo"
+variant = "online"
+taught_by = "people"
+groups = {{ printed = {{ n_a = 6, n_b = 7 }} }}
+printed_sign = "b_minus_a"
+note = "our pilot"
+
+[[table.row]]
+measure = "failures"
+hypothesis = "less"
+mean_a = 5.0
+mean_b = 3.0
+printed_change = 40.0
+printed_t = {printed_t}
+printed_p = ".04"
+"#
+        )
+    };
+    std::fs::write(&file, table(-1.9)).unwrap();
+    let path = file.to_str().unwrap();
+    let doc = json(&[
+        "simulate",
+        "--compare-source",
+        "--source",
+        path,
+        "--conditions",
+        "baseline,undo",
+        "--format",
+        "json",
+    ]);
+    let mine = &doc["tables"][0];
+    assert_eq!(mine["table"], "9.1");
+    assert_eq!(
+        (mine["sessions_a"].as_u64(), mine["sessions_b"].as_u64()),
+        (Some(6), Some(7))
+    );
+    assert_eq!(mine["rows"][0]["source"]["t"], -1.9);
+    let power = json(&[
+        "power",
+        "--from-source",
+        "9.1.F",
+        "--source",
+        path,
+        "--format",
+        "json",
+    ]);
+    assert_eq!(power["effect_size"]["split_assumed"], false);
+    std::fs::write(&file, table(1.9)).unwrap();
+    refused(&["simulate", "--compare-source", "--source", path], "other sign");
+}
