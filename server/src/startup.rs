@@ -71,6 +71,7 @@ impl Application {
             study: Arc::new(study),
             clock,
             assign_rng: Arc::new(Mutex::new(assign_rng)),
+            analyses: Default::default(),
         };
         let state = AppState {
             services,

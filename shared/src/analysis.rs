@@ -133,6 +133,32 @@ fn permutation_test(
     permutation(a, b, hypothesis, resamples, seed)
 }
 
+/// One permutation test a table asks for: a row's two groups (in the
+/// sessions' order), its hypothesis, the resamples and the row's seed. Its
+/// result is a function of these alone, so [`report_with`] can hand a
+/// report's tests to its caller to run as it likes (on several threads, or
+/// from results it kept) and the report is the same.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PermutationJob {
+    pub a: Vec<f64>,
+    pub b: Vec<f64>,
+    pub hypothesis: Hypothesis,
+    pub resamples: u64,
+    pub seed: u64,
+}
+
+impl PermutationJob {
+    /// The test, as [`table`] and [`report`] compute it; none without resamples.
+    pub fn run(&self) -> Option<PermutationTest> {
+        permutation_test(&self.a, &self.b, self.hypothesis, self.resamples, self.seed)
+    }
+}
+
+/// Runs the jobs one after another, in order.
+fn run_each(jobs: &[PermutationJob]) -> Vec<Option<PermutationTest>> {
+    jobs.iter().map(PermutationJob::run).collect()
+}
+
 /// A row of a family of tests (a measures table, a survey table's items),
 /// whose pooled p is adjusted for the others.
 trait InFamily {
@@ -176,6 +202,22 @@ fn adjust_within<R: InFamily>(rows: &mut [R]) {
 /// when there are fewer splits than that); 0 skips the permutation test (a
 /// simulation of thousands of sessions per group does not need it).
 pub fn table(sessions: &[(Condition, &Measures)], view: &View, resamples: u64) -> Vec<Row> {
+    let mut jobs = Vec::new();
+    let mut rows = table_rows(sessions, view, resamples, &mut jobs);
+    for (row, test) in rows.iter_mut().zip(run_each(&jobs)) {
+        row.permutation = test;
+    }
+    rows
+}
+
+/// A table without its permutation tests, which are pushed onto `jobs`,
+/// one per row in the rows' order.
+fn table_rows(
+    sessions: &[(Condition, &Measures)],
+    view: &View,
+    resamples: u64,
+    jobs: &mut Vec<PermutationJob>,
+) -> Vec<Row> {
     let mut rows: Vec<Row> = view
         .rows
         .iter()
@@ -183,17 +225,25 @@ pub fn table(sessions: &[(Condition, &Measures)], view: &View, resamples: u64) -
             let a = values(sessions.iter().copied(), view.a, measure);
             let b = values(sessions.iter().copied(), view.b, measure);
             let seed = row_seed("measure", view.a, view.b, measure.column());
-            Row {
+            let row = Row {
                 measure,
                 hypothesis,
                 n_a: a.len(),
                 n_b: b.len(),
                 comparison: compare(&a, &b, hypothesis),
                 rank: mann_whitney(&a, &b, hypothesis),
-                permutation: permutation_test(&a, &b, hypothesis, resamples, seed),
+                permutation: None,
                 p_holm: None,
                 p_bh: None,
-            }
+            };
+            jobs.push(PermutationJob {
+                a,
+                b,
+                hypothesis,
+                resamples,
+                seed,
+            });
+            row
         })
         .collect();
     adjust_within(&mut rows);
@@ -432,6 +482,19 @@ pub fn report(
     statements: &[String],
     request: &Request,
 ) -> Report {
+    report_with(sessions, surveys, statements, request, run_each)
+}
+
+/// [`report`], with its permutation tests (most of its work) run by `run`:
+/// it gets every test the report needs and returns their results in the
+/// same order, each `job.run()`, computed however it likes.
+pub fn report_with(
+    sessions: &[SessionInput],
+    surveys: &[SurveyInput],
+    statements: &[String],
+    request: &Request,
+    run: impl FnOnce(&[PermutationJob]) -> Vec<Option<PermutationTest>>,
+) -> Report {
     let mut left_out = Vec::new();
     let mut included: Vec<&SessionInput> = Vec::new();
     for s in sessions {
@@ -468,12 +531,13 @@ pub fn report(
         .collect();
     let pairs: Vec<(Condition, &Measures)> = included.iter().map(|s| (s.condition, &s.measures)).collect();
     let views = views(request);
-    let tables = views
+    let mut jobs = Vec::new();
+    let mut tables: Vec<TableReport> = views
         .iter()
         .map(|view| TableReport {
             a: view.a,
             b: view.b,
-            rows: table(&pairs, view, request.resamples),
+            rows: table_rows(&pairs, view, request.resamples, &mut jobs),
         })
         .collect();
     let included_ids: std::collections::HashSet<&str> =
@@ -482,13 +546,30 @@ pub fn report(
         .iter()
         .filter(|s| included_ids.contains(s.session_id.as_str()))
         .collect();
+    let mut survey = survey_report(&surveys, statements, request, &views, &mut jobs);
+    // The tests, in the order they were asked for: the tables' rows, then
+    // the survey tables' items.
+    let tests = run(&jobs);
+    assert_eq!(tests.len(), jobs.len(), "one result per permutation test");
+    let slots = tables
+        .iter_mut()
+        .flat_map(|t| t.rows.iter_mut().map(|r| &mut r.permutation))
+        .chain(
+            survey
+                .tables
+                .iter_mut()
+                .flat_map(|t| t.rows.iter_mut().map(|r| &mut r.permutation)),
+        );
+    for (slot, test) in slots.zip(tests) {
+        *slot = test;
+    }
     Report {
         request: request.clone(),
         groups,
         left_out,
         tables,
         findings: findings(&included),
-        survey: survey_report(&surveys, statements, request, &views),
+        survey,
     }
 }
 
@@ -564,6 +645,7 @@ fn survey_report(
     statements: &[String],
     request: &Request,
     views: &[View],
+    jobs: &mut Vec<PermutationJob>,
 ) -> SurveyReport {
     let items = surveys.iter().map(|s| s.answers.len()).max().unwrap_or(0);
     let answers = |condition: Condition, item: usize| -> Vec<f64> {
@@ -592,7 +674,7 @@ fn survey_report(
                     let (a, b) = (answers(view.a, i), answers(view.b, i));
                     let hypothesis = survey_hypothesis(i + 1);
                     let seed = row_seed("survey", view.a, view.b, &format!("q{}", i + 1));
-                    ItemRow {
+                    let row = ItemRow {
                         item: i + 1,
                         statement: statements.get(i).cloned(),
                         hypothesis,
@@ -600,10 +682,18 @@ fn survey_report(
                         n_b: b.len(),
                         comparison: compare(&a, &b, hypothesis),
                         rank: mann_whitney(&a, &b, hypothesis),
-                        permutation: permutation_test(&a, &b, hypothesis, request.resamples, seed),
+                        permutation: None,
                         p_holm: None,
                         p_bh: None,
-                    }
+                    };
+                    jobs.push(PermutationJob {
+                        a,
+                        b,
+                        hypothesis,
+                        resamples: request.resamples,
+                        seed,
+                    });
+                    row
                 })
                 .collect();
             adjust_within(&mut rows);
@@ -822,6 +912,71 @@ mod tests {
         // Without statements, the items have none.
         let bare = super::report(&sessions, &surveys, &[], &request);
         assert!(bare.survey.items.iter().all(|i| i.statement.is_none()));
+    }
+
+    #[test]
+    fn a_report_whose_tests_run_elsewhere_is_the_same_report() {
+        let sessions: Vec<SessionInput> = groups()
+            .into_iter()
+            .enumerate()
+            .map(|(i, (condition, measures))| SessionInput {
+                session_id: format!("s{i}"),
+                condition,
+                finished_training: true,
+                exclusion: None,
+                measures,
+            })
+            .collect();
+        let surveys: Vec<SurveyInput> = sessions
+            .iter()
+            .enumerate()
+            .map(|(i, s)| SurveyInput {
+                session_id: s.session_id.clone(),
+                condition: s.condition,
+                answers: (0..crate::api::SURVEY_ITEMS)
+                    .map(|q| 1 + ((i * 5 + q) % 7) as u8)
+                    .collect(),
+            })
+            .collect();
+        let request = Request {
+            pair: Some((Condition::Baseline, Condition::Guidance)),
+            include_unfinished: false,
+            conditions: vec![Condition::Baseline, Condition::Guidance],
+            directions: Vec::new(),
+            // More splits than these groups have: random ones.
+            resamples: 100,
+        };
+        let expected = report(&sessions, &surveys, &[], &request);
+        let mut asked = Vec::new();
+        // Run last to first, as another thread might finish them.
+        let elsewhere = report_with(&sessions, &surveys, &[], &request, |jobs| {
+            asked = jobs.to_vec();
+            let mut tests: Vec<_> = jobs.iter().rev().map(PermutationJob::run).collect();
+            tests.reverse();
+            tests
+        });
+        assert_eq!(format!("{elsewhere:?}"), format!("{expected:?}"));
+        let rows = expected.tables[0].rows.len() + expected.survey.tables[0].rows.len();
+        assert_eq!(asked.len(), rows, "one test per row and item");
+        assert!(
+            expected.tables[0]
+                .rows
+                .iter()
+                .any(|r| r.permutation.is_some_and(|p| !p.exact))
+        );
+        // Each job is its row's test: the first a measure's, the last an item's.
+        let first = &expected.tables[0].rows[0];
+        assert_eq!(
+            (asked[0].hypothesis, asked[0].a.len()),
+            (first.hypothesis, first.n_a)
+        );
+        assert_eq!(asked[0].run(), first.permutation);
+        let last = expected.survey.tables[0].rows.last().unwrap();
+        assert_eq!(asked[rows - 1].run(), last.permutation);
+        assert_eq!(
+            asked[rows - 1].seed,
+            row_seed("survey", Condition::Baseline, Condition::Guidance, "q18")
+        );
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! capped. Mann–Whitney U (exact for small groups without ties) and a
 //! permutation test of the difference of means.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
+use rand::distr::uniform::{SampleUniform, UniformSampler};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -206,11 +207,17 @@ pub fn permutation(
     for _ in 0..resamples {
         // A partial Fisher–Yates shuffle: the first `size` places become a
         // uniformly random subset, whatever order the values were left in.
+        // Each place's value is added as it is drawn, in the order (and
+        // from the same zero) that `shuffled[..size].iter().sum()` adds them.
+        let mut sum: f64 = std::iter::empty::<f64>().sum();
         for i in 0..size {
-            let j = rng.random_range(i..n);
+            // `rng.random_range(i..n)`, which calls this, inlined: half
+            // the time of the test (the same draws, `random_splits_are_those_of_random_range`).
+            let j = <usize as SampleUniform>::Sampler::sample_single(i, n, &mut rng).expect("i < n");
             shuffled.swap(i, j);
+            sum += shuffled[i];
         }
-        if as_extreme(shuffled[..size].iter().sum()) {
+        if as_extreme(sum) {
             count += 1;
         }
     }
@@ -363,6 +370,78 @@ mod tests {
         // Swapping the groups enumerates B's subsets and mirrors the tails.
         let swapped = permutation(&b, &a, Hypothesis::Greater, 462, 1).unwrap();
         close(swapped.p, 0.06277056277056277, 1e-12);
+    }
+
+    /// The random splits as first written: `random_range` for each place,
+    /// the chosen values summed afterwards.
+    fn reference_p(a: &[f64], b: &[f64], hypothesis: Hypothesis, resamples: u64, seed: u64) -> f64 {
+        use rand::Rng;
+        let pooled: Vec<f64> = a.iter().chain(b).copied().collect();
+        let enumerate_b = b.len() <= a.len();
+        let size = a.len().min(b.len());
+        let observed: f64 = if enumerate_b {
+            pooled[a.len()..].iter().sum()
+        } else {
+            pooled[..a.len()].iter().sum()
+        };
+        let large_is_extreme = (hypothesis == Hypothesis::Greater) == enumerate_b;
+        let tolerance = 100.0 * f64::EPSILON * pooled.iter().map(|v| v.abs()).sum::<f64>();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut shuffled = pooled;
+        let n = shuffled.len();
+        let mut count = 0u64;
+        for _ in 0..resamples {
+            for i in 0..size {
+                let j = rng.random_range(i..n);
+                shuffled.swap(i, j);
+            }
+            let sum: f64 = shuffled[..size].iter().sum();
+            let extreme = if large_is_extreme {
+                sum >= observed - tolerance
+            } else {
+                sum <= observed + tolerance
+            };
+            count += u64::from(extreme);
+        }
+        (1 + count) as f64 / (resamples as f64 + 1.0)
+    }
+
+    #[test]
+    fn random_splits_are_those_of_random_range() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut group = |n: usize, integers: bool| -> Vec<f64> {
+            use rand::Rng;
+            (0..n)
+                .map(|_| {
+                    let v: f64 = rng.random_range(-5.0..40.0);
+                    if integers { v.round() } else { v }
+                })
+                .collect()
+        };
+        let groups = [
+            (group(30, true), group(25, true)),
+            (group(12, false), group(40, false)),
+            (group(60, true), group(61, false)),
+            (
+                vec![0.0, -0.0, 0.0, 1.0, -0.0, 0.0, -0.0, 0.0],
+                vec![-0.0, 0.0, 0.0, -0.0, 2.0, 0.0, -0.0, -0.0],
+            ),
+        ];
+        for (a, b) in &groups {
+            for hypothesis in [Hypothesis::Less, Hypothesis::Greater] {
+                for seed in [0, 7, u64::MAX] {
+                    let drawn = permutation(a, b, hypothesis, 3_000, seed).unwrap();
+                    assert!(!drawn.exact);
+                    assert_eq!(
+                        drawn.p.to_bits(),
+                        reference_p(a, b, hypothesis, 3_000, seed).to_bits(),
+                        "{} and {} values, {hypothesis:?}, seed {seed}",
+                        a.len(),
+                        b.len()
+                    );
+                }
+            }
+        }
     }
 
     /// 8 and 8 values, 12870 splits: exact p 0.01017871017871018 ('less'),

@@ -13,7 +13,7 @@ use sophie_server::cli::fill;
 use sophie_server::service::analysis::plots::{BAR, MARK, fill_of};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::helpers::{Csv, TestApp, spawn_app, spawn_app_with};
+use crate::helpers::{Csv, TestApp, short_plan, spawn_app, spawn_app_with};
 
 /// A study of 24 simulated participants (noisy teacher, object rewards
 /// included), one of them excluded, one that never finished training.
@@ -433,4 +433,152 @@ async fn the_analysis_ignores_query_parameters_it_does_not_know() {
     assert_eq!(response.status(), StatusCode::OK);
     let report: Value = response.json().await.unwrap();
     assert!(report.is_object());
+}
+
+/// The analysis as served: HTML, JSON and CSV, and one figure, as text.
+async fn served(app: &TestApp) -> [String; 4] {
+    let mut out: [String; 4] = Default::default();
+    for (i, path) in [
+        "/admin/analysis",
+        "/admin/analysis?format=json",
+        "/admin/analysis?format=csv",
+        "/admin/analysis/figures/participants-rewards_per_action.svg",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let response = admin_get(app, path).await;
+        assert_eq!(response.status(), StatusCode::OK, "{path}");
+        out[i] = response.text().await.unwrap();
+    }
+    out
+}
+
+/// The JSON and the CSV of the analysis computed here from the stored data,
+/// without the server's cache: the same computation as the server's, on
+/// the same rows. The JSON's annotations are the served ones.
+async fn uncached(app: &TestApp, served_json: &str) -> (String, String) {
+    let (sessions, surveys) = sophie_server::service::analysis::load(&app.store)
+        .await
+        .expect("the study loads");
+    let study = sophie_server::config::StudyConfig::default();
+    let statements: Vec<String> = study.survey.iter().map(|item| item.text.clone()).collect();
+    let request = shared::analysis::Request {
+        pair: None,
+        include_unfinished: false,
+        conditions: study.conditions.clone(),
+        directions: Vec::new(),
+        resamples: shared::analysis::DEFAULT_RESAMPLES,
+    };
+    let report = shared::analysis::report(&sessions, &surveys, &statements, &request);
+    let served: Value = serde_json::from_str(served_json).unwrap();
+    let mut json = serde_json::to_value(&report).unwrap();
+    json["annotations"] = served["annotations"].clone();
+    let csv = sophie_server::service::analysis::render::report_csv(&report).unwrap();
+    (serde_json::to_string(&json).unwrap(), csv)
+}
+
+/// The analysis as served now, differing from `before` where `changes`
+/// says (HTML, JSON, CSV, the figure) and the same elsewhere; its JSON and
+/// CSV are those of a computation without the cache. (Compared with
+/// `assert!`: the bodies are too long to print.)
+async fn changed(app: &TestApp, before: &[String; 4], what: &str, changes: [bool; 4]) -> [String; 4] {
+    let now = served(app).await;
+    for (i, format) in ["HTML", "JSON", "CSV", "figure"].into_iter().enumerate() {
+        if changes[i] {
+            assert!(now[i] != before[i], "{what}: the {format} did not change");
+        } else {
+            assert!(now[i] == before[i], "{what}: the {format} changed");
+        }
+    }
+    let (json, csv) = uncached(app, &now[1]).await;
+    assert!(
+        now[1] == json,
+        "{what}: the JSON is not that of the data as stored"
+    );
+    assert!(now[2] == csv, "{what}: the CSV is not that of the data as stored");
+    assert!(served(app).await == now, "{what}: asked again, other bytes");
+    now
+}
+
+/// The analysis is computed once per version of the stored data (issue 16):
+/// asked twice, the same bytes in every format, equal to a computation
+/// without the cache; after each change of the data, through the admin API
+/// or a participant's, the figures of the data as it is now; and back to
+/// the same data, the same bytes as before.
+#[tokio::test]
+async fn the_analysis_is_the_same_until_the_data_changes_and_follows_every_change() {
+    let (app, excluded, unfinished) = filled_study().await;
+    let first = served(&app).await;
+    assert!(served(&app).await == first, "asked twice, other bytes");
+    let (json, csv) = uncached(&app, &first[1]).await;
+    assert!(first[1] == json, "the cached JSON is not the uncached one");
+    assert!(first[2] == csv, "the cached CSV is not the uncached one");
+
+    // Other requests are other analyses, also when this one is cached.
+    let all = analysis_json(&app, "include_unfinished=true").await;
+    assert!(
+        all["left_out"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|l| l["session_id"] != unfinished.as_str())
+    );
+    let pair = analysis_json(&app, "a=baseline&b=undo").await;
+    assert_eq!(pair["tables"].as_array().unwrap().len(), 1);
+
+    // An exclusion, through the admin API.
+    let report: Value = serde_json::from_str(&first[1]).unwrap();
+    let included = report["findings"]["participants"][0]["session_id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let exclude = app
+        .admin(Method::POST, &format!("/admin/sessions/{included}/exclude"))
+        .json(&json!({"reason": "tested the game"}))
+        .send()
+        .await
+        .unwrap();
+    assert!(exclude.status().is_success());
+    let without = changed(&app, &first, "an exclusion", [true; 4]).await;
+    assert!(without[1].contains("excluded: tested the game"));
+
+    // Included again: the data as it was, the figures as they were.
+    let include = app
+        .admin(Method::DELETE, &format!("/admin/sessions/{included}/exclude"))
+        .send()
+        .await
+        .unwrap();
+    assert!(include.status().is_success());
+    assert!(served(&app).await == first, "the same data, other bytes");
+
+    // Another reason for an exclusion is another analysis too.
+    let again = app
+        .admin(Method::POST, &format!("/admin/sessions/{excluded}/exclude"))
+        .json(&json!({"reason": "played twice, really"}))
+        .send()
+        .await
+        .unwrap();
+    assert!(again.status().is_success());
+    // (The CSV and the figures do not show the reasons.)
+    let reason = changed(&app, &first, "another reason", [true, true, false, false]).await;
+
+    // A participant's whole session, then their questionnaire.
+    let session = app.consent().await;
+    let log = shared::simulate::play(session.world(), &short_plan(&session));
+    app.send_log(&session, &log, 64).await;
+    let played = changed(&app, &reason, "a new session", [true; 4]).await;
+    app.submit_survey(&session, 3, "").await;
+    let surveyed = changed(&app, &played, "a questionnaire", [true, true, true, false]).await;
+
+    let answered = |json: &str| -> u64 {
+        let report: Value = serde_json::from_str(json).unwrap();
+        report["survey"]["items"][0]["by_condition"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|pair| pair[1]["n"].as_u64().unwrap())
+            .sum()
+    };
+    assert_eq!(answered(&surveyed[1]), answered(&played[1]) + 1);
 }

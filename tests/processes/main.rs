@@ -333,6 +333,77 @@ async fn a_sign_in_on_one_process_works_on_the_other_and_signing_out_ends_it_on_
     );
 }
 
+/// Each process keeps the analyses it computed, keyed by the version of the
+/// data it reads from the database at every request (issue 16): a change
+/// made through the other process shows in its next answer.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs PostgreSQL: SOPHIE_TEST_POSTGRES (cargo xtask test starts one)"]
+async fn an_analysis_kept_by_one_process_follows_a_change_made_through_the_other() {
+    let db = fresh_database();
+    let filled = sophie(&["simulate", "--teacher", "expert", "--sessions", "8", "--db", &db]);
+    assert!(filled.contains("8 simulated participants"), "{filled}");
+    let (a, b) = (serve(&db), serve(&db));
+    let http = reqwest::Client::new();
+    let analysis = |url: String| {
+        let http = http.clone();
+        async move {
+            let response = http
+                .get(format!("{url}/admin/analysis?format=json"))
+                .bearer_auth(TOKEN)
+                .send()
+                .await
+                .unwrap();
+            assert_eq!(response.status(), 200);
+            response.text().await.unwrap()
+        }
+    };
+    let (a_url, b_url) = (a.url().to_owned(), b.url().to_owned());
+    let first = analysis(a_url.clone()).await;
+    assert!(analysis(a_url.clone()).await == first, "asked again, other bytes");
+    assert!(
+        analysis(b_url.clone()).await == first,
+        "the other process, other bytes"
+    );
+
+    let report: serde_json::Value = serde_json::from_str(&first).unwrap();
+    let session = report["findings"]["participants"][0]["session_id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let excluded = http
+        .post(format!("{b_url}/admin/sessions/{session}/exclude"))
+        .bearer_auth(TOKEN)
+        .json(&serde_json::json!({"reason": "excluded through the other"}))
+        .send()
+        .await
+        .unwrap();
+    assert!(excluded.status().is_success(), "{}", excluded.status());
+    let after = analysis(a_url.clone()).await;
+    assert!(
+        after != first,
+        "the exclusion through the other process is not seen"
+    );
+    assert!(after.contains("excluded: excluded through the other"));
+    assert!(analysis(b_url.clone()).await == after);
+
+    let played = sophie(&[
+        "simulate",
+        "--teacher",
+        "expert",
+        "--sessions",
+        "1",
+        "--into",
+        &b_url,
+    ]);
+    assert!(played.contains("1 simulated participants"), "{played}");
+    let grown = analysis(a_url.clone()).await;
+    assert!(
+        grown != after,
+        "the new participant through the other process is not seen"
+    );
+    assert!(analysis(b_url).await == grown);
+}
+
 /// What one bot got stored: the index of its process, its session, the
 /// `next_seq` of its last acknowledged batch, and the batches of its log.
 type Acknowledged = (usize, String, u64, u64);

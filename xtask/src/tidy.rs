@@ -57,6 +57,10 @@ const SQL_ALLOWLIST: &[(&str, &str)] = &[
         "reads the database file as someone holding a copy of it would, to see what it gives away",
     ),
     (
+        "tests/api/mind.rs",
+        "edits a stored log behind the server's back, as a hand-edited database would, to see the mind refuse it with a 409",
+    ),
+    (
         "xtask/src/tidy.rs",
         "this rule names the statements it looks for, and its unit tests plant SQL",
     ),

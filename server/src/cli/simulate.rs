@@ -17,6 +17,7 @@ use shared::teacher::Population;
 use shared::{Condition, Measures, Variant, World};
 
 use super::simulation::{CHUNK, Participant, measure_all, pool};
+use super::source_text::Beside;
 use crate::service::analysis::render::render;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -348,31 +349,6 @@ pub fn source_tables(file: Option<&PathBuf>) -> anyhow::Result<SourceTables> {
         .validate()
         .with_context(|| "the source's tables".to_owned())?;
     Ok(tables)
-}
-
-/// A simulated set beside one of the source's tables: the table's kitchen
-/// and teachers, and its n, unless the arguments say otherwise.
-pub struct Beside<'a> {
-    pub table: &'a SourceTable,
-    pub variant: Variant,
-    pub teacher: String,
-    pub sessions_a: u64,
-    pub sessions_b: u64,
-    pub rows: Vec<Row>,
-}
-
-impl Beside<'_> {
-    /// "expert teacher, online kitchen, 10/10 sessions (the source's n)".
-    pub fn what_was_run(&self, seed: u64, own_n: bool) -> String {
-        format!(
-            "{} teacher, {} kitchen, {}/{} sessions{}, seeds from {seed}",
-            self.teacher,
-            self.variant,
-            self.sessions_a,
-            self.sessions_b,
-            if own_n { " (the source's n)" } else { "" }
-        )
-    }
 }
 
 /// Every preset and the people (or `--teacher`), each beside every table

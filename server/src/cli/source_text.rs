@@ -7,10 +7,35 @@ use serde::Serialize;
 use serde_json::json;
 use shared::Variant;
 use shared::analysis::Row;
+use shared::source::SourceTable;
 use shared::source::{FIRST_STUDY, FirstStudy, SourceFigures, SourceRow, TeachingFigures, printed_number};
 
-use super::simulate::Beside;
 use crate::service::analysis::render::num;
+
+/// A simulated set beside one of the source's tables: the table's kitchen
+/// and teachers, and its n, unless the arguments say otherwise.
+pub struct Beside<'a> {
+    pub table: &'a SourceTable,
+    pub variant: Variant,
+    pub teacher: String,
+    pub sessions_a: u64,
+    pub sessions_b: u64,
+    pub rows: Vec<Row>,
+}
+
+impl Beside<'_> {
+    /// "expert teacher, online kitchen, 10/10 sessions (the source's n)".
+    pub fn what_was_run(&self, seed: u64, own_n: bool) -> String {
+        format!(
+            "{} teacher, {} kitchen, {}/{} sessions{}, seeds from {seed}",
+            self.teacher,
+            self.variant,
+            self.sessions_a,
+            self.sessions_b,
+            if own_n { " (the source's n)" } else { "" }
+        )
+    }
+}
 
 fn change(pct: Option<f64>) -> String {
     pct.map_or("n/a".to_owned(), |p| format!("{p:+.0}%"))

@@ -1,6 +1,8 @@
 //! `GET /admin/analysis`: the researcher's analysis as HTML, JSON or CSV,
 //! and its figures as SVG under `/admin/analysis/figures/{name}.svg`.
 
+use std::sync::Arc;
+
 use axum::extract::{Path, State};
 use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE};
 use axum::response::{Html, IntoResponse, Response};
@@ -8,7 +10,7 @@ use minijinja::context;
 use serde::Deserialize;
 use serde_json::json;
 use shared::Condition;
-use shared::analysis::{Report, Request, SessionInput, report};
+use shared::analysis::Request;
 use utoipa::IntoParams;
 use utoipa::openapi::ObjectBuilder;
 use utoipa::openapi::Required;
@@ -23,7 +25,8 @@ use crate::http::auth::Admin;
 use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::QueryParams;
 use crate::http::templates;
-use crate::service::analysis::{self, render};
+use crate::service::analysis::cache::Analysis;
+use crate::service::analysis::render;
 
 pub fn router() -> OpenApiRouter<AppState> {
     [routes!(analysis_page), routes!(figure)]
@@ -252,14 +255,17 @@ impl AnalysisQuery {
     }
 }
 
-async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<(Report, Vec<SessionInput>), ApiError> {
+/// The analysis the query asks for, of the data as stored now: computed
+/// once per version of the data (`service::analysis::cache`).
+async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<Arc<Analysis>, ApiError> {
     let request = query.request(&state.study.conditions)?;
-    let (sessions, surveys) = analysis::load(&state.store)
-        .await
-        .map_err(|e| ApiError::internal("loading the study for the analysis", format!("{e:#}")))?;
     // The questionnaire's statements, as this study asked them.
     let statements: Vec<String> = state.study.survey.iter().map(|item| item.text.clone()).collect();
-    Ok((report(&sessions, &surveys, &statements, &request), sessions))
+    state
+        .analyses
+        .analysis(&state.store, &statements, &request)
+        .await
+        .map_err(|e| ApiError::internal("loading the study for the analysis", format!("{e:#}")))
 }
 
 /// The query string of a request, for links to its figures.
@@ -294,7 +300,8 @@ async fn analysis_page(
     QueryParams(query): QueryParams<AnalysisQuery>,
 ) -> Result<Response, ApiError> {
     let format = query.format()?;
-    let (report, sessions) = compute(&state, &query).await?;
+    let analysis = compute(&state, &query).await?;
+    let report = &analysis.report;
     // The researcher's coding, counted per code and condition.
     let coded = || async {
         crate::service::annotations::counts(&state, &state.study.conditions)
@@ -303,7 +310,7 @@ async fn analysis_page(
     };
     match format {
         "json" => {
-            let mut json = serde_json::to_value(&report)
+            let mut json = serde_json::to_value(report)
                 .map_err(|e| ApiError::internal("writing the analysis JSON", e))?;
             json["annotations"] = serde_json::to_value(coded().await?)
                 .map_err(|e| ApiError::internal("writing the analysis JSON", e))?;
@@ -311,7 +318,7 @@ async fn analysis_page(
         }
         "csv" => {
             let body =
-                render::report_csv(&report).map_err(|e| ApiError::internal("writing the analysis CSV", e))?;
+                render::report_csv(report).map_err(|e| ApiError::internal("writing the analysis CSV", e))?;
             Ok((
                 [
                     (CONTENT_TYPE, "text/csv; charset=utf-8"),
@@ -322,7 +329,6 @@ async fn analysis_page(
                 .into_response())
         }
         _ => {
-            let figures = analysis::figures(&report, &sessions);
             let html = templates::render(
                 "analysis.html",
                 context! {
@@ -333,10 +339,9 @@ async fn analysis_page(
                     b => query.b.as_deref().unwrap_or(""),
                     include_unfinished => query.include_unfinished().unwrap_or(false),
                     query => query_string(&query),
-                    report => minijinja::value::Serde(&report),
-                    figures => minijinja::value::Serde(&figures),
+                    report => minijinja::value::Serde(report),
+                    figures => minijinja::value::Serde(&analysis.figures),
                     annotations => minijinja::value::Serde(&coded().await?),
-                    text => render::report_text(&report),
                 },
             )
             .map_err(|e| ApiError::internal("rendering the analysis", e))?;
@@ -358,9 +363,10 @@ async fn figure(
     QueryParams(query): QueryParams<AnalysisQuery>,
 ) -> Result<Response, ApiError> {
     let stem = name.strip_suffix(".svg").unwrap_or(&name).to_owned();
-    let (report, sessions) = compute(&state, &query).await?;
-    let figure = analysis::figures(&report, &sessions)
-        .into_iter()
+    let analysis = compute(&state, &query).await?;
+    let figure = analysis
+        .figures
+        .iter()
         .find(|f| f.name == stem)
         .ok_or_else(|| ApiError::NotFound(format!("no figure `{name}` in this analysis")))?;
     let disposition = format!("inline; filename=\"{}.svg\"", figure.name);
@@ -369,7 +375,7 @@ async fn figure(
             (CONTENT_TYPE, "image/svg+xml".to_owned()),
             (CONTENT_DISPOSITION, disposition),
         ],
-        figure.svg,
+        figure.svg.clone(),
     )
         .into_response())
 }

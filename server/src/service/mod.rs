@@ -41,4 +41,6 @@ pub struct Services {
     pub batch_rate: Option<Arc<caps::BatchRate>>,
     /// What changed, for the live viewer and the overview's stream.
     pub live: live::Live,
+    /// The analyses computed, by version of the data and request.
+    pub analyses: analysis::cache::AnalysisCache,
 }

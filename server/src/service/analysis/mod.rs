@@ -3,6 +3,7 @@
 //! `shared::analysis::report`; this module loads the data, renders the
 //! report as text, CSV, JSON or HTML, and draws the figures.
 
+pub mod cache;
 pub mod plots;
 pub mod render;
 
@@ -100,9 +101,17 @@ pub async fn session_measures(
     store: &crate::store::Store,
     row: &crate::store::SessionRow,
 ) -> Result<shared::Measures, AnalysisError> {
-    let world = shared::World::get(row.variant);
     let bodies = store.event_bodies(&row.id).await?;
-    let events = crate::ingest::batch::parse_stored(&bodies).map_err(|e| AnalysisError::StoredLog {
+    measures_of(row, &bodies)
+}
+
+/// A session's measures from its stored events' bodies, in order.
+pub fn measures_of(
+    row: &crate::store::SessionRow,
+    bodies: &[String],
+) -> Result<shared::Measures, AnalysisError> {
+    let world = shared::World::get(row.variant);
+    let events = crate::ingest::batch::parse_stored(bodies).map_err(|e| AnalysisError::StoredLog {
         session: row.id,
         reason: e.to_string(),
     })?;
@@ -110,6 +119,34 @@ pub async fn session_measures(
         session: row.id,
         reason: format!("it does not replay: {e}"),
     })
+}
+
+/// A session as the analysis reads it, with its measures.
+pub fn session_input(row: &crate::store::SessionRow, measures: shared::Measures) -> SessionInput {
+    let finished_training = matches!(
+        measures.stage,
+        shared::LogStage::Testing | shared::LogStage::Tested
+    );
+    SessionInput {
+        session_id: row.id.to_string(),
+        condition: row.condition,
+        finished_training,
+        exclusion: row.excluded.then(|| {
+            row.exclusion_reason
+                .clone()
+                .unwrap_or_else(|| "no reason given".to_owned())
+        }),
+        measures,
+    }
+}
+
+/// A questionnaire as the analysis reads it.
+pub fn survey_input(row: crate::store::SurveyExport) -> shared::analysis::SurveyInput {
+    shared::analysis::SurveyInput {
+        condition: row.condition,
+        session_id: row.session_id.to_string(),
+        answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
+    }
 }
 
 /// Why the analysis could not be made.
@@ -137,34 +174,14 @@ pub async fn load(
     let mut rows = store.stream_session_rows();
     while let Some(row) = rows.next().await {
         let row = row?;
-        let condition = row.condition;
         let measures = session_measures(store, &row).await?;
-        let finished_training = matches!(
-            measures.stage,
-            shared::LogStage::Testing | shared::LogStage::Tested
-        );
-        sessions.push(SessionInput {
-            session_id: row.id.to_string(),
-            condition,
-            finished_training,
-            exclusion: row.excluded.then(|| {
-                row.exclusion_reason
-                    .clone()
-                    .unwrap_or_else(|| "no reason given".to_owned())
-            }),
-            measures,
-        });
+        sessions.push(session_input(&row, measures));
     }
     drop(rows);
     let mut surveys = Vec::new();
     let mut rows = store.stream_surveys();
     while let Some(row) = rows.next().await {
-        let row = row?;
-        surveys.push(shared::analysis::SurveyInput {
-            condition: row.condition,
-            session_id: row.session_id.to_string(),
-            answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
-        });
+        surveys.push(survey_input(row?));
     }
     Ok((sessions, surveys))
 }
