@@ -768,6 +768,21 @@ mod tests {
 
     /// Baseline sessions reach the goal; guidance sessions never do, so
     /// their `actions_to_goal` row has no comparison.
+    /// The sessions of [`groups`], every one finished and kept, as `s0`, `s1`, ….
+    fn finished_sessions() -> Vec<SessionInput> {
+        groups()
+            .into_iter()
+            .enumerate()
+            .map(|(i, (condition, measures))| SessionInput {
+                session_id: format!("s{i}"),
+                condition,
+                finished_training: true,
+                exclusion: None,
+                measures,
+            })
+            .collect()
+    }
+
     fn groups() -> Vec<(Condition, Measures)> {
         let baseline = [(9, 120, 4), (7, 95, 3), (11, 140, 6), (8, 101, 2), (10, 133, 5)];
         let guidance = [(6, 80, 1), (8, 99, 3), (5, 71, 2), (7, 90, 2), (6, 77, 0)];
@@ -859,17 +874,7 @@ mod tests {
 
     #[test]
     fn a_survey_table_is_one_family_of_items_with_their_statements() {
-        let sessions: Vec<SessionInput> = groups()
-            .into_iter()
-            .enumerate()
-            .map(|(i, (condition, measures))| SessionInput {
-                session_id: format!("s{i}"),
-                condition,
-                finished_training: true,
-                exclusion: None,
-                measures,
-            })
-            .collect();
+        let sessions = finished_sessions();
         let items = crate::api::SURVEY_ITEMS;
         let surveys: Vec<SurveyInput> = sessions
             .iter()
@@ -916,17 +921,7 @@ mod tests {
 
     #[test]
     fn a_report_whose_tests_run_elsewhere_is_the_same_report() {
-        let sessions: Vec<SessionInput> = groups()
-            .into_iter()
-            .enumerate()
-            .map(|(i, (condition, measures))| SessionInput {
-                session_id: format!("s{i}"),
-                condition,
-                finished_training: true,
-                exclusion: None,
-                measures,
-            })
-            .collect();
+        let sessions = finished_sessions();
         let surveys: Vec<SurveyInput> = sessions
             .iter()
             .enumerate()

@@ -106,6 +106,11 @@ pub struct Simulated {
     pub measures: Measures,
 }
 
+/// Plays the study the arguments describe (see [`simulate_in_chunks`]).
+fn simulate_study(args: &Args, each: impl FnMut(&[Simulated]) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    simulate_in_chunks(args.variant(), args.teacher(), &study(args), args.threads, each)
+}
+
 /// `sessions` sessions of `condition`, session i with seed S + i.
 fn participants(condition: Condition, sessions: u64, seed: u64) -> impl Iterator<Item = Participant> {
     (0..sessions).map(move |i| Participant {
@@ -194,21 +199,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             let mut writer = csv::Writer::from_writer(&mut out);
             let header = ["condition", "seed"].into_iter().chain(MEASURE_COLUMNS);
             writer.write_record(header)?;
-            simulate_in_chunks(
-                args.variant(),
-                args.teacher(),
-                &study(args),
-                args.threads,
-                |chunk| {
-                    for s in chunk {
-                        let cells = [s.condition.to_string(), s.seed.to_string()]
-                            .into_iter()
-                            .chain(s.measures.cells());
-                        writer.write_record(cells)?;
-                    }
-                    Ok(())
-                },
-            )?;
+            simulate_study(args, |chunk| {
+                for s in chunk {
+                    let cells = [s.condition.to_string(), s.seed.to_string()]
+                        .into_iter()
+                        .chain(s.measures.cells());
+                    writer.write_record(cells)?;
+                }
+                Ok(())
+            })?;
             writer.flush()?;
         }
         Format::Json => {
@@ -222,25 +221,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             )?;
             let mut first = true;
             let mut kept_sessions = Vec::new();
-            simulate_in_chunks(
-                args.variant(),
-                args.teacher(),
-                &study(args),
-                args.threads,
-                |chunk| {
-                    for s in chunk {
-                        let mut row = serde_json::Map::new();
-                        row.insert("condition".into(), json!(s.condition));
-                        row.insert("seed".into(), json!(s.seed));
-                        row.extend(s.measures.to_json());
-                        out.write_all(if first { b"\n" } else { b",\n" })?;
-                        serde_json::to_writer(&mut out, &row)?;
-                        first = false;
-                        kept_sessions.push(kept(s));
-                    }
-                    Ok(())
-                },
-            )?;
+            simulate_study(args, |chunk| {
+                for s in chunk {
+                    let mut row = serde_json::Map::new();
+                    row.insert("condition".into(), json!(s.condition));
+                    row.insert("seed".into(), json!(s.seed));
+                    row.extend(s.measures.to_json());
+                    out.write_all(if first { b"\n" } else { b",\n" })?;
+                    serde_json::to_writer(&mut out, &row)?;
+                    first = false;
+                    kept_sessions.push(kept(s));
+                }
+                Ok(())
+            })?;
             let comparisons: Vec<_> = comparisons(&kept_sessions, &args.conditions)
                 .iter()
                 .map(|(view, rows)| json!({"a": view.a, "b": view.b, "rows": rows}))
@@ -292,35 +285,29 @@ fn table_text(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
     }
     writeln!(out, " {:>9}", "outcome")?;
     let mut kept_sessions = Vec::new();
-    simulate_in_chunks(
-        args.variant(),
-        args.teacher(),
-        &study(args),
-        args.threads,
-        |chunk| {
-            for s in chunk {
-                write!(out, "{:<11} {:>6}", s.condition.name(), s.seed)?;
-                for m in shown {
-                    let cell = m.of(&s.measures).map_or(String::new(), |v| {
-                        if v.fract() == 0.0 {
-                            format!("{v}")
-                        } else {
-                            format!("{v:.1}")
-                        }
-                    });
-                    write!(out, " {cell:>9}")?;
-                }
-                let outcome = s.measures.test_outcome.map_or("", |o| match o {
-                    shared::TestOutcome::Goal => "goal",
-                    shared::TestOutcome::Disaster => "disaster",
-                    shared::TestOutcome::Truncated => "truncated",
+    simulate_study(args, |chunk| {
+        for s in chunk {
+            write!(out, "{:<11} {:>6}", s.condition.name(), s.seed)?;
+            for m in shown {
+                let cell = m.of(&s.measures).map_or(String::new(), |v| {
+                    if v.fract() == 0.0 {
+                        format!("{v}")
+                    } else {
+                        format!("{v:.1}")
+                    }
                 });
-                writeln!(out, " {outcome:>9}")?;
-                kept_sessions.push(kept(s));
+                write!(out, " {cell:>9}")?;
             }
-            Ok(())
-        },
-    )?;
+            let outcome = s.measures.test_outcome.map_or("", |o| match o {
+                shared::TestOutcome::Goal => "goal",
+                shared::TestOutcome::Disaster => "disaster",
+                shared::TestOutcome::Truncated => "truncated",
+            });
+            writeln!(out, " {outcome:>9}")?;
+            kept_sessions.push(kept(s));
+        }
+        Ok(())
+    })?;
     let tables = comparisons(&kept_sessions, &args.conditions);
     for (view, rows) in &tables {
         writeln!(out, "\n{}", render(view.a, view.b, rows))?;
