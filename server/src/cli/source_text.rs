@@ -8,7 +8,7 @@ use serde_json::json;
 use shared::Variant;
 use shared::analysis::Row;
 use shared::source::SourceTable;
-use shared::source::{FIRST_STUDY, FirstStudy, SourceFigures, SourceRow, TeachingFigures, printed_number};
+use shared::source::{FIRST_STUDY, SourceFigures, SourceRow, TeachingFigures, printed_number};
 
 use crate::service::analysis::render::num;
 
@@ -256,12 +256,6 @@ pub struct FirstStudyBeside {
     pub teacher: String,
     pub variant: Variant,
     pub simulated: TeachingFigures,
-}
-
-impl FirstStudyBeside {
-    pub fn source(&self) -> FirstStudy {
-        FIRST_STUDY
-    }
 }
 
 /// The first study's figures and the simulated ones, line by line.
