@@ -7,6 +7,8 @@ use std::path::Path;
 fn main() {
     // A folder here makes cargo watch every file beneath it, added ones too.
     println!("cargo:rerun-if-changed=../static");
+    // The Fluent catalogues are embedded too (`src/locale`).
+    println!("cargo:rerun-if-changed=locales");
     let wasm = Path::new("../static/pkg/sophie_client_bg.wasm");
     if !wasm.exists() {
         println!(

@@ -5,6 +5,7 @@
 //! conditions, assignment, timing, raffle); the kitchen's own numbers live in
 //! `shared::KitchenConfig`. Secrets are wrapped so that a `{:?}` never prints them.
 
+use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -13,6 +14,7 @@ use secrecy::SecretString;
 use serde::{Deserialize, Serialize};
 use shared::{Condition, SessionConfig, Variant};
 
+use crate::locale::{Language, Texts, TextsError};
 use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
 mod proxy;
@@ -416,7 +418,13 @@ pub use shared::api::SURVEY_ITEMS;
 #[serde(default, deny_unknown_fields)]
 pub struct StudyConfig {
     pub title: String,
+    /// Empty: the catalogue's `study-description`, in the page's language.
     pub description: String,
+    /// The languages participants may see, the default first (shipped
+    /// ones: `crate::locale::SHIPPED`).
+    pub languages: Vec<String>,
+    /// Per language, the study's own text of any catalogue message (by id).
+    pub texts: BTreeMap<String, BTreeMap<String, String>>,
     pub variant: Variant,
     /// The enabled conditions.
     pub conditions: Vec<Condition>,
@@ -432,8 +440,10 @@ pub struct StudyConfig {
     /// Whether a reward may name an object.
     pub object_rewards: bool,
     pub raffle: RaffleConfig,
-    /// Who to contact about the study (shown in the consent form).
+    /// Who to contact about the study (shown in the consent form); empty:
+    /// the catalogue's `study-contact`.
     pub contact: String,
+    /// Empty: the catalogue's consent form, in the page's language.
     pub consent: Vec<ConsentSection>,
     /// Exactly [`SURVEY_ITEMS`] statements.
     pub survey: Vec<SurveyItem>,
@@ -574,9 +584,9 @@ impl Default for StudyConfig {
     fn default() -> Self {
         Self {
             title: "Sophie's Kitchen".to_owned(),
-            description: "Teach Sophie, a small robot, to bake a cake in a virtual kitchen. \
-                          She learns from your feedback by trial and error."
-                .to_owned(),
+            description: String::new(),
+            languages: vec![Language::En.tag().to_owned()],
+            texts: BTreeMap::new(),
             variant: Variant::Online,
             conditions: Condition::ALL.to_vec(),
             assignment: AssignmentPolicy::Balanced,
@@ -586,8 +596,8 @@ impl Default for StudyConfig {
             timing: Timing::default(),
             object_rewards: false,
             raffle: RaffleConfig::default(),
-            contact: "the study team, at the address given where you found this study".to_owned(),
-            consent: default_consent(),
+            contact: String::new(),
+            consent: Vec::new(),
             survey: default_survey(),
             abandoned_after_minutes: 30,
             active_within_minutes: 5,
@@ -830,6 +840,11 @@ impl Settings {
 
 impl StudyConfig {
     /// Refuses a configuration that cannot run a study.
+    /// The study's texts: the shipped catalogues of its `languages` with its `texts`.
+    pub fn texts(&self) -> Result<Texts, TextsError> {
+        Texts::new(&self.languages, &self.texts)
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let invalid = |m: String| Err(ConfigError::Invalid(m));
         if self.conditions.is_empty() {
@@ -848,6 +863,9 @@ impl StudyConfig {
                 "the survey has {} items; it must have exactly {SURVEY_ITEMS}",
                 self.survey.len()
             ));
+        }
+        if let Err(e) = self.texts() {
+            return invalid(e.to_string());
         }
         if self.raffle.enabled && self.raffle.tickets_per_entry == 0 {
             return invalid("raffle.tickets_per_entry must be at least 1".into());
@@ -914,69 +932,6 @@ impl StudyConfig {
             batch_interval_ms: t.batch_interval_ms,
         }
     }
-}
-
-fn section(heading: &str, body: &str) -> ConsentSection {
-    ConsentSection {
-        heading: heading.to_owned(),
-        body: body.to_owned(),
-    }
-}
-
-/// Our plain-language consent form, with the source's sections.
-pub fn default_consent() -> Vec<ConsentSection> {
-    vec![
-        section(
-            "Taking part and stopping",
-            "Taking part is voluntary. You may stop at any moment, for any reason, simply by closing the page.\n\n\
-             After you agree, every page has a link \"Withdraw\": it deletes everything this study stored about \
-             your session, at once and for good.",
-        ),
-        section(
-            "Why we do this study",
-            "We study how people teach a computer character that learns from them, and which ways of \
-             teaching help it learn faster.",
-        ),
-        section(
-            "What you will do",
-            "You read short instructions, then teach Sophie, a small robot in a virtual kitchen, to bake a cake \
-             by giving her feedback. When you think she has learned, she tries on her own. Then you answer 18 short \
-             statements about the experience. It takes about 15 to 25 minutes.\n\n\
-             We record what happens in the game (Sophie's actions, your feedback and when they happened) and your \
-             answers. We do not record your IP address, your browser or your name.",
-        ),
-        section(
-            "Risks and discomforts",
-            "There are no risks beyond those of ordinary computer use. If you feel tired or bored, take a break \
-             or stop.",
-        ),
-        section(
-            "Benefits",
-            "There is no direct benefit to you. You help us understand how people teach machines.",
-        ),
-        section(
-            "Compensation",
-            "After the questionnaire you may enter a raffle by giving an email address. The address is stored \
-             on its own, with no link to your session or answers, is used only to contact the winners, and is \
-             deleted after the draw.",
-        ),
-        section(
-            "Confidentiality",
-            "Your data is stored under a random code, never with your name or email address. Results are \
-             published only as summaries over many participants. The anonymous game and questionnaire data may be \
-             shared with other researchers.",
-        ),
-        section(
-            "Contact",
-            "If you have a question about this study, please write to the contact named below.",
-        ),
-        section(
-            "Your rights",
-            "You may decline, stop at any time, withdraw your data while the study runs, and ask questions. \
-             By choosing \"I agree\" you confirm that you are at least 18 years old, that you have read this \
-             page, and that you want to take part.",
-        ),
-    ]
 }
 
 fn item(topic: &str, text: &str) -> SurveyItem {

@@ -28,6 +28,7 @@ pub mod assign;
 pub mod clock;
 pub mod config;
 pub mod domain;
+pub mod locale;
 pub mod recruitment;
 pub mod text;
 

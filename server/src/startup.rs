@@ -27,6 +27,8 @@ use crate::store::{Store, StoreError};
 pub enum StartError {
     #[error(transparent)]
     Store(#[from] StoreError),
+    #[error(transparent)]
+    Texts(#[from] crate::locale::TextsError),
     #[error("cannot listen on {addr}: {source}")]
     Bind {
         addr: SocketAddr,
@@ -59,7 +61,9 @@ impl Application {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),
         };
+        let texts = Arc::new(study.texts()?);
         let services = Services {
+            texts,
             batches: BatchWriter::start(&store)?,
             live: Live::new(store.shared_by_processes()),
             store,

@@ -14,6 +14,7 @@ mod forensics;
 mod forgery;
 mod hardening;
 mod helpers;
+mod languages;
 mod live;
 mod mind;
 mod openapi;

@@ -817,7 +817,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 
 /// The version of the export files' columns, as their header and the
 /// codebook say it.
-const SCHEMA_VERSION: &str = "3";
+const SCHEMA_VERSION: &str = "4";
 
 /// Every export file, where it is fetched, and its header line: the
 /// contract with the researchers' scripts, written out.
@@ -828,7 +828,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "session_id,condition,variant,stage,seed,created_at,last_seen_at,started_at,\
          ready_at,tested_at,surveyed_at,events,batches,abandoned,raffle_entered,excluded,\
          exclusion_reason,excluded_at,assignment_policy,assignment_counts,\
-         assignment_candidates,assignment_draw,rehearsal",
+         assignment_candidates,assignment_draw,rehearsal,language",
     ),
     (
         "events.csv",

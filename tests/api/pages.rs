@@ -34,8 +34,11 @@ async fn play_renders_the_conditions_instructions_and_the_mount_point() {
             let condition: Condition = attribute(&html, "data-condition", '"').parse().unwrap();
             let config_text = attribute(&html, "data-config", '\'');
             let config: Value = serde_json::from_str(config_text).unwrap();
+            let strings_text = attribute(&html, "data-strings", '\'');
+            let strings: Value = serde_json::from_str(strings_text).unwrap();
+            assert!(strings.is_object(), "the game's strings: {strings_text}");
             let expected = format!(
-                "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
+                "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}' data-strings='{strings_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
                 condition.name()
             );
             assert!(html.contains(&expected), "{html}");

@@ -63,7 +63,8 @@ async fn create_session(
     } else {
         Starter::Script
     };
-    let created = participant::create_session(&state, starter, arrival).await?;
+    let created =
+        participant::create_session(&state, starter, arrival, crate::locale::current().language).await?;
     let body = SessionCreated {
         session_id: created.id.to_string(),
         token: created.token.as_str().to_owned(),

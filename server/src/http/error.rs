@@ -9,6 +9,7 @@ use axum::response::{Html, IntoResponse, Response};
 use crate::http::metrics::DatabaseFailure;
 use crate::ingest::AppendError;
 use crate::ingest::batch::LogError;
+use crate::locale::{tr, tr_with};
 use crate::recruitment::ArrivalError;
 use crate::service::admin::DrawError;
 use crate::service::annotations::AnnotationError;
@@ -255,16 +256,13 @@ impl From<ArrivalError> for ApiError {
 impl From<ArrivalError> for PageError {
     fn from(e: ArrivalError) -> Self {
         let title = match e {
-            ArrivalError::Missing { .. } => "This link is incomplete",
-            ArrivalError::Malformed { .. } => "This link is not right",
+            ArrivalError::Missing { .. } => "link-missing-title",
+            ArrivalError::Malformed { .. } => "link-malformed-title",
         };
         PageError::new(
             StatusCode::BAD_REQUEST,
-            title,
-            format!(
-                "The study cannot start from this link: {e}. Nothing was stored. Please open the study again from \
-                 where you found it; if this keeps happening, tell the researchers."
-            ),
+            tr(title),
+            tr_with("link-refused", &[("reason", e.to_string().into())]),
         )
     }
 }
@@ -460,8 +458,8 @@ impl PageError {
     /// which the page puts under the path prefix.
     /// The page of a path that names nothing.
     pub fn not_found() -> Self {
-        PageError::new(StatusCode::NOT_FOUND, "Page not found", "There is no such page.")
-            .with_link("/", "To the study's start page")
+        PageError::new(StatusCode::NOT_FOUND, tr("not-found-title"), tr("not-found"))
+            .with_link("/", &tr("to-start"))
     }
 
     pub fn with_link(mut self, href: &str, label: &str) -> Self {
@@ -473,8 +471,8 @@ impl PageError {
         tracing::error!("{context}: {error}");
         PageError::new(
             StatusCode::INTERNAL_SERVER_ERROR,
-            "Something went wrong",
-            "Something went wrong on our side. Please try again in a moment.",
+            tr("internal-title"),
+            tr("internal"),
         )
     }
 }
@@ -488,8 +486,8 @@ impl From<StoreError> for PageError {
                     database: Some(DatabaseFailure::Unavailable(reason)),
                     ..PageError::new(
                         StatusCode::SERVICE_UNAVAILABLE,
-                        "Please try again in a moment",
-                        format!("The study could not save this just now: {}.", reason.message()),
+                        tr("unavailable-title"),
+                        tr_with("unavailable", &[("reason", reason.message().into())]),
                     )
                 }
             }
@@ -510,24 +508,23 @@ impl From<CreateError> for PageError {
             CreateError::Store(e) => e.into(),
             CreateError::AlreadyPlayed | CreateError::HasSession(_) => PageError::new(
                 StatusCode::CONFLICT,
-                "You have already taken part",
-                "Thank you! This browser has already played Sophie's Kitchen. Each person plays only once, so that we \
-                 learn from first encounters with Sophie.",
+                tr("already-played-title"),
+                tr("already-played"),
             ),
             CreateError::StudyComplete => PageError::new(
                 StatusCode::CONFLICT,
-                "The study is complete",
-                "Thank you for your interest: the study already has all the participants it needs.",
+                tr("study-complete-title"),
+                tr("study-complete"),
             ),
             CreateError::AlreadyTookPart => PageError::new(
                 StatusCode::CONFLICT,
-                "You have already taken part",
-                "Thank you! You have already taken part in this study. Each person plays only once.",
+                tr("already-played-title"),
+                tr("already-took-part"),
             ),
             CreateError::Preview => PageError::new(
                 StatusCode::CONFLICT,
-                "Accept the HIT to begin",
-                "This is a preview of the HIT. Accept it on Mechanical Turk to begin; nothing was stored.",
+                tr("mturk-preview-title"),
+                tr("mturk-preview"),
             ),
         }
     }

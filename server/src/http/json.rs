@@ -13,6 +13,7 @@
 //! when `Content-Length` announces it before it is sent; a body not received
 //! whole within `request_body_timeout` a 408.
 
+use crate::locale::{tr, tr_with};
 use std::collections::HashMap;
 
 use axum::body::Bytes;
@@ -273,15 +274,15 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
             Err(ApiError::TooLarge) => {
                 return Err(PageError::new(
                     StatusCode::PAYLOAD_TOO_LARGE,
-                    "The form is too large",
-                    "What was sent is far larger than this form can be. Please go back and try again.",
+                    tr("form-too-large-title"),
+                    tr("form-too-large"),
                 ));
             }
             Err(ApiError::BodyTimeout) => {
                 return Err(PageError::new(
                     StatusCode::REQUEST_TIMEOUT,
-                    "The form took too long to arrive",
-                    "The connection was too slow to send this form. Please go back and try again.",
+                    tr("form-too-slow-title"),
+                    tr("form-too-slow"),
                 ));
             }
             Err(_) => return Ok(FormFields::default()),
@@ -295,11 +296,8 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
             Declared::Nothing => Ok(FormFields::parse(&bytes)),
             Declared::Other(other) => Err(PageError::new(
                 StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "This form cannot be read",
-                format!(
-                    "The form was sent as `{other}`. This page takes a form as \
-                     application/x-www-form-urlencoded (what a browser sends), as JSON, or with no content type."
-                ),
+                tr("form-unreadable-title"),
+                tr_with("form-unreadable", &[("kind", other.to_string().into())]),
             )),
         }
     }

@@ -13,6 +13,7 @@ pub mod connections;
 pub mod csv;
 pub mod error;
 pub mod json;
+pub mod language;
 pub mod metrics;
 pub mod openapi;
 pub mod ops;
@@ -189,6 +190,7 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     }
     let request_metrics = state.metrics.clone();
     let form_targets = state.study.recruitment.form_targets();
+    let texts = state.texts.clone();
     let gate = crate::http::auth::AdminGate { state, limiter };
     app = app
         .layer(axum::middleware::from_fn_with_state(
@@ -201,7 +203,8 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         .layer(axum::middleware::from_fn_with_state(
             Arc::new(server.trusted_proxies.clone()),
             client::client_addr,
-        ));
+        ))
+        .layer(axum::middleware::from_fn_with_state(texts, language::negotiated));
     if let Some(prefix) = prefix::PathPrefix::new(server.path_prefix()) {
         app = app.layer(axum::middleware::from_fn_with_state(
             prefix,

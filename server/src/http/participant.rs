@@ -17,6 +17,7 @@ use crate::http::AppState;
 use crate::http::error::PageError;
 use crate::http::json::{FormFields, QueryFields};
 use crate::http::templates::{self, json_attribute};
+use crate::locale::{ConsentText, tr, tr_with};
 use crate::recruitment::{Arrival, Exit, Outcome, Recruit};
 use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, SurveyError};
 use crate::store::SessionRow;
@@ -162,11 +163,12 @@ async fn intro(
     Ok(page(
         "intro.html",
         context! {
-            title => "Welcome",
+            title => tr("title-welcome"),
             study_title => &study.title,
             description => &study.description,
             raffle => study.raffle.enabled,
             tickets => study.raffle.tickets_per_entry,
+            survey_items => study.survey.len(),
             completed => state.store.completed().await?,
             target => study.target,
             in_session,
@@ -221,7 +223,7 @@ fn exit(state: &AppState, recruit: &Recruit, outcome: Outcome) -> Result<Respons
         } => Ok(page(
             "mturk_submit.html",
             context! {
-                title => "Thank you",
+                title => tr("title-thanks"),
                 study_title => &state.study.title,
                 action,
                 assignment_id,
@@ -231,55 +233,54 @@ fn exit(state: &AppState, recruit: &Recruit, outcome: Outcome) -> Result<Respons
         .into_response()),
         Exit::ReturnBy => {
             let (title, said) = match outcome {
-                Outcome::Completed => ("Thank you!", "Your session is complete."),
-                Outcome::NoConsent => (
-                    "No problem",
-                    "Thank you for considering the study. Nothing about you was stored.",
-                ),
-                Outcome::Withdrew => (
-                    "Your data was deleted",
-                    "Everything this study stored about your session has been deleted.",
-                ),
-                Outcome::AlreadyTookPart => (
-                    "You have already taken part",
-                    "Thank you! You have already taken part in this study; each person plays only once.",
-                ),
-                Outcome::UnsupportedBrowser => (
-                    "This browser cannot run the game",
-                    "The game needs WebAssembly and a canvas, which this browser does not offer.",
-                ),
+                Outcome::Completed => ("thanks-heading", "session-complete"),
+                Outcome::NoConsent => ("declined-title", "declined-short"),
+                Outcome::Withdrew => ("deleted-title", "deleted-short"),
+                Outcome::AlreadyTookPart => ("already-played-title", "already-took-part-platform"),
+                Outcome::UnsupportedBrowser => ("unsupported-title", "unsupported-short"),
             };
+            let (title, said) = (tr(title), tr(said));
             let status = if outcome == Outcome::AlreadyTookPart {
                 StatusCode::CONFLICT
             } else {
                 StatusCode::OK
             };
-            let message = format!("{said} Please go back to {platform} to finish there.");
-            Ok((status, message_page(state, title, &message)?).into_response())
+            let message = tr_with(
+                "back-to-platform",
+                &[("said", said.into()), ("platform", platform.into())],
+            );
+            Ok((status, message_page(state, &title, &message)?).into_response())
         }
     }
 }
 
 fn consent_context(state: &AppState, recruit: Option<&Recruit>, error: Option<&str>) -> minijinja::Value {
-    let sections: Vec<minijinja::Value> = state
-        .study
-        .consent
-        .iter()
-        .map(|s| {
-            let paragraphs: Vec<String> = s
-                .body
-                .split("\n\n")
-                .map(str::trim)
-                .filter(|p| !p.is_empty())
-                .map(str::to_owned)
-                .collect();
-            context! { heading => &s.heading, paragraphs }
-        })
-        .collect();
+    let sections: Vec<ConsentText> = if state.study.consent.is_empty() {
+        let page = crate::locale::current();
+        page.texts
+            .default_consent(page.language, state.study.survey.len())
+    } else {
+        state
+            .study
+            .consent
+            .iter()
+            .map(|s| ConsentText {
+                heading: s.heading.clone(),
+                paragraphs: s
+                    .body
+                    .split("\n\n")
+                    .map(str::trim)
+                    .filter(|p| !p.is_empty())
+                    .map(str::to_owned)
+                    .collect(),
+                names_contact: s.heading == "Contact",
+            })
+            .collect()
+    };
     context! {
-        title => "Consent",
+        title => tr("title-consent"),
         study_title => &state.study.title,
-        sections,
+        sections => minijinja::value::Serde(&sections),
         contact => &state.study.contact,
         error,
         ids => recruit.map(|r| r.parameters().into_iter().map(|(name, value)| context! { name, value }).collect::<Vec<_>>()),
@@ -369,27 +370,25 @@ async fn consent_submit(
             if let Some(recruit) = &recruit {
                 return exit(&state, recruit, Outcome::NoConsent);
             }
-            return Ok(message_page(
-                &state,
-                "No problem",
-                "Thank you for considering the study. Nothing about you was stored. You can close this page.",
-            )?
-            .into_response());
+            return Ok(message_page(&state, &tr("declined-title"), &tr("declined"))?.into_response());
         }
         _ => {
             return page_with_status(
                 StatusCode::UNPROCESSABLE_ENTITY,
                 "consent.html",
-                consent_context(
-                    &state,
-                    recruit.as_ref(),
-                    Some("Please choose \"I agree\" or \"No thanks\"."),
-                ),
+                consent_context(&state, recruit.as_ref(), Some(&tr("consent-choose"))),
             );
         }
     }
     let starter = auth::browser(&state, &headers).await?;
-    let created = match participant::create_session(&state, starter, arrival).await {
+    let created = match participant::create_session(
+        &state,
+        starter,
+        arrival,
+        crate::locale::current().language,
+    )
+    .await
+    {
         Ok(created) => created,
         Err(CreateError::HasSession(_)) => return Ok(Redirect::to("/play").into_response()),
         Err(CreateError::AlreadyTookPart) if recruit.is_some() => {
@@ -452,13 +451,17 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
     Ok(page(
         "play.html",
         context! {
-            title => "Teach Sophie",
+            title => tr("title-play"),
             study_title => &state.study.title,
             in_session => true,
             session_id => session.id.to_string(),
             condition => condition.name(),
             variant => session.variant.name(),
             config_json => json_attribute(&serde_json::to_value(config).expect("the config serialises")),
+            strings_json => {
+                let page = crate::locale::current();
+                json_attribute(&serde_json::Value::Object(page.texts.game_strings(page.language)))
+            },
             guidance => condition.has_guidance(),
             gaze => condition == shared::Condition::GazeGuide,
             object_rewards => state.study.object_rewards,
@@ -496,7 +499,7 @@ fn survey_view(
         })
         .collect();
     context! {
-        title => "Questionnaire",
+        title => tr("title-questionnaire"),
         study_title => &state.study.title,
         in_session => true,
         items => minijinja::value::Serde(&items),
@@ -517,12 +520,10 @@ async fn session_for_survey(
         SessionStage::Surveyed => Ok(Err(
             Redirect::to(after_game(state, &session, stage)).into_response()
         )),
-        _ => Err(PageError::new(
-            StatusCode::CONFLICT,
-            "Not yet",
-            "The questionnaire opens once Sophie's test is over and the server holds the whole game.",
-        )
-        .with_link("/play", "Back to the game")),
+        _ => Err(
+            PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("survey-not-yet"))
+                .with_link("/play", "Back to the game"),
+        ),
     }
 }
 
@@ -594,8 +595,8 @@ async fn survey_submit(
         Err(SurveyError::NotTested) => {
             return Err(PageError::new(
                 StatusCode::CONFLICT,
-                "Not yet",
-                "The game is not over yet.",
+                tr("not-yet-title"),
+                tr("play-not-over"),
             ));
         }
     }
@@ -613,7 +614,7 @@ async fn survey_submit(
 
 fn raffle_view(state: &AppState, email: &str, error: Option<String>) -> minijinja::Value {
     context! {
-        title => "Raffle",
+        title => tr("title-raffle"),
         study_title => &state.study.title,
         in_session => true,
         tickets => state.study.raffle.tickets_per_entry,
@@ -635,12 +636,10 @@ async fn session_for_raffle(
     match stage {
         SessionStage::Surveyed => Ok(Ok(session)),
         SessionStage::Tested => Ok(Err(Redirect::to("/survey").into_response())),
-        _ => Err(PageError::new(
-            StatusCode::CONFLICT,
-            "Not yet",
-            "The raffle opens once the game is over and the questionnaire is answered.",
-        )
-        .with_link("/play", "Back to the game")),
+        _ => Err(
+            PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("raffle-not-yet"))
+                .with_link("/play", "Back to the game"),
+        ),
     }
 }
 
@@ -680,30 +679,18 @@ async fn raffle_submit(
     let typed = form.get("email").unwrap_or_default().to_owned();
     match participant::enter_raffle(&state, &session.id, &typed).await {
         Ok(_) | Err(RaffleError::SessionEntered) => Ok(Redirect::to("/thanks").into_response()),
-        Err(RaffleError::InvalidEmail(message)) => {
-            let view = raffle_view(&state, &typed, Some(capitalise(&message)));
+        Err(RaffleError::InvalidEmail(_)) => {
+            let view = raffle_view(&state, &typed, Some(tr("raffle-invalid-email")));
             page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "raffle.html", view)
         }
         Err(RaffleError::EmailEntered) => {
-            let view = raffle_view(
-                &state,
-                &typed,
-                Some("This address has already entered the raffle.".into()),
-            );
+            let view = raffle_view(&state, &typed, Some(tr("raffle-email-entered")));
             page_with_status(StatusCode::CONFLICT, "raffle.html", view)
         }
         Err(RaffleError::NotSurveyed) => Ok(Redirect::to("/survey").into_response()),
         Err(RaffleError::NoSession) => Ok(no_session()),
         Err(RaffleError::Disabled) => Ok(Redirect::to("/thanks").into_response()),
         Err(RaffleError::Store(e)) => Err(e.into()),
-    }
-}
-
-fn capitalise(s: &str) -> String {
-    let mut c = s.chars();
-    match c.next() {
-        Some(first) => format!("{}{}.", first.to_uppercase(), c.as_str()),
-        None => String::new(),
     }
 }
 
@@ -732,7 +719,7 @@ async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Res
     Ok(page(
         "thanks.html",
         context! {
-            title => "Thank you",
+            title => tr("title-thanks"),
             study_title => &state.study.title,
             in_session => session.is_some(),
             finished => session.is_some(),
@@ -753,7 +740,7 @@ async fn withdraw_page(State(state): State<AppState>, headers: HeaderMap) -> Res
 fn withdraw_form(state: &AppState, in_session: bool) -> Result<Html<String>, PageError> {
     page(
         "withdraw.html",
-        context! { title => "Withdraw", study_title => &state.study.title, in_session },
+        context! { title => tr("title-withdraw"), study_title => &state.study.title, in_session },
     )
 }
 
@@ -783,11 +770,7 @@ async fn withdraw_submit(
     }
     Ok((
         AppendHeaders([(SET_COOKIE, cleared)]),
-        message_page(
-            &state,
-            "Your data was deleted",
-            "Everything this study stored about your session has been deleted. Thank you for your time.",
-        )?,
+        message_page(&state, &tr("deleted-title"), &tr("deleted"))?,
     )
         .into_response())
 }
@@ -818,11 +801,5 @@ async fn unsupported(
     if let Some(recruit) = recruit {
         return exit(&state, &recruit, Outcome::UnsupportedBrowser);
     }
-    Ok(message_page(
-        &state,
-        "This browser cannot run the game",
-        "The game needs WebAssembly and a canvas, which this browser does not offer. Please try a current version \
-         of Firefox, Chrome, Edge or Safari.",
-    )?
-    .into_response())
+    Ok(message_page(&state, &tr("unsupported-title"), &tr("unsupported"))?.into_response())
 }

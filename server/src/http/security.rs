@@ -13,6 +13,7 @@
 //! forgotten. An IPv6 client is counted by its /64 network, which one host
 //! usually holds whole.
 
+use crate::locale::{tr, tr_with};
 use std::net::{IpAddr, Ipv6Addr};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -176,14 +177,9 @@ pub async fn refuse_cross_site(request: Request, next: Next) -> Response {
     }
     tracing::info!(method = %request.method(), path = %request.uri().path(), "cross-site request refused");
     if refusal_is_a_page(request.uri().path()) {
-        PageError::new(
-            StatusCode::FORBIDDEN,
-            "This came from another site",
-            "This form was sent from another website, so nothing was done. To take part, please use the \
-             study's own pages.",
-        )
-        .with_link("/", "To the study's start page")
-        .into_response()
+        PageError::new(StatusCode::FORBIDDEN, tr("cross-site-title"), tr("cross-site"))
+            .with_link("/", &tr("to-start"))
+            .into_response()
     } else {
         ApiError::CrossSite(
             "a browser sent this request from another site (`Origin`, `Sec-Fetch-Site`); nothing was done"
@@ -318,10 +314,8 @@ pub fn too_many(page: bool, wait: Duration) -> Response {
     } else {
         PageError::new(
             StatusCode::TOO_MANY_REQUESTS,
-            "Please wait a moment",
-            format!(
-                "Many requests came from your network in a short time. Please wait {secs} seconds, then try again."
-            ),
+            tr("too-many-title"),
+            tr_with("too-many", &[("seconds", secs.into())]),
         )
         .into_response()
     };

@@ -1,12 +1,15 @@
 //! The server-rendered pages: minijinja templates compiled into the binary
 //! (from `server/templates/`), so the server needs no template files at run
 //! time. Every template is HTML and every value is HTML-escaped: participant
-//! text (comments, addresses, reasons) can never become markup. The one
-//! `|safe` is `play.html`'s `data-config`, the server's own JSON escaped by
-//! [`json_attribute`].
+//! text (comments, addresses, reasons) can never become markup. The two
+//! `|safe` are `play.html`'s `data-config` and `data-strings`, the server's
+//! own JSON escaped by [`json_attribute`]. Every participant-facing word is
+//! `t("id", ...)`, the catalogue's message in the page's language
+//! (`crate::locale`).
 
 use std::sync::LazyLock;
 
+use minijinja::value::Kwargs;
 use minijinja::{AutoEscape, Environment, Value};
 
 macro_rules! templates {
@@ -38,6 +41,7 @@ static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
     // Not left to the file name: every template escapes for HTML.
     env.set_auto_escape_callback(|_| AutoEscape::Html);
     env.add_filter("counts", counts);
+    env.add_function("t", translate);
     for (name, source) in TEMPLATES {
         env.add_template(name, source)
             .expect("the built-in templates parse");
@@ -51,8 +55,30 @@ static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
 pub fn render(name: &str, context: impl Into<Value>) -> Result<String, minijinja::Error> {
     // Safe as it is: a prefix holds only letters, digits and `-._~%/` (`config::PublicUrl`).
     let base = Value::from_safe_string(crate::http::prefix::current().to_string());
+    let lang = crate::locale::current().language.tag();
     ENV.get_template(name)?
-        .render(minijinja::context! { base, ..context.into() })
+        .render(minijinja::context! { base, lang, ..context.into() })
+}
+
+/// `t("id", name=value, ...)`: the catalogue's message in the page's
+/// language (`crate::locale`), escaped like every value.
+fn translate(id: &str, kwargs: Kwargs) -> Result<String, minijinja::Error> {
+    let values: Vec<(&str, Value)> = kwargs
+        .args()
+        .map(|name| Ok((name, kwargs.get::<Value>(name)?)))
+        .collect::<Result<_, minijinja::Error>>()?;
+    let args: Vec<crate::locale::Arg<'_>> = values
+        .iter()
+        .map(|(name, value)| {
+            let fluent = match (value.as_i64(), value.as_str()) {
+                (Some(n), _) => n.into(),
+                (None, Some(text)) => text.to_owned().into(),
+                (None, None) => value.to_string().into(),
+            };
+            (*name, fluent)
+        })
+        .collect();
+    Ok(crate::locale::tr_with(id, &args))
 }
 
 /// An assignment's counts or candidates as stored (`{"baseline": 3, ...}`,
@@ -126,8 +152,8 @@ mod tests {
         for (name, source) in TEMPLATES {
             for (i, _) in source.match_indices("|safe") {
                 assert!(
-                    source[..i].ends_with("config_json"),
-                    "{name}: only play.html's config_json may be |safe"
+                    source[..i].ends_with("config_json") || source[..i].ends_with("strings_json"),
+                    "{name}: only play.html's config_json and strings_json may be |safe"
                 );
             }
         }

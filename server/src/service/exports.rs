@@ -13,8 +13,8 @@ pub use crate::text::text_cell;
 /// meaning, order or type changes. Every export carries it in the
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
-/// Version 3: `sessions.csv` ends with `rehearsal`.
-pub const SCHEMA_VERSION: &str = "3";
+/// Version 3: `sessions.csv` ends with `rehearsal`. Version 4: then `language`.
+pub const SCHEMA_VERSION: &str = "4";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -75,6 +75,7 @@ pub fn sessions_columns() -> Vec<Column> {
         "assignment_candidates", "json", "" => "The conditions the assignment drew from.";
         "assignment_draw", "integer", "" => "The random draw: an index into assignment_candidates (0-based).";
         "rehearsal", "boolean", "" => "Created while the study was a rehearsal: simulated participants whose event times may run ahead of the server's clock. Not data of a real study.";
+        "language", "string", "" => "The language the participant saw at consent, and so, unless they chose another with the page's `?lang=`, throughout: a shipped language's tag (`en` English, `de` German; `docs/languages.md`).";
     ]
 }
 
@@ -424,6 +425,7 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         opt(row.candidates.as_ref()),
         opt(row.draw),
         boolean(s.rehearsal),
+        s.language.clone(),
     ]
 }
 

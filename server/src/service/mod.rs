@@ -33,6 +33,8 @@ pub struct Services {
     /// Appends every event batch (group commit, replays kept in memory).
     pub batches: BatchWriter,
     pub study: Arc<StudyConfig>,
+    /// The study's words in each of its languages (`crate::locale`).
+    pub texts: Arc<crate::locale::Texts>,
     pub world: &'static World,
     pub clock: Clock,
     /// The assignment draws (seeded by `assignment_seed`, else by the OS).

@@ -11,6 +11,7 @@ use crate::assign::assign;
 use crate::domain::{
     Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, sha256_hex,
 };
+use crate::locale::Language;
 use crate::recruitment::{Arrival, Recruit};
 use crate::service::Services;
 use crate::service::live::Change;
@@ -82,6 +83,7 @@ pub async fn create_session(
     services: &Services,
     starter: Starter,
     arrival: Arrival,
+    language: Language,
 ) -> Result<Created, CreateError> {
     let recruit = match arrival {
         Arrival::Anonymous => None,
@@ -111,6 +113,7 @@ pub async fn create_session(
         seed,
         now: services.clock.timestamp(),
         rehearsal: study.rehearsal,
+        language,
         recruit,
     };
     let id = new.id;

@@ -46,6 +46,7 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
             ("exclusion_reason", Text),
             ("excluded_at", Text),
             ("rehearsal", Bool),
+            ("language", Text),
         ],
     ),
     (

@@ -266,7 +266,7 @@ impl Store {
             let assignment = choose(counts);
             sqlx::query(
                 "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, \
-                 rehearsal) VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7)",
+                 rehearsal, language) VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7, $8)",
             )
             .bind(new.id)
             .bind(&new.token_hash)
@@ -275,6 +275,7 @@ impl Store {
             .bind(new.seed as i64)
             .bind(new.now)
             .bind(new.rehearsal)
+            .bind(new.language.tag())
             .execute(&mut *tx)
             .await?;
             sqlx::query(
@@ -890,6 +891,7 @@ mod tests {
             seed: 7,
             now,
             rehearsal: false,
+            language: crate::locale::Language::En,
             recruit: None,
         };
         let mut rng = rand::rng();

@@ -7,6 +7,7 @@ use crate::assign::Assignment;
 use crate::clock::Timestamp;
 use crate::config::AssignmentPolicy;
 use crate::domain::{SessionId, SessionStage};
+use crate::locale::Language;
 use crate::recruitment::Recruit;
 
 /// What never changes about a session: which it is and what it plays.
@@ -55,6 +56,8 @@ pub struct SessionRow {
     pub excluded_at: Option<Timestamp>,
     /// Created while the study was a rehearsal.
     pub rehearsal: bool,
+    /// The tag of the language the session consented in (`en`, `de`).
+    pub language: String,
 }
 
 impl SessionRow {
@@ -65,7 +68,7 @@ impl SessionRow {
 
 pub(super) const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
      created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
-     exclusion_reason, excluded_at, rehearsal";
+     exclusion_reason, excluded_at, rehearsal, language";
 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
@@ -76,6 +79,8 @@ pub struct NewSession {
     pub seed: u64,
     pub now: Timestamp,
     pub rehearsal: bool,
+    /// The language of the consent.
+    pub language: Language,
     /// The platform's participant, if the study recruits through one.
     pub recruit: Option<NewRecruit>,
 }

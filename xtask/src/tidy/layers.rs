@@ -18,7 +18,15 @@ const SERVER_LAYERS_RULE: &str = "server-layers";
 /// The server's layers, lowest first. A module may name modules of its own
 /// layer (if no cycle results) and of the layers below, never above.
 pub const SERVER_LAYERS: &[&[&str]] = &[
-    &["assign", "clock", "config", "domain", "recruitment", "text"],
+    &[
+        "assign",
+        "clock",
+        "config",
+        "domain",
+        "locale",
+        "recruitment",
+        "text",
+    ],
     &["store"],
     &["ingest"],
     &["service"],

@@ -494,6 +494,7 @@ mod tests {
             exclusion_reason: None,
             excluded_at: None,
             rehearsal: false,
+            language: "en".into(),
         }
     }
 
@@ -626,6 +627,7 @@ mod tests {
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                language: crate::locale::Language::En,
                 recruit: None,
             };
             let mut rng = rand::rng();

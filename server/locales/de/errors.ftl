@@ -1,0 +1,44 @@
+# Die Seiten, die sagen, dass etwas schiefging oder nicht möglich ist, und
+# die Meldungen nach einer Entscheidung (Ablehnen, Widerruf, Rückkehr zu einer Plattform).
+
+to-start = Zur Startseite der Studie
+not-found-title = Seite nicht gefunden
+not-found = Diese Seite gibt es nicht.
+internal-title = Etwas ist schiefgegangen
+internal = Bei uns ist etwas schiefgegangen. Bitte versuchen Sie es gleich noch einmal.
+unavailable-title = Bitte versuchen Sie es gleich noch einmal
+unavailable = Die Studie konnte dies gerade nicht speichern: { $reason }.
+already-played-title = Sie haben bereits teilgenommen
+already-played = Vielen Dank! In diesem Browser wurde Sophies Küche bereits gespielt. Jede Person spielt nur einmal, damit wir aus der ersten Begegnung mit Sophie lernen.
+already-took-part = Vielen Dank! Sie haben bereits an dieser Studie teilgenommen. Jede Person spielt nur einmal.
+study-complete-title = Die Studie ist abgeschlossen
+study-complete = Vielen Dank für Ihr Interesse: Die Studie hat bereits alle Teilnehmenden, die sie braucht.
+mturk-preview-title = Nehmen Sie den HIT an, um zu beginnen
+mturk-preview = Dies ist eine Vorschau des HITs. Nehmen Sie ihn auf Mechanical Turk an, um zu beginnen; es wurde nichts gespeichert.
+link-missing-title = Dieser Link ist unvollständig
+link-malformed-title = Dieser Link stimmt nicht
+link-refused = Die Studie kann mit diesem Link nicht beginnen: { $reason }. Es wurde nichts gespeichert. Bitte öffnen Sie die Studie noch einmal dort, wo Sie sie gefunden haben; wenn das wieder geschieht, sagen Sie es bitte dem Forschungsteam.
+form-too-large-title = Das Formular ist zu groß
+form-too-large = Was gesendet wurde, ist viel größer, als dieses Formular sein kann. Bitte gehen Sie zurück und versuchen Sie es noch einmal.
+form-too-slow-title = Das Formular kam zu langsam an
+form-too-slow = Die Verbindung war zu langsam, um dieses Formular zu senden. Bitte gehen Sie zurück und versuchen Sie es noch einmal.
+form-unreadable-title = Dieses Formular kann nicht gelesen werden
+form-unreadable = Das Formular wurde als `{ $kind }` gesendet. Diese Seite nimmt ein Formular als application/x-www-form-urlencoded (wie es ein Browser sendet), als JSON oder ohne Inhaltstyp an.
+cross-site-title = Dies kam von einer anderen Website
+cross-site = Dieses Formular wurde von einer anderen Website gesendet, daher wurde nichts getan. Um teilzunehmen, nutzen Sie bitte die Seiten der Studie selbst.
+too-many-title = Bitte warten Sie einen Moment
+too-many = Aus Ihrem Netzwerk kamen in kurzer Zeit viele Anfragen. Bitte warten Sie { $seconds } Sekunden und versuchen Sie es dann noch einmal.
+not-yet-title = Noch nicht
+survey-not-yet = Der Fragebogen öffnet sich, sobald Sophies Test vorbei ist und der Server das ganze Spiel hat.
+play-not-over = Das Spiel ist noch nicht vorbei.
+raffle-not-yet = Die Verlosung öffnet sich, sobald das Spiel vorbei und der Fragebogen beantwortet ist.
+declined-title = Kein Problem
+declined = Danke, dass Sie die Studie in Betracht gezogen haben. Es wurde nichts über Sie gespeichert. Sie können diese Seite schließen.
+deleted-title = Ihre Daten wurden gelöscht
+deleted = Alles, was diese Studie über Ihre Sitzung gespeichert hat, wurde gelöscht. Vielen Dank für Ihre Zeit.
+deleted-short = Alles, was diese Studie über Ihre Sitzung gespeichert hat, wurde gelöscht.
+unsupported-title = Dieser Browser kann das Spiel nicht ausführen
+unsupported = Das Spiel braucht WebAssembly und ein Canvas, was dieser Browser nicht bietet. Bitte versuchen Sie eine aktuelle Version von Firefox, Chrome, Edge oder Safari.
+unsupported-short = Das Spiel braucht WebAssembly und ein Canvas, was dieser Browser nicht bietet.
+back-to-platform = { $said } Bitte gehen Sie zurück zu { $platform }, um dort abzuschließen.
+already-took-part-platform = Vielen Dank! Sie haben bereits an dieser Studie teilgenommen; jede Person spielt nur einmal.

@@ -1,0 +1,44 @@
+# The pages that say something went wrong or cannot be done, and the
+# messages after a choice (declining, withdrawing, a platform's return).
+
+to-start = To the study's start page
+not-found-title = Page not found
+not-found = There is no such page.
+internal-title = Something went wrong
+internal = Something went wrong on our side. Please try again in a moment.
+unavailable-title = Please try again in a moment
+unavailable = The study could not save this just now: { $reason }.
+already-played-title = You have already taken part
+already-played = Thank you! This browser has already played Sophie's Kitchen. Each person plays only once, so that we learn from first encounters with Sophie.
+already-took-part = Thank you! You have already taken part in this study. Each person plays only once.
+study-complete-title = The study is complete
+study-complete = Thank you for your interest: the study already has all the participants it needs.
+mturk-preview-title = Accept the HIT to begin
+mturk-preview = This is a preview of the HIT. Accept it on Mechanical Turk to begin; nothing was stored.
+link-missing-title = This link is incomplete
+link-malformed-title = This link is not right
+link-refused = The study cannot start from this link: { $reason }. Nothing was stored. Please open the study again from where you found it; if this keeps happening, tell the researchers.
+form-too-large-title = The form is too large
+form-too-large = What was sent is far larger than this form can be. Please go back and try again.
+form-too-slow-title = The form took too long to arrive
+form-too-slow = The connection was too slow to send this form. Please go back and try again.
+form-unreadable-title = This form cannot be read
+form-unreadable = The form was sent as `{ $kind }`. This page takes a form as application/x-www-form-urlencoded (what a browser sends), as JSON, or with no content type.
+cross-site-title = This came from another site
+cross-site = This form was sent from another website, so nothing was done. To take part, please use the study's own pages.
+too-many-title = Please wait a moment
+too-many = Many requests came from your network in a short time. Please wait { $seconds } seconds, then try again.
+not-yet-title = Not yet
+survey-not-yet = The questionnaire opens once Sophie's test is over and the server holds the whole game.
+play-not-over = The game is not over yet.
+raffle-not-yet = The raffle opens once the game is over and the questionnaire is answered.
+declined-title = No problem
+declined = Thank you for considering the study. Nothing about you was stored. You can close this page.
+deleted-title = Your data was deleted
+deleted = Everything this study stored about your session has been deleted. Thank you for your time.
+deleted-short = Everything this study stored about your session has been deleted.
+unsupported-title = This browser cannot run the game
+unsupported = The game needs WebAssembly and a canvas, which this browser does not offer. Please try a current version of Firefox, Chrome, Edge or Safari.
+unsupported-short = The game needs WebAssembly and a canvas, which this browser does not offer.
+back-to-platform = { $said } Please go back to { $platform } to finish there.
+already-took-part-platform = Thank you! You have already taken part in this study; each person plays only once.
