@@ -410,6 +410,22 @@ pub struct SurveyItem {
     pub text: String,
 }
 
+/// The largest logo a study may show: it is on every page.
+pub const LOGO_LIMIT: usize = 512 * 1024;
+
+/// The content type of a logo file, by its extension.
+pub fn logo_type(path: &std::path::Path) -> Option<&'static str> {
+    let extension = path.extension()?.to_str()?.to_ascii_lowercase();
+    Some(match extension.as_str() {
+        "png" => "image/png",
+        "jpg" | "jpeg" => "image/jpeg",
+        "svg" => "image/svg+xml",
+        "webp" => "image/webp",
+        "gif" => "image/gif",
+        _ => return None,
+    })
+}
+
 /// The number of questionnaire items; the exports have `q1`..`q18`.
 pub use shared::api::SURVEY_ITEMS;
 
@@ -425,6 +441,9 @@ pub struct StudyConfig {
     pub languages: Vec<String>,
     /// Per language, the study's own text of any catalogue message (by id).
     pub texts: BTreeMap<String, BTreeMap<String, String>>,
+    /// An image beside the study's name on every page (PNG, JPEG, SVG,
+    /// WebP or GIF; at most [`LOGO_LIMIT`] bytes), read at start.
+    pub logo: Option<PathBuf>,
     pub variant: Variant,
     /// The enabled conditions.
     pub conditions: Vec<Condition>,
@@ -587,6 +606,7 @@ impl Default for StudyConfig {
             description: String::new(),
             languages: vec![Language::En.tag().to_owned()],
             texts: BTreeMap::new(),
+            logo: None,
             variant: Variant::Online,
             conditions: Condition::ALL.to_vec(),
             assignment: AssignmentPolicy::Balanced,
@@ -866,6 +886,14 @@ impl StudyConfig {
         }
         if let Err(e) = self.texts() {
             return invalid(e.to_string());
+        }
+        if let Some(logo) = &self.logo
+            && logo_type(logo).is_none()
+        {
+            return invalid(format!(
+                "logo {}: not an image this server sends (.png, .jpg, .jpeg, .svg, .webp, .gif)",
+                logo.display()
+            ));
         }
         if self.raffle.enabled && self.raffle.tickets_per_entry == 0 {
             return invalid("raffle.tickets_per_entry must be at least 1".into());

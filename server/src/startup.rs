@@ -29,6 +29,8 @@ pub enum StartError {
     Store(#[from] StoreError),
     #[error(transparent)]
     Texts(#[from] crate::locale::TextsError),
+    #[error(transparent)]
+    Logo(#[from] crate::http::static_files::LogoError),
     #[error("cannot listen on {addr}: {source}")]
     Bind {
         addr: SocketAddr,
@@ -62,6 +64,11 @@ impl Application {
             None => StdRng::from_os_rng(),
         };
         let texts = Arc::new(study.texts()?);
+        let logo = study
+            .logo
+            .as_deref()
+            .map(crate::http::static_files::StudyLogo::read)
+            .transpose()?;
         let services = Services {
             texts,
             batches: BatchWriter::start(&store)?,
@@ -82,6 +89,7 @@ impl Application {
             admin_token: Arc::new(admin_token),
             metrics: Arc::new(crate::http::metrics::Metrics::new()),
             public_url: server.public_url.clone(),
+            logo,
         };
         let listener = listen(server.addr).map_err(|source| StartError::Bind {
             addr: server.addr,

@@ -14,14 +14,22 @@ use axum::http::{HeaderMap, HeaderValue};
 use axum::middleware::Next;
 use axum::response::Response;
 
-use crate::http::auth;
+use crate::http::{auth, templates};
 use crate::locale::{self, Language, PageLanguage, Texts};
 
 /// The cookie that remembers a `?lang=` choice.
 pub const LANGUAGE_COOKIE: &str = "sophie_lang";
 
+/// What every page's frame needs besides its language.
+#[derive(Debug, Clone)]
+pub struct Pages {
+    pub texts: Arc<Texts>,
+    pub frame: templates::Frame,
+}
+
 /// The middleware (see the module's doc).
-pub async fn negotiated(State(texts): State<Arc<Texts>>, request: Request, next: Next) -> Response {
+pub async fn negotiated(State(pages): State<Pages>, request: Request, next: Next) -> Response {
+    let Pages { texts, frame } = pages;
     let chosen = request
         .uri()
         .query()
@@ -29,7 +37,7 @@ pub async fn negotiated(State(texts): State<Arc<Texts>>, request: Request, next:
         .and_then(|tag| texts.offered_language(&tag));
     let language = chosen.unwrap_or_else(|| remembered_or_accepted(&texts, request.headers()));
     let page = PageLanguage { texts, language };
-    let mut response = locale::scope(page, next.run(request)).await;
+    let mut response = locale::scope(page, templates::framed(frame, next.run(request))).await;
     let headers = response.headers_mut();
     headers.insert(CONTENT_LANGUAGE, HeaderValue::from_static(language.tag()));
     headers.append(VARY, HeaderValue::from_static("accept-language"));

@@ -166,11 +166,15 @@ async fn trim_trailing_slash(mut request: Request) -> Request {
 /// on the trimmed path), the trailing-slash trim, the client's address
 /// (`client::client_addr`, which the limits read), the path prefix of a
 /// `public_url` (`prefix::behind_prefix`), `Secure` cookies if configured
-/// or over https, the security headers (`routes::security`) and the request log.
+/// or over https, the security headers (`routes::security`), compression
+/// and the request log.
 pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let (router, _) = areas().split_for_parts();
     let routes = router
-        .nest_service("/static", static_files::router(server.static_dir.as_deref()))
+        .nest_service(
+            "/static",
+            static_files::router(server.static_dir.as_deref(), state.logo.clone()),
+        )
         .fallback(fallback)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(axum::middleware::from_fn(metrics::mark_route))
@@ -190,7 +194,13 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     }
     let request_metrics = state.metrics.clone();
     let form_targets = state.study.recruitment.form_targets();
-    let texts = state.texts.clone();
+    let pages = language::Pages {
+        texts: state.texts.clone(),
+        frame: templates::Frame {
+            study_name: state.study.title.as_str().into(),
+            logo: state.logo.is_some(),
+        },
+    };
     let gate = crate::http::auth::AdminGate { state, limiter };
     app = app
         .layer(axum::middleware::from_fn_with_state(
@@ -204,7 +214,7 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
             Arc::new(server.trusted_proxies.clone()),
             client::client_addr,
         ))
-        .layer(axum::middleware::from_fn_with_state(texts, language::negotiated));
+        .layer(axum::middleware::from_fn_with_state(pages, language::negotiated));
     if let Some(prefix) = prefix::PathPrefix::new(server.path_prefix()) {
         app = app.layer(axum::middleware::from_fn_with_state(
             prefix,
@@ -224,5 +234,12 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         request_metrics,
         metrics::count_requests,
     ));
-    security::with_headers(app, &form_targets).layer(trace)
+    // Pages, JSON and CSV go compressed to a browser that takes it (never an
+    // event stream: `DefaultPredicate`); the embedded static files come
+    // compressed already (`static_files`), so they pass through.
+    let compression = tower_http::compression::CompressionLayer::new()
+        .quality(tower_http::compression::CompressionLevel::Default);
+    security::with_headers(app, &form_targets)
+        .layer(compression)
+        .layer(trace)
 }

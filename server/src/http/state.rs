@@ -18,6 +18,8 @@ pub struct AppState {
     /// The server's address as participants reach it (`public_url`), for
     /// the links the admin pages hand out; `None`: the request's `Host`.
     pub public_url: Option<PublicUrl>,
+    /// The study's logo, read at start.
+    pub logo: Option<crate::http::static_files::StudyLogo>,
 }
 
 // Handlers reach the services' parts (`state.store`, `state.study`) as

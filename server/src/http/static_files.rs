@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use axum::Router;
+use axum::body::Bytes;
 use axum::extract::Path as UrlPath;
 use axum::handler::HandlerWithoutStateExt;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
@@ -15,6 +16,8 @@ use rust_embed::RustEmbed;
 use tower_http::services::ServeDir;
 
 use crate::http::error::PageError;
+
+mod compression;
 
 /// `static/` at build time; `build.rs` makes cargo rebuild when it changes,
 /// so a freshly built game client is embedded by the next build.
@@ -30,9 +33,75 @@ pub fn has_game_client() -> bool {
     Embedded::get(GAME_CLIENT_WASM).is_some()
 }
 
-/// The router to nest at `/static`: the embedded files, or those of `dir`.
-/// Either way an unknown file is the 404 page of every unknown path.
-pub fn router(dir: Option<&Path>) -> Router {
+/// The study's logo (`logo` in the study file), read at start and served
+/// at `/static/study-logo`.
+#[derive(Debug, Clone)]
+pub struct StudyLogo {
+    pub bytes: Bytes,
+    pub content_type: &'static str,
+}
+
+/// Why a study's logo cannot be shown.
+#[derive(Debug, thiserror::Error)]
+pub enum LogoError {
+    #[error("logo {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("logo {path}: {size} bytes; a logo may have at most {limit}", limit = crate::config::LOGO_LIMIT)]
+    TooLarge { path: String, size: usize },
+    #[error("logo {path}: not an image this server sends (.png, .jpg, .jpeg, .svg, .webp, .gif)")]
+    Type { path: String },
+}
+
+impl StudyLogo {
+    pub fn read(path: &Path) -> Result<StudyLogo, LogoError> {
+        let shown = path.display().to_string();
+        let content_type =
+            crate::config::logo_type(path).ok_or_else(|| LogoError::Type { path: shown.clone() })?;
+        let bytes = std::fs::read(path).map_err(|source| LogoError::Read {
+            path: shown.clone(),
+            source,
+        })?;
+        if bytes.len() > crate::config::LOGO_LIMIT {
+            return Err(LogoError::TooLarge {
+                path: shown,
+                size: bytes.len(),
+            });
+        }
+        Ok(StudyLogo {
+            bytes: bytes.into(),
+            content_type,
+        })
+    }
+}
+
+/// Where the pages find the study's logo, under `/static`.
+pub const LOGO_PATH: &str = "/study-logo";
+
+/// The router to nest at `/static`: the embedded files, or those of `dir`,
+/// and the study's logo if it has one. Either way an unknown file is the
+/// 404 page of every unknown path.
+pub fn router(dir: Option<&Path>, logo: Option<StudyLogo>) -> Router {
+    let files = files(dir);
+    match logo {
+        Some(logo) => Router::new()
+            .route(
+                LOGO_PATH,
+                get(move || async move {
+                    (
+                        [
+                            (header::CONTENT_TYPE, HeaderValue::from_static(logo.content_type)),
+                            (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+                        ],
+                        logo.bytes.clone(),
+                    )
+                }),
+            )
+            .merge(files),
+        None => files,
+    }
+}
+
+fn files(dir: Option<&Path>) -> Router {
     match dir {
         None => {
             if !has_game_client() {
@@ -53,12 +122,28 @@ async fn not_found() -> Response {
 
 /// One embedded file, with its type and an entity tag from its content:
 /// browsers revalidate (`no-cache`, since the names carry no version) and a
-/// file they already hold costs a 304 without a body.
+/// file they already hold costs a 304 without a body. A text or WASM file
+/// goes compressed when the browser takes it (Brotli, else gzip), each
+/// compressed once per process and kept: the game's WASM is most of what a
+/// participant downloads.
 async fn embedded(UrlPath(path): UrlPath<String>, request: HeaderMap) -> Response {
     let Some(file) = Embedded::get(&path) else {
         return not_found().await;
     };
-    let etag = entity_tag(&file.metadata.sha256_hash());
+    let mimetype = file.metadata.mimetype();
+    let compressible = compression::worth_compressing(mimetype);
+    let encoding = compressible.then(|| compression::preferred(&request)).flatten();
+    let body = match encoding {
+        Some(encoding) => {
+            let key = (path.clone(), encoding);
+            let data = file.data.clone();
+            tokio::task::spawn_blocking(move || compression::cached(key, &data))
+                .await
+                .expect("compressing does not panic")
+        }
+        None => Bytes::from(file.data.into_owned()),
+    };
+    let etag = entity_tag(&file.metadata.sha256_hash(), encoding);
     let held = request
         .get(header::IF_NONE_MATCH)
         .and_then(|value| value.to_str().ok())
@@ -73,14 +158,27 @@ async fn embedded(UrlPath(path): UrlPath<String>, request: HeaderMap) -> Respons
     if held {
         return (StatusCode::NOT_MODIFIED, validators).into_response();
     }
-    let content_type = HeaderValue::from_str(file.metadata.mimetype())
-        .unwrap_or(HeaderValue::from_static("application/octet-stream"));
-    (validators, [(header::CONTENT_TYPE, content_type)], file.data).into_response()
+    let content_type =
+        HeaderValue::from_str(mimetype).unwrap_or(HeaderValue::from_static("application/octet-stream"));
+    let mut response = (validators, [(header::CONTENT_TYPE, content_type)], body).into_response();
+    let headers = response.headers_mut();
+    if compressible {
+        headers.append(header::VARY, HeaderValue::from_static("accept-encoding"));
+    }
+    if let Some(encoding) = encoding {
+        headers.insert(
+            header::CONTENT_ENCODING,
+            HeaderValue::from_static(encoding.token()),
+        );
+    }
+    response
 }
 
-/// A strong entity tag: the first 128 bits of the content's SHA-256, in hex.
-fn entity_tag(sha256: &[u8; 32]) -> String {
-    format!("\"{}\"", crate::domain::hex(&sha256[..16]))
+/// A strong entity tag: the first 128 bits of the content's SHA-256, in
+/// hex, and the encoding: each representation has its own tag.
+fn entity_tag(sha256: &[u8; 32], encoding: Option<compression::Encoding>) -> String {
+    let suffix = encoding.map(|e| format!("-{}", e.token())).unwrap_or_default();
+    format!("\"{}{suffix}\"", crate::domain::hex(&sha256[..16]))
 }
 
 /// `If-None-Match`: `*`, or a list of tags compared weakly (RFC 9110 §13.1.2).
@@ -107,8 +205,11 @@ mod tests {
 
     #[test]
     fn a_tag_the_browser_holds_matches_weak_or_strong_in_a_list() {
-        let etag = entity_tag(&[0xab; 32]);
+        let etag = entity_tag(&[0xab; 32], None);
         assert_eq!(etag, format!("\"{}\"", "ab".repeat(16)));
+        let brotli = entity_tag(&[0xab; 32], Some(compression::Encoding::Brotli));
+        assert_eq!(brotli, format!("\"{}-br\"", "ab".repeat(16)));
+        assert!(!matches_any(&etag, &brotli));
         assert!(matches_any(&etag, &etag));
         assert!(matches_any(&format!("\"other\", W/{etag}"), &etag));
         assert!(matches_any("*", &etag));

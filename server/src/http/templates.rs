@@ -49,6 +49,39 @@ static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {
     env
 });
 
+/// What the frame of every page shows besides its content.
+#[derive(Debug, Clone, Default)]
+pub struct Frame {
+    /// The study's name (`title`), on every page, error pages included.
+    pub study_name: std::sync::Arc<str>,
+    /// The study's logo beside its name (`static_files::LOGO_PATH`).
+    pub logo: bool,
+}
+
+tokio::task_local! {
+    static FRAME: Frame;
+}
+
+/// Runs `future` with `frame` as every page's frame (set per request by `http::language`).
+pub async fn framed<F: std::future::Future>(frame: Frame, future: F) -> F::Output {
+    FRAME.scope(frame, future).await
+}
+
+/// The other languages the study offers, each named in itself, for the
+/// header's choice (none when the study has one).
+fn language_choice() -> Vec<Value> {
+    let page = crate::locale::current();
+    let offered = page.texts.offered();
+    if offered.len() < 2 {
+        return Vec::new();
+    }
+    offered
+        .iter()
+        .filter(|&&l| l != page.language)
+        .map(|l| minijinja::context! { tag => l.tag(), name => l.endonym() })
+        .collect()
+}
+
 /// Renders a template with a context (`minijinja::context!` or any
 /// serialisable value), and `base`: the path prefix every absolute link
 /// starts with (`http::prefix`; `""` without a `public_url`).
@@ -56,8 +89,11 @@ pub fn render(name: &str, context: impl Into<Value>) -> Result<String, minijinja
     // Safe as it is: a prefix holds only letters, digits and `-._~%/` (`config::PublicUrl`).
     let base = Value::from_safe_string(crate::http::prefix::current().to_string());
     let lang = crate::locale::current().language.tag();
+    let frame = FRAME.try_with(Clone::clone).unwrap_or_default();
+    let (logo, study_name) = (frame.logo, frame.study_name.to_string());
+    let languages = language_choice();
     ENV.get_template(name)?
-        .render(minijinja::context! { base, lang, ..context.into() })
+        .render(minijinja::context! { base, lang, logo, study_name, languages, ..context.into() })
 }
 
 /// `t("id", name=value, ...)`: the catalogue's message in the page's

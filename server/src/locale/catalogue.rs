@@ -33,6 +33,14 @@ impl Language {
         }
     }
 
+    /// The language's name in itself, for a choice of languages.
+    pub fn endonym(self) -> &'static str {
+        match self {
+            Language::En => "English",
+            Language::De => "Deutsch",
+        }
+    }
+
     /// The shipped language of a tag: `"de"`, `"de-AT"` and `"DE"` are German.
     pub fn shipped(tag: &str) -> Option<Language> {
         let id: LanguageIdentifier = tag.trim().parse().ok()?;
