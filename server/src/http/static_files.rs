@@ -109,10 +109,35 @@ fn files(dir: Option<&Path>) -> Router {
                     "this binary was built without the game client (static/pkg): /play cannot start the game"
                 );
             }
+            warm_once();
             Router::new().route("/{*path}", get(embedded)).fallback(not_found)
         }
         Some(dir) => Router::new().fallback_service(ServeDir::new(dir).fallback(not_found.into_service())),
     }
+}
+
+/// Compresses every embedded file that shrinks, in both encodings, once per
+/// process and in the background: the first participant need not wait for
+/// the WASM's Brotli (about a second).
+fn warm_once() {
+    static WARMED: std::sync::Once = std::sync::Once::new();
+    WARMED.call_once(|| {
+        if tokio::runtime::Handle::try_current().is_err() {
+            return;
+        }
+        tokio::task::spawn_blocking(|| {
+            for path in Embedded::iter() {
+                let Some(file) = Embedded::get(&path) else {
+                    continue;
+                };
+                if compression::worth_compressing(file.metadata.mimetype()) {
+                    for encoding in [compression::Encoding::Brotli, compression::Encoding::Gzip] {
+                        compression::cached((path.to_string(), encoding), &file.data);
+                    }
+                }
+            }
+        });
+    });
 }
 
 /// The page `http::fallback` gives any other path that names nothing.

@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 use std::io::Write;
-use std::sync::{LazyLock, Mutex};
+use std::sync::{Arc, LazyLock, Mutex, OnceLock};
 
 use axum::body::Bytes;
 use axum::http::HeaderMap;
@@ -71,20 +71,22 @@ pub fn preferred(request: &HeaderMap) -> Option<Encoding> {
     }
 }
 
-/// What the compressed files cost to keep: one copy per file and encoding.
-static CACHE: LazyLock<Mutex<HashMap<(String, Encoding), Bytes>>> = LazyLock::new(Default::default);
+/// One copy per file and encoding, each made once: a request that comes
+/// while another compresses the same file waits for that one.
+type Cache = Mutex<HashMap<(String, Encoding), Arc<OnceLock<Bytes>>>>;
+
+static CACHE: LazyLock<Cache> = LazyLock::new(Default::default);
 
 /// `data` (the embedded file `key.0`) in `key.1`, compressed on first use.
 pub fn cached(key: (String, Encoding), data: &[u8]) -> Bytes {
-    if let Some(hit) = CACHE.lock().expect("not poisoned").get(&key) {
-        return hit.clone();
-    }
-    let compressed = Bytes::from(compress(key.1, data));
-    CACHE
+    let encoding = key.1;
+    let slot = CACHE
         .lock()
         .expect("not poisoned")
-        .insert(key, compressed.clone());
-    compressed
+        .entry(key)
+        .or_default()
+        .clone();
+    slot.get_or_init(|| Bytes::from(compress(encoding, data))).clone()
 }
 
 /// Compressed at the best quality: done once per file, it is worth it.
