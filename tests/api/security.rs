@@ -187,6 +187,8 @@ fn the_stylesheets_and_scripts_the_pages_name_are_in_the_static_folder() {
         named.contains("/static/site.css") && named.contains("/static/admin.js"),
         "{named:?}"
     );
+    // The study's own logo is the one path not in the folder: the study file names it.
+    assert!(named.remove("/static/study-logo"), "{named:?}");
     for path in &named {
         let file = root.join(path.trim_start_matches('/'));
         assert!(
