@@ -6,7 +6,7 @@ use rand::Rng;
 use serde::Serialize;
 use shared::Condition;
 
-use crate::config::AssignmentPolicy;
+use crate::config::{AssignmentPolicy, Targets};
 
 /// One assignment, as audited.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -63,6 +63,28 @@ pub fn assign(policy: AssignmentPolicy, counts: Vec<(Condition, u64)>, rng: &mut
     }
 }
 
+/// Chooses a condition among those below their target (`targets`), by the
+/// policy; `None` when every condition is full. A full condition is never
+/// drawn, so that no condition is assigned more counting sessions than its
+/// target; the counts in the audit are still every condition's.
+pub fn assign_within(
+    policy: AssignmentPolicy,
+    counts: Vec<(Condition, u64)>,
+    targets: &Targets,
+    rng: &mut impl Rng,
+) -> Option<Assignment> {
+    let open: Vec<(Condition, u64)> = counts
+        .iter()
+        .copied()
+        .filter(|(c, n)| !targets.is_full(*c, *n))
+        .collect();
+    if open.is_empty() {
+        return None;
+    }
+    let chosen = assign(policy, open, rng);
+    Some(Assignment { counts, ..chosen })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,6 +105,24 @@ mod tests {
             assert_eq!(a.candidates, vec![Condition::Guidance, Condition::Undo]);
             assert_eq!(a.condition, a.candidates[a.draw as usize]);
         }
+    }
+
+    #[test]
+    fn a_full_condition_is_never_drawn_and_all_full_is_none() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let targets: Targets = toml::from_str("baseline = 2\nundo = 5").unwrap();
+        let counts = vec![(Condition::Baseline, 2), (Condition::Undo, 4)];
+        for policy in [AssignmentPolicy::Balanced, AssignmentPolicy::Random] {
+            let a = assign_within(policy, counts.clone(), &targets, &mut rng).unwrap();
+            assert_eq!(a.candidates, vec![Condition::Undo]);
+            assert_eq!(a.counts, counts, "the audit keeps every count");
+        }
+        let full = vec![(Condition::Baseline, 2), (Condition::Undo, 5)];
+        assert!(assign_within(AssignmentPolicy::Random, full, &targets, &mut rng).is_none());
+        // A condition without a target is never full.
+        let open = vec![(Condition::Baseline, 2), (Condition::Guidance, 1000)];
+        let a = assign_within(AssignmentPolicy::Balanced, open, &targets, &mut rng).unwrap();
+        assert_eq!(a.condition, Condition::Guidance);
     }
 
     #[test]

@@ -16,7 +16,9 @@ use shared::{Condition, SessionConfig, Variant};
 use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
 mod proxy;
+mod quotas;
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
+pub use quotas::Targets;
 
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
@@ -428,6 +430,9 @@ pub struct StudyConfig {
     pub target: u32,
     /// Refuse new consents once `target` participants completed.
     pub close_at_target: bool,
+    /// `[targets]`: a cap per condition (`quotas`); when every condition
+    /// is full, consents are refused as when the study is complete.
+    pub targets: Targets,
     pub timing: Timing,
     /// Whether a reward may name an object.
     pub object_rewards: bool,
@@ -583,6 +588,7 @@ impl Default for StudyConfig {
             assignment_seed: None,
             target: 80,
             close_at_target: true,
+            targets: Targets::default(),
             timing: Timing::default(),
             object_rewards: false,
             raffle: RaffleConfig::default(),
@@ -843,6 +849,9 @@ impl StudyConfig {
         if self.target == 0 {
             return invalid("target must be at least 1".into());
         }
+        self.targets
+            .validate(&self.conditions)
+            .map_err(ConfigError::Invalid)?;
         if self.survey.len() != SURVEY_ITEMS {
             return invalid(format!(
                 "the survey has {} items; it must have exactly {SURVEY_ITEMS}",

@@ -24,6 +24,7 @@ mod planning;
 mod postgres_support;
 mod privacy;
 mod proxy;
+mod quotas;
 mod recruitment;
 mod security;
 mod standalone;

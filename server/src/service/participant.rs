@@ -7,7 +7,7 @@
 use shared::api::{COMMENT_LIMIT, SessionStage};
 use shared::{Condition, SessionConfig, Variant};
 
-use crate::assign::assign;
+use crate::assign::assign_within;
 use crate::domain::{
     Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, sha256_hex,
 };
@@ -120,7 +120,7 @@ pub async fn create_session(
         .store
         .create_session(new, &study.conditions, since, close_at, |counts| {
             let mut rng = services.assign_rng.lock().expect("assignment rng lock");
-            assign(study.assignment, counts, &mut *rng)
+            assign_within(study.assignment, counts, &study.targets, &mut *rng)
         })
         .await?;
     let assignment = match creation {

@@ -211,14 +211,16 @@ impl Store {
 
     /// Creates a session in one transaction with its assignment: `choose`
     /// gets the counting sessions per enabled condition (finished, or seen
-    /// since `counting_since`) as this transaction sees them.
-    pub async fn create_session(
+    /// since `counting_since`) as this transaction sees them, and gives the
+    /// assignment, or `None` when no condition may take one more (every
+    /// condition at its target: the study is complete).
+    pub async fn create_session<A: Into<Option<Assignment>>>(
         &self,
         new: NewSession,
         conditions: &[Condition],
         counting_since: Timestamp,
         close_at: Option<u32>,
-        choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
+        choose: impl FnOnce(Vec<(Condition, u64)>) -> A,
     ) -> Result<Creation, StoreError> {
         on_db!(self, db => {
             let mut tx = db.begin_write().await?;
@@ -263,7 +265,9 @@ impl Store {
                     (*c, n as u64)
                 })
                 .collect();
-            let assignment = choose(counts);
+            let Some(assignment) = choose(counts).into() else {
+                return Ok(Creation::StudyComplete);
+            };
             sqlx::query(
                 "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, \
                  rehearsal) VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7)",

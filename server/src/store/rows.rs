@@ -92,7 +92,8 @@ pub struct NewRecruit {
 #[derive(Debug, Clone)]
 pub enum Creation {
     Created(Assignment),
-    /// `close_at_target` and the target is reached.
+    /// `close_at_target` and the target is reached, or every condition is
+    /// at its own target.
     StudyComplete,
     /// The platform's participant has played before.
     AlreadyTookPart,
