@@ -15,8 +15,10 @@ use shared::{Condition, SessionConfig, Variant};
 
 use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
+mod bonus;
 mod proxy;
 mod quotas;
+pub use bonus::{Amount, BonusRule};
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
 pub use quotas::Targets;
 
@@ -461,6 +463,9 @@ pub struct StudyConfig {
     pub recruitment: Recruitment,
     /// The code book of the researcher's annotations of sessions.
     pub annotations: AnnotationsConfig,
+    /// `[bonus]`: how a completed participant's test score becomes a
+    /// bonus (`participants.csv`, `bonuses.csv`); `None`: no bonus.
+    pub bonus: Option<BonusRule>,
 }
 
 /// `[annotations]`: the codes a researcher may mark a session's moments with.
@@ -602,6 +607,7 @@ impl Default for StudyConfig {
             limits: SessionLimits::default(),
             recruitment: Recruitment::Link,
             annotations: AnnotationsConfig::default(),
+            bonus: None,
         }
     }
 }
@@ -1357,6 +1363,9 @@ mod tests {
             let study = StudyConfig {
                 assignment_seed: Some(1),
                 recruitment,
+                bonus: Some(
+                    toml::from_str("currency = \"USD\"\nbase = 5.0\nper_point = 0.1\nmax = 10.0").unwrap(),
+                ),
                 ..StudyConfig::default()
             };
             let table = toml::Table::try_from(&study).expect("the study serialises to TOML");

@@ -5,6 +5,7 @@ mod analysis;
 mod annotations;
 mod assignment;
 mod bad_inputs;
+mod bonus;
 mod bot;
 mod cli;
 mod contract;

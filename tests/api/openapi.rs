@@ -65,6 +65,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/export/surveys.csv"),
     ("get", "/admin/export/codebook"),
     ("get", "/admin/export/participants.csv"),
+    ("get", "/admin/export/bonuses.csv"),
     ("post", "/admin/sessions/{id}/exclude"),
     ("delete", "/admin/sessions/{id}/exclude"),
     ("get", "/admin/raffle/export.csv"),
@@ -552,6 +553,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/admin/export/surveys.csv").auth(Auth::Admin),
         call("get", "/admin/export/codebook").auth(Auth::Admin),
         call("get", "/admin/export/participants.csv").auth(Auth::Admin),
+        call("get", "/admin/export/bonuses.csv").auth(Auth::Admin),
         call("post", "/admin/sessions/{id}/exclude")
             .param("id", &played.id)
             .auth(Auth::Admin)
@@ -817,7 +819,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 
 /// The version of the export files' columns, as their header and the
 /// codebook say it.
-const SCHEMA_VERSION: &str = "3";
+const SCHEMA_VERSION: &str = "4";
 
 /// Every export file, where it is fetched, and its header line: the
 /// contract with the researchers' scripts, written out.
@@ -863,7 +865,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "participants.csv",
         "/admin/export/participants.csv",
         "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
-         completed_at,excluded",
+         completed_at,excluded,score,bonus",
     ),
     (
         "annotations.csv",

@@ -42,6 +42,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         routes!(export_measures),
         routes!(export_surveys),
         routes!(export_participants),
+        routes!(export_bonuses),
         routes!(export_codebook),
         routes!(raffle_export),
         routes!(raffle_draw),
@@ -359,13 +360,37 @@ async fn export_sessions(_: Admin, State(state): State<AppState>) -> Response {
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
 async fn export_participants(_: Admin, State(state): State<AppState>) -> Response {
-    let header = exports::header(&exports::participants_columns());
+    let header = exports::header(&exports::participants_columns(&state.study));
     csv::csv_response("participants.csv", header, move |sink| async move {
         let store = state.store.clone();
+        let rule = state.study.bonus.as_ref();
         produce(sink, store.stream_participants(), |row| {
-            Ok(exports::participant_row(&row))
+            exports::participant_row(&row, rule)
         })
         .await
+    })
+}
+
+/// Each completed platform participant's bonus above zero, as Prolific's
+/// bulk bonus payment takes it: `participant_id,amount` a line, no header
+/// (empty without a `[bonus]` rule).
+#[utoipa::path(get, path = "/admin/export/bonuses.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV without a header, streamed", content_type = "text/csv")))]
+async fn export_bonuses(_: Admin, State(state): State<AppState>) -> Response {
+    csv::csv_response("bonuses.csv", Vec::new(), move |sink| async move {
+        let Some(rule) = state.study.bonus.as_ref() else {
+            return sink.write_all(stream::empty()).await;
+        };
+        let lines = state
+            .store
+            .stream_participants()
+            .map(|row| {
+                row.map_err(|e| e.to_string())
+                    .and_then(|row| exports::bonus_line(&row, rule))
+            })
+            .filter_map(|line| async move { line.transpose() });
+        sink.write_all(lines).await
     })
 }
 

@@ -113,7 +113,8 @@ impl CsvSink {
     }
 }
 
-/// A streamed CSV response: the header row, then whatever `produce` writes.
+/// A streamed CSV response: the header row (none if `header` is empty, as
+/// a platform's own format may want), then whatever `produce` writes.
 pub fn csv_response<F, Fut>(filename: &str, header: Vec<String>, produce: F) -> Response
 where
     F: FnOnce(CsvSink) -> Fut + Send + 'static,
@@ -122,7 +123,7 @@ where
     let (tx, rx) = mpsc::channel::<Result<Bytes, io::Error>>(4);
     tokio::spawn(async move {
         let mut sink = CsvSink::new(tx);
-        if sink.row(header).await.is_ok() {
+        if header.is_empty() || sink.row(header).await.is_ok() {
             produce(sink).await;
         }
     });

@@ -4,7 +4,7 @@
 
 use shared::{Event, EventKind, Measure, Measures};
 
-use crate::config::StudyConfig;
+use crate::config::{Amount, BonusRule, StudyConfig};
 use crate::store::annotations::AnnotationRow;
 use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
 pub use crate::text::text_cell;
@@ -13,8 +13,9 @@ pub use crate::text::text_cell;
 /// meaning, order or type changes. Every export carries it in the
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
-/// Version 3: `sessions.csv` ends with `rehearsal`.
-pub const SCHEMA_VERSION: &str = "3";
+/// Version 3: `sessions.csv` ends with `rehearsal`. Version 4:
+/// `participants.csv` ends with `score` and `bonus`.
+pub const SCHEMA_VERSION: &str = "4";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -285,8 +286,26 @@ pub fn raffle_columns() -> Vec<Column> {
 
 /// `participants.csv`: the platform's ids of each session that came
 /// through a recruitment platform, to pay its participants. The only export
-/// with them; a withdrawal deletes a session's row.
-pub fn participants_columns() -> Vec<Column> {
+/// with them (and `bonuses.csv`); a withdrawal deletes a session's row.
+pub fn participants_columns(study: &StudyConfig) -> Vec<Column> {
+    let bonus = match &study.bonus {
+        Some(rule) => format!(
+            "The bonus by the study file's [bonus] rule, in {}, with two decimals; empty until the questionnaire is answered.",
+            rule.currency()
+        ),
+        None => {
+            "The bonus by the study file's [bonus] rule; this study has none, so always empty.".to_owned()
+        }
+    };
+    let mut cols = participants_base_columns();
+    cols.extend(columns![
+        "score", "integer", "points" => "The test's score as the server checked it by replay (measures.csv's score); empty before the test ended.";
+        "bonus", "number", "currency" => bonus;
+    ]);
+    cols
+}
+
+fn participants_base_columns() -> Vec<Column> {
     columns![
         "session_id", "string", "" => "The session (as in sessions.csv).";
         "platform", "string", "" => "prolific, mturk or pool.";
@@ -371,7 +390,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("measures.csv", measures_columns()),
         ("surveys.csv", surveys_columns(study)),
         ("raffle/export.csv", raffle_columns()),
-        ("participants.csv", participants_columns()),
+        ("participants.csv", participants_columns(study)),
         ("annotations.csv", annotations_columns()),
         ("analysis.csv", analysis_columns()),
     ]
@@ -532,7 +551,47 @@ pub fn raffle_row(row: &RaffleEntryRow) -> Vec<String> {
     ]
 }
 
-pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
+/// The score of a stored `test_end` event, if any.
+fn test_score(test_end: Option<&str>) -> Result<Option<u32>, String> {
+    let Some(body) = test_end else {
+        return Ok(None);
+    };
+    let event: Event = serde_json::from_str(body).map_err(|e| format!("a test_end event: {e}"))?;
+    match event.kind {
+        EventKind::TestEnd { score, .. } => Ok(Some(score)),
+        other => Err(format!("a {} event stored as test_end", other.name())),
+    }
+}
+
+/// A completed participant's bonus under `rule`: `None` without a rule,
+/// before the questionnaire, or without a score.
+fn bonus_of(row: &ParticipantRow, score: Option<u32>, rule: Option<&BonusRule>) -> Option<Amount> {
+    let rule = rule?;
+    row.surveyed_at.as_ref()?;
+    Some(rule.amount(score?))
+}
+
+pub fn participant_row(row: &ParticipantRow, rule: Option<&BonusRule>) -> Result<Vec<String>, String> {
+    let score = test_score(row.test_end.as_deref())?;
+    let bonus = bonus_of(row, score, rule);
+    let mut out = participant_base_row(row);
+    out.push(opt(score));
+    out.push(bonus.map(Amount::to_cents_string).unwrap_or_default());
+    Ok(out)
+}
+
+/// `bonuses.csv`'s line of a participant, as Prolific's bulk bonus payment
+/// takes it (`<participant_id>,<amount>`, no header): only a completed
+/// participant with a bonus above zero.
+pub fn bonus_line(row: &ParticipantRow, rule: &BonusRule) -> Result<Option<Vec<String>>, String> {
+    let score = test_score(row.test_end.as_deref())?;
+    Ok(bonus_of(row, score, Some(rule))
+        .map(Amount::to_cents_string)
+        .filter(|amount| amount != "0.00")
+        .map(|amount| vec![row.participant.clone(), amount]))
+}
+
+fn participant_base_row(row: &ParticipantRow) -> Vec<String> {
     let optional = |v: &Option<String>| v.clone().unwrap_or_default();
     vec![
         row.session_id.clone(),

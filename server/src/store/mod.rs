@@ -340,7 +340,8 @@ impl Store {
     /// the order sessions were created (`participants.csv`).
     pub fn stream_participants(&self) -> BoxStream<'_, Result<ParticipantRow, StoreError>> {
         const SQL: &str = "SELECT s.id AS session_id, r.platform, r.participant, r.study, r.attempt, \
-             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded \
+             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded, \
+             (SELECT e.body FROM events e WHERE e.session_id = s.id AND e.type = 'test_end') AS test_end \
              FROM recruits r JOIN sessions s ON s.id = r.session_id ORDER BY s.created_at, s.id";
         on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
     }

@@ -122,6 +122,9 @@ pub struct ParticipantRow {
     pub created_at: String,
     pub surveyed_at: Option<String>,
     pub excluded: bool,
+    /// The body of the session's `test_end` event, whose score replay
+    /// checked; `None` before the test ended.
+    pub test_end: Option<String>,
 }
 
 /// A session's platform ids as stored.
