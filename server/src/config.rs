@@ -17,9 +17,11 @@ use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
 mod bonus;
 mod proxy;
+pub mod questionnaire;
 mod quotas;
 pub use bonus::{Amount, BonusRule};
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
+pub use questionnaire::{ExternalQuestionnaire, Questionnaire};
 pub use quotas::Targets;
 
 /// Everything the server needs to start.
@@ -444,6 +446,12 @@ pub struct StudyConfig {
     pub consent: Vec<ConsentSection>,
     /// Exactly [`SURVEY_ITEMS`] statements.
     pub survey: Vec<SurveyItem>,
+    /// `[questionnaire]`: the researcher's own questionnaire in place of
+    /// `survey` and the comment ([`StudyConfig::questionnaire`]).
+    pub questionnaire: Option<Questionnaire>,
+    /// Where a participant goes after the questionnaire (and the raffle),
+    /// instead of the thanks page or the platform's completion.
+    pub external_questionnaire: Option<ExternalQuestionnaire>,
     /// A session not seen for this long, and not finished, is abandoned: it
     /// stops counting for the balance.
     pub abandoned_after_minutes: u32,
@@ -600,6 +608,8 @@ impl Default for StudyConfig {
             contact: "the study team, at the address given where you found this study".to_owned(),
             consent: default_consent(),
             survey: default_survey(),
+            questionnaire: None,
+            external_questionnaire: None,
             abandoned_after_minutes: 30,
             active_within_minutes: 5,
             rehearsal: false,
@@ -864,6 +874,14 @@ impl StudyConfig {
                 self.survey.len()
             ));
         }
+        if let Some(questionnaire) = &self.questionnaire {
+            if self.survey != default_survey() {
+                return invalid(
+                    "give either [[survey]] (the 18 statements) or [questionnaire], not both".into(),
+                );
+            }
+            questionnaire.validate().map_err(ConfigError::Invalid)?;
+        }
         if self.raffle.enabled && self.raffle.tickets_per_entry == 0 {
             return invalid("raffle.tickets_per_entry must be at least 1".into());
         }
@@ -913,6 +931,15 @@ impl StudyConfig {
             return Ok(Arrival::Anonymous);
         }
         self.recruitment.arrival(get)
+    }
+
+    /// The questionnaire participants answer: the study file's
+    /// `[questionnaire]`, or the source's 18 statements and the comment.
+    pub fn questionnaire(&self) -> std::borrow::Cow<'_, Questionnaire> {
+        match &self.questionnaire {
+            Some(q) => std::borrow::Cow::Borrowed(q),
+            None => std::borrow::Cow::Owned(Questionnaire::default_of(&self.survey)),
+        }
     }
 
     /// What the game of a session with this seed runs on (`data-config` and
@@ -1365,6 +1392,13 @@ mod tests {
                 recruitment,
                 bonus: Some(
                     toml::from_str("currency = \"USD\"\nbase = 5.0\nper_point = 0.1\nmax = 10.0").unwrap(),
+                ),
+                questionnaire: Some(toml::from_str(questionnaire::tests::EVERY_KIND).unwrap()),
+                external_questionnaire: Some(
+                    "https://x.qualtrics.com/jfe/form/SV_1?session={session}&pid={participant}"
+                        .to_owned()
+                        .try_into()
+                        .unwrap(),
                 ),
                 ..StudyConfig::default()
             };

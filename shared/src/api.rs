@@ -187,6 +187,29 @@ pub struct SurveySubmission {
     pub comment: Option<String>,
 }
 
+/// A questionnaire's answers by item id (any questionnaire, the default
+/// one's `q1`..`q18` and `comment` too): each a number, a text, or for a
+/// multiple choice a list of options; a missing or `null` item is not
+/// answered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct SurveyByItem {
+    /// `{"age": 42, "hand": "left", "devices": ["phone", "laptop"], "fun": 4}`.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub items: std::collections::BTreeMap<String, serde_json::Value>,
+}
+
+/// The body of `POST /api/sessions/{id}/survey`: answers by item id, or
+/// the source's 18 answers and comment (the default questionnaire only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(untagged)]
+pub enum SurveyBody {
+    ByItem(SurveyByItem),
+    Source(SurveySubmission),
+}
+
 /// The questionnaire's number of items.
 pub const SURVEY_ITEMS: usize = 18;
 

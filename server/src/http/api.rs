@@ -8,7 +8,7 @@ use axum::response::{AppendHeaders, IntoResponse, Response};
 use axum::{Extension, Json};
 use shared::api::{
     BatchAccepted, CreateSession, EventBatch, RaffleEntered, RaffleEntry, SessionCreated, SessionStage,
-    SessionView, StudyInfo, SurveyStored, SurveySubmission,
+    SessionView, StudyInfo, SurveyBody, SurveyStored,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -19,7 +19,8 @@ use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::{JsonBody, JsonBytes, JsonOrEmpty, QueryFields};
 use crate::http::metrics::BatchAcknowledged;
 use crate::service::batches;
-use crate::service::participant::{self, Questionnaire, RaffleError, Starter};
+use crate::service::participant::{self, RaffleError, Starter, SurveyError};
+use crate::service::questionnaire::Submission;
 
 pub fn router() -> OpenApiRouter<AppState> {
     [
@@ -165,10 +166,11 @@ async fn post_events(
     }
 }
 
-/// The questionnaire: 18 seven-point answers and an optional comment.
+/// The questionnaire: answers by item id (`items`), or for the default
+/// questionnaire the 18 seven-point answers and an optional comment.
 #[utoipa::path(post, path = "/api/sessions/{id}/survey", tag = "sessions",
     params(("id" = String, Path, description = "The session id")),
-    request_body = SurveySubmission,
+    request_body = SurveyBody,
     security(("bearer" = []), ("session_cookie" = [])),
     responses(
         (status = 201, body = SurveyStored),
@@ -178,11 +180,28 @@ async fn post_survey(
     State(state): State<AppState>,
     headers: HeaderMap,
     Path(id): Path<String>,
-    JsonBody(body): JsonBody<SurveySubmission>,
+    JsonBody(body): JsonBody<SurveyBody>,
 ) -> Result<Response, ApiError> {
     let session = authorize_session(&state, &headers, &id).await?;
-    let form = Questionnaire::from_json(&body.answers, body.comment);
-    participant::submit_survey(&state, &session.id, &form).await?;
+    let submission = match body {
+        SurveyBody::ByItem(by_item) => {
+            Submission::from_json(&by_item.items).map_err(SurveyError::InvalidAnswers)?
+        }
+        SurveyBody::Source(source) => Submission::Source {
+            // A number, `null` (missing), or anything else (out of range).
+            answers: source
+                .answers
+                .iter()
+                .map(|v| match v {
+                    serde_json::Value::Null => None,
+                    serde_json::Value::Number(n) => n.as_f64(),
+                    _ => Some(f64::NAN),
+                })
+                .collect(),
+            comment: source.comment.unwrap_or_default(),
+        },
+    };
+    participant::submit_survey(&state, &session.id, &submission).await?;
     Ok((
         StatusCode::CREATED,
         AppendHeaders([(SET_COOKIE, auth::finished_cookie())]),

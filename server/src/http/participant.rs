@@ -11,14 +11,17 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use crate::http::auth;
-use shared::api::{COMMENT_LIMIT, SURVEY_ITEMS, SessionStage};
+use shared::api::{COMMENT_LIMIT, SessionStage};
+use std::collections::BTreeMap;
 
+use crate::config::questionnaire::Item;
 use crate::http::AppState;
 use crate::http::error::PageError;
 use crate::http::json::{FormFields, QueryFields};
 use crate::http::templates::{self, json_attribute};
 use crate::recruitment::{Arrival, Exit, Outcome, Recruit};
-use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, SurveyError};
+use crate::service::participant::{self, CreateError, RaffleError, SurveyError};
+use crate::service::questionnaire::Submission;
 use crate::store::SessionRow;
 
 pub fn router() -> OpenApiRouter<AppState> {
@@ -468,41 +471,158 @@ async fn play(State(state): State<AppState>, headers: HeaderMap) -> Result<Respo
     .into_response())
 }
 
+/// One choice of an item as the page shows it.
+#[derive(serde::Serialize)]
+struct ChoiceView {
+    value: String,
+    label: String,
+    checked: bool,
+}
+
+/// One item as the page shows it, with what was sent for it.
 #[derive(serde::Serialize)]
 struct ItemView {
     name: String,
+    kind: &'static str,
     text: String,
-    value: Option<u8>,
+    /// Numbered from 1 through the questionnaire.
+    number: usize,
+    /// A scale's points or a choice's options.
+    choices: Vec<ChoiceView>,
+    /// A scale's two end labels (when only the ends are named).
+    low: Option<String>,
+    high: Option<String>,
+    /// A text's or a number's value as typed.
+    value: String,
+    min: Option<String>,
+    max: Option<String>,
+    step: Option<&'static str>,
+    max_chars: Option<usize>,
+    required: bool,
     missing: bool,
 }
 
+#[derive(serde::Serialize)]
+struct PageView {
+    title: String,
+    number: usize,
+    items: Vec<ItemView>,
+}
+
+fn item_view(item: &Item, number: usize, sent: &[String], refused: bool) -> ItemView {
+    let chosen = |v: &str| sent.iter().any(|s| s.trim() == v);
+    let mut view = ItemView {
+        name: item.id().to_owned(),
+        kind: item.kind(),
+        text: item.text().to_owned(),
+        number,
+        choices: Vec::new(),
+        low: None,
+        high: None,
+        value: sent.first().cloned().unwrap_or_default(),
+        min: None,
+        max: None,
+        step: None,
+        max_chars: None,
+        required: item.required(),
+        missing: refused,
+    };
+    match item {
+        Item::Likert { points, labels, .. } => {
+            let ends = labels.len() == 2 && *points != 2;
+            if ends {
+                view.low = labels.first().cloned();
+                view.high = labels.last().cloned();
+            }
+            view.choices = (1..=*points)
+                .map(|p| ChoiceView {
+                    value: p.to_string(),
+                    label: if ends {
+                        p.to_string()
+                    } else {
+                        labels[usize::from(p) - 1].clone()
+                    },
+                    checked: chosen(&p.to_string()),
+                })
+                .collect();
+        }
+        Item::Number {
+            min, max, integer, ..
+        } => {
+            view.min = Some(min.to_string());
+            view.max = Some(max.to_string());
+            view.step = Some(if *integer { "1" } else { "any" });
+        }
+        Item::Text { max_chars, .. } => view.max_chars = Some(*max_chars),
+        Item::Single { .. } | Item::Multiple { .. } | Item::Attention { .. } => {
+            view.choices = item
+                .options()
+                .iter()
+                .map(|o| ChoiceView {
+                    value: o.clone(),
+                    label: o.clone(),
+                    checked: chosen(o),
+                })
+                .collect();
+        }
+    }
+    view
+}
+
+/// The questionnaire's pages, each item with what was `sent` for it and
+/// the `refused` ones marked.
 fn survey_view(
     state: &AppState,
-    values: &[Option<u8>],
-    missing: &[usize],
-    comment: &str,
+    sent: &BTreeMap<String, Vec<String>>,
+    refused: &[String],
     error: Option<String>,
 ) -> minijinja::Value {
-    let items: Vec<ItemView> = state
-        .study
-        .survey
+    let questionnaire = state.study.questionnaire();
+    let mut number = 0;
+    let pages: Vec<PageView> = questionnaire
+        .pages
         .iter()
         .enumerate()
-        .map(|(i, item)| ItemView {
-            name: format!("q{}", i + 1),
-            text: item.text.clone(),
-            value: values.get(i).copied().flatten(),
-            missing: missing.contains(&(i + 1)),
+        .map(|(p, page)| PageView {
+            title: page.title.clone(),
+            number: p + 1,
+            items: page
+                .items
+                .iter()
+                .map(|item| {
+                    number += 1;
+                    let values = sent.get(item.id()).map(Vec::as_slice).unwrap_or_default();
+                    item_view(item, number, values, refused.iter().any(|r| r == item.id()))
+                })
+                .collect(),
         })
         .collect();
     context! {
         title => "Questionnaire",
         study_title => &state.study.title,
         in_session => true,
-        items => minijinja::value::Serde(&items),
-        comment,
+        source => state.study.questionnaire.is_none(),
+        page_count => pages.len(),
+        pages => minijinja::value::Serde(&pages),
         error,
     }
+}
+
+/// The values of each item in a submitted form: a multiple choice's
+/// boxes are named `<id>[<n>]`, every other field is its item's id.
+fn sent_values(state: &AppState, form: &FormFields) -> BTreeMap<String, Vec<String>> {
+    let questionnaire = state.study.questionnaire();
+    let mut sent = BTreeMap::new();
+    for (_, item) in questionnaire.items() {
+        let values: Vec<String> = match item {
+            Item::Multiple { options, .. } => (0..options.len())
+                .filter_map(|i| form.get(&format!("{}[{i}]", item.id())).map(str::to_owned))
+                .collect(),
+            _ => form.get(item.id()).map(str::to_owned).into_iter().collect(),
+        };
+        sent.insert(item.id().to_owned(), values);
+    }
+    sent
 }
 
 async fn session_for_survey(
@@ -526,7 +646,8 @@ async fn session_for_survey(
     }
 }
 
-/// The 18 seven-point statements and an optional comment (only once tested).
+/// The questionnaire, all its pages in one form (only once tested): by
+/// default the 18 seven-point statements and an optional comment.
 #[utoipa::path(get, path = "/survey", tag = "participant",
     security((), ("session_cookie" = [])),
     responses(
@@ -536,7 +657,7 @@ async fn session_for_survey(
     ))]
 async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     match session_for_survey(&state, &headers).await? {
-        Ok(_) => Ok(page("survey.html", survey_view(&state, &[], &[], "", None))?.into_response()),
+        Ok(_) => Ok(page("survey.html", survey_view(&state, &BTreeMap::new(), &[], None))?.into_response()),
         Err(response) => Ok(response),
     }
 }
@@ -545,7 +666,7 @@ async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
 #[utoipa::path(post, path = "/survey", tag = "participant",
     security((), ("session_cookie" = [])),
     request_body(content = SurveyForm, content_type = "application/x-www-form-urlencoded",
-        description = "`q1`..`q18` (1..7) and `comment`"),
+        description = "Each item's id: by default `q1`..`q18` (1..7) and `comment`; a multiple choice's boxes are `<id>[<n>]`"),
     responses(
         (status = 303, description = "Stored (or already answered): on to the raffle or the thanks; no session (no cookie, or not a session's), whatever the form: to /consent"),
         (status = 409, description = "The game is not over", content_type = "text/html"),
@@ -560,31 +681,18 @@ async fn survey_submit(
         Ok(s) => s,
         Err(response) => return Ok(response),
     };
-    let values: Vec<Option<u8>> = (1..=SURVEY_ITEMS)
-        .map(|i| {
-            form.get(&format!("q{i}"))
-                .and_then(|v| v.trim().parse::<u8>().ok())
-        })
-        .collect();
-    let comment = form.get("comment").unwrap_or_default().to_owned();
-    let form = Questionnaire {
-        answers: values.iter().map(|v| v.map(f64::from)).collect(),
-        comment: comment.clone(),
-    };
-    match participant::submit_survey(&state, &session.id, &form).await {
+    let sent = sent_values(&state, &form);
+    match participant::submit_survey(&state, &session.id, &Submission::ByItem(sent.clone())).await {
         Ok(()) | Err(SurveyError::AlreadyAnswered) => {}
-        Err(SurveyError::InvalidAnswers(problems)) => {
-            let mut bad = problems.missing.clone();
-            bad.extend(&problems.out_of_range);
-            let view = survey_view(&state, &values, &bad, &comment, Some(problems.message()));
+        Err(SurveyError::InvalidAnswers(refused)) => {
+            let view = survey_view(&state, &sent, &refused.item_ids(), Some(refused.message()));
             return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
         }
         Err(SurveyError::CommentTooLong) => {
             let view = survey_view(
                 &state,
-                &values,
-                &[],
-                &comment,
+                &sent,
+                &["comment".to_owned()],
                 Some(format!("The comment is longer than {COMMENT_LIMIT} characters.")),
             );
             return page_with_status(StatusCode::UNPROCESSABLE_ENTITY, "survey.html", view);
@@ -724,10 +832,17 @@ async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Res
     if let Some((_, SessionStage::Tested)) = &session {
         return Ok(Redirect::to("/survey").into_response());
     }
-    if let Some((row, _)) = &session
-        && let Some(recruit) = participant::recruit_of(&state, &row.id).await?
-    {
-        return exit(&state, &recruit, Outcome::Completed);
+    if let Some((row, _)) = &session {
+        let recruit = participant::recruit_of(&state, &row.id).await?;
+        // On to the researcher's external questionnaire, which sends a
+        // platform's participant on to the platform itself.
+        if let Some(external) = &state.study.external_questionnaire {
+            let participant = recruit.as_ref().map(Recruit::participant).unwrap_or_default();
+            return Ok(Redirect::to(&external.url(&row.id.to_string(), participant)).into_response());
+        }
+        if let Some(recruit) = recruit {
+            return exit(&state, &recruit, Outcome::Completed);
+        }
     }
     Ok(page(
         "thanks.html",

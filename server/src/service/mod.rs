@@ -12,6 +12,7 @@ pub mod caps;
 pub mod exports;
 pub mod live;
 pub mod participant;
+pub mod questionnaire;
 pub mod raffle;
 pub mod rate;
 pub mod sessions;

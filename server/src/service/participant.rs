@@ -8,12 +8,11 @@ use shared::api::{COMMENT_LIMIT, SessionStage};
 use shared::{Condition, SessionConfig, Variant};
 
 use crate::assign::assign_within;
-use crate::domain::{
-    Email, SessionId, SessionToken, SurveyAnswers, SurveyProblems, new_random_id, new_seed, sha256_hex,
-};
+use crate::domain::{Email, SessionId, SessionToken, new_random_id, new_seed, sha256_hex};
 use crate::recruitment::{Arrival, Recruit};
 use crate::service::Services;
 use crate::service::live::Change;
+use crate::service::questionnaire::{self, Refused, Submission};
 use crate::store::{Creation, NewRecruit, NewSession, RaffleCheck, SessionRow, StoreError};
 
 /// Who asks to start a session. One play per browser is a browser's
@@ -182,7 +181,7 @@ pub enum SurveyError {
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error("{}", .0.message())]
-    InvalidAnswers(SurveyProblems),
+    InvalidAnswers(Refused),
     #[error("the comment is longer than {COMMENT_LIMIT} characters")]
     CommentTooLong,
     #[error("no such session")]
@@ -193,47 +192,22 @@ pub enum SurveyError {
     AlreadyAnswered,
 }
 
-/// The questionnaire as sent: each answer a number, or missing.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Questionnaire {
-    pub answers: Vec<Option<f64>>,
-    pub comment: String,
-}
-
-impl Questionnaire {
-    /// From the JSON API's answers: a number, `null` (missing), or anything
-    /// else (out of range).
-    pub fn from_json(answers: &[serde_json::Value], comment: Option<String>) -> Questionnaire {
-        let answers = answers
-            .iter()
-            .map(|v| match v {
-                serde_json::Value::Null => None,
-                serde_json::Value::Number(n) => n.as_f64(),
-                _ => Some(f64::NAN),
-            })
-            .collect();
-        Questionnaire {
-            answers,
-            comment: comment.unwrap_or_default(),
-        }
-    }
-}
-
-/// Stores the questionnaire of a tested session, once.
+/// Stores the questionnaire of a tested session, once, and only whole:
+/// every answer is checked against its item first.
 pub async fn submit_survey(
     services: &Services,
     session_id: &SessionId,
-    form: &Questionnaire,
+    submission: &Submission,
 ) -> Result<(), SurveyError> {
-    let answers = SurveyAnswers::parse(&form.answers).map_err(SurveyError::InvalidAnswers)?;
-    if form.comment.chars().count() > COMMENT_LIMIT {
-        return Err(SurveyError::CommentTooLong);
-    }
-    let comment = form.comment.trim();
+    let questionnaire =
+        questionnaire::check(&services.study, submission).map_err(|refused| match refused {
+            Refused::CommentTooLong => SurveyError::CommentTooLong,
+            other => SurveyError::InvalidAnswers(other),
+        })?;
     let now = services.clock.timestamp();
     services
         .store
-        .submit_survey(session_id, &answers, comment, now, |stage| match stage {
+        .submit_survey(session_id, &questionnaire, now, |stage| match stage {
             None => Err(SurveyError::NoSession),
             Some(SessionStage::Surveyed) => Err(SurveyError::AlreadyAnswered),
             Some(SessionStage::Tested) => Ok(()),

@@ -116,6 +116,26 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
         ],
     ),
     (
+        "questionnaires",
+        &[
+            ("session_id", Text),
+            ("submitted_at", Text),
+            ("attention_failed", Int),
+        ],
+    ),
+    (
+        "survey_answers",
+        &[
+            ("session_id", Text),
+            ("item", Text),
+            ("choice", Int),
+            ("position", Int),
+            ("page", Int),
+            ("kind", Text),
+            ("answer", Text),
+        ],
+    ),
+    (
         "raffle_entries",
         &[
             ("id", Text),

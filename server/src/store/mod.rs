@@ -23,7 +23,7 @@ use sqlx::AssertSqlSafe;
 use crate::assign::Assignment;
 use crate::clock::Timestamp;
 use crate::config::StudyDb;
-use crate::domain::{Email, SessionId, SessionStage, SurveyAnswers};
+use crate::domain::{Email, SessionId, SessionStage};
 
 /// Runs `$body` once for whichever database `$store` is on, with `$db` the
 /// backend (`sqlite::SqliteDb` or `postgres::PostgresDb`, which have the same
@@ -47,6 +47,7 @@ mod health;
 mod inspect;
 mod log;
 mod postgres;
+pub mod questionnaires;
 mod rows;
 mod sqlite;
 mod types;
@@ -453,50 +454,6 @@ impl Store {
             .await?))
     }
 
-    /// Stores the questionnaire of a tested session, once.
-    pub async fn submit_survey<E: From<StoreError>>(
-        &self,
-        session_id: &SessionId,
-        answers: &SurveyAnswers,
-        comment: &str,
-        now: Timestamp,
-        admit: impl FnOnce(Option<SessionStage>) -> Result<(), E>,
-    ) -> Result<(), E> {
-        let items = crate::config::SURVEY_ITEMS;
-        let sql = format!(
-            "INSERT INTO surveys (session_id, submitted_at, {}, comment) VALUES ($1, $2, {}, ${})",
-            survey_columns(),
-            parameters(3, items),
-            items + 3
-        );
-        on_db!(self, db => {
-            let mut tx = db.begin_write().await?;
-            let stage: Option<SessionStage> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = $1")
-                .bind(session_id)
-                .fetch_optional(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            admit(stage)?;
-            let mut query = sqlx::query(AssertSqlSafe(sql)).bind(session_id).bind(now);
-            for v in answers.values() {
-                query = query.bind(i64::from(*v));
-            }
-            query
-                .bind(comment)
-                .execute(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            sqlx::query("UPDATE sessions SET stage = 'surveyed', surveyed_at = $1, last_seen_at = $1 WHERE id = $2")
-                .bind(now)
-                .bind(session_id)
-                .execute(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            tx.commit().await?;
-            Ok(())
-        })
-    }
-
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
     pub async fn delete_session(&self, session_id: &SessionId) -> Result<bool, StoreError> {
@@ -508,6 +465,8 @@ impl Store {
                 "DELETE FROM events WHERE session_id = $1",
                 "DELETE FROM batches WHERE session_id = $1",
                 "DELETE FROM surveys WHERE session_id = $1",
+                "DELETE FROM survey_answers WHERE session_id = $1",
+                "DELETE FROM questionnaires WHERE session_id = $1",
                 "DELETE FROM assignments WHERE session_id = $1",
             ] {
                 sqlx::query(sql).bind(session_id).execute(&mut *tx).await?;
