@@ -938,7 +938,9 @@ impl StudyConfig {
     pub fn questionnaire(&self) -> std::borrow::Cow<'_, Questionnaire> {
         match &self.questionnaire {
             Some(q) => std::borrow::Cow::Borrowed(q),
-            None => std::borrow::Cow::Owned(Questionnaire::default_of(&self.survey)),
+            None => std::borrow::Cow::Owned(Questionnaire::default_of(
+                self.survey.iter().map(|item| item.text.as_str()),
+            )),
         }
     }
 

@@ -289,6 +289,11 @@ pub struct Request {
     /// fewer splits); 0 skips it.
     #[serde(default = "default_resamples")]
     pub resamples: u64,
+    /// The one-tailed hypothesis of each survey item, in order (a study's
+    /// own questionnaire's Likert items); empty: the source's
+    /// ([`survey_hypothesis`]).
+    #[serde(default)]
+    pub survey_directions: Vec<Hypothesis>,
 }
 
 /// Sizes of one condition's group.
@@ -672,7 +677,15 @@ fn survey_report(
             let mut rows: Vec<ItemRow> = (0..items)
                 .map(|i| {
                     let (a, b) = (answers(view.a, i), answers(view.b, i));
-                    let hypothesis = survey_hypothesis(i + 1);
+                    let hypothesis = if request.survey_directions.is_empty() {
+                        survey_hypothesis(i + 1)
+                    } else {
+                        request
+                            .survey_directions
+                            .get(i)
+                            .copied()
+                            .unwrap_or(Hypothesis::Greater)
+                    };
                     let seed = row_seed("survey", view.a, view.b, &format!("q{}", i + 1));
                     let row = ItemRow {
                         item: i + 1,
@@ -729,6 +742,7 @@ mod tests {
             conditions: Condition::ALL.to_vec(),
             directions: vec![(Measure::Actions, Hypothesis::Greater)],
             resamples: DEFAULT_RESAMPLES,
+            survey_directions: Vec::new(),
         };
         let view = &views(&request)[0];
         assert!(view.rows.iter().all(|(m, _)| *m != Measure::PctGuidanceLow));
@@ -894,6 +908,7 @@ mod tests {
             conditions: vec![Condition::Baseline, Condition::Guidance],
             directions: Vec::new(),
             resamples: 500,
+            survey_directions: Vec::new(),
         };
         let report = report(&sessions, &surveys, &statements, &request);
         // Repeatable (NaN, where a group has no spread, is never `==`: compare the text).
@@ -940,6 +955,7 @@ mod tests {
             directions: Vec::new(),
             // More splits than these groups have: random ones.
             resamples: 100,
+            survey_directions: Vec::new(),
         };
         let expected = report(&sessions, &surveys, &[], &request);
         let mut asked = Vec::new();

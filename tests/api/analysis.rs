@@ -469,6 +469,7 @@ async fn uncached(app: &TestApp, served_json: &str) -> (String, String) {
         conditions: study.conditions.clone(),
         directions: Vec::new(),
         resamples: shared::analysis::DEFAULT_RESAMPLES,
+        survey_directions: Vec::new(),
     };
     let report = shared::analysis::report(&sessions, &surveys, &statements, &request);
     let served: Value = serde_json::from_str(served_json).unwrap();

@@ -75,8 +75,8 @@ async fn participants_csv_has_the_score_and_the_bonus_and_bonuses_csv_is_prolifi
     let score_of = |session: &Session| measures.rows_where("session_id", &session.id)[0]["score"].clone();
     let participants = app.export("/admin/export/participants.csv").await;
     assert_eq!(
-        &participants.header[participants.header.len() - 2..],
-        ["score", "bonus"]
+        &participants.header[participants.header.len() - 3..],
+        ["score", "bonus", "attention_failed"]
     );
     let mut paid = Vec::new();
     for (session, completed) in [

@@ -25,6 +25,7 @@ mod planning;
 mod postgres_support;
 mod privacy;
 mod proxy;
+mod questionnaire;
 mod quotas;
 mod recruitment;
 mod security;

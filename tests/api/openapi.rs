@@ -63,6 +63,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/export/events.csv"),
     ("get", "/admin/export/measures.csv"),
     ("get", "/admin/export/surveys.csv"),
+    ("get", "/admin/export/survey_answers.csv"),
     ("get", "/admin/export/codebook"),
     ("get", "/admin/export/participants.csv"),
     ("get", "/admin/export/bonuses.csv"),
@@ -551,6 +552,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/admin/export/events.csv").auth(Auth::Admin),
         call("get", "/admin/export/measures.csv").auth(Auth::Admin),
         call("get", "/admin/export/surveys.csv").auth(Auth::Admin),
+        call("get", "/admin/export/survey_answers.csv").auth(Auth::Admin),
         call("get", "/admin/export/codebook").auth(Auth::Admin),
         call("get", "/admin/export/participants.csv").auth(Auth::Admin),
         call("get", "/admin/export/bonuses.csv").auth(Auth::Admin),
@@ -857,6 +859,11 @@ const EXPORTS: &[(&str, &str, &str)] = &[
          q14,q15,q16,q17,q18,comment",
     ),
     (
+        "survey_answers.csv",
+        "/admin/export/survey_answers.csv",
+        "session_id,condition,page,item,kind,answer",
+    ),
+    (
         "raffle/export.csv",
         "/admin/raffle/export.csv",
         "id,email,tickets,entered_on",
@@ -865,7 +872,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "participants.csv",
         "/admin/export/participants.csv",
         "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
-         completed_at,excluded,score,bonus",
+         completed_at,excluded,score,bonus,attention_failed",
     ),
     (
         "annotations.csv",

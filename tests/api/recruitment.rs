@@ -156,7 +156,8 @@ async fn a_prolific_participant_goes_from_the_study_url_to_the_completion_code()
             "completed_at",
             "excluded",
             "score",
-            "bonus"
+            "bonus",
+            "attention_failed"
         ]
     );
     assert_eq!(participants.rows.len(), 1);

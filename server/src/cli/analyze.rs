@@ -86,6 +86,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             None => Vec::new(),
         },
         resamples: shared::analysis::DEFAULT_RESAMPLES,
+        survey_directions: Vec::new(),
     };
     let report = report(&sessions, &surveys, &statements, &request);
     if defaults && !report.survey.items.is_empty() && args.format != Format::Table {

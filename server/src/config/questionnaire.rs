@@ -1,6 +1,6 @@
 //! `[questionnaire]`: the researcher's own questionnaire, pages of items of
 //! six kinds, each with a stable id that is its export column. Without it,
-//! the study asks the source's 18 seven-point statements (`[[survey]]`) and
+//! the study asks the source's 18 seven-point statements (`survey`) and
 //! the comment box, as it always did ([`Questionnaire::default_of`]).
 //!
 //! A questionnaire is checked whole at start ([`Questionnaire::validate`]);
@@ -8,8 +8,6 @@
 //! is stored until every answer is one the item allows.
 
 use serde::{Deserialize, Serialize};
-
-use super::SurveyItem;
 
 /// The longest id of an item, in characters.
 pub const ID_LIMIT: usize = 40;
@@ -377,13 +375,13 @@ impl Questionnaire {
     /// The source's questionnaire: one page of the 18 statements (`q1` ..
     /// `q18`, 1 strongly disagree to 7 strongly agree) and the optional
     /// `comment`.
-    pub fn default_of(survey: &[SurveyItem]) -> Questionnaire {
-        let mut items: Vec<Item> = survey
-            .iter()
+    pub fn default_of<'a>(statements: impl IntoIterator<Item = &'a str>) -> Questionnaire {
+        let mut items: Vec<Item> = statements
+            .into_iter()
             .enumerate()
-            .map(|(i, item)| Item::Likert {
+            .map(|(i, text)| Item::Likert {
                 id: format!("q{}", i + 1),
-                text: item.text.clone(),
+                text: text.to_owned(),
                 points: 7,
                 labels: vec!["strongly disagree".into(), "strongly agree".into()],
                 // The item on useless actions is the one where the helped
@@ -554,7 +552,8 @@ items = [
 
     #[test]
     fn the_default_is_the_eighteen_statements_and_the_comment() {
-        let q = Questionnaire::default_of(&super::super::default_survey());
+        let statements: Vec<String> = (1..=18).map(|i| format!("Statement {i}.")).collect();
+        let q = Questionnaire::default_of(statements.iter().map(String::as_str));
         q.validate().unwrap();
         let ids: Vec<&str> = q.items().map(|(_, i)| i.id()).collect();
         assert_eq!(ids.len(), 19);

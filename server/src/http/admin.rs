@@ -41,6 +41,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         routes!(export_events),
         routes!(export_measures),
         routes!(export_surveys),
+        routes!(export_survey_answers),
         routes!(export_participants),
         routes!(export_bonuses),
         routes!(export_codebook),
@@ -449,7 +450,30 @@ async fn export_surveys(_: Admin, State(state): State<AppState>) -> Response {
     let header = exports::header(&exports::surveys_columns(&state.study));
     csv::csv_response("surveys.csv", header, move |sink| async move {
         let store = state.store.clone();
-        produce(sink, store.stream_surveys(), |row| Ok(exports::survey_row(&row))).await
+        match state.study.questionnaire.clone() {
+            // The source's questionnaire: its own table, as it always was.
+            None => produce(sink, store.stream_surveys(), |row| Ok(exports::survey_row(&row))).await,
+            Some(q) => {
+                sink.write_all(exports::own_survey_rows(q, store.stream_questionnaires()))
+                    .await
+            }
+        }
+    })
+}
+
+/// Every questionnaire in long form: one row per value answered (session,
+/// page, item id, kind, answer).
+#[utoipa::path(get, path = "/admin/export/survey_answers.csv", tag = "exports",
+    security(("admin_bearer" = []), ("admin_cookie" = [])),
+    responses((status = 200, description = "CSV, streamed", content_type = "text/csv")))]
+async fn export_survey_answers(_: Admin, State(state): State<AppState>) -> Response {
+    let header = exports::header(&exports::survey_answers_columns());
+    csv::csv_response("survey_answers.csv", header, move |sink| async move {
+        let store = state.store.clone();
+        produce(sink, store.stream_answers(), |row| {
+            Ok(exports::survey_answer_row(&row))
+        })
+        .await
     })
 }
 

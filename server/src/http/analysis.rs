@@ -251,6 +251,7 @@ impl AnalysisQuery {
             conditions: enabled.to_vec(),
             directions,
             resamples: shared::analysis::DEFAULT_RESAMPLES,
+            survey_directions: Vec::new(),
         })
     }
 }
@@ -259,11 +260,11 @@ impl AnalysisQuery {
 /// once per version of the data (`service::analysis::cache`).
 async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<Arc<Analysis>, ApiError> {
     let request = query.request(&state.study.conditions)?;
-    // The questionnaire's statements, as this study asked them.
-    let statements: Vec<String> = state.study.survey.iter().map(|item| item.text.clone()).collect();
+    // The questionnaire's Likert items, as this study asked them.
+    let plan = crate::service::analysis::SurveyPlan::of(&state.study);
     state
         .analyses
-        .analysis(&state.store, &statements, &request)
+        .analysis_of(&state.store, &plan, &request)
         .await
         .map_err(|e| ApiError::internal("loading the study for the analysis", format!("{e:#}")))
 }

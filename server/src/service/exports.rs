@@ -4,8 +4,13 @@
 
 use shared::{Event, EventKind, Measure, Measures};
 
-use crate::config::{Amount, BonusRule, StudyConfig};
+use futures_util::stream::{self, BoxStream, Stream, StreamExt};
+
+use crate::config::questionnaire::Item;
+use crate::config::{Amount, BonusRule, Questionnaire, StudyConfig};
+use crate::store::StoreError;
 use crate::store::annotations::AnnotationRow;
+use crate::store::questionnaires::AnswerRow;
 use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
 pub use crate::text::text_cell;
 
@@ -14,7 +19,8 @@ pub use crate::text::text_cell;
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
 /// Version 3: `sessions.csv` ends with `rehearsal`. Version 4:
-/// `participants.csv` ends with `score` and `bonus`.
+/// `participants.csv` ends with `score`, `bonus` and `attention_failed`;
+/// `survey_answers.csv`.
 pub const SCHEMA_VERSION: &str = "4";
 
 /// One column of an export, as the codebook describes it.
@@ -250,6 +256,9 @@ pub fn measures_columns() -> Vec<Column> {
 }
 
 pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
+    if let Some(q) = &study.questionnaire {
+        return own_surveys_columns(q);
+    }
     let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The session's condition.";
@@ -273,6 +282,167 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
         &format!("The optional free comment. {FORMULA_NOTE}"),
     ));
     cols
+}
+
+/// `surveys.csv` of a study's own questionnaire: one column per item id,
+/// in the questionnaire's order, then `attention_failed` if it has checks.
+fn own_surveys_columns(q: &Questionnaire) -> Vec<Column> {
+    let mut cols = columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "submitted_at", "datetime", TIME => "Receipt of the questionnaire.";
+    ];
+    for (page, item) in q.items() {
+        let (kind, unit, what) = match item {
+            Item::Likert { points, labels, .. } => (
+                "integer",
+                "points",
+                format!("1 to {points}; labels: {}.", labels.join(" / ")),
+            ),
+            Item::Single { options, .. } => ("string", "", format!("One of: {}.", options.join(" / "))),
+            Item::Multiple { options, .. } => (
+                "string",
+                "",
+                format!(
+                    "The options chosen, in this order, separated by `;`: {}.",
+                    options.join(" / ")
+                ),
+            ),
+            Item::Text {
+                max_chars, required, ..
+            } => (
+                "string",
+                "",
+                format!(
+                    "Free text, at most {max_chars} characters{}. {FORMULA_NOTE}",
+                    if *required { "" } else { "; empty if not answered" }
+                ),
+            ),
+            Item::Number {
+                min, max, integer, ..
+            } => (
+                if *integer { "integer" } else { "number" },
+                "",
+                format!("From {min} to {max}."),
+            ),
+            Item::Attention { options, answer, .. } => (
+                "string",
+                "",
+                format!(
+                    "Attention check: one of {}; the right answer is `{answer}`.",
+                    options.join(" / ")
+                ),
+            ),
+        };
+        cols.push(col(
+            item.id(),
+            kind,
+            unit,
+            &format!("[{}, page {page}] \"{}\" {what}", item.kind(), item.text()),
+        ));
+    }
+    if q.has_checks() {
+        cols.push(col(
+            "attention_failed",
+            "integer",
+            "checks",
+            "Attention checks answered other than their right answer.",
+        ));
+    }
+    cols
+}
+
+/// `survey_answers.csv`: every questionnaire in long form, one row per
+/// value answered.
+pub fn survey_answers_columns() -> Vec<Column> {
+    columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "page", "integer", "" => "The item's page of the questionnaire (1-based).";
+        "item", "string", "" => "The item's id: its column in surveys.csv (q1..q18 and comment by default).";
+        "kind", "string", "" => "likert, single, multiple, text, number or attention.";
+        "answer", "string", "" => format!("The value answered: a scale's point, an option as written (a multiple choice has a row per option chosen, in the options' order), the text, the number. An item not answered (optional text) has no row. {FORMULA_NOTE}");
+    ]
+}
+
+/// A cell of an answer: numbers as they are, text with the formula guard.
+fn answer_cell(kind: &str, answer: &str) -> String {
+    match kind {
+        "likert" | "number" => answer.to_owned(),
+        _ => text_cell(answer),
+    }
+}
+
+pub fn survey_answer_row(row: &AnswerRow) -> Vec<String> {
+    vec![
+        row.session_id.clone(),
+        row.condition.clone(),
+        row.page.to_string(),
+        row.item.clone(),
+        row.kind.clone(),
+        answer_cell(&row.kind, &row.answer),
+    ]
+}
+
+/// The wide rows of a study's own questionnaire from its answers (by
+/// session, in order): one row per session, one cell per item.
+pub fn own_survey_rows<'a>(
+    questionnaire: Questionnaire,
+    rows: BoxStream<'a, Result<AnswerRow, StoreError>>,
+) -> impl Stream<Item = Result<Vec<String>, String>> + 'a {
+    struct Reading<'a> {
+        rows: BoxStream<'a, Result<AnswerRow, StoreError>>,
+        next: Option<AnswerRow>,
+        questionnaire: Questionnaire,
+    }
+    let start = Reading {
+        rows,
+        next: None,
+        questionnaire,
+    };
+    stream::unfold(start, |mut reading| async move {
+        let first = match reading.next.take() {
+            Some(row) => row,
+            None => match reading.rows.next().await? {
+                Ok(row) => row,
+                Err(e) => return Some((Err(e.to_string()), reading)),
+            },
+        };
+        let mut group = vec![first];
+        while let Some(row) = reading.rows.next().await {
+            match row {
+                Err(e) => return Some((Err(e.to_string()), reading)),
+                Ok(row) if row.session_id == group[0].session_id => group.push(row),
+                Ok(row) => {
+                    reading.next = Some(row);
+                    break;
+                }
+            }
+        }
+        let row = own_survey_row(&reading.questionnaire, &group);
+        Some((Ok(row), reading))
+    })
+}
+
+fn own_survey_row(q: &Questionnaire, group: &[AnswerRow]) -> Vec<String> {
+    let head = &group[0];
+    let mut out = vec![
+        head.session_id.clone(),
+        head.condition.clone(),
+        head.submitted_at.clone(),
+    ];
+    for (_, item) in q.items() {
+        let values: Vec<&str> = group
+            .iter()
+            .filter(|a| a.item == item.id())
+            .map(|a| a.answer.as_str())
+            .collect();
+        out.push(answer_cell(item.kind(), &values.join(";")));
+    }
+    if q.has_checks() {
+        out.push(head.attention_failed.to_string());
+    }
+    out
 }
 
 pub fn raffle_columns() -> Vec<Column> {
@@ -301,6 +471,7 @@ pub fn participants_columns(study: &StudyConfig) -> Vec<Column> {
     cols.extend(columns![
         "score", "integer", "points" => "The test's score as the server checked it by replay (measures.csv's score); empty before the test ended.";
         "bonus", "number", "currency" => bonus;
+        "attention_failed", "integer", "checks" => "Attention checks of the questionnaire answered other than their right answer; empty until the questionnaire is answered.";
     ]);
     cols
 }
@@ -389,6 +560,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("events.csv", events_columns()),
         ("measures.csv", measures_columns()),
         ("surveys.csv", surveys_columns(study)),
+        ("survey_answers.csv", survey_answers_columns()),
         ("raffle/export.csv", raffle_columns()),
         ("participants.csv", participants_columns(study)),
         ("annotations.csv", annotations_columns()),
@@ -577,6 +749,7 @@ pub fn participant_row(row: &ParticipantRow, rule: Option<&BonusRule>) -> Result
     let mut out = participant_base_row(row);
     out.push(opt(score));
     out.push(bonus.map(Amount::to_cents_string).unwrap_or_default());
+    out.push(opt(row.attention_failed));
     Ok(out)
 }
 

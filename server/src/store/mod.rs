@@ -342,7 +342,8 @@ impl Store {
     pub fn stream_participants(&self) -> BoxStream<'_, Result<ParticipantRow, StoreError>> {
         const SQL: &str = "SELECT s.id AS session_id, r.platform, r.participant, r.study, r.attempt, \
              s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded, \
-             (SELECT e.body FROM events e WHERE e.session_id = s.id AND e.type = 'test_end') AS test_end \
+             (SELECT e.body FROM events e WHERE e.session_id = s.id AND e.type = 'test_end') AS test_end, \
+             (SELECT q.attention_failed FROM questionnaires q WHERE q.session_id = s.id) AS attention_failed \
              FROM recruits r JOIN sessions s ON s.id = r.session_id ORDER BY s.created_at, s.id";
         on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
     }

@@ -5,7 +5,7 @@
 use futures_util::stream::BoxStream;
 use sqlx::AssertSqlSafe;
 
-use super::{Backend, Store, StoreError, parameters, rows, survey_columns};
+use super::{Backend, Store, StoreError, SurveyExport, parameters, rows, survey_columns};
 use crate::clock::Timestamp;
 use crate::domain::{SessionId, SessionStage, SurveyAnswers};
 
@@ -150,5 +150,47 @@ impl Store {
              LEFT JOIN survey_answers a ON a.session_id = q.session_id \
              ORDER BY q.session_id, position, choice";
         on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
+    }
+
+    /// The questionnaires as the analysis reads a study's own: each one's
+    /// answers to the Likert items `likert`, in that order. Every Likert
+    /// item must be answered, so a questionnaire without one of them was
+    /// answered to another questionnaire (the study file changed) and is
+    /// left out.
+    pub async fn own_surveys(&self, likert: &[String]) -> Result<Vec<SurveyExport>, StoreError> {
+        use sqlx::Row;
+        const HEADS: &str = "SELECT q.session_id, s.condition, q.submitted_at FROM questionnaires q \
+             JOIN sessions s ON s.id = q.session_id ORDER BY q.session_id";
+        const LIKERT: &str = "SELECT session_id, item, answer FROM survey_answers WHERE kind = 'likert'";
+        let (heads, answers) = on_db!(self, db => {
+            let heads = sqlx::query(HEADS).fetch_all(db.readers()).await?;
+            let answers: Vec<(String, String, String)> = sqlx::query_as(LIKERT).fetch_all(db.readers()).await?;
+            let heads = heads
+                .iter()
+                .map(|row| Ok((row.try_get("session_id")?, row.try_get("condition")?, row.try_get("submitted_at")?)))
+                .collect::<Result<Vec<_>, sqlx::Error>>()?;
+            (heads, answers)
+        });
+        let answers: std::collections::HashMap<(String, String), i64> = answers
+            .into_iter()
+            .filter_map(|(session, item, answer)| Some(((session, item), answer.parse().ok()?)))
+            .collect();
+        Ok(heads
+            .into_iter()
+            .filter_map(|(session_id, condition, submitted_at): (SessionId, _, _)| {
+                let id = session_id.to_string();
+                let values = likert
+                    .iter()
+                    .map(|item| answers.get(&(id.clone(), item.clone())).copied())
+                    .collect::<Option<Vec<i64>>>()?;
+                Some(SurveyExport {
+                    session_id,
+                    condition,
+                    submitted_at,
+                    answers: values,
+                    comment: String::new(),
+                })
+            })
+            .collect())
     }
 }

@@ -125,6 +125,8 @@ pub struct ParticipantRow {
     /// The body of the session's `test_end` event, whose score replay
     /// checked; `None` before the test ended.
     pub test_end: Option<String>,
+    /// The attention checks its questionnaire failed; `None` before it.
+    pub attention_failed: Option<i64>,
 }
 
 /// A session's platform ids as stored.

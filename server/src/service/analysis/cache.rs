@@ -315,7 +315,23 @@ impl AnalysisCache {
         statements: &[String],
         request: &Request,
     ) -> Result<Arc<Analysis>, AnalysisError> {
-        let (rows, surveys) = read(store).await?;
+        self.analysis_of(store, &super::SurveyPlan::source(statements), request)
+            .await
+    }
+
+    /// [`Analyses::analysis`] of a study's questionnaire as `plan` reads
+    /// it: its Likert items and their directions, its exclusion rule.
+    pub async fn analysis_of(
+        &self,
+        store: &Store,
+        plan: &super::SurveyPlan,
+        request: &Request,
+    ) -> Result<Arc<Analysis>, AnalysisError> {
+        let statements = &plan.statements[..];
+        let mut request = request.clone();
+        request.survey_directions = plan.directions.clone();
+        let request = &request;
+        let (rows, surveys) = read(store, plan).await?;
         let key = Key::new(DataVersion::of(&rows, &surveys), request, statements);
         let slot = self
             .inner
@@ -325,7 +341,8 @@ impl AnalysisCache {
             .get_or_insert_with(key, Slot::default);
         let analysis = slot
             .get_or_try_init(|| async {
-                let sessions = self.session_inputs(store, &rows).await?;
+                let mut sessions = self.session_inputs(store, &rows).await?;
+                plan.exclude_failed(store, &mut sessions).await?;
                 let surveys: Vec<SurveyInput> = surveys.into_iter().map(super::survey_input).collect();
                 let (statements, request) = (statements.to_vec(), request.clone());
                 let inner = Arc::clone(&self.inner);
@@ -440,19 +457,17 @@ impl AnalysisCache {
 }
 
 /// Every session row and questionnaire, as stored now.
-async fn read(store: &Store) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
+async fn read(
+    store: &Store,
+    plan: &super::SurveyPlan,
+) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
     let mut rows = Vec::new();
     let mut stream = store.stream_session_rows();
     while let Some(row) = stream.next().await {
         rows.push(row?);
     }
     drop(stream);
-    let mut surveys = Vec::new();
-    let mut stream = store.stream_surveys();
-    while let Some(row) = stream.next().await {
-        surveys.push(row?);
-    }
-    Ok((rows, surveys))
+    Ok((rows, plan.surveys(store).await?))
 }
 
 /// `work` on a thread of the blocking pool; a panic in it goes on here.
@@ -514,6 +529,7 @@ mod tests {
             conditions: Condition::ALL.to_vec(),
             directions: Vec::new(),
             resamples: shared::analysis::DEFAULT_RESAMPLES,
+            survey_directions: Vec::new(),
         }
     }
 

@@ -140,6 +140,109 @@ pub fn session_input(row: &crate::store::SessionRow, measures: shared::Measures)
     }
 }
 
+/// What the analysis reads of the study's questionnaire.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SurveyPlan {
+    /// `None`: the source's 18 statements (table `surveys`); else the ids
+    /// of the study's own Likert items, in order.
+    pub likert: Option<Vec<String>>,
+    /// Each compared item's wording, as the participants read it.
+    pub statements: Vec<String>,
+    /// Each item's one-tailed hypothesis (empty: the source's).
+    pub directions: Vec<shared::stats::Hypothesis>,
+    /// Sessions that failed at least this many attention checks are left out.
+    pub exclude_failed_checks: Option<u32>,
+}
+
+impl SurveyPlan {
+    /// The source's questionnaire with these statements.
+    pub fn source(statements: &[String]) -> SurveyPlan {
+        SurveyPlan {
+            statements: statements.to_vec(),
+            ..SurveyPlan::default()
+        }
+    }
+
+    /// The plan of a study: its own questionnaire's Likert items, or the
+    /// source's statements.
+    pub fn of(study: &crate::config::StudyConfig) -> SurveyPlan {
+        use crate::config::questionnaire::{Direction, Item};
+        use shared::stats::Hypothesis;
+        let Some(q) = &study.questionnaire else {
+            let statements: Vec<String> = study.survey.iter().map(|item| item.text.clone()).collect();
+            return SurveyPlan::source(&statements);
+        };
+        let mut plan = SurveyPlan {
+            likert: Some(Vec::new()),
+            exclude_failed_checks: q.exclude_failed_checks,
+            ..SurveyPlan::default()
+        };
+        for (_, item) in q.items() {
+            if let Item::Likert {
+                id, text, direction, ..
+            } = item
+            {
+                plan.likert.get_or_insert_with(Vec::new).push(id.clone());
+                plan.statements.push(text.clone());
+                plan.directions.push(match direction {
+                    Direction::Greater => Hypothesis::Greater,
+                    Direction::Less => Hypothesis::Less,
+                });
+            }
+        }
+        plan
+    }
+
+    /// The questionnaires as the plan reads them.
+    pub async fn surveys(
+        &self,
+        store: &crate::store::Store,
+    ) -> Result<Vec<crate::store::SurveyExport>, AnalysisError> {
+        use futures_util::StreamExt;
+        match &self.likert {
+            Some(ids) => Ok(store.own_surveys(ids).await?),
+            None => {
+                let mut surveys = Vec::new();
+                let mut stream = store.stream_surveys();
+                while let Some(row) = stream.next().await {
+                    surveys.push(row?);
+                }
+                Ok(surveys)
+            }
+        }
+    }
+
+    /// Marks the sessions that failed at least `exclude_failed_checks`
+    /// attention checks as excluded, saying so (a researcher's own
+    /// exclusion, if any, is kept).
+    pub async fn exclude_failed(
+        &self,
+        store: &crate::store::Store,
+        sessions: &mut [SessionInput],
+    ) -> Result<(), AnalysisError> {
+        let Some(at_least) = self.exclude_failed_checks else {
+            return Ok(());
+        };
+        let failed: std::collections::HashMap<String, i64> = store
+            .questionnaires()
+            .await?
+            .into_iter()
+            .map(|q| (q.session_id, q.attention_failed))
+            .collect();
+        for session in sessions.iter_mut().filter(|s| s.exclusion.is_none()) {
+            if let Some(&n) = failed.get(&session.session_id)
+                && n >= i64::from(at_least)
+            {
+                session.exclusion = Some(format!(
+                    "failed {n} attention check{} (the study's rule: at least {at_least})",
+                    if n == 1 { "" } else { "s" }
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A questionnaire as the analysis reads it.
 pub fn survey_input(row: crate::store::SurveyExport) -> shared::analysis::SurveyInput {
     shared::analysis::SurveyInput {
