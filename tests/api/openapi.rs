@@ -809,6 +809,23 @@ async fn every_operation_documents_the_errors_of_its_kind() {
     assert_eq!(answers["maxItems"], sophie_server::config::SURVEY_ITEMS);
     let comment = &schemas["SurveySubmission"]["properties"]["comment"];
     assert_eq!(comment["maxLength"], shared::api::COMMENT_LIMIT);
+    // The questionnaire takes the source's body or answers by item id.
+    let body = &schemas["SurveyBody"];
+    let variants: Vec<&str> = body["oneOf"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{body}"))
+        .iter()
+        .map(|v| v["$ref"].as_str().unwrap_or_default())
+        .collect();
+    assert_eq!(
+        variants,
+        [
+            "#/components/schemas/SurveyByItem",
+            "#/components/schemas/SurveySubmission"
+        ]
+    );
+    assert_eq!(schemas["SurveyByItem"]["required"], json!(["items"]));
+    assert_eq!(schemas["SurveyByItem"]["properties"]["items"]["type"], "object");
     assert_eq!(schemas["CreateSession"]["required"], json!(["consent"]));
     // The stages as the API writes them (a derive once documented other names).
     assert_eq!(

@@ -218,6 +218,37 @@ async fn the_long_and_wide_exports_hold_every_answer_and_the_failed_checks() {
     let items = analysis["survey"]["items"].as_array().unwrap();
     let statements: Vec<&str> = items.iter().map(|i| i["statement"].as_str().unwrap()).collect();
     assert_eq!(statements, ["Teaching Sophie was fun.", "The task was clear."]);
+
+    // `sophie analyze` with the study file reads the same.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("study.toml");
+    std::fs::write(&file, STUDY_FILE).unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .arg("analyze")
+        .arg("--db")
+        .arg(crate::helpers::db_arg(&app.db_path()))
+        .arg("--study")
+        .arg(&file)
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(report["left_out"], analysis["left_out"]);
+    assert_eq!(report["survey"]["items"], analysis["survey"]["items"]);
+    // Each item's hypothesis is its own (`clear` has `direction = "less"`).
+    let hypotheses: Vec<&str> = analysis["survey"]["tables"][0]["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["hypothesis"].as_str().unwrap())
+        .collect();
+    assert_eq!(hypotheses.len(), 2, "{analysis}");
+    assert_ne!(hypotheses[0], hypotheses[1], "`clear` has direction = \"less\"");
 }
 
 #[tokio::test]

@@ -48,25 +48,27 @@ pub struct Args {
     pub study: Option<PathBuf>,
 }
 
-/// The statements of the questionnaire, and whether they are the defaults.
-fn statements(study: Option<&PathBuf>) -> anyhow::Result<(Vec<String>, bool)> {
-    let survey = match study {
+/// What the analysis reads of the questionnaire (its statements, a study's
+/// own Likert items and attention-check rule), and whether it is the
+/// default's.
+fn plan(study: Option<&PathBuf>) -> anyhow::Result<(analysis::SurveyPlan, bool)> {
+    let study = match study {
         Some(path) => {
             let overrides = crate::config::Overrides {
                 study: Some(path.clone()),
                 ..Default::default()
             };
             // The error names the file.
-            crate::config::Settings::load(overrides, std::iter::empty())?
-                .study
-                .survey
+            crate::config::Settings::load(overrides, std::iter::empty())?.study
         }
-        None => crate::config::default_survey(),
+        None => {
+            return Ok((
+                analysis::SurveyPlan::of(&crate::config::StudyConfig::default()),
+                true,
+            ));
+        }
     };
-    Ok((
-        survey.into_iter().map(|item| item.text).collect(),
-        study.is_none(),
-    ))
+    Ok((analysis::SurveyPlan::of(&study), false))
 }
 
 /// Said when the statements are the defaults, not the study's own.
@@ -74,9 +76,12 @@ const DEFAULT_STATEMENTS: &str = "Survey statements: the default questionnaire's
      keep the study's wording; give --study FILE for it).";
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let (statements, defaults) = statements(args.study.as_ref())?;
-    let (sessions, surveys) =
-        super::with_study_db(&args.db, |store| async move { Ok(analysis::load(&store).await?) })?;
+    let (plan, defaults) = plan(args.study.as_ref())?;
+    let statements = plan.statements.clone();
+    let (sessions, surveys) = super::with_study_db(&args.db, |store| {
+        let plan = plan.clone();
+        async move { Ok(analysis::load_with(&store, &plan).await?) }
+    })?;
     let request = Request {
         pair: args.a.zip(args.b),
         include_unfinished: args.include_unfinished,
@@ -86,7 +91,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             None => Vec::new(),
         },
         resamples: shared::analysis::DEFAULT_RESAMPLES,
-        survey_directions: Vec::new(),
+        survey_directions: plan.directions.clone(),
     };
     let report = report(&sessions, &surveys, &statements, &request);
     if defaults && !report.survey.items.is_empty() && args.format != Format::Table {

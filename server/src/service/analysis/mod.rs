@@ -271,6 +271,15 @@ pub enum AnalysisError {
 pub async fn load(
     store: &crate::store::Store,
 ) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
+    load_with(store, &SurveyPlan::default()).await
+}
+
+/// [`load`], the questionnaires as `plan` reads them (a study's own
+/// questionnaire's Likert items), its attention-check rule applied.
+pub async fn load_with(
+    store: &crate::store::Store,
+    plan: &SurveyPlan,
+) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
     let mut sessions = Vec::new();
@@ -281,11 +290,8 @@ pub async fn load(
         sessions.push(session_input(&row, measures));
     }
     drop(rows);
-    let mut surveys = Vec::new();
-    let mut rows = store.stream_surveys();
-    while let Some(row) = rows.next().await {
-        surveys.push(survey_input(row?));
-    }
+    plan.exclude_failed(store, &mut sessions).await?;
+    let surveys = plan.surveys(store).await?.into_iter().map(survey_input).collect();
     Ok((sessions, surveys))
 }
 
