@@ -189,27 +189,25 @@ impl Item {
             };
         }
         if values.len() > 1 && !matches!(self, Item::Multiple { .. }) {
-            return Err(Refusal::Invalid("give one answer only".into()));
+            return Err(Refusal::OneOnly);
         }
         let one = values[0];
         match self {
             Item::Likert { points, .. } => match one.parse::<u8>() {
                 Ok(v) if (1..=*points).contains(&v) => Ok(Answer::Values(vec![v.to_string()])),
-                _ => Err(Refusal::Invalid(format!(
-                    "choose a whole number from 1 to {points}"
-                ))),
+                _ => Err(Refusal::Scale { points: *points }),
             },
             Item::Single { options, .. } | Item::Attention { options, .. } => {
                 if options.iter().any(|o| o == one) {
                     Ok(Answer::Values(vec![one.to_owned()]))
                 } else {
-                    Err(Refusal::Invalid("choose one of the options".into()))
+                    Err(Refusal::Choice)
                 }
             }
             Item::Multiple { options, .. } => {
                 // Stored in the options' order, each once.
                 if let Some(bad) = values.iter().find(|v| !options.iter().any(|o| o == *v)) {
-                    return Err(Refusal::Invalid(format!("`{bad}` is not one of the options")));
+                    return Err(Refusal::NotAnOption((*bad).to_owned()));
                 }
                 Ok(Answer::Values(
                     options
@@ -222,7 +220,7 @@ impl Item {
             Item::Text { max_chars, .. } => {
                 let text = one.trim();
                 if text.chars().count() > *max_chars {
-                    Err(Refusal::Invalid(format!("at most {max_chars} characters")))
+                    Err(Refusal::TooLong { max: *max_chars })
                 } else {
                     Ok(Answer::Values(vec![text.to_owned()]))
                 }
@@ -230,19 +228,18 @@ impl Item {
             Item::Number {
                 min, max, integer, ..
             } => {
-                let range = format!("from {} to {}", number(*min), number(*max));
+                let refused = Refusal::Number {
+                    min: number(*min),
+                    max: number(*max),
+                    whole: *integer,
+                };
                 match one.parse::<f64>() {
-                    Ok(v) if v.is_finite() && (*min..=*max).contains(&v) => {
-                        if *integer && v.fract() != 0.0 {
-                            Err(Refusal::Invalid(format!("give a whole number {range}")))
-                        } else {
-                            Ok(Answer::Values(vec![number(v)]))
-                        }
+                    Ok(v)
+                        if v.is_finite() && (*min..=*max).contains(&v) && !(*integer && v.fract() != 0.0) =>
+                    {
+                        Ok(Answer::Values(vec![number(v)]))
                     }
-                    _ => Err(Refusal::Invalid(format!(
-                        "give a {}number {range}",
-                        if *integer { "whole " } else { "" }
-                    ))),
+                    _ => Err(refused),
                 }
             }
         }
@@ -359,15 +356,52 @@ pub enum Answer {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Refusal {
     Missing,
-    Invalid(String),
+    /// Several values for an item that takes one.
+    OneOnly,
+    /// Not a point of the scale.
+    Scale {
+        points: u8,
+    },
+    /// Not one of the options.
+    Choice,
+    /// A multiple choice's value that is not one of the options.
+    NotAnOption(String),
+    TooLong {
+        max: usize,
+    },
+    /// Not a number of the range (a whole one if `whole`).
+    Number {
+        min: String,
+        max: String,
+        whole: bool,
+    },
 }
 
+/// In the participant's language (`server/locales/*/survey.ftl`).
 impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Refusal::Missing => f.write_str("please answer it"),
-            Refusal::Invalid(why) => f.write_str(why),
-        }
+        use crate::locale::{tr, tr_with};
+        let text = match self {
+            Refusal::Missing => tr("survey-why-missing"),
+            Refusal::OneOnly => tr("survey-why-one-only"),
+            Refusal::Scale { points } => {
+                tr_with("survey-why-scale", &[("points", i64::from(*points).into())])
+            }
+            Refusal::Choice => tr("survey-why-choice"),
+            Refusal::NotAnOption(value) => {
+                tr_with("survey-why-not-an-option", &[("value", value.clone().into())])
+            }
+            Refusal::TooLong { max } => tr_with("survey-why-too-long", &[("max", (*max as i64).into())]),
+            Refusal::Number { min, max, whole } => tr_with(
+                if *whole {
+                    "survey-why-whole-number"
+                } else {
+                    "survey-why-number"
+                },
+                &[("min", min.clone().into()), ("max", max.clone().into())],
+            ),
+        };
+        f.write_str(&text)
     }
 }
 
@@ -419,6 +453,12 @@ impl Questionnaire {
     /// The item of this id.
     pub fn item(&self, id: &str) -> Option<&Item> {
         self.items().map(|(_, item)| item).find(|item| item.id() == id)
+    }
+
+    /// The items a participant must answer (the introduction and the
+    /// default consent form say how many: 18 by default).
+    pub fn questions(&self) -> usize {
+        self.items().filter(|(_, item)| item.required()).count()
     }
 
     /// Whether any item is an attention check.
@@ -623,9 +663,12 @@ items = [
         let q = every_kind();
         assert_eq!(read(&q, "age", &["42"]), Ok(values(&["42"])));
         assert!(
-            matches!(read(&q, "age", &["42.5"]), Err(Refusal::Invalid(m)) if m.contains("whole number from 18 to 99"))
+            matches!(read(&q, "age", &["42.5"]), Err(r) if r.to_string().contains("whole number from 18 to 99"))
         );
-        assert!(matches!(read(&q, "age", &["17"]), Err(Refusal::Invalid(_))));
+        assert!(matches!(
+            read(&q, "age", &["17"]),
+            Err(Refusal::Number { whole: true, .. })
+        ));
         assert_eq!(read(&q, "hours", &["12.5"]), Ok(values(&["12.5"])));
         assert_eq!(read(&q, "age", &[]), Err(Refusal::Missing));
         assert_eq!(read(&q, "hand", &["left"]), Ok(values(&["left"])));

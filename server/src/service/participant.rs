@@ -9,6 +9,7 @@ use shared::{Condition, SessionConfig, Variant};
 
 use crate::assign::assign_within;
 use crate::domain::{Email, SessionId, SessionToken, new_random_id, new_seed, sha256_hex};
+use crate::locale::Language;
 use crate::recruitment::{Arrival, Recruit};
 use crate::service::Services;
 use crate::service::live::Change;
@@ -81,6 +82,7 @@ pub async fn create_session(
     services: &Services,
     starter: Starter,
     arrival: Arrival,
+    language: Language,
 ) -> Result<Created, CreateError> {
     let recruit = match arrival {
         Arrival::Anonymous => None,
@@ -110,6 +112,7 @@ pub async fn create_session(
         seed,
         now: services.clock.timestamp(),
         rehearsal: study.rehearsal,
+        language,
         recruit,
     };
     let id = new.id;

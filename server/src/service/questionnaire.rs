@@ -9,6 +9,7 @@ use shared::api::COMMENT_LIMIT;
 use crate::config::questionnaire::{Answer, Refusal};
 use crate::config::{Questionnaire, StudyConfig};
 use crate::domain::{SurveyAnswers, SurveyProblems};
+use crate::locale::{tr, tr_with};
 use crate::store::questionnaires::{NewAnswer, NewQuestionnaire};
 
 /// A questionnaire as a participant sent it.
@@ -44,17 +45,18 @@ pub enum Refused {
 }
 
 impl Refused {
-    /// One sentence naming every refused item and why.
+    /// One sentence naming every refused item and why, in the
+    /// participant's language (`server/locales/*/survey.ftl`).
     pub fn message(&self) -> String {
+        let list = |ids: &[&str]| ids.join(", ");
         match self {
             Refused::Source(problems) => problems.message(),
-            Refused::CommentTooLong => format!("the comment is longer than {COMMENT_LIMIT} characters"),
-            Refused::NotTheSource => {
-                "this study has a questionnaire of its own: send its answers by item id, as `items`".into()
-            }
-            Refused::Malformed(id) => {
-                format!("item `{id}`: give a number, a text, or a list of options")
-            }
+            Refused::CommentTooLong => tr_with(
+                "survey-comment-too-long",
+                &[("max", (COMMENT_LIMIT as i64).into())],
+            ),
+            Refused::NotTheSource => tr("survey-not-the-source"),
+            Refused::Malformed(id) => tr_with("survey-malformed", &[("item", id.clone().into())]),
             Refused::Items { items, unknown } => {
                 let missing: Vec<&str> = items
                     .iter()
@@ -63,15 +65,20 @@ impl Refused {
                     .collect();
                 let mut parts = Vec::new();
                 if !missing.is_empty() {
-                    parts.push(format!("please answer {}", missing.join(", ")));
+                    parts.push(tr_with(
+                        "survey-please-answer",
+                        &[("items", list(&missing).into())],
+                    ));
                 }
-                for (id, refusal) in items {
-                    if let Refusal::Invalid(why) = refusal {
-                        parts.push(format!("{id}: {why}"));
-                    }
+                for (id, refusal) in items.iter().filter(|(_, r)| *r != Refusal::Missing) {
+                    parts.push(format!("{id}: {refusal}"));
                 }
                 if !unknown.is_empty() {
-                    parts.push(format!("the questionnaire has no item {}", unknown.join(", ")));
+                    let unknown: Vec<&str> = unknown.iter().map(String::as_str).collect();
+                    parts.push(tr_with(
+                        "survey-no-such-item",
+                        &[("items", list(&unknown).into())],
+                    ));
                 }
                 parts.join("; ")
             }

@@ -509,6 +509,7 @@ mod tests {
             exclusion_reason: None,
             excluded_at: None,
             rehearsal: false,
+            language: "en".into(),
         }
     }
 
@@ -642,6 +643,7 @@ mod tests {
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                language: crate::locale::Language::En,
                 recruit: None,
             };
             let mut rng = rand::rng();
