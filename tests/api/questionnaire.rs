@@ -359,3 +359,31 @@ async fn the_default_questionnaire_is_answered_by_id_too_and_exports_as_before()
         "18 statements and the comment"
     );
 }
+
+#[tokio::test]
+async fn the_questionnaire_speaks_the_participants_language() {
+    let app = spawn_app_with(|s| {
+        own_questionnaire(s);
+        s.languages = vec!["en".into(), "de".into()];
+    })
+    .await;
+    let (_, cookie) = browser_at_the_survey(&app).await;
+    let german = format!("{cookie}; sophie_lang=de");
+    let page = app.browser_get("/survey", &german).await.text().await.unwrap();
+    assert!(page.contains("Seite 1 von 2: About you"), "{page}");
+    assert!(page.contains("Meine Antworten senden"));
+    let refused = app
+        .post_form("/survey", &german, &[("age", "120"), ("hours", "3")])
+        .await;
+    assert_eq!(refused.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let text = refused.text().await.unwrap();
+    assert!(text.contains("bitte beantworten Sie hand, devices"), "{text}");
+    assert!(
+        text.contains("age: geben Sie eine ganze Zahl von 18 bis 99 an"),
+        "{text}"
+    );
+    assert!(
+        text.contains("Bitte wählen Sie mindestens eine Antwort."),
+        "{text}"
+    );
+}
