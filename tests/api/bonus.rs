@@ -100,6 +100,9 @@ async fn participants_csv_has_the_score_and_the_bonus_and_bonuses_csv_is_prolifi
     let expert_score: u64 = score_of(&expert).parse().unwrap();
     assert!(expert_score > 0, "the expert teaches the agent to score");
 
+    // /admin links it.
+    let overview = crate::helpers::fetch_text(app.admin(reqwest::Method::GET, "/admin")).await;
+    assert!(overview.contains("/admin/export/bonuses.csv"), "{overview}");
     // bonuses.csv: no header, one line per completed participant.
     let response = app.export_response("/admin/export/bonuses.csv").await;
     let text = response.text().await.unwrap();

@@ -117,6 +117,7 @@ async fn overview_page(
             rehearsal => study.rehearsal,
             verify_choices => study.verify_choices,
             recruitment => recruitment_view(&state, &headers),
+            bonus => study.bonus.is_some(),
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
