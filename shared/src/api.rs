@@ -202,12 +202,30 @@ pub struct SurveyByItem {
 
 /// The body of `POST /api/sessions/{id}/survey`: answers by item id, or
 /// the source's 18 answers and comment (the default questionnaire only).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(untagged)]
 pub enum SurveyBody {
     ByItem(SurveyByItem),
     Source(SurveySubmission),
+}
+
+/// By `items`: a body with it is answers by id, any other the source's, so
+/// that a refusal names the field at fault rather than "no variant".
+impl<'de> Deserialize<'de> for SurveyBody {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let value = serde_json::Value::deserialize(deserializer)?;
+        if value.get("items").is_some() {
+            SurveyByItem::deserialize(value)
+                .map(SurveyBody::ByItem)
+                .map_err(D::Error::custom)
+        } else {
+            SurveySubmission::deserialize(value)
+                .map(SurveyBody::Source)
+                .map_err(D::Error::custom)
+        }
+    }
 }
 
 /// The questionnaire's number of items.
@@ -327,6 +345,18 @@ mod openapi {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_survey_body_is_read_by_whether_it_has_items() {
+        let by_id: SurveyBody = serde_json::from_str(r#"{"items": {"age": 42}}"#).unwrap();
+        assert!(matches!(by_id, SurveyBody::ByItem(b) if b.items["age"] == 42));
+        let source: SurveyBody = serde_json::from_str(r#"{"answers": [1], "comment": "x"}"#).unwrap();
+        assert!(matches!(source, SurveyBody::Source(s) if s.answers.len() == 1));
+        let mixed = serde_json::from_str::<SurveyBody>(r#"{"items": {}, "comment": "x"}"#).unwrap_err();
+        assert!(mixed.to_string().contains("unknown field `comment`"), "{mixed}");
+        let empty = serde_json::from_str::<SurveyBody>("{}").unwrap_err();
+        assert!(empty.to_string().contains("missing field `answers`"), "{empty}");
+    }
 
     #[test]
     fn a_batch_sent_is_the_batch_read() {
