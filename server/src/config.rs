@@ -17,8 +17,14 @@ use shared::{Condition, SessionConfig, Variant};
 use crate::locale::{Language, Texts, TextsError};
 use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
+mod bonus;
 mod proxy;
+pub mod questionnaire;
+mod quotas;
+pub use bonus::{Amount, BonusRule};
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
+pub use questionnaire::{ExternalQuestionnaire, Questionnaire};
+pub use quotas::Targets;
 
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
@@ -455,6 +461,9 @@ pub struct StudyConfig {
     pub target: u32,
     /// Refuse new consents once `target` participants completed.
     pub close_at_target: bool,
+    /// `[targets]`: a cap per condition (`quotas`); when every condition
+    /// is full, consents are refused as when the study is complete.
+    pub targets: Targets,
     pub timing: Timing,
     /// Whether a reward may name an object.
     pub object_rewards: bool,
@@ -466,6 +475,12 @@ pub struct StudyConfig {
     pub consent: Vec<ConsentSection>,
     /// Exactly [`SURVEY_ITEMS`] statements.
     pub survey: Vec<SurveyItem>,
+    /// `[questionnaire]`: the researcher's own questionnaire in place of
+    /// `survey` and the comment ([`StudyConfig::questionnaire`]).
+    pub questionnaire: Option<Questionnaire>,
+    /// Where a participant goes after the questionnaire (and the raffle),
+    /// instead of the thanks page or the platform's completion.
+    pub external_questionnaire: Option<ExternalQuestionnaire>,
     /// A session not seen for this long, and not finished, is abandoned: it
     /// stops counting for the balance.
     pub abandoned_after_minutes: u32,
@@ -485,6 +500,9 @@ pub struct StudyConfig {
     pub recruitment: Recruitment,
     /// The code book of the researcher's annotations of sessions.
     pub annotations: AnnotationsConfig,
+    /// `[bonus]`: how a completed participant's test score becomes a
+    /// bonus (`participants.csv`, `bonuses.csv`); `None`: no bonus.
+    pub bonus: Option<BonusRule>,
 }
 
 /// `[annotations]`: the codes a researcher may mark a session's moments with.
@@ -613,12 +631,15 @@ impl Default for StudyConfig {
             assignment_seed: None,
             target: 80,
             close_at_target: true,
+            targets: Targets::default(),
             timing: Timing::default(),
             object_rewards: false,
             raffle: RaffleConfig::default(),
             contact: String::new(),
             consent: Vec::new(),
             survey: default_survey(),
+            questionnaire: None,
+            external_questionnaire: None,
             abandoned_after_minutes: 30,
             active_within_minutes: 5,
             rehearsal: false,
@@ -626,6 +647,7 @@ impl Default for StudyConfig {
             limits: SessionLimits::default(),
             recruitment: Recruitment::Link,
             annotations: AnnotationsConfig::default(),
+            bonus: None,
         }
     }
 }
@@ -878,6 +900,9 @@ impl StudyConfig {
         if self.target == 0 {
             return invalid("target must be at least 1".into());
         }
+        self.targets
+            .validate(&self.conditions)
+            .map_err(ConfigError::Invalid)?;
         if self.survey.len() != SURVEY_ITEMS {
             return invalid(format!(
                 "the survey has {} items; it must have exactly {SURVEY_ITEMS}",
@@ -894,6 +919,14 @@ impl StudyConfig {
                 "logo {}: not an image this server sends (.png, .jpg, .jpeg, .svg, .webp, .gif)",
                 logo.display()
             ));
+        }
+        if let Some(questionnaire) = &self.questionnaire {
+            if self.survey != default_survey() {
+                return invalid(
+                    "give either [[survey]] (the 18 statements) or [questionnaire], not both".into(),
+                );
+            }
+            questionnaire.validate().map_err(ConfigError::Invalid)?;
         }
         if self.raffle.enabled && self.raffle.tickets_per_entry == 0 {
             return invalid("raffle.tickets_per_entry must be at least 1".into());
@@ -944,6 +977,17 @@ impl StudyConfig {
             return Ok(Arrival::Anonymous);
         }
         self.recruitment.arrival(get)
+    }
+
+    /// The questionnaire participants answer: the study file's
+    /// `[questionnaire]`, or the source's 18 statements and the comment.
+    pub fn questionnaire(&self) -> std::borrow::Cow<'_, Questionnaire> {
+        match &self.questionnaire {
+            Some(q) => std::borrow::Cow::Borrowed(q),
+            None => std::borrow::Cow::Owned(Questionnaire::default_of(
+                self.survey.iter().map(|item| item.text.as_str()),
+            )),
+        }
     }
 
     /// What the game of a session with this seed runs on (`data-config` and
@@ -1331,6 +1375,16 @@ mod tests {
             let study = StudyConfig {
                 assignment_seed: Some(1),
                 recruitment,
+                bonus: Some(
+                    toml::from_str("currency = \"USD\"\nbase = 5.0\nper_point = 0.1\nmax = 10.0").unwrap(),
+                ),
+                questionnaire: Some(toml::from_str(questionnaire::tests::EVERY_KIND).unwrap()),
+                external_questionnaire: Some(
+                    "https://x.qualtrics.com/jfe/form/SV_1?session={session}&pid={participant}"
+                        .to_owned()
+                        .try_into()
+                        .unwrap(),
+                ),
                 ..StudyConfig::default()
             };
             let table = toml::Table::try_from(&study).expect("the study serialises to TOML");

@@ -63,8 +63,10 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/export/events.csv"),
     ("get", "/admin/export/measures.csv"),
     ("get", "/admin/export/surveys.csv"),
+    ("get", "/admin/export/survey_answers.csv"),
     ("get", "/admin/export/codebook"),
     ("get", "/admin/export/participants.csv"),
+    ("get", "/admin/export/bonuses.csv"),
     ("post", "/admin/sessions/{id}/exclude"),
     ("delete", "/admin/sessions/{id}/exclude"),
     ("get", "/admin/raffle/export.csv"),
@@ -550,8 +552,10 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
         call("get", "/admin/export/events.csv").auth(Auth::Admin),
         call("get", "/admin/export/measures.csv").auth(Auth::Admin),
         call("get", "/admin/export/surveys.csv").auth(Auth::Admin),
+        call("get", "/admin/export/survey_answers.csv").auth(Auth::Admin),
         call("get", "/admin/export/codebook").auth(Auth::Admin),
         call("get", "/admin/export/participants.csv").auth(Auth::Admin),
+        call("get", "/admin/export/bonuses.csv").auth(Auth::Admin),
         call("post", "/admin/sessions/{id}/exclude")
             .param("id", &played.id)
             .auth(Auth::Admin)
@@ -805,6 +809,23 @@ async fn every_operation_documents_the_errors_of_its_kind() {
     assert_eq!(answers["maxItems"], sophie_server::config::SURVEY_ITEMS);
     let comment = &schemas["SurveySubmission"]["properties"]["comment"];
     assert_eq!(comment["maxLength"], shared::api::COMMENT_LIMIT);
+    // The questionnaire takes the source's body or answers by item id.
+    let body = &schemas["SurveyBody"];
+    let variants: Vec<&str> = body["oneOf"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{body}"))
+        .iter()
+        .map(|v| v["$ref"].as_str().unwrap_or_default())
+        .collect();
+    assert_eq!(
+        variants,
+        [
+            "#/components/schemas/SurveyByItem",
+            "#/components/schemas/SurveySubmission"
+        ]
+    );
+    assert_eq!(schemas["SurveyByItem"]["required"], json!(["items"]));
+    assert_eq!(schemas["SurveyByItem"]["properties"]["items"]["type"], "object");
     assert_eq!(schemas["CreateSession"]["required"], json!(["consent"]));
     // The stages as the API writes them (a derive once documented other names).
     assert_eq!(
@@ -817,7 +838,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 
 /// The version of the export files' columns, as their header and the
 /// codebook say it.
-const SCHEMA_VERSION: &str = "4";
+const SCHEMA_VERSION: &str = "5";
 
 /// Every export file, where it is fetched, and its header line: the
 /// contract with the researchers' scripts, written out.
@@ -855,6 +876,11 @@ const EXPORTS: &[(&str, &str, &str)] = &[
          q14,q15,q16,q17,q18,comment",
     ),
     (
+        "survey_answers.csv",
+        "/admin/export/survey_answers.csv",
+        "session_id,condition,page,item,kind,answer",
+    ),
+    (
         "raffle/export.csv",
         "/admin/raffle/export.csv",
         "id,email,tickets,entered_on",
@@ -863,7 +889,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "participants.csv",
         "/admin/export/participants.csv",
         "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
-         completed_at,excluded",
+         completed_at,excluded,score,bonus,attention_failed",
     ),
     (
         "annotations.csv",

@@ -1,0 +1,34 @@
+# Der Fragebogen (/survey) und warum eine Antwort abgelehnt wird (die Seite
+# und die JSON-API). Jede Meldung hier gibt es in jeder Sprache.
+
+survey-heading = Zu Ihrer Erfahrung
+survey-lead-source = Sophies Protokoll ist vollständig. Bitte bewerten Sie jede Aussage von 1 (stimme überhaupt nicht zu) bis 7 (stimme voll zu). Jede Aussage braucht eine Antwort.
+survey-lead = { $pages ->
+    [one] Sophies Protokoll ist vollständig. Bitte beantworten Sie jede Frage; nur die als „optional“ markierten dürfen leer bleiben.
+   *[other] Sophies Protokoll ist vollständig. Bitte beantworten Sie jede Frage auf den { $pages } Seiten unten und senden Sie am Ende alle zusammen ab; nur die als „optional“ markierten dürfen leer bleiben.
+}
+survey-page = Seite { $page } von { $pages }
+survey-page-titled = Seite { $page } von { $pages }: { $title }
+survey-optional = (optional)
+survey-range = ({ $min } bis { $max })
+survey-send = Meine Antworten senden
+survey-hint-scale = Bitte wählen Sie eine Antwort zu dieser Aussage.
+survey-hint-multiple = Bitte wählen Sie mindestens eine Antwort.
+survey-hint-choice = Bitte wählen Sie eine Antwort.
+survey-hint-number = Bitte geben Sie eine Zahl von { $min } bis { $max } an.
+survey-hint-whole-number = Bitte geben Sie eine ganze Zahl von { $min } bis { $max } an.
+survey-hint-text = Bitte prüfen Sie diese Antwort: höchstens { $max } Zeichen.
+survey-hint-required-text = Bitte prüfen Sie diese Antwort: höchstens { $max } Zeichen, und nicht leer.
+survey-comment-too-long = der Kommentar ist länger als { $max } Zeichen
+survey-please-answer = bitte beantworten Sie { $items }
+survey-no-such-item = der Fragebogen hat keine Frage { $items }
+survey-not-the-source = diese Studie hat einen eigenen Fragebogen: senden Sie die Antworten nach Frage-ID, als `items`
+survey-malformed = Frage `{ $item }`: geben Sie eine Zahl, einen Text oder eine Liste von Optionen an
+survey-why-missing = bitte beantworten Sie sie
+survey-why-one-only = geben Sie nur eine Antwort
+survey-why-scale = wählen Sie eine ganze Zahl von 1 bis { $points }
+survey-why-choice = wählen Sie eine der Optionen
+survey-why-not-an-option = „{ $value }“ ist keine der Optionen
+survey-why-too-long = höchstens { $max } Zeichen
+survey-why-number = geben Sie eine Zahl von { $min } bis { $max } an
+survey-why-whole-number = geben Sie eine ganze Zahl von { $min } bis { $max } an
