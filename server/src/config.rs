@@ -1006,65 +1006,45 @@ impl StudyConfig {
     }
 }
 
-fn item(topic: &str, text: &str) -> SurveyItem {
-    SurveyItem {
-        topic: topic.to_owned(),
-        text: text.to_owned(),
-    }
+/// The source questionnaire's 18 topics, in its order.
+pub const SOURCE_TOPICS: [&str; SURVEY_ITEMS] = [
+    "enjoyment",
+    "play_again",
+    "interface_clarity",
+    "interface_responsiveness",
+    "character_responsiveness",
+    "understood_intentions",
+    "improvement",
+    "useless_actions",
+    "understood_doing",
+    "understood_goals",
+    "understood_errors",
+    "told_undecided",
+    "teacher_effect",
+    "understood_direction",
+    "investment_paid_off",
+    "reward_aboutness",
+    "needed_less",
+    "ml_experience",
+];
+
+/// The catalogue's id of a source statement (`server/locales/<language>/survey.ftl`).
+pub fn statement_id(topic: &str) -> String {
+    format!("survey-statement-{topic}")
 }
 
-/// Our wording of the source questionnaire's 18 topics, in its order.
+/// Our wording of the source questionnaire's 18 topics, in its order: the
+/// English catalogue's, which is what the study stores and analyses (a
+/// page in another language shows the same statements in it).
 pub fn default_survey() -> Vec<SurveyItem> {
-    vec![
-        item("enjoyment", "I enjoyed teaching Sophie."),
-        item("play_again", "I would like to teach Sophie again."),
-        item(
-            "interface_clarity",
-            "The screen and its controls were easy to understand.",
-        ),
-        item(
-            "interface_responsiveness",
-            "The game reacted promptly to what I did.",
-        ),
-        item("character_responsiveness", "Sophie responded to my feedback."),
-        item(
-            "understood_intentions",
-            "I could tell what Sophie was about to do.",
-        ),
-        item("improvement", "Sophie got better at the task over time."),
-        item(
-            "useless_actions",
-            "Sophie spent a lot of her time on pointless actions.",
-        ),
-        item("understood_doing", "I understood what Sophie was doing."),
-        item(
-            "understood_goals",
-            "I understood what Sophie was trying to achieve.",
-        ),
-        item("understood_errors", "I understood why Sophie made her mistakes."),
-        item(
-            "told_undecided",
-            "I could tell when Sophie was unsure what to do next.",
-        ),
-        item(
-            "teacher_effect",
-            "My teaching made a positive difference to how Sophie learned.",
-        ),
-        item(
-            "understood_direction",
-            "I could tell where Sophie's attention was directed.",
-        ),
-        item(
-            "investment_paid_off",
-            "The effort I put into teaching Sophie paid off.",
-        ),
-        item(
-            "reward_aboutness",
-            "When I gave feedback, I knew which of Sophie's actions it was about.",
-        ),
-        item("needed_less", "Over time Sophie needed less help from me."),
-        item("ml_experience", "I have experience with machine learning."),
-    ]
+    let texts = Texts::shipped();
+    SOURCE_TOPICS
+        .iter()
+        .map(|topic| SurveyItem {
+            topic: (*topic).to_owned(),
+            text: texts.message(Language::En, &statement_id(topic), &[]),
+        })
+        .collect()
 }
 
 #[cfg(test)]

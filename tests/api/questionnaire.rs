@@ -387,3 +387,50 @@ async fn the_questionnaire_speaks_the_participants_language() {
         "{text}"
     );
 }
+
+#[tokio::test]
+async fn the_source_s_statements_speak_the_participants_language_and_are_stored_as_the_study_s() {
+    let app = spawn_app_with(|s| s.languages = vec!["en".into(), "de".into()]).await;
+    let (_, cookie) = browser_at_the_survey(&app).await;
+    let german = format!("{cookie}; sophie_lang=de");
+    let page = app.browser_get("/survey", &german).await.text().await.unwrap();
+    assert!(
+        page.contains("Es hat mir Spaß gemacht, Sophie zu unterrichten."),
+        "{page}"
+    );
+    assert!(page.contains("stimme voll und ganz zu"), "{page}");
+    assert!(!page.contains("I enjoyed teaching Sophie."), "{page}");
+    let english = app.browser_get("/survey", &cookie).await.text().await.unwrap();
+    assert!(english.contains("I enjoyed teaching Sophie."), "{english}");
+
+    let mut form: Vec<(String, String)> = (1..=18).map(|i| (format!("q{i}"), "5".to_owned())).collect();
+    form.push(("comment".into(), "Danke".into()));
+    let sent = app.post_form("/survey", &german, &form).await;
+    assert_eq!(sent.status(), StatusCode::SEE_OTHER);
+    let surveys = app.export("/admin/export/surveys.csv").await;
+    assert_eq!(surveys.rows.len(), 1);
+    assert_eq!(surveys.rows[0][surveys.column("q1")], "5");
+    let codebook = app.export("/admin/export/codebook").await;
+    let meanings: Vec<&String> = codebook
+        .rows
+        .iter()
+        .map(|r| &r[codebook.column("meaning")])
+        .collect();
+    assert!(
+        meanings.iter().any(|m| m.contains("I enjoyed teaching Sophie.")),
+        "the codebook gives the study's wording: {meanings:?}"
+    );
+}
+
+#[test]
+fn the_source_s_wording_is_the_english_catalogue_s() {
+    let statements = sophie_server::config::default_survey();
+    assert_eq!(statements.len(), 18);
+    assert_eq!(statements[0].text, "I enjoyed teaching Sophie.");
+    assert_eq!(statements[17].text, "I have experience with machine learning.");
+    assert!(
+        statements
+            .iter()
+            .all(|s| !s.text.starts_with("survey-statement-"))
+    );
+}

@@ -32,3 +32,28 @@ survey-why-not-an-option = „{ $value }“ ist keine der Optionen
 survey-why-too-long = höchstens { $max } Zeichen
 survey-why-number = geben Sie eine Zahl von { $min } bis { $max } an
 survey-why-whole-number = geben Sie eine ganze Zahl von { $min } bis { $max } an
+
+## Die 18 Aussagen der Originalstudie, für eine Studiendatei ohne eigenen Fragebogen
+## (`survey-statement-<Thema>`; gespeichert und ausgewertet wird der englische Wortlaut).
+
+survey-statement-enjoyment = Es hat mir Spaß gemacht, Sophie zu unterrichten.
+survey-statement-play_again = Ich würde Sophie gern noch einmal unterrichten.
+survey-statement-interface_clarity = Der Bildschirm und seine Bedienelemente waren leicht zu verstehen.
+survey-statement-interface_responsiveness = Das Spiel reagierte prompt auf das, was ich tat.
+survey-statement-character_responsiveness = Sophie reagierte auf meine Rückmeldungen.
+survey-statement-understood_intentions = Ich konnte erkennen, was Sophie als Nächstes tun wollte.
+survey-statement-improvement = Sophie wurde mit der Zeit besser in der Aufgabe.
+survey-statement-useless_actions = Sophie verbrachte viel Zeit mit sinnlosen Handlungen.
+survey-statement-understood_doing = Ich verstand, was Sophie tat.
+survey-statement-understood_goals = Ich verstand, was Sophie erreichen wollte.
+survey-statement-understood_errors = Ich verstand, warum Sophie ihre Fehler machte.
+survey-statement-told_undecided = Ich konnte erkennen, wann Sophie unsicher war, was sie als Nächstes tun sollte.
+survey-statement-teacher_effect = Mein Unterricht hat spürbar verbessert, wie Sophie lernte.
+survey-statement-understood_direction = Ich konnte erkennen, worauf Sophies Aufmerksamkeit gerichtet war.
+survey-statement-investment_paid_off = Die Mühe, die ich in Sophies Unterricht gesteckt habe, hat sich gelohnt.
+survey-statement-reward_aboutness = Wenn ich eine Rückmeldung gab, wusste ich, auf welche von Sophies Handlungen sie sich bezog.
+survey-statement-needed_less = Mit der Zeit brauchte Sophie weniger Hilfe von mir.
+survey-statement-ml_experience = Ich habe Erfahrung mit maschinellem Lernen.
+survey-scale-disagree = stimme überhaupt nicht zu
+survey-scale-agree = stimme voll und ganz zu
+survey-comment = Möchten Sie uns noch etwas mitteilen? (optional)

@@ -32,3 +32,28 @@ survey-why-not-an-option = `{ $value }` is not one of the options
 survey-why-too-long = at most { $max } characters
 survey-why-number = give a number from { $min } to { $max }
 survey-why-whole-number = give a whole number from { $min } to { $max }
+
+## The source's 18 statements, for a study file without its own
+## (`survey-statement-<topic>`; English is the study's wording, config::default_survey).
+
+survey-statement-enjoyment = I enjoyed teaching Sophie.
+survey-statement-play_again = I would like to teach Sophie again.
+survey-statement-interface_clarity = The screen and its controls were easy to understand.
+survey-statement-interface_responsiveness = The game reacted promptly to what I did.
+survey-statement-character_responsiveness = Sophie responded to my feedback.
+survey-statement-understood_intentions = I could tell what Sophie was about to do.
+survey-statement-improvement = Sophie got better at the task over time.
+survey-statement-useless_actions = Sophie spent a lot of her time on pointless actions.
+survey-statement-understood_doing = I understood what Sophie was doing.
+survey-statement-understood_goals = I understood what Sophie was trying to achieve.
+survey-statement-understood_errors = I understood why Sophie made her mistakes.
+survey-statement-told_undecided = I could tell when Sophie was unsure what to do next.
+survey-statement-teacher_effect = My teaching made a positive difference to how Sophie learned.
+survey-statement-understood_direction = I could tell where Sophie's attention was directed.
+survey-statement-investment_paid_off = The effort I put into teaching Sophie paid off.
+survey-statement-reward_aboutness = When I gave feedback, I knew which of Sophie's actions it was about.
+survey-statement-needed_less = Over time Sophie needed less help from me.
+survey-statement-ml_experience = I have experience with machine learning.
+survey-scale-disagree = strongly disagree
+survey-scale-agree = strongly agree
+survey-comment = Anything else you want to tell us (optional):

@@ -14,7 +14,8 @@ use crate::http::auth;
 use shared::api::{COMMENT_LIMIT, SessionStage};
 use std::collections::BTreeMap;
 
-use crate::config::questionnaire::Item;
+use crate::config;
+use crate::config::questionnaire::{Item, Questionnaire};
 use crate::http::AppState;
 use crate::http::error::PageError;
 use crate::http::json::{FormFields, QueryFields};
@@ -580,7 +581,7 @@ fn survey_view(
     refused: &[String],
     error: Option<String>,
 ) -> minijinja::Value {
-    let questionnaire = state.study.questionnaire();
+    let questionnaire = shown_questionnaire(state);
     let mut number = 0;
     let pages: Vec<PageView> = questionnaire
         .pages
@@ -609,6 +610,30 @@ fn survey_view(
         pages => minijinja::value::Serde(&pages),
         error,
     }
+}
+
+/// The questionnaire as the page shows it. The source's, when the study
+/// file leaves its wording, speaks the page's language (what is stored and
+/// analysed is the same items, by id, in the study's English wording).
+fn shown_questionnaire(state: &AppState) -> std::borrow::Cow<'_, Questionnaire> {
+    if state.study.questionnaire.is_some() || state.study.survey != config::default_survey() {
+        return state.study.questionnaire();
+    }
+    let statements: Vec<String> = config::SOURCE_TOPICS
+        .iter()
+        .map(|topic| tr(&config::statement_id(topic)))
+        .collect();
+    let mut shown = Questionnaire::default_of(statements.iter().map(String::as_str));
+    for item in shown.pages.iter_mut().flat_map(|page| page.items.iter_mut()) {
+        match item {
+            Item::Likert { labels, .. } => {
+                *labels = vec![tr("survey-scale-disagree"), tr("survey-scale-agree")]
+            }
+            Item::Text { text, .. } => *text = tr("survey-comment"),
+            _ => {}
+        }
+    }
+    std::borrow::Cow::Owned(shown)
 }
 
 /// The values of each item in a submitted form: a multiple choice's
