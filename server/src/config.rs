@@ -874,7 +874,9 @@ impl Settings {
             "SOPHIE_REHEARSAL" => study.rehearsal = boolean(value)?,
             "SOPHIE_VERIFY_CHOICES" => study.verify_choices = boolean(value)?,
             // Other tools of the project may use their own SOPHIE_ variables.
-            other => tracing::debug!("ignoring environment variable {other}"),
+            // Read by `cli::logging`, before the settings.
+            "SOPHIE_LOG" | "SOPHIE_LOG_FORMAT" => {}
+            other => tracing::debug!(variable = other, "ignoring an environment variable"),
         }
         Ok(())
     }

@@ -69,9 +69,10 @@ impl Application {
             .as_deref()
             .map(crate::http::static_files::StudyLogo::read)
             .transpose()?;
+        let metrics = Arc::new(crate::http::metrics::Metrics::new());
         let services = Services {
             texts,
-            batches: BatchWriter::start(&store)?,
+            batches: BatchWriter::start(&store, metrics.commit_sizes())?,
             live: Live::new(store.shared_by_processes()),
             store,
             world: World::get(study.variant),
@@ -87,7 +88,7 @@ impl Application {
         let state = AppState {
             services,
             admin_token: Arc::new(admin_token),
-            metrics: Arc::new(crate::http::metrics::Metrics::new()),
+            metrics,
             public_url: server.public_url.clone(),
             logo,
         };
@@ -145,7 +146,8 @@ impl Application {
             shutdown.await;
             live.close();
         };
-        crate::http::connections::serve(self.listener, self.router, self.connections, shutdown).await;
+        let counts = self.state.metrics.connections();
+        crate::http::connections::serve(self.listener, self.router, self.connections, counts, shutdown).await;
         store.close().await;
         Ok(())
     }

@@ -5,6 +5,7 @@ pub mod analyze;
 pub mod backup;
 pub mod db;
 pub mod fill;
+pub mod logging;
 pub mod power;
 pub mod serve;
 pub mod simulate;

@@ -68,7 +68,7 @@ pub struct ServeArgs {
 /// where its token comes from (the token itself only at the start that
 /// generated it); logs go to stderr and never hold the token.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
-    init_logging();
+    crate::cli::logging::init()?;
     let overrides = Overrides {
         study: args.study,
         addr: args.addr,
@@ -117,13 +117,4 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         app.run_until(stop).await?;
         Ok(())
     })
-}
-
-fn init_logging() {
-    use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_env("SOPHIE_LOG").unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .try_init();
 }

@@ -39,14 +39,18 @@ use tokio::time::{Instant, Sleep};
 use tower::ServiceExt;
 
 use crate::config::ConnectionLimits;
+use crate::http::metrics::{ConnectionMetrics, TimeoutPhase};
+use crate::http::request_log::{REQUEST_ID, RequestId};
 
 /// Serves `router` on `listener` until `shutdown` resolves, then finishes
 /// the requests in flight. The peer's address reaches the handlers as
 /// `ConnectInfo<SocketAddr>` (the rate limiter's key; never stored).
+/// The connections open, refused and cut by a timeout count in `metrics`.
 pub async fn serve(
     listener: TcpListener,
     router: axum::Router,
     limits: ConnectionLimits,
+    metrics: ConnectionMetrics,
     shutdown: impl Future<Output = ()>,
 ) {
     let bound = limits.max_connections.max(1);
@@ -64,7 +68,7 @@ pub async fn serve(
             Err(e) if is_connection_error(&e) => continue,
             Err(e) => {
                 // E.g. EMFILE: sockets will be freed, so wait rather than spin.
-                tracing::error!("accepting a connection: {e}");
+                tracing::error!(error = %e, "accepting a connection");
                 tokio::select! {
                     () = &mut shutdown => break,
                     () = tokio::time::sleep(Duration::from_secs(1)) => continue,
@@ -73,20 +77,30 @@ pub async fn serve(
         };
         match permits.clone().try_acquire_owned() {
             Ok(permit) => {
+                let open = metrics.opened();
                 let connection = Connection {
                     router: router.clone(),
                     limits,
                     peer,
                     stopping: stopping.clone(),
+                    metrics: metrics.clone(),
                 };
                 tokio::spawn(async move {
                     connection.run(stream).await;
+                    drop(open);
                     drop(permit);
                 });
             }
             Err(_) => {
-                tracing::warn!("{bound} connections are open: one more is refused with a 503");
-                tokio::spawn(refuse(stream));
+                metrics.refused();
+                let id = RequestId::generate();
+                tracing::warn!(
+                    request_id = %id,
+                    max_connections = bound,
+                    status = 503,
+                    "connection refused: as many as max_connections are open"
+                );
+                tokio::spawn(refuse(stream, id));
             }
         }
     }
@@ -110,11 +124,12 @@ const REFUSE_WITHIN: Duration = Duration::from_secs(2);
 /// Answers a connection beyond the bound with a 503 and closes it. The
 /// request is read (and dropped) after the answer, so that closing with
 /// unread data does not reset the connection before the client reads it.
-async fn refuse(mut stream: TcpStream) {
+/// Its request id is the one its log line names: it is never routed.
+async fn refuse(mut stream: TcpStream, id: RequestId) {
     let answer = format!(
         "HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\nretry-after: 5\r\n\
          cache-control: no-store\r\nx-content-type-options: nosniff\r\nconnection: close\r\n\
-         content-length: {}\r\n\r\n{TOO_MANY}",
+         {REQUEST_ID}: {id}\r\ncontent-length: {}\r\n\r\n{TOO_MANY}",
         TOO_MANY.len()
     );
     let _ = tokio::time::timeout(REFUSE_WITHIN, async {
@@ -133,6 +148,7 @@ struct Connection {
     limits: ConnectionLimits,
     peer: SocketAddr,
     stopping: watch::Receiver<()>,
+    metrics: ConnectionMetrics,
 }
 
 impl Connection {
@@ -166,7 +182,7 @@ impl Connection {
             tokio::select! {
                 result = connection.as_mut() => {
                     if let Err(e) = result {
-                        tracing::debug!("connection ended: {e}");
+                        tracing::debug!(error = %e, "connection ended");
                     }
                     return;
                 }
@@ -176,10 +192,15 @@ impl Connection {
                 }
                 expired = watchdog.expired(&self.limits), if !closing => match expired {
                     Expired::Headers => {
-                        tracing::debug!("a request's headers took too long: connection cut");
+                        self.metrics.timed_out(TimeoutPhase::Headers);
+                        tracing::debug!(
+                            timeout_ms = self.limits.header_read_timeout().as_millis() as u64,
+                            "connection cut: a request's headers took too long"
+                        );
                         return;
                     }
                     Expired::Idle => {
+                        self.metrics.timed_out(TimeoutPhase::Idle);
                         // Idle: hyper closes at once.
                         closing = true;
                         connection.as_mut().graceful_shutdown();

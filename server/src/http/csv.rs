@@ -108,7 +108,7 @@ impl CsvSink {
     /// Ends the body with an error, so that a broken export is never
     /// mistaken for a complete one.
     pub async fn fail(self, message: String) {
-        tracing::error!("export failed: {message}");
+        tracing::error!(error = %message, "export failed");
         let _ = self.tx.send(Err(io::Error::other(message))).await;
     }
 }

@@ -119,7 +119,7 @@ impl ApiError {
     }
 
     pub fn internal(context: &str, error: impl std::fmt::Display) -> Self {
-        tracing::error!("{context}: {error}");
+        tracing::error!(context, %error, "internal error");
         ApiError::Internal(format!("{context}: {error}"))
     }
 }
@@ -147,11 +147,11 @@ impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e.unavailable() {
             Some(reason) => {
-                tracing::warn!("the database is unavailable: {e}");
+                tracing::warn!(error = %e, "the database is unavailable");
                 ApiError::Unavailable(reason)
             }
             None => {
-                tracing::error!("store: {e}");
+                tracing::error!(error = %e, "the store failed");
                 ApiError::Database(e.to_string())
             }
         }
@@ -468,7 +468,7 @@ impl PageError {
     }
 
     pub fn internal(context: &str, error: impl std::fmt::Display) -> Self {
-        tracing::error!("{context}: {error}");
+        tracing::error!(context, %error, "internal error");
         PageError::new(
             StatusCode::INTERNAL_SERVER_ERROR,
             tr("internal-title"),
@@ -481,7 +481,7 @@ impl From<StoreError> for PageError {
     fn from(e: StoreError) -> Self {
         match e.unavailable() {
             Some(reason) => {
-                tracing::warn!("the database is unavailable: {e}");
+                tracing::warn!(error = %e, "the database is unavailable");
                 PageError {
                     database: Some(DatabaseFailure::Unavailable(reason)),
                     ..PageError::new(
@@ -543,7 +543,7 @@ impl IntoResponse for PageError {
         let mut response = match html {
             Ok(html) => (self.status, Html(html)).into_response(),
             Err(e) => {
-                tracing::error!("rendering an error page: {e}");
+                tracing::error!(error = %e, "rendering an error page");
                 (self.status, self.message).into_response()
             }
         };

@@ -19,6 +19,7 @@ pub mod openapi;
 pub mod ops;
 pub mod participant;
 pub mod prefix;
+pub mod request_log;
 pub mod security;
 pub mod sessions;
 pub mod state;
@@ -33,7 +34,6 @@ use axum::Json;
 use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
-use tower_http::trace::TraceLayer;
 use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
@@ -167,7 +167,7 @@ async fn trim_trailing_slash(mut request: Request) -> Request {
 /// (`client::client_addr`, which the limits read), the path prefix of a
 /// `public_url` (`prefix::behind_prefix`), `Secure` cookies if configured
 /// or over https, the security headers (`routes::security`), compression
-/// and the request log.
+/// and the request log with the request's id (`request_log`).
 pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     let (router, _) = areas().split_for_parts();
     let routes = router
@@ -193,6 +193,7 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         ));
     }
     let request_metrics = state.metrics.clone();
+    let trusted_proxies = Arc::new(server.trusted_proxies.clone());
     let form_targets = state.study.recruitment.form_targets();
     let pages = language::Pages {
         texts: state.texts.clone(),
@@ -211,7 +212,7 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         .layer(axum::middleware::from_fn(security::no_store_under_admin))
         .layer(axum::middleware::map_request(trim_trailing_slash))
         .layer(axum::middleware::from_fn_with_state(
-            Arc::new(server.trusted_proxies.clone()),
+            trusted_proxies.clone(),
             client::client_addr,
         ))
         .layer(axum::middleware::from_fn_with_state(pages, language::negotiated));
@@ -224,11 +225,6 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
     if server.cookies_are_secure() {
         app = app.layer(axum::middleware::map_response(security::secure_cookies));
     }
-    // The request log names the method and the path only: never a header
-    // (tokens, cookies), a query or a body.
-    let trace = TraceLayer::new_for_http().make_span_with(|request: &Request| {
-        tracing::debug_span!("request", method = %request.method(), path = %request.uri().path())
-    });
     // Counted around everything, so refusals before routing count too.
     app = app.layer(axum::middleware::from_fn_with_state(
         request_metrics,
@@ -241,5 +237,8 @@ pub fn router(state: AppState, server: &ServerSettings) -> axum::Router {
         .quality(tower_http::compression::CompressionLevel::Default);
     security::with_headers(app, &form_targets)
         .layer(compression)
-        .layer(trace)
+        .layer(axum::middleware::from_fn_with_state(
+            trusted_proxies,
+            request_log::log_request,
+        ))
 }

@@ -402,7 +402,9 @@ impl Tail {
                     return Some(Event::default().event("gone").data("{}"));
                 }
                 // The next signal or tick tries again.
-                Err(e) => tracing::warn!("a live viewer could not read session {}: {e}", self.id),
+                Err(e) => {
+                    tracing::warn!(session = %self.id, error = %e, "a live viewer could not read the session")
+                }
             }
         }
     }
@@ -429,7 +431,7 @@ async fn overview_live(_: Admin, State(state): State<AppState>) -> Result<Respon
             watcher.skip_queued();
             match admin::overview(&state).await {
                 Ok(overview) => return Some((Ok(json_event("overview", &overview)), (state, watcher))),
-                Err(e) => tracing::warn!("the live overview could not be made: {e}"),
+                Err(e) => tracing::warn!(error = %e, "the live overview could not be made"),
             }
         }
     });

@@ -18,6 +18,7 @@ pub mod batch;
 
 use std::collections::HashMap;
 
+use prometheus_client::metrics::histogram::Histogram;
 use shared::{Condition, Replay, SessionConfig, World};
 use tokio::sync::{mpsc, oneshot};
 
@@ -89,12 +90,13 @@ struct Job {
 impl BatchWriter {
     /// Starts the writer thread on its own connection. It ends when the
     /// last handle is dropped, after answering every batch it was given.
-    pub fn start(store: &Store) -> Result<BatchWriter, StoreError> {
+    /// Each commit's count of batches goes into `commit_sizes` (`/metrics`).
+    pub fn start(store: &Store, commit_sizes: Histogram) -> Result<BatchWriter, StoreError> {
         let mut connection = store.batch_connection()?;
         let (queue, jobs) = mpsc::channel(QUEUE);
         std::thread::Builder::new()
             .name("batch-writer".into())
-            .spawn(move || run(&mut connection, jobs))
+            .spawn(move || run(&mut connection, jobs, &commit_sizes))
             .map_err(StoreError::Thread)?;
         Ok(BatchWriter { queue })
     }
@@ -122,7 +124,7 @@ struct Cached {
     replay: Replay<'static>,
 }
 
-fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>) {
+fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>, commit_sizes: &Histogram) {
     let mut cache: HashMap<SessionId, Cached> = HashMap::new();
     let mut group = Vec::with_capacity(MAX_GROUP);
     while let Some(first) = jobs.blocking_recv() {
@@ -133,7 +135,7 @@ fn run(connection: &mut BatchConnection, mut jobs: mpsc::Receiver<Job>) {
                 Err(_) => break,
             }
         }
-        commit_group(connection, &mut cache, &mut group);
+        commit_group(connection, &mut cache, &mut group, commit_sizes);
     }
 }
 
@@ -144,10 +146,12 @@ fn commit_group(
     connection: &mut BatchConnection,
     cache: &mut HashMap<SessionId, Cached>,
     group: &mut Vec<Job>,
+    commit_sizes: &Histogram,
 ) {
     let appends: Vec<&Append> = group.iter().map(|job| &job.append).collect();
     match write(connection, cache, &appends) {
         Ok((results, replays)) => {
+            commit_sizes.observe(group.len() as f64);
             remember(cache, replays);
             for (job, result) in group.drain(..).zip(results) {
                 let _ = job.reply.send(result);
@@ -159,12 +163,14 @@ fn commit_group(
         }
         Err(error) => {
             tracing::warn!(
-                "a group of {} batches failed ({error}); writing them one by one",
-                group.len()
+                batches = group.len(),
+                %error,
+                "a group of batches failed; writing them one by one"
             );
             for job in group.drain(..) {
                 let result = match write(connection, cache, &[&job.append]) {
                     Ok((mut results, replays)) => {
+                        commit_sizes.observe(1.0);
                         remember(cache, replays);
                         results.pop().expect("one result")
                     }

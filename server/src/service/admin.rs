@@ -273,11 +273,14 @@ pub async fn settle_admin_token(
     };
     let tag = admin_token_tag(admin_token.expose_secret());
     match store.settle_admin_sessions(&tag, now).await {
-        Ok((deleted, true)) => tracing::info!("the admin token changed: {deleted} sign-ins revoked"),
+        Ok((deleted, true)) => tracing::info!(
+            revoked = deleted,
+            "the admin token changed: its sign-ins are revoked"
+        ),
         Ok(_) => {}
         // Not fatal (a read-only database still serves); a sign-in of
         // another token is refused anyway (`AdminSessionId::hash`).
-        Err(e) => tracing::warn!("cannot tidy the admin sign-ins: {e}"),
+        Err(e) => tracing::warn!(error = %e, "cannot tidy the admin sign-ins"),
     }
     Ok((admin_token, source))
 }

@@ -412,7 +412,7 @@ impl Store {
         match done.map_err(StoreError::from) {
             Ok(()) => Ok(()),
             Err(e) if e.unavailable().is_some() => {
-                tracing::warn!("not noting that session {id} was seen: {e}");
+                tracing::warn!(session = %id, error = %e, "not noting that the session was seen");
                 Ok(())
             }
             Err(e) => Err(e),

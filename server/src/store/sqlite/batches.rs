@@ -297,7 +297,7 @@ pub(in crate::store) fn start_checkpointer(
                     Ok(())
                 })();
                 if let Err(e) = round {
-                    tracing::warn!("WAL checkpoint: {e}");
+                    tracing::warn!(error = %e, "WAL checkpoint failed");
                 }
             }
         })

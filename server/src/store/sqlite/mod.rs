@@ -76,7 +76,7 @@ async fn rewrite_once_without_deleted_data(writer: &SqlitePool, created: bool) -
     match rewrite.await {
         Ok(()) => Ok(!created),
         Err(e) if e.unavailable().is_some() => {
-            tracing::warn!("not rewriting the database now: {e}");
+            tracing::warn!(error = %e, "not rewriting the database now");
             Ok(false)
         }
         Err(e) => Err(e),
@@ -183,11 +183,12 @@ impl SqliteDb {
             Ok(Ok(true)) => {}
             Ok(Ok(false)) => {
                 tracing::warn!(
-                    "after {after}: readers keep the WAL from being emptied; the checkpointer will"
+                    after,
+                    "readers keep the WAL from being emptied; the checkpointer will"
                 )
             }
-            Ok(Err(e)) => tracing::warn!("after {after}: emptying the WAL: {e}; the checkpointer will"),
-            Err(e) => tracing::warn!("after {after}: the WAL emptier stopped: {e}; the checkpointer will"),
+            Ok(Err(e)) => tracing::warn!(after, error = %e, "emptying the WAL failed; the checkpointer will"),
+            Err(e) => tracing::warn!(after, error = %e, "the WAL emptier stopped; the checkpointer will"),
         }
     }
 
