@@ -273,10 +273,10 @@ async fn a_read_only_database_is_served_and_a_write_is_a_503_that_says_read_only
 async fn sigterm_finishes_the_request_in_flight_then_stops() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("study.db");
-    // Its log of requests (`tower_http` and its `request` span at debug) is kept.
+    // Its log of requests (each line in its `request` span, at debug) is kept.
     let mut server = serve_command(&db)
         .envs([("SOPHIE_RATE_LIMITS", "false"), ("SOPHIE_REHEARSAL", "true")])
-        .env("SOPHIE_LOG", "warn,tower_http=debug,sophie_server=debug")
+        .env("SOPHIE_LOG", "warn,sophie_server=debug")
         .env("NO_COLOR", "1")
         .stderr(Output::Capture)
         .start()
@@ -300,10 +300,10 @@ async fn sigterm_finishes_the_request_in_flight_then_stops() {
     wire.flush().unwrap();
     // The request is in flight once the router has its headers (and waits
     // for the rest of its body).
-    let path = format!("/api/sessions/{}/events", session.id);
+    let path = "/api/sessions/{id}/events";
     server
         .wait_for_stderr(
-            |line| line.contains("started processing request") && line.contains(&path),
+            |line| line.contains("started processing request") && line.contains(path),
             Duration::from_secs(30),
         )
         .unwrap_or_else(|| panic!("no log line of the request to {path} within 30 s"));

@@ -19,6 +19,7 @@ mod helpers;
 mod languages;
 mod live;
 mod mind;
+mod observability;
 mod openapi;
 mod ops;
 mod pages;

@@ -35,7 +35,7 @@ fn on_sqlite(test: &str) -> bool {
 }
 
 /// The samples of an OpenMetrics text: series (name and labels) -> value.
-fn samples(text: &str) -> HashMap<String, f64> {
+pub(crate) fn samples(text: &str) -> HashMap<String, f64> {
     text.lines()
         .filter(|line| !line.starts_with('#') && !line.is_empty())
         .map(|line| {

@@ -374,6 +374,7 @@ pub async fn mark_route(request: Request, next: Next) -> Response {
         // Every later line of the request's log names its route too.
         tracing::Span::current().record("route", &**route);
     }
+    tracing::debug!("started processing request");
     let mut response = next.run(request).await;
     if let Some(template) = template {
         response.extensions_mut().insert(template);
