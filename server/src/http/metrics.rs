@@ -186,7 +186,7 @@ impl Metrics {
         let connections = ConnectionMetrics::default();
         // Both series from the start: a rate over a series that appears late misses its first count.
         for phase in [TimeoutPhase::Headers, TimeoutPhase::Idle] {
-            connections
+            let _ = connections
                 .timed_out
                 .get_or_create(&TimeoutLabels { phase: phase.label() });
         }
