@@ -372,7 +372,7 @@ pub async fn mark_route(request: Request, next: Next) -> Response {
     };
     if let Some(RouteTemplate(route)) = &template {
         // Every later line of the request's log names its route too.
-        tracing::Span::current().record("route", &**route);
+        tracing::Span::current().record("route", tracing::field::display(route));
     }
     tracing::debug!("started processing request");
     let mut response = next.run(request).await;
