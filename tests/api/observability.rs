@@ -276,3 +276,51 @@ async fn in_json_each_request_is_one_line_with_its_fields_and_every_line_names_i
         assert!(!line.contains(&session), "{line}");
     }
 }
+
+#[tokio::test]
+async fn in_text_the_answered_line_names_each_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let served = serve_command(&dir.path().join("study.db"))
+        .env_remove("SOPHIE_LOG_FORMAT")
+        .env_remove("SOPHIE_LOG")
+        .env("NO_COLOR", "1")
+        .stderr(Output::Capture)
+        .start()
+        .expect("sophie serve starts");
+    let response = reqwest::get(format!("{}/api/study", served.url())).await.unwrap();
+    let id = request_id(&response);
+    let line = served
+        .wait_for_stderr(
+            |line| line.contains("answered") && line.contains(&id),
+            Duration::from_secs(30),
+        )
+        .unwrap_or_else(|| panic!("no answered line in\n{}", served.stderr().unwrap_or_default()));
+    for field in [
+        format!("request_id={id}"),
+        "method=GET".to_owned(),
+        "route=/api/study".to_owned(),
+        "status=200".to_owned(),
+        "latency_ms=".to_owned(),
+    ] {
+        assert!(line.contains(&field), "{field} in {line}");
+    }
+    assert!(line.contains(" INFO "), "{line}");
+}
+
+#[test]
+fn a_log_format_other_than_text_or_json_stops_the_server_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+        .arg(dir.path().join("study.db"))
+        .env("SOPHIE_LOG_FORMAT", "xml")
+        .output()
+        .expect("sophie runs");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    assert!(stderr.contains("SOPHIE_LOG_FORMAT is `xml`"), "{stderr}");
+    assert!(
+        !dir.path().join("study.db").exists(),
+        "it stops before opening the database"
+    );
+}
