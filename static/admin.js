@@ -1,3 +1,30 @@
+// Every <time datetime="..."> of the admin pages, shown in the reader's
+// local time (the ISO text stays in the title, and is what a page without
+// JavaScript shows). Run at load and by the overview after each update.
+function localTimes(root) {
+  root.querySelectorAll('time[datetime]').forEach(function (t) {
+    if (t.dataset.local === t.getAttribute('datetime')) return;
+    const iso = t.getAttribute('datetime');
+    const d = new Date(iso);
+    if (isNaN(d.getTime())) return;
+    t.title = iso + ' (UTC)';
+    t.textContent = d.toLocaleString(undefined, { year: 'numeric', month: 'short', day: 'numeric', hour: '2-digit', minute: '2-digit', second: '2-digit' });
+    t.dataset.local = iso;
+  });
+}
+if (document.readyState === 'loading') {
+  document.addEventListener('DOMContentLoaded', function () { localTimes(document); });
+} else {
+  localTimes(document);
+}
+
+// The buttons that delete or archive ask once more (the forms work without
+// this: a browser without JavaScript sends them at the first press).
+document.addEventListener('submit', function (e) {
+  const message = e.target.dataset && e.target.dataset.confirm;
+  if (message && !window.confirm(message)) e.preventDefault();
+});
+
 // The admin overview's live activity: follows /admin/api/overview/live
 // (server-sent events, an `overview` at each change, at most one a second)
 // and refreshes the numbers in place. A file of its own, not an inline
@@ -19,13 +46,15 @@
       return Object.keys(o).map(function (k) { return k + ' ' + o[k]; }).join(' · ');
     } catch (e) { return text; }
   }
+  // A server time as the page writes it: a <time> that localTimes turns local.
+  function when(iso) { return '<time datetime="' + esc(iso) + '">' + esc(iso) + '</time>'; }
   function sessionLink(id) {
     return '<a href="' + esc(base + '/admin/sessions/' + id) + '"><code>' + esc(id) + '</code></a>';
   }
   function show(o) {
     document.getElementById('completed').textContent = o.completed;
     document.getElementById('active-now').textContent = o.active_now;
-    document.getElementById('updated').textContent = o.now;
+    document.getElementById('updated').innerHTML = when(o.now);
     document.querySelector('#by-stage tbody').innerHTML = o.conditions.map(function (c) {
       return '<tr><td>' + esc(c.condition) + '</td>' + cells(c.by_stage.concat([c.total])) + '</tr>';
     }).join('');
@@ -34,17 +63,18 @@
       return '<tr><td>' + esc(c.condition) + '</td>' + cells([f.consented, f.started, f.tested, f.surveyed, c.active, a.consented, a.training, a.testing, c.completion]) + '</tr>';
     }).join('');
     document.querySelector('#assignments tbody').innerHTML = o.recent_assignments.map(function (a) {
-      return '<tr><td>' + esc(a.assigned_at) + '</td><td>' + sessionLink(a.session_id) + '</td><td>' + esc(a.policy) + '</td><td>' +
+      return '<tr><td>' + when(a.assigned_at) + '</td><td>' + sessionLink(a.session_id) + '</td><td>' + esc(a.policy) + '</td><td>' +
         esc(counts(a.counts)) + '</td><td>' + esc(counts(a.candidates)) + '</td><td class="num">' + esc(a.draw) + '</td><td>' + esc(a.condition) + '</td></tr>';
     }).join('');
     const playing = document.querySelector('#playing-now tbody');
     if (playing) {
       playing.innerHTML = o.playing_now.map(function (s) {
         return '<tr><td>' + sessionLink(s.session_id) + '</td><td>' + esc(s.condition) + '</td><td>' + esc(s.stage) + '</td><td class="num">' + esc(s.events) +
-          '</td><td>' + esc(s.last_seen_at) + '</td><td><a class="live-badge" href="' + esc(base + '/admin/sessions/' + s.session_id) + '">watch</a></td></tr>';
+          '</td><td>' + when(s.last_seen_at) + '</td><td><a class="live-badge" href="' + esc(base + '/admin/sessions/' + s.session_id) + '">watch</a></td></tr>';
       }).join('');
       document.getElementById('playing-count').textContent = o.playing_now.length;
     }
+    localTimes(document);
     document.body.dataset.overviewUpdates = String(Number(document.body.dataset.overviewUpdates || 0) + 1);
   }
   if (!document.getElementById('by-stage')) return;

@@ -16,7 +16,9 @@ use shared::{Condition, SessionConfig, Variant};
 use crate::recruitment::{Arrival, ArrivalError, Recruitment};
 
 mod proxy;
+mod researchers;
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
+pub use researchers::{ADMIN_TOKEN_NAME, Researcher, ResearcherEntry, Researchers, Role, token_sha256};
 
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
@@ -51,6 +53,8 @@ pub struct ServerSettings {
     pub rate_limits: RateLimits,
     /// Timeouts and the bound on open connections (`connections`).
     pub connections: ConnectionLimits,
+    /// Named researchers with tokens and roles, beside the admin token.
+    pub researchers: Researchers,
 }
 
 impl ServerSettings {
@@ -77,6 +81,7 @@ impl Default for ServerSettings {
             trusted_proxies: TrustedProxies::default(),
             rate_limits: RateLimits::default(),
             connections: ConnectionLimits::default(),
+            researchers: Researchers::default(),
         }
     }
 }
@@ -450,6 +455,9 @@ pub struct StudyConfig {
     /// every choice must be the agent's. Only a rehearsal may turn it off
     /// (to measure what it costs); a real study always verifies.
     pub verify_choices: bool,
+    /// A pilot: every session it creates is marked `pilot` for good, and
+    /// the analysis leaves pilot sessions out unless asked to include them.
+    pub pilot: bool,
     pub limits: SessionLimits,
     /// How participants arrive (an anonymous link, or a platform that pays
     /// them) and where each is sent back to.
@@ -593,6 +601,7 @@ impl Default for StudyConfig {
             active_within_minutes: 5,
             rehearsal: false,
             verify_choices: true,
+            pilot: false,
             limits: SessionLimits::default(),
             recruitment: Recruitment::Link,
             annotations: AnnotationsConfig::default(),
@@ -626,6 +635,7 @@ struct ServerFile {
     trusted_proxies: Option<TrustedProxies>,
     rate_limits: Option<RateLimits>,
     connections: Option<ConnectionLimits>,
+    researchers: Option<Vec<ResearcherEntry>>,
 }
 
 /// What the command line gives (all optional: the layers below fill in).
@@ -756,6 +766,8 @@ impl Settings {
                 trusted_proxies: server_file.trusted_proxies.unwrap_or_default(),
                 rate_limits: server_file.rate_limits.unwrap_or(defaults.rate_limits),
                 connections: server_file.connections.unwrap_or(defaults.connections),
+                researchers: Researchers::parse(server_file.researchers.unwrap_or_default())
+                    .map_err(|e| format!("[[server.researchers]]: {e}"))?,
             },
             study,
         })
@@ -1365,6 +1377,7 @@ mod tests {
             trusted_proxies: _,
             rate_limits: _,
             connections: _,
+            researchers: _,
         } = ServerFile::default();
         let server_keys = [
             ("addr", "\"127.0.0.1:8080\""),
@@ -1389,6 +1402,15 @@ mod tests {
         server.insert(
             "connections".into(),
             toml::Value::try_from(ConnectionLimits::default()).unwrap(),
+        );
+        let researcher = ResearcherEntry {
+            name: "ada".into(),
+            role: Role::Viewer,
+            token_sha256: "0".repeat(64),
+        };
+        server.insert(
+            "researchers".into(),
+            toml::Value::try_from(vec![researcher]).unwrap(),
         );
         let mut file = toml::Table::new();
         file.insert("server".into(), toml::Value::Table(server));

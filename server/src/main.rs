@@ -35,6 +35,8 @@ enum Command {
     Analyze(cli::analyze::Args),
     /// Print the admin token that `serve` generated and stored in a study database.
     AdminToken(cli::admin_token::Args),
+    /// A new token for a named researcher, and the study file's lines holding its hash.
+    ResearcherToken(cli::researcher_token::Args),
     /// The study's database: `copy` moves a whole study between SQLite and PostgreSQL.
     Db(cli::db::Args),
     /// A consistent copy of a running SQLite study into a new file, checked (PostgreSQL: use pg_dump).
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
         Command::Power(args) => cli::power::run(&args),
         Command::Analyze(args) => cli::analyze::run(&args),
         Command::AdminToken(args) => cli::admin_token::run(&args),
+        Command::ResearcherToken(args) => cli::researcher_token::run(&args),
         Command::Db(args) => cli::db::run(&args),
         Command::Backup(args) => cli::backup::run(&args),
     };

@@ -76,6 +76,7 @@ impl Application {
         let state = AppState {
             services,
             admin_token: Arc::new(admin_token),
+            researchers: Arc::new(server.researchers.clone()),
             metrics: Arc::new(crate::http::metrics::Metrics::new()),
             public_url: server.public_url.clone(),
         };

@@ -1,6 +1,7 @@
 //! Black-box tests of the study server over real HTTP: the real router on
 //! 127.0.0.1 port 0 with a fresh temporary SQLite file per test.
 
+mod accounts;
 mod analysis;
 mod annotations;
 mod assignment;

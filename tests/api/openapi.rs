@@ -83,6 +83,15 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/api/sessions/{id}/live"),
     ("get", "/admin/api/sessions/{id}/mind"),
     ("get", "/admin/api/overview/live"),
+    ("delete", "/admin/sessions/{id}"),
+    ("post", "/admin/sessions/{id}/actions"),
+    ("get", "/admin/search"),
+    ("get", "/admin/api/search"),
+    ("post", "/admin/period"),
+    ("post", "/admin/raffle"),
+    ("get", "/admin/audit"),
+    ("get", "/admin/export/audit.csv"),
+    ("get", "/admin/preview/{condition}"),
 ];
 
 /// The live streams (server-sent events): their answer never ends, so a
@@ -458,6 +467,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
     // Sessions of the API: one played through here, one to delete.
     let played = app.consent().await;
     let deleted = app.consent().await;
+    let deleted_by_researcher = app.consent().await;
     let log = shared::simulate::play(played.world(), &short_plan(&played));
     let batch = json!({"seq": 0, "events": events_json(&log)});
     app.keep_pace(&played.id, &batch).await;
@@ -597,6 +607,27 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
             .param("id", &coded.id)
             .auth(Auth::Admin),
         call("get", "/admin/api/overview/live").auth(Auth::Admin),
+        call("post", "/admin/sessions/{id}/actions")
+            .param("id", &played.id)
+            .auth(Auth::Admin)
+            .form(&[("action", "exclude"), ("reason", "probed")]),
+        call("delete", "/admin/sessions/{id}")
+            .param("id", &deleted_by_researcher.id)
+            .auth(Auth::Admin)
+            .json(json!({"reason": "probed"})),
+        call("get", "/admin/search").auth(Auth::Admin),
+        call("get", "/admin/api/search").auth(Auth::Admin),
+        call("post", "/admin/raffle")
+            .auth(Auth::Admin)
+            .form(&[("winners", "1")]),
+        call("get", "/admin/audit").auth(Auth::Admin),
+        call("get", "/admin/export/audit.csv").auth(Auth::Admin),
+        call("get", "/admin/preview/{condition}")
+            .param("condition", "baseline")
+            .auth(Auth::Admin),
+        call("post", "/admin/period")
+            .auth(Auth::Admin)
+            .form(&[("reason", "probed")]),
     ]
 }
 
@@ -817,7 +848,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 
 /// The version of the export files' columns, as their header and the
 /// codebook say it.
-const SCHEMA_VERSION: &str = "3";
+const SCHEMA_VERSION: &str = "4";
 
 /// Every export file, where it is fetched, and its header line: the
 /// contract with the researchers' scripts, written out.
@@ -828,7 +859,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "session_id,condition,variant,stage,seed,created_at,last_seen_at,started_at,\
          ready_at,tested_at,surveyed_at,events,batches,abandoned,raffle_entered,excluded,\
          exclusion_reason,excluded_at,assignment_policy,assignment_counts,\
-         assignment_candidates,assignment_draw,rehearsal",
+         assignment_candidates,assignment_draw,rehearsal,preview,pilot,period",
     ),
     (
         "events.csv",
@@ -846,7 +877,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
          pct_object_rewards_last_object,rewards_empty_container_shelf,test_outcome,\
          test_steps,score,training_seconds,rewards_per_action_q1,rewards_per_action_q2,\
          rewards_per_action_q3,rewards_per_action_q4,object_rewards_first_quarter,\
-         object_rewards_last_quarter",
+         object_rewards_last_quarter,preview,pilot,period",
     ),
     (
         "surveys.csv",
@@ -869,6 +900,11 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "annotations.csv",
         "/admin/export/annotations.csv",
         "session,step,t_ms,span,code,note,coder",
+    ),
+    (
+        "audit.csv",
+        "/admin/export/audit.csv",
+        "id,at,researcher,role,action,session_id,reason,detail",
     ),
     (
         "analysis.csv",

@@ -178,6 +178,8 @@ async fn consents_through_two_stores_are_one_decision_each_even_when_the_choice_
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                preview: false,
+                pilot: false,
                 recruit: None,
             };
             store

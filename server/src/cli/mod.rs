@@ -6,6 +6,7 @@ pub mod backup;
 pub mod db;
 pub mod fill;
 pub mod power;
+pub mod researcher_token;
 pub mod serve;
 pub mod simulate;
 pub mod simulation;

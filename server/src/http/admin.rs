@@ -16,9 +16,9 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use crate::clock::Timestamp;
-use crate::domain::{AdminSessionId, ExclusionReason, SessionId, SessionStage, secrets_equal};
+use crate::domain::{AdminSessionId, SessionId, SessionStage};
 use crate::http::AppState;
-use crate::http::auth::{self, Admin};
+use crate::http::auth::{self, Admin, Credential};
 use crate::http::csv::{self, CsvSink};
 use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::accepts_html;
@@ -26,9 +26,9 @@ use crate::http::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
 use crate::http::templates;
 use crate::recruitment::Outcome;
 use crate::service::admin::{self, DrawResult, Overview};
+use crate::service::audit;
 use crate::service::exports;
 use crate::store::{SessionRow, Store, StoreError};
-use secrecy::ExposeSecret;
 
 pub fn router() -> OpenApiRouter<AppState> {
     [
@@ -115,11 +115,17 @@ async fn overview_page(
             rehearsal => study.rehearsal,
             verify_choices => study.verify_choices,
             recruitment => recruitment_view(&state, &headers),
+            researcher => &admin.name,
+            role => admin.role.name(),
+            may_change => admin.role.may_change(),
+            pilot => study.pilot,
+            period => state.store.current_period().await?,
+            conditions => study.conditions.iter().map(|c| c.name()).collect::<Vec<_>>(),
         },
     )
     .map_err(|e| ApiError::internal("rendering the overview", e))?;
     let signed_in = auth::cookie(&headers, auth::ADMIN_COOKIE).and_then(AdminSessionId::parse);
-    if let (Admin::SignedIn, Some(id)) = (admin, signed_in) {
+    if let (Credential::SignedIn, Some(id)) = (admin.credential, signed_in) {
         // Sent again, so that the page a sign-in leads to carries the cookie
         // too; the sign-in still ends when it was stored to end.
         let cookie = auth::admin_cookie(&id);
@@ -186,16 +192,19 @@ async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFiel
         .first(&["token", "admin_token", "password"])
         .unwrap_or_default()
         .trim();
-    let expected = state.admin_token.expose_secret();
-    if token.is_empty() || !secrets_equal(token, expected) {
-        return not_signed_in(&state, &headers, Some("That is not the admin token."));
-    }
+    let Some((_, _, key)) = auth::token_holder(&state, token) else {
+        return not_signed_in(
+            &state,
+            &headers,
+            Some("That is not the admin token or a researcher's token."),
+        );
+    };
     let id = AdminSessionId::generate();
     let now = state.clock.now();
     let expires = now + time::Duration::seconds(i64::from(auth::ADMIN_SESSION_SECS));
     let stored = state
         .store
-        .create_admin_session(&id.hash(expected), Timestamp::new(now), Timestamp::new(expires))
+        .create_admin_session(&id.hash(&key), Timestamp::new(now), Timestamp::new(expires))
         .await;
     if let Err(e) = stored {
         return ApiError::from(e).into_response();
@@ -213,10 +222,12 @@ async fn login(State(state): State<AppState>, headers: HeaderMap, form: FormFiel
     responses((status = 303, description = "Signed out: on to the sign-in form")))]
 async fn logout(State(state): State<AppState>, headers: HeaderMap) -> Response {
     if let Some(id) = auth::cookie(&headers, auth::ADMIN_COOKIE).and_then(AdminSessionId::parse) {
-        let token = state.admin_token.expose_secret();
-        if let Err(e) = state.store.delete_admin_session(&id.hash(token)).await {
-            // Not signed out: the answer must not say so.
-            return ApiError::from(e).into_response();
+        // Whoever signed in: only their sign-in's hash matches a row.
+        for (_, _, key) in auth::sign_in_holders(&state) {
+            if let Err(e) = state.store.delete_admin_session(&id.hash(&key)).await {
+                // Not signed out: the answer must not say so.
+                return ApiError::from(e).into_response();
+            }
         }
     }
     (
@@ -267,21 +278,12 @@ pub struct ExclusionState {
         (status = 422, description = "No reason", body = ErrorBody),
     ))]
 async fn exclude(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     Path(id): Path<String>,
     JsonOrEmpty(body): JsonOrEmpty<Exclusion>,
 ) -> Result<Json<ExclusionState>, ApiError> {
-    let reason =
-        ExclusionReason::parse(&body.reason).map_err(|m| ApiError::unprocessable("reason_required", m))?;
-    let session_id = stored_session(&id)?;
-    if !state
-        .store
-        .set_exclusion(&session_id, Some(reason.as_str()), state.clock.timestamp())
-        .await?
-    {
-        return Err(no_session(&id));
-    }
+    let (session_id, reason) = audit::exclude(&state, &admin.actor(), &id, &body.reason).await?;
     Ok(Json(ExclusionState {
         session_id,
         excluded: true,
@@ -289,40 +291,33 @@ async fn exclude(
     }))
 }
 
-/// Undoes an exclusion.
+/// Why an exclusion is undone, or a session deleted (for the audit log).
+#[derive(Debug, Default, Deserialize, ToSchema)]
+pub struct Restoration {
+    /// Optional when undoing an exclusion; at most 1000 characters.
+    #[serde(default)]
+    #[schema(max_length = 1000)]
+    pub reason: String,
+}
+
+/// Undoes an exclusion (an optional `{"reason": "..."}` goes to the audit log).
 #[utoipa::path(delete, path = "/admin/sessions/{id}/exclude", tag = "admin",
     params(("id" = String, Path, description = "The session id")),
+    request_body(content = Option<Restoration>, description = "Optional"),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses((status = 200, body = ExclusionState), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn include(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     Path(id): Path<String>,
+    JsonOrEmpty(body): JsonOrEmpty<Restoration>,
 ) -> Result<Json<ExclusionState>, ApiError> {
-    let session_id = stored_session(&id)?;
-    if !state
-        .store
-        .set_exclusion(&session_id, None, state.clock.timestamp())
-        .await?
-    {
-        return Err(no_session(&id));
-    }
+    let session_id = audit::restore(&state, &admin.actor(), &id, &body.reason).await?;
     Ok(Json(ExclusionState {
         session_id,
         excluded: false,
         reason: None,
     }))
-}
-
-/// The 404 of a session id (the path's text, as sent) that names no session.
-fn no_session(id: &str) -> ApiError {
-    ApiError::NotFound(format!("no session `{id}`"))
-}
-
-/// The session id the path names: a text that is no session id names no
-/// session, with the same 404 as an unknown id.
-fn stored_session(id: &str) -> Result<SessionId, ApiError> {
-    id.parse().map_err(|_| no_session(id))
 }
 
 /// Writes an export's rows, each made by `format`; the first failure ends
@@ -413,6 +408,7 @@ async fn measures_record(
         session.excluded.to_string(),
     ];
     record.extend(exports::measure_cells(Some(&measures)));
+    record.extend(exports::flag_cells(&session));
     Ok(record)
 }
 
@@ -547,12 +543,31 @@ fn whole_or_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Op
         (status = 422, description = "`invalid_winners`: `winners` is not from 1 to 2147483647; `invalid_body`: \
             not of this shape", body = ErrorBody)))]
 async fn raffle_draw(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     JsonBody(body): JsonBody<DrawRequest>,
 ) -> Result<Json<DrawResult>, ApiError> {
-    let drawn = admin::draw_raffle(&state, body.winners, body.seed).await?;
+    let drawn = draw_audited(&state, &admin, body.winners, body.seed).await?;
     Ok(Json(drawn))
+}
+
+/// A draw, and its audit row (the draw's id, seed and size).
+pub(crate) async fn draw_audited(
+    state: &AppState,
+    admin: &Admin,
+    winners: u32,
+    seed: Option<u64>,
+) -> Result<DrawResult, ApiError> {
+    let drawn = admin::draw_raffle(state, winners, seed).await?;
+    let detail = format!(
+        "draw {}: {} winners of {} entries, seed {}",
+        drawn.draw_id,
+        drawn.winners.len(),
+        drawn.entries,
+        drawn.seed
+    );
+    audit::record(state, &admin.actor(), audit::Action::RaffleDraw, None, detail).await;
+    Ok(drawn)
 }
 
 #[cfg(test)]

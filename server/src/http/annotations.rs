@@ -18,6 +18,7 @@ use crate::http::csv;
 use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::JsonBody;
 use crate::service::annotations::{self, AnnotationEdit, NewAnnotation};
+use crate::service::audit::{self, Action};
 use crate::service::exports;
 use crate::store::annotations::AnnotationRow;
 
@@ -179,7 +180,7 @@ async fn list(
         (status = 404, description = "`session_not_found`: no such session", body = ErrorBody),
         (status = 422, description = REFUSED, body = ErrorBody)))]
 async fn create(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     Path(id): Path<String>,
     JsonBody(body): JsonBody<AnnotationBody>,
@@ -192,6 +193,15 @@ async fn create(
         coder: body.coder,
     };
     let row = annotations::create(&state, &id, new).await?;
+    let detail = format!("annotation {}: {} at step {}", row.id, row.code, row.step);
+    audit::record(
+        &state,
+        &admin.actor(),
+        Action::AnnotationAdd,
+        Some(row.session_id),
+        detail,
+    )
+    .await;
     Ok((StatusCode::CREATED, Json(Annotation::from(row))).into_response())
 }
 
@@ -205,7 +215,7 @@ async fn create(
         (status = 404, description = "`annotation_not_found`: no such annotation", body = ErrorBody),
         (status = 422, description = REFUSED, body = ErrorBody)))]
 async fn edit(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     Path(annotation_id): Path<String>,
     JsonBody(body): JsonBody<AnnotationPatch>,
@@ -218,6 +228,15 @@ async fn edit(
         coder: body.coder,
     };
     let row = annotations::edit(&state, &annotation_id, change).await?;
+    let detail = format!("annotation {}: {} at step {}", row.id, row.code, row.step);
+    audit::record(
+        &state,
+        &admin.actor(),
+        Action::AnnotationEdit,
+        Some(row.session_id),
+        detail,
+    )
+    .await;
     Ok(Json(Annotation::from(row)))
 }
 
@@ -228,11 +247,13 @@ async fn edit(
     responses((status = 204, description = "Deleted"),
         (status = 404, description = "`annotation_not_found`: no such annotation", body = ErrorBody)))]
 async fn delete(
-    _: Admin,
+    admin: Admin,
     State(state): State<AppState>,
     Path(annotation_id): Path<String>,
 ) -> Result<StatusCode, ApiError> {
     annotations::delete(&state, &annotation_id).await?;
+    let detail = format!("annotation {}", annotation_id.trim());
+    audit::record(&state, &admin.actor(), Action::AnnotationDelete, None, detail).await;
     Ok(StatusCode::NO_CONTENT)
 }
 

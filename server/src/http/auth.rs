@@ -14,16 +14,18 @@ use std::sync::Arc;
 use axum::extract::{FromRequestParts, OptionalFromRequestParts, Request, State};
 use axum::http::header::{AUTHORIZATION, COOKIE, SET_COOKIE};
 use axum::http::request::Parts;
-use axum::http::{HeaderMap, HeaderValue};
+use axum::http::{HeaderMap, HeaderValue, Method};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use secrecy::ExposeSecret;
 
+use crate::config::{ADMIN_TOKEN_NAME, Role};
 use crate::domain::{AdminSessionId, SessionId, SessionToken, secrets_equal};
 use crate::http::AppState;
 use crate::http::client::ClientAddr;
 use crate::http::error::ApiError;
 use crate::http::security::{self, RateLimiter};
+use crate::service::audit::Actor;
 use crate::service::participant::Starter;
 use crate::store::{SessionKey, SessionRow, StoreError};
 
@@ -167,13 +169,33 @@ pub async fn authorize_session_key(
 pub const ADMIN_NEEDED: &str =
     "the admin token is needed: `Authorization: Bearer <admin token>` or sign in at /admin/login";
 
-/// The researcher, as [`admin_gate`] found them: by the bearer token or by
-/// the cookie of a sign-in. As an extractor, it lets only the researcher
-/// through (401 otherwise); `Option<Admin>` tells whether they are.
+/// How the researcher presented their credential.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Admin {
+pub enum Credential {
     Bearer,
     SignedIn,
+}
+
+/// The researcher, as [`admin_gate`] found them: who (the admin token is
+/// [`ADMIN_TOKEN_NAME`]), with which role, by the bearer token or by the
+/// cookie of a sign-in. As an extractor, it lets only a researcher through
+/// (401 otherwise); `Option<Admin>` tells whether they are. A viewer reaches
+/// no changing route: the gate answers 403 first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Admin {
+    pub name: String,
+    pub role: Role,
+    pub credential: Credential,
+}
+
+impl Admin {
+    /// Who made a change, for the audit log.
+    pub fn actor(&self) -> Actor {
+        Actor {
+            researcher: self.name.clone(),
+            role: self.role,
+        }
+    }
 }
 
 impl<S: Send + Sync> FromRequestParts<S> for Admin {
@@ -183,7 +205,7 @@ impl<S: Send + Sync> FromRequestParts<S> for Admin {
         parts
             .extensions
             .get::<Admin>()
-            .copied()
+            .cloned()
             .ok_or_else(|| ApiError::Unauthorized(ADMIN_NEEDED.into()))
     }
 }
@@ -192,12 +214,40 @@ impl<S: Send + Sync> OptionalFromRequestParts<S> for Admin {
     type Rejection = std::convert::Infallible;
 
     async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Option<Self>, Self::Rejection> {
-        Ok(parts.extensions.get::<Admin>().copied())
+        Ok(parts.extensions.get::<Admin>().cloned())
     }
 }
 
+/// Everyone who may sign in, with the key their sign-ins are bound to:
+/// the admin token first, then each configured researcher.
+pub fn sign_in_holders(state: &AppState) -> Vec<(String, Role, String)> {
+    let admin_token = state.admin_token.expose_secret();
+    std::iter::once((ADMIN_TOKEN_NAME.to_owned(), Role::Admin, admin_token.to_owned()))
+        .chain(
+            state
+                .researchers
+                .iter()
+                .map(|r| (r.name().to_owned(), r.role(), r.sign_in_key())),
+        )
+        .collect()
+}
+
+/// Whom a token signs in as: the admin token, else the configured
+/// researcher holding it. Returns the name, the role and the key their
+/// sign-ins are bound to.
+pub fn token_holder(state: &AppState, token: &str) -> Option<(String, Role, String)> {
+    let admin_token = state.admin_token.expose_secret();
+    if !token.is_empty() && secrets_equal(token, admin_token) {
+        return Some((ADMIN_TOKEN_NAME.to_owned(), Role::Admin, admin_token.to_owned()));
+    }
+    state
+        .researchers
+        .holding(token)
+        .map(|r| (r.name().to_owned(), r.role(), r.sign_in_key()))
+}
+
 /// What the admin credentials of a request are worth.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 enum AdminCheck {
     Valid(Admin),
     /// Neither a bearer token nor the admin cookie.
@@ -210,19 +260,32 @@ enum AdminCheck {
 }
 
 async fn check_admin(state: &AppState, headers: &HeaderMap) -> Result<AdminCheck, StoreError> {
-    let token = state.admin_token.expose_secret();
     let bearer = bearer(headers);
-    if bearer.is_some_and(|presented| secrets_equal(presented, token)) {
-        return Ok(AdminCheck::Valid(Admin::Bearer));
+    if let Some((name, role, _)) = bearer.and_then(|presented| token_holder(state, presented)) {
+        return Ok(AdminCheck::Valid(Admin {
+            name,
+            role,
+            credential: Credential::Bearer,
+        }));
     }
     let cookie = cookie(headers, ADMIN_COOKIE).filter(|value| !value.is_empty());
-    if let Some(id) = cookie.and_then(AdminSessionId::parse)
-        && state
-            .store
-            .admin_session_valid(&id.hash(token), state.clock.timestamp())
-            .await?
-    {
-        return Ok(AdminCheck::Valid(Admin::SignedIn));
+    if let Some(id) = cookie.and_then(AdminSessionId::parse) {
+        // A sign-in is bound to the key of whoever signed in: the admin
+        // token's first, then each researcher's (a handful at most).
+        let candidates = sign_in_holders(state);
+        for (name, role, key) in candidates {
+            if state
+                .store
+                .admin_session_valid(&id.hash(&key), state.clock.timestamp())
+                .await?
+            {
+                return Ok(AdminCheck::Valid(Admin {
+                    name,
+                    role,
+                    credential: Credential::SignedIn,
+                }));
+            }
+        }
     }
     Ok(match (bearer, cookie) {
         (None, None) => AdminCheck::Missing,
@@ -239,6 +302,13 @@ async fn check_admin(state: &AppState, headers: &HeaderMap) -> Result<AdminCheck
 /// as everywhere).
 fn gated(path: &str) -> bool {
     (security::is_admin_path(path) && !matches!(path, "/admin/login" | "/admin/logout")) || path == "/metrics"
+}
+
+/// Whether a request of this method may change something: every method
+/// but GET, HEAD and OPTIONS (as the cross-site refusal reads them), so a
+/// changing route added later is refused to a viewer without a word of its own.
+fn changes(method: &Method) -> bool {
+    !matches!(*method, Method::GET | Method::HEAD | Method::OPTIONS)
 }
 
 /// What [`admin_gate`] needs: the state and the rate limiter (`None`: the
@@ -264,6 +334,14 @@ pub async fn admin_gate(State(gate): State<AdminGate>, mut request: Request, nex
     };
     match check {
         AdminCheck::Valid(admin) => {
+            if !admin.role.may_change() && changes(request.method()) {
+                tracing::info!("a viewer's change refused");
+                return ApiError::ReadOnly(format!(
+                    "`{}` has the viewer role, which reads but changes nothing; an admin can make this change",
+                    admin.name
+                ))
+                .into_response();
+            }
             request.extensions_mut().insert(admin);
             next.run(request).await
         }

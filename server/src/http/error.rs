@@ -12,6 +12,7 @@ use crate::ingest::batch::LogError;
 use crate::recruitment::ArrivalError;
 use crate::service::admin::DrawError;
 use crate::service::annotations::AnnotationError;
+use crate::service::audit::ChangeError;
 use crate::service::batches::{BatchRefused, ViewError};
 use crate::service::caps::CapExceeded;
 use crate::service::participant::{CreateError, RaffleError, SurveyError};
@@ -32,6 +33,9 @@ pub enum ApiError {
     /// 403: a browser sent this state-changing request from another site.
     #[error("{0}")]
     CrossSite(String),
+    /// 403: a researcher with the viewer role asked for a change.
+    #[error("{0}")]
+    ReadOnly(String),
     /// 404.
     #[error("{0}")]
     NotFound(String),
@@ -163,6 +167,7 @@ impl IntoResponse for ApiError {
             ApiError::BadRequest { code, .. } => (StatusCode::BAD_REQUEST, *code, None, None),
             ApiError::Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", None, None),
             ApiError::CrossSite(_) => (StatusCode::FORBIDDEN, "cross_site", None, None),
+            ApiError::ReadOnly(_) => (StatusCode::FORBIDDEN, "read_only", None, None),
             ApiError::NotFound(_) => (StatusCode::NOT_FOUND, "not_found", None, None),
             ApiError::Missing { code, .. } => (StatusCode::NOT_FOUND, *code, None, None),
             ApiError::BodyTimeout => (StatusCode::REQUEST_TIMEOUT, "body_timeout", None, None),
@@ -294,6 +299,7 @@ impl From<RaffleError> for ApiError {
             RaffleError::NotSurveyed => ApiError::conflict("not_surveyed", message),
             RaffleError::SessionEntered => ApiError::conflict("already_entered", message),
             RaffleError::EmailEntered => ApiError::conflict("email_entered", message),
+            RaffleError::Preview => ApiError::conflict("preview", message),
         }
     }
 }
@@ -395,6 +401,16 @@ impl From<SessionError> for ApiError {
             e @ SessionError::EventBeyondLog { .. } => {
                 ApiError::unprocessable("event_beyond_log", e.to_string())
             }
+        }
+    }
+}
+
+impl From<ChangeError> for ApiError {
+    fn from(e: ChangeError) -> Self {
+        match e {
+            ChangeError::Store(e) => e.into(),
+            ChangeError::NoSession(id) => ApiError::NotFound(format!("no session `{id}`")),
+            ChangeError::Reason(message) => ApiError::unprocessable("reason_required", message),
         }
     }
 }

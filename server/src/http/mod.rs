@@ -4,6 +4,7 @@
 //! JSON or HTML fallbacks.
 
 pub mod admin;
+pub mod admin_actions;
 pub mod analysis;
 pub mod annotations;
 pub mod api;
@@ -88,6 +89,7 @@ fn areas() -> OpenApiRouter<AppState> {
         .merge(participant::router())
         .merge(api::router())
         .merge(admin::router())
+        .merge(admin_actions::router())
         .merge(sessions::router())
         .merge(analysis::router())
         .merge(annotations::router())

@@ -225,14 +225,13 @@ impl Modify for CommonErrors {
                     } else {
                         Face::Json
                     };
-                    add(
-                        "403",
-                        error(
-                            face,
-                            "cross_site",
-                            "a browser sent this request from another site (`Sec-Fetch-Site`, `Origin`); nothing was done",
-                        ),
-                    );
+                    let description = if secured && path.starts_with("/admin") {
+                        "a browser sent this request from another site (`Sec-Fetch-Site`, `Origin`), or \
+                         (`read_only`) the researcher has the viewer role, which changes nothing; nothing was done"
+                    } else {
+                        "a browser sent this request from another site (`Sec-Fetch-Site`, `Origin`); nothing was done"
+                    };
+                    add("403", error(face, "cross_site", description));
                 }
                 if path.contains('{') {
                     add(

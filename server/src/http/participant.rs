@@ -14,11 +14,13 @@ use crate::http::auth;
 use shared::api::{COMMENT_LIMIT, SURVEY_ITEMS, SessionStage};
 
 use crate::http::AppState;
+use crate::http::admin_actions;
 use crate::http::error::PageError;
 use crate::http::json::{FormFields, QueryFields};
 use crate::http::templates::{self, json_attribute};
 use crate::recruitment::{Arrival, Exit, Outcome, Recruit};
 use crate::service::participant::{self, CreateError, Questionnaire, RaffleError, SurveyError};
+use crate::service::preview;
 use crate::store::SessionRow;
 
 pub fn router() -> OpenApiRouter<AppState> {
@@ -315,6 +317,11 @@ async fn consent_page(
     headers: HeaderMap,
     query: QueryFields,
 ) -> Result<Response, PageError> {
+    // A researcher's preview sees the form a participant sees, whatever
+    // this browser played before and whatever platform the study uses.
+    if admin_actions::previewed(&state, &headers).is_some() {
+        return Ok(page("consent.html", consent_context(&state, None, None))?.into_response());
+    }
     if let Some(elsewhere) = not_for_consent(&state, &headers).await? {
         return Ok(elsewhere);
     }
@@ -358,6 +365,17 @@ async fn consent_submit(
     form: FormFields,
 ) -> Result<Response, PageError> {
     let choice = consent_choice(&form);
+    if let (Some(condition), Some(Choice::Agree)) = (admin_actions::previewed(&state, &headers), choice) {
+        let created = preview::create_preview(&state, condition).await?;
+        return Ok((
+            AppendHeaders([
+                (SET_COOKIE, auth::session_cookie(&created.token)),
+                (SET_COOKIE, admin_actions::clear_preview_cookie()),
+            ]),
+            Redirect::to("/play"),
+        )
+            .into_response());
+    }
     let arrival = state.study.arrival(|name| form.get(name))?;
     let recruit = match &arrival {
         Arrival::Recruit(recruit) => Some(recruit.clone()),
@@ -694,7 +712,8 @@ async fn raffle_submit(
         }
         Err(RaffleError::NotSurveyed) => Ok(Redirect::to("/survey").into_response()),
         Err(RaffleError::NoSession) => Ok(no_session()),
-        Err(RaffleError::Disabled) => Ok(Redirect::to("/thanks").into_response()),
+        // A preview sees the participant's way on; nothing is entered.
+        Err(RaffleError::Disabled | RaffleError::Preview) => Ok(Redirect::to("/thanks").into_response()),
         Err(RaffleError::Store(e)) => Err(e.into()),
     }
 }

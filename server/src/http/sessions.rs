@@ -199,6 +199,7 @@ async fn session_page(
             session => minijinja::value::Serde(&record),
             live => !record.summary.stage.finished(),
             step,
+            may_change => admin.as_ref().is_some_and(|a| a.role.may_change()),
         },
     )
 }

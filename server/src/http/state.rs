@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use secrecy::SecretString;
 
-use crate::config::PublicUrl;
+use crate::config::{PublicUrl, Researchers};
 use crate::http::metrics::Metrics;
 use crate::service::Services;
 
@@ -14,6 +14,8 @@ use crate::service::Services;
 pub struct AppState {
     pub services: Services,
     pub admin_token: Arc<SecretString>,
+    /// The named researchers of `[[server.researchers]]`, beside the admin token.
+    pub researchers: Arc<Researchers>,
     pub metrics: Arc<Metrics>,
     /// The server's address as participants reach it (`public_url`), for
     /// the links the admin pages hand out; `None`: the request's `Host`.

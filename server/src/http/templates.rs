@@ -15,7 +15,7 @@ macro_rules! templates {
     };
 }
 
-static TEMPLATES: [(&str, &str); 15] = templates![
+static TEMPLATES: [(&str, &str); 18] = templates![
     "base.html",
     "message.html",
     "intro.html",
@@ -31,6 +31,9 @@ static TEMPLATES: [(&str, &str); 15] = templates![
     "analysis.html",
     "sessions.html",
     "session.html",
+    "admin_audit.html",
+    "admin_search.html",
+    "admin_result.html",
 ];
 
 static ENV: LazyLock<Environment<'static>> = LazyLock::new(|| {

@@ -6,15 +6,18 @@ use shared::{Event, EventKind, Measure, Measures};
 
 use crate::config::StudyConfig;
 use crate::store::annotations::AnnotationRow;
-use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
+use crate::store::{
+    AuditRow, EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SessionRow, SurveyExport,
+};
 pub use crate::text::text_cell;
 
 /// The version of the exports' layout; it changes whenever a column's
 /// meaning, order or type changes. Every export carries it in the
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
-/// Version 3: `sessions.csv` ends with `rehearsal`.
-pub const SCHEMA_VERSION: &str = "3";
+/// Version 3: `sessions.csv` ends with `rehearsal`. Version 4:
+/// `sessions.csv` and `measures.csv` end with `preview`, `pilot`, `period`.
+pub const SCHEMA_VERSION: &str = "4";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -51,7 +54,7 @@ const FORMULA_NOTE: &str = "Text that starts with =, +, -, @, a tab or a carriag
                             drop that ' to get the text as written.";
 
 pub fn sessions_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The learner: baseline, guidance, gaze-guide or undo.";
         "variant", "string", "" => "The kitchen: online or lab.";
@@ -75,7 +78,24 @@ pub fn sessions_columns() -> Vec<Column> {
         "assignment_candidates", "json", "" => "The conditions the assignment drew from.";
         "assignment_draw", "integer", "" => "The random draw: an index into assignment_candidates (0-based).";
         "rehearsal", "boolean", "" => "Created while the study was a rehearsal: simulated participants whose event times may run ahead of the server's clock. Not data of a real study.";
+    ];
+    cols.extend(flag_columns());
+    cols
+}
+
+/// What every export of sessions ends with: whether the session is a
+/// researcher's preview or a pilot, and its study period.
+fn flag_columns() -> Vec<Column> {
+    columns![
+        "preview", "boolean", "" => "A researcher's preview of a condition (from the admin page's preview links): counted nowhere (not in the counts, the balance, the target, the analysis or the raffle). Not data of a participant.";
+        "pilot", "boolean", "" => "Created while the study was a pilot (`pilot = true`); left out of the analysis.";
+        "period", "integer", "" => "The study period the session belongs to: 1, then one more at each \"start a new study period\". Sessions of an earlier period are archived: kept and exported, out of the counts, the balance and the analysis.";
     ]
+}
+
+/// The cells of [`flag_columns`].
+pub fn flag_cells(s: &SessionRow) -> [String; 3] {
+    [boolean(s.preview), boolean(s.pilot), s.period.to_string()]
 }
 
 pub fn events_columns() -> Vec<Column> {
@@ -245,6 +265,7 @@ pub fn measures_columns() -> Vec<Column> {
         "rewards",
         "Object rewards in the last quarter of training.",
     ));
+    cols.extend(flag_columns());
     cols
 }
 
@@ -373,6 +394,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("raffle/export.csv", raffle_columns()),
         ("participants.csv", participants_columns()),
         ("annotations.csv", annotations_columns()),
+        ("audit.csv", audit_columns()),
         ("analysis.csv", analysis_columns()),
     ]
 }
@@ -425,6 +447,9 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         opt(row.draw),
         boolean(s.rehearsal),
     ]
+    .into_iter()
+    .chain(flag_cells(s))
+    .collect()
 }
 
 pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
@@ -549,6 +574,54 @@ pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
     ]
 }
 
+/// The columns of `audit.csv`, as the codebook describes them.
+pub fn audit_columns() -> Vec<Column> {
+    let column =
+        |name: &str, kind: &'static str, unit: &'static str, meaning: String| col(name, kind, unit, &meaning);
+    vec![
+        column("id", "integer", "", "The change's number: 1, 2, ... in the order the changes were made.".into()),
+        column("at", "datetime", TIME, "When the change was made, server time.".into()),
+        column(
+            "researcher",
+            "string",
+            "",
+            format!("Who made it: a researcher's name of `[[server.researchers]]`, or `admin` for the admin token. {FORMULA_NOTE}"),
+        ),
+        column("role", "string", "", "Their role: admin (a viewer changes nothing).".into()),
+        column(
+            "action",
+            "string",
+            "",
+            format!(
+                "What changed: {}.",
+                crate::service::audit::Action::ALL.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+        column(
+            "session_id",
+            "string",
+            "",
+            "The session changed; empty for a change of no session (a draw, a new period), and for a session deleted since (a deletion leaves nothing that names the session).".into(),
+        ),
+        column("reason", "string", "", format!("The reason the researcher gave; may be empty. {FORMULA_NOTE}")),
+        column("detail", "string", "", format!("What the server adds: a draw's id and seed, an annotation's id, the period begun. {FORMULA_NOTE}")),
+    ]
+}
+
+/// A row of `audit.csv`.
+pub fn audit_row(row: &AuditRow) -> Vec<String> {
+    vec![
+        row.id.to_string(),
+        row.at.to_string(),
+        text_cell(&row.researcher),
+        row.role.clone(),
+        row.action.clone(),
+        row.session_id.clone().unwrap_or_default(),
+        text_cell(&row.reason),
+        text_cell(&row.detail),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -562,7 +635,8 @@ mod tests {
             rewards_empty_container_shelf, test_outcome, test_steps, score, training_seconds";
         let listed: Vec<&str> = listed.split(',').map(str::trim).collect();
         assert_eq!(&names[..listed.len()], &listed[..]);
-        assert_eq!(names.len(), 5 + measure_cells(None).len());
+        assert_eq!(names.len(), 5 + measure_cells(None).len() + flag_columns().len());
+        assert_eq!(&names[names.len() - 3..], ["preview", "pilot", "period"]);
         // The cells come from `shared`'s column list: the codebook must name them in that order.
         let documented: Vec<String> = measure_columns()
             .into_iter()

@@ -7,11 +7,13 @@
 pub mod admin;
 pub mod analysis;
 pub mod annotations;
+pub mod audit;
 pub mod batches;
 pub mod caps;
 pub mod exports;
 pub mod live;
 pub mod participant;
+pub mod preview;
 pub mod raffle;
 pub mod rate;
 pub mod sessions;

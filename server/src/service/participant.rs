@@ -111,6 +111,8 @@ pub async fn create_session(
         seed,
         now: services.clock.timestamp(),
         rehearsal: study.rehearsal,
+        preview: false,
+        pilot: study.pilot,
         recruit,
     };
     let id = new.id;
@@ -261,6 +263,8 @@ pub enum RaffleError {
     SessionEntered,
     #[error("this address has already entered the raffle")]
     EmailEntered,
+    #[error("a researcher's preview does not enter the raffle")]
+    Preview,
 }
 
 /// Enters a surveyed session's participant into the raffle, once per
@@ -275,6 +279,15 @@ pub async fn enter_raffle(
         return Err(RaffleError::Disabled);
     }
     let email = Email::parse(email).map_err(RaffleError::InvalidEmail)?;
+    // A researcher's preview is counted nowhere, the raffle included.
+    if services
+        .store
+        .session(session_id)
+        .await?
+        .is_some_and(|s| s.preview)
+    {
+        return Err(RaffleError::Preview);
+    }
     let today = services.clock.today();
     services
         .store

@@ -81,6 +81,12 @@ pub struct SessionSummary {
     pub events: i64,
     pub excluded: bool,
     pub rehearsal: bool,
+    /// A researcher's preview, counted nowhere.
+    pub preview: bool,
+    /// Created while the study was a pilot.
+    pub pilot: bool,
+    /// The study period of the session.
+    pub period: i64,
     /// Unfinished and seen within the "active now" window: being played now.
     pub playing: bool,
 }
@@ -113,6 +119,9 @@ fn summary(row: &SessionRow, active_since: Timestamp) -> SessionSummary {
         events: row.event_count,
         excluded: row.excluded,
         rehearsal: row.rehearsal,
+        preview: row.preview,
+        pilot: row.pilot,
+        period: row.period,
         playing: !row.stage.finished() && row.last_seen_at >= active_since,
     }
 }

@@ -46,6 +46,9 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
             ("exclusion_reason", Text),
             ("excluded_at", Text),
             ("rehearsal", Bool),
+            ("preview", Bool),
+            ("pilot", Bool),
+            ("period", Int),
         ],
     ),
     (
@@ -172,6 +175,19 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
             ("coder", Text),
             ("created_at", Text),
             ("updated_at", Text),
+        ],
+    ),
+    (
+        "audit_log",
+        &[
+            ("id", Int),
+            ("at", Text),
+            ("researcher", Text),
+            ("role", Text),
+            ("action", Text),
+            ("session_id", Text),
+            ("reason", Text),
+            ("detail", Text),
         ],
     ),
 ];

@@ -37,7 +37,37 @@ macro_rules! on_db {
     };
 }
 
+/// The period in force, as SQL (1 until a new one is started).
+const CURRENT_PERIOD: &str =
+    "COALESCE((SELECT CAST(value AS BIGINT) FROM settings WHERE key = 'study_period'), 1)";
+
+/// Appends `$entry` to the audit log inside the transaction `$tx`, with the
+/// id after the largest (the write's turn is held, so no other takes it).
+macro_rules! insert_audit {
+    ($tx:expr, $entry:expr) => {{
+        let entry: &$crate::store::AuditEntry = $entry;
+        let id: i64 = sqlx::query_scalar("SELECT COALESCE(MAX(id), 0) + 1 FROM audit_log")
+            .fetch_one(&mut *$tx)
+            .await?;
+        sqlx::query(
+            "INSERT INTO audit_log (id, at, researcher, role, action, session_id, reason, detail) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
+        )
+        .bind(id)
+        .bind(entry.at)
+        .bind(&entry.researcher)
+        .bind(entry.role)
+        .bind(entry.action)
+        .bind(entry.session_id)
+        .bind(&entry.reason)
+        .bind(&entry.detail)
+        .execute(&mut *$tx)
+        .await?;
+    }};
+}
+
 pub mod annotations;
+mod audit;
 pub mod backup;
 mod batches;
 pub mod copy;
@@ -102,8 +132,20 @@ fn not_abandoned(n: usize) -> String {
     format!("(stage IN ('tested', 'surveyed') OR last_seen_at >= ${n})")
 }
 
-/// Completed participants: sessions that answered the questionnaire.
-const COUNT_COMPLETED: &str = "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed'";
+/// A session that counts: not a researcher's preview, and of the study
+/// period in force (a new period archives the sessions before it). The
+/// counts, the target and the balance of the assignment read only these.
+fn counted() -> String {
+    format!("(NOT preview AND period = {CURRENT_PERIOD})")
+}
+
+/// Completed participants: counted sessions that answered the questionnaire.
+fn count_completed() -> String {
+    format!(
+        "SELECT COUNT(*) FROM sessions WHERE stage = 'surveyed' AND {}",
+        counted()
+    )
+}
 
 /// The raffle entries in the order of their random ids.
 const RAFFLE_ENTRIES: &str = "SELECT id, email, tickets, entered_on FROM raffle_entries ORDER BY id";
@@ -223,7 +265,9 @@ impl Store {
         on_db!(self, db => {
             let mut tx = db.begin_write().await?;
             if let Some(target) = close_at {
-                let completed: i64 = sqlx::query_scalar(COUNT_COMPLETED).fetch_one(&mut *tx).await?;
+                let completed: i64 = sqlx::query_scalar(AssertSqlSafe(count_completed()))
+                    .fetch_one(&mut *tx)
+                    .await?;
                 if completed >= i64::from(target) {
                     return Ok(Creation::StudyComplete);
                 }
@@ -246,8 +290,9 @@ impl Store {
                 }
             }
             let sql = format!(
-                "SELECT condition, COUNT(*) FROM sessions WHERE {} GROUP BY condition",
-                not_abandoned(1)
+                "SELECT condition, COUNT(*) FROM sessions WHERE {} AND {} GROUP BY condition",
+                not_abandoned(1),
+                counted()
             );
             let rows: Vec<(Condition, i64)> = sqlx::query_as(AssertSqlSafe(sql))
                 .bind(counting_since)
@@ -264,10 +309,12 @@ impl Store {
                 })
                 .collect();
             let assignment = choose(counts);
-            sqlx::query(
+            let insert = format!(
                 "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, \
-                 rehearsal) VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7)",
-            )
+                 rehearsal, preview, pilot, period) \
+                 VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7, $8, $9, {CURRENT_PERIOD})"
+            );
+            sqlx::query(AssertSqlSafe(insert))
             .bind(new.id)
             .bind(&new.token_hash)
             .bind(assignment.condition)
@@ -275,6 +322,8 @@ impl Store {
             .bind(new.seed as i64)
             .bind(new.now)
             .bind(new.rehearsal)
+            .bind(new.preview)
+            .bind(new.pilot)
             .execute(&mut *tx)
             .await?;
             sqlx::query(
@@ -495,6 +544,18 @@ impl Store {
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
     pub async fn delete_session(&self, session_id: &SessionId) -> Result<bool, StoreError> {
+        self.delete_session_audited(session_id, None).await
+    }
+
+    /// Deletes the session and every row of it, clears its id from the
+    /// audit log and, for a researcher's deletion, appends `audit` (which
+    /// names no session), all in one transaction. Returns whether there was
+    /// such a session (if not, nothing is written).
+    pub async fn delete_session_audited(
+        &self,
+        session_id: &SessionId,
+        audit: Option<&AuditEntry>,
+    ) -> Result<bool, StoreError> {
         let deleted = on_db!(self, db => {
             let mut tx = db.begin_write().await?;
             for sql in [
@@ -504,6 +565,7 @@ impl Store {
                 "DELETE FROM batches WHERE session_id = $1",
                 "DELETE FROM surveys WHERE session_id = $1",
                 "DELETE FROM assignments WHERE session_id = $1",
+                "UPDATE audit_log SET session_id = NULL WHERE session_id = $1",
             ] {
                 sqlx::query(sql).bind(session_id).execute(&mut *tx).await?;
             }
@@ -512,12 +574,19 @@ impl Store {
                 .execute(&mut *tx)
                 .await?
                 .rows_affected();
-            let turn = tx.commit().await?;
-            if deleted > 0 {
+            if deleted == 0 {
+                // Nothing was there: nothing is written (not even the audit row).
+                drop(tx);
+                0
+            } else {
+                if let Some(entry) = audit {
+                    insert_audit!(tx, entry);
+                }
+                let turn = tx.commit().await?;
                 // SQLite's WAL still holds the session's rows as they were written.
                 db.empty_wal(&turn, "a withdrawal").await;
+                deleted
             }
-            deleted
         });
         self.keys
             .lock()
@@ -662,7 +731,9 @@ impl Store {
 
     /// Completed participants: sessions that answered the questionnaire.
     pub async fn completed(&self) -> Result<i64, StoreError> {
-        on_db!(self, db => Ok(sqlx::query_scalar(COUNT_COMPLETED).fetch_one(db.readers()).await?))
+        on_db!(self, db => Ok(sqlx::query_scalar(AssertSqlSafe(count_completed()))
+            .fetch_one(db.readers())
+            .await?))
     }
 
     /// Sessions by condition and stage, with how many were seen recently.
@@ -675,8 +746,9 @@ impl Store {
             "SELECT condition, stage, COUNT(*) AS sessions, \
              SUM(CASE WHEN last_seen_at >= $1 THEN 1 ELSE 0 END) AS active, \
              SUM(CASE WHEN {} THEN 1 ELSE 0 END) AS not_abandoned \
-             FROM sessions GROUP BY condition, stage ORDER BY condition, stage",
-            not_abandoned(2)
+             FROM sessions WHERE {} GROUP BY condition, stage ORDER BY condition, stage",
+            not_abandoned(2),
+            counted()
         );
         on_db!(self, db => Ok(sqlx::query_as(AssertSqlSafe(sql))
             .bind(active_since)
@@ -890,6 +962,8 @@ mod tests {
             seed: 7,
             now,
             rehearsal: false,
+            preview: false,
+            pilot: false,
             recruit: None,
         };
         let mut rng = rand::rng();

@@ -55,6 +55,13 @@ pub struct SessionRow {
     pub excluded_at: Option<Timestamp>,
     /// Created while the study was a rehearsal.
     pub rehearsal: bool,
+    /// A researcher's preview of a condition: counted nowhere.
+    pub preview: bool,
+    /// Created while the study was a pilot (`pilot = true`).
+    pub pilot: bool,
+    /// The study period the session belongs to (1, then one more at each
+    /// "new study period").
+    pub period: i64,
 }
 
 impl SessionRow {
@@ -65,7 +72,7 @@ impl SessionRow {
 
 pub(super) const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
      created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
-     exclusion_reason, excluded_at, rehearsal";
+     exclusion_reason, excluded_at, rehearsal, preview, pilot, period";
 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
@@ -76,6 +83,9 @@ pub struct NewSession {
     pub seed: u64,
     pub now: Timestamp,
     pub rehearsal: bool,
+    /// A researcher's preview (the condition is the one asked for).
+    pub preview: bool,
+    pub pilot: bool,
     /// The platform's participant, if the study recruits through one.
     pub recruit: Option<NewRecruit>,
 }
@@ -293,4 +303,30 @@ pub struct LoggedEvent {
     /// The event's JSON as the client sent it (canonical).
     pub body: String,
     pub received_at: Timestamp,
+}
+
+/// An audit row as it is written: who, what, when, which session, why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AuditEntry {
+    pub at: Timestamp,
+    pub researcher: String,
+    pub role: &'static str,
+    pub action: &'static str,
+    pub session_id: Option<SessionId>,
+    pub reason: String,
+    pub detail: String,
+}
+
+/// An audit row as stored.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct AuditRow {
+    pub id: i64,
+    pub at: Timestamp,
+    pub researcher: String,
+    pub role: String,
+    pub action: String,
+    /// `None`: no session, or one deleted since.
+    pub session_id: Option<String>,
+    pub reason: String,
+    pub detail: String,
 }

@@ -439,20 +439,35 @@ impl AnalysisCache {
     }
 }
 
-/// Every session row and questionnaire, as stored now.
+/// Every session row and questionnaire the analysis reads, as stored now:
+/// neither a researcher's preview, nor a pilot, nor of an archived period.
 async fn read(store: &Store) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
+    let period = store.current_period().await?;
     let mut rows = Vec::new();
     let mut stream = store.stream_session_rows();
     while let Some(row) = stream.next().await {
-        rows.push(row?);
+        let row = row?;
+        if analysed(&row, period) {
+            rows.push(row);
+        }
     }
     drop(stream);
+    let kept: std::collections::HashSet<SessionId> = rows.iter().map(|r| r.id).collect();
     let mut surveys = Vec::new();
     let mut stream = store.stream_surveys();
     while let Some(row) = stream.next().await {
-        surveys.push(row?);
+        let row = row?;
+        if kept.contains(&row.session_id) {
+            surveys.push(row);
+        }
     }
     Ok((rows, surveys))
+}
+
+/// Whether the analysis reads a session: not a preview, not a pilot, and
+/// of the study period in force.
+fn analysed(row: &SessionRow, period: i64) -> bool {
+    !row.preview && !row.pilot && row.period == period
 }
 
 /// `work` on a thread of the blocking pool; a panic in it goes on here.
@@ -494,6 +509,9 @@ mod tests {
             exclusion_reason: None,
             excluded_at: None,
             rehearsal: false,
+            preview: false,
+            pilot: false,
+            period: 1,
         }
     }
 
@@ -626,6 +644,8 @@ mod tests {
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                preview: false,
+                pilot: false,
                 recruit: None,
             };
             let mut rng = rand::rng();
