@@ -525,6 +525,7 @@ async fn deletion_by_prolific_id_removes_the_session_everywhere() {
     assert!(dump.contains(&keep.id), "the other participant stays");
     let participants = app.export("/admin/export/participants.csv").await;
     assert_eq!(participants.rows.len(), 1);
+    assert_eq!(column_of(&participants, &keep.id, "preview"), "false");
     let found = fetch_json(app.admin(Method::GET, &format!("/admin/api/search?q={PID}"))).await;
     assert_eq!(found["sessions"], json!([]));
     // The browser's cookie is worthless now; the audit keeps who and why.
@@ -669,11 +670,30 @@ async fn preview_sessions_are_counted_nowhere() {
         column_of(&sessions, &real.id, "assignment_counts"),
         r#"{"baseline":0,"gaze-guide":0,"guidance":0,"undo":0}"#
     );
-    // Flagged in every export of sessions.
-    let measures = app.export("/admin/export/measures.csv").await;
+    // Flagged in every export of sessions' rows.
+    app.admin(
+        Method::POST,
+        &format!("/admin/api/sessions/{}/annotations", previews[0]),
+    )
+    .json(&json!({"step": 0, "code": "positive bias", "coder": "ada"}))
+    .send()
+    .await
+    .unwrap();
+    for path in [
+        "/admin/export/measures.csv",
+        "/admin/export/events.csv",
+        "/admin/export/surveys.csv",
+    ] {
+        let export = app.export(path).await;
+        for id in &previews {
+            assert_eq!(column_of(&export, id, "preview"), "true", "{path}");
+        }
+    }
+    let annotations = app.export("/admin/export/annotations.csv").await;
+    assert_eq!(annotations.rows[0][annotations.column("session")], previews[0]);
+    assert_eq!(annotations.rows[0][annotations.column("preview")], "true");
     for id in &previews {
         assert_eq!(column_of(&sessions, id, "preview"), "true");
-        assert_eq!(column_of(&measures, id, "preview"), "true");
     }
     assert_eq!(column_of(&sessions, &real.id, "preview"), "false");
     let page = app
@@ -713,8 +733,17 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
     let pilot = app.surveyed_session(None).await;
     let sessions = app.export("/admin/export/sessions.csv").await;
     assert_eq!(column_of(&sessions, &pilot.id, "pilot"), "true");
-    let measures = app.export("/admin/export/measures.csv").await;
-    assert_eq!(column_of(&measures, &pilot.id, "pilot"), "true");
+    for path in [
+        "/admin/export/measures.csv",
+        "/admin/export/events.csv",
+        "/admin/export/surveys.csv",
+    ] {
+        assert_eq!(
+            column_of(&app.export(path).await, &pilot.id, "pilot"),
+            "true",
+            "{path}"
+        );
+    }
     assert_eq!(analysed(&app).await, 0, "a pilot's sessions are not analysed");
     let overview = app
         .admin(Method::GET, "/admin")

@@ -216,7 +216,7 @@ async fn the_export_has_its_columns_and_a_row_per_annotation_with_text_guarded()
     let text = response.text().await.unwrap();
     assert_eq!(
         text.lines().next().unwrap(),
-        "session,step,t_ms,span,code,note,coder"
+        "session,step,t_ms,span,code,note,coder,preview,pilot,period"
     );
     let csv = Csv::parse(&text);
     assert_eq!(csv.rows.len(), 2);
@@ -230,6 +230,9 @@ async fn the_export_has_its_columns_and_a_row_per_annotation_with_text_guarded()
             "fading reward".into(),
             "calm, then quiet".into(),
             "bo".into(),
+            "false".into(),
+            "false".into(),
+            "1".into(),
         ]
     );
     assert_eq!(
@@ -242,6 +245,9 @@ async fn the_export_has_its_columns_and_a_row_per_annotation_with_text_guarded()
             "positive bias".into(),
             "'=HYPERLINK(\"x\")".into(),
             "'@ada".into(),
+            "false".into(),
+            "false".into(),
+            "1".into(),
         ]
     );
     // The codebook describes the file, column by column.
@@ -253,7 +259,9 @@ async fn the_export_has_its_columns_and_a_row_per_annotation_with_text_guarded()
         .collect();
     assert_eq!(
         columns,
-        ["session", "step", "t_ms", "span", "code", "note", "coder"]
+        [
+            "session", "step", "t_ms", "span", "code", "note", "coder", "preview", "pilot", "period"
+        ]
     );
 }
 

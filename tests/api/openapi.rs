@@ -866,7 +866,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "/admin/export/events.csv",
         "session_id,condition,index,seq,type,step,t_ms,received_at,action,a_star,\
          chosen_by,value,object,ms,test_outcome,test_steps,test_score,trial,transition,\
-         seen,state,stage",
+         seen,state,stage,preview,pilot,period",
     ),
     (
         "measures.csv",
@@ -883,7 +883,7 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "surveys.csv",
         "/admin/export/surveys.csv",
         "session_id,condition,submitted_at,q1,q2,q3,q4,q5,q6,q7,q8,q9,q10,q11,q12,q13,\
-         q14,q15,q16,q17,q18,comment",
+         q14,q15,q16,q17,q18,comment,preview,pilot,period",
     ),
     (
         "raffle/export.csv",
@@ -894,12 +894,12 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "participants.csv",
         "/admin/export/participants.csv",
         "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
-         completed_at,excluded",
+         completed_at,excluded,preview,pilot,period",
     ),
     (
         "annotations.csv",
         "/admin/export/annotations.csv",
-        "session,step,t_ms,span,code,note,coder",
+        "session,step,t_ms,span,code,note,coder,preview,pilot,period",
     ),
     (
         "audit.csv",

@@ -154,7 +154,10 @@ async fn a_prolific_participant_goes_from_the_study_url_to_the_completion_code()
             "completed",
             "created_at",
             "completed_at",
-            "excluded"
+            "excluded",
+            "preview",
+            "pilot",
+            "period"
         ]
     );
     assert_eq!(participants.rows.len(), 1);

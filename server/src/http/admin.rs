@@ -408,7 +408,7 @@ async fn measures_record(
         session.excluded.to_string(),
     ];
     record.extend(exports::measure_cells(Some(&measures)));
-    record.extend(exports::flag_cells(&session));
+    record.extend(exports::flag_cells(session.flags()));
     Ok(record)
 }
 

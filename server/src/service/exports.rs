@@ -5,9 +5,9 @@
 use shared::{Event, EventKind, Measure, Measures};
 
 use crate::config::StudyConfig;
-use crate::store::annotations::AnnotationRow;
+use crate::store::annotations::AnnotationExport;
 use crate::store::{
-    AuditRow, EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SessionRow, SurveyExport,
+    AuditRow, EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SessionFlags, SurveyExport,
 };
 pub use crate::text::text_cell;
 
@@ -15,8 +15,9 @@ pub use crate::text::text_cell;
 /// meaning, order or type changes. Every export carries it in the
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
-/// Version 3: `sessions.csv` ends with `rehearsal`. Version 4:
-/// `sessions.csv` and `measures.csv` end with `preview`, `pilot`, `period`.
+/// Version 3: `sessions.csv` ends with `rehearsal`. Version 4: every
+/// export of sessions' rows (sessions, events, measures, surveys,
+/// participants, annotations) ends with `preview`, `pilot`, `period`.
 pub const SCHEMA_VERSION: &str = "4";
 
 /// One column of an export, as the codebook describes it.
@@ -94,12 +95,16 @@ fn flag_columns() -> Vec<Column> {
 }
 
 /// The cells of [`flag_columns`].
-pub fn flag_cells(s: &SessionRow) -> [String; 3] {
-    [boolean(s.preview), boolean(s.pilot), s.period.to_string()]
+pub fn flag_cells(flags: SessionFlags) -> [String; 3] {
+    [
+        boolean(flags.preview),
+        boolean(flags.pilot),
+        flags.period.to_string(),
+    ]
 }
 
 pub fn events_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The session's condition.";
         "index", "integer", "" => "Position of the event in the session's log (0-based).";
@@ -122,7 +127,9 @@ pub fn events_columns() -> Vec<Column> {
         "seen", "boolean", "" => "Replay, guidance: whether the agent could see the object.";
         "state", "string", "" => "Replay: the world's state after the event (State::describe).";
         "stage", "string", "" => "Replay: the log's stage after the event.";
-    ]
+    ];
+    cols.extend(flag_columns());
+    cols
 }
 
 /// The measures of `shared`, in `docs/api.md`'s order.
@@ -292,6 +299,7 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
         "",
         &format!("The optional free comment. {FORMULA_NOTE}"),
     ));
+    cols.extend(flag_columns());
     cols
 }
 
@@ -308,7 +316,7 @@ pub fn raffle_columns() -> Vec<Column> {
 /// through a recruitment platform, to pay its participants. The only export
 /// with them; a withdrawal deletes a session's row.
 pub fn participants_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session_id", "string", "" => "The session (as in sessions.csv).";
         "platform", "string", "" => "prolific, mturk or pool.";
         "participant_id", "string", "" => "The platform's participant: Prolific's PROLIFIC_PID, MTurk's workerId, the pool's participant label.";
@@ -320,13 +328,15 @@ pub fn participants_columns() -> Vec<Column> {
         "created_at", "datetime", TIME => "Consent.";
         "completed_at", "datetime", TIME => "When the questionnaire was answered; empty if not.";
         "excluded", "boolean", "" => "Whether the researcher excluded the session from analyses.";
-    ]
+    ];
+    cols.extend(flag_columns());
+    cols
 }
 
 /// `annotations.csv`: the researcher's coding of sessions, one row per
 /// annotation, by session, step and id.
 pub fn annotations_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session", "string", "" => "The annotated session (session_id of sessions.csv).";
         "step", "integer", "actions" => "Where: 0 is the log's first event; k is right after the session's k-th action (the event of events.csv of type action with step k - 1).";
         "t_ms", "integer", "ms" => "The log's client time at the step (that event's t_ms), computed by the server.";
@@ -334,10 +344,13 @@ pub fn annotations_columns() -> Vec<Column> {
         "code", "string", "" => format!("A code of the study file's [annotations] code book. {FORMULA_NOTE}");
         "note", "string", "" => format!("The coder's note; may be empty. {FORMULA_NOTE}");
         "coder", "string", "" => format!("Who coded. {FORMULA_NOTE}");
-    ]
+    ];
+    cols.extend(flag_columns());
+    cols
 }
 
-pub fn annotation_row(row: &AnnotationRow) -> Vec<String> {
+pub fn annotation_row(export: &AnnotationExport) -> Vec<String> {
+    let row = &export.annotation;
     vec![
         row.session_id.to_string(),
         row.step.to_string(),
@@ -347,6 +360,9 @@ pub fn annotation_row(row: &AnnotationRow) -> Vec<String> {
         text_cell(&row.note),
         text_cell(&row.coder),
     ]
+    .into_iter()
+    .chain(flag_cells(export.flags))
+    .collect()
 }
 
 /// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
@@ -448,7 +464,7 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         boolean(s.rehearsal),
     ]
     .into_iter()
-    .chain(flag_cells(s))
+    .chain(flag_cells(s.flags()))
     .collect()
 }
 
@@ -515,6 +531,7 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
         row.state.clone(),
         row.stage.name().to_owned(),
     ]);
+    out.extend(flag_cells(row.flags));
     Ok(out)
 }
 
@@ -545,6 +562,7 @@ pub fn survey_row(row: &SurveyExport) -> Vec<String> {
     ];
     out.extend(row.answers.iter().map(|a| a.to_string()));
     out.push(text_cell(&row.comment));
+    out.extend(flag_cells(row.flags));
     out
 }
 
@@ -572,6 +590,9 @@ pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
         optional(&row.surveyed_at),
         boolean(row.excluded),
     ]
+    .into_iter()
+    .chain(flag_cells(row.flags))
+    .collect()
 }
 
 /// The columns of `audit.csv`, as the codebook describes them.

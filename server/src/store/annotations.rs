@@ -28,6 +28,15 @@ pub struct AnnotationRow {
     pub updated_at: Timestamp,
 }
 
+/// A row of `annotations.csv`: the annotation and its session's flags.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct AnnotationExport {
+    #[sqlx(flatten)]
+    pub annotation: AnnotationRow,
+    #[sqlx(flatten)]
+    pub flags: super::SessionFlags,
+}
+
 /// What an annotation holds, as the caller decided it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AnnotationFields {
@@ -232,8 +241,16 @@ impl Store {
     }
 
     /// Every annotation, by session, step and id (`annotations.csv`).
-    pub fn stream_annotations(&self) -> BoxStream<'_, Result<AnnotationRow, StoreError>> {
-        let sql = format!("SELECT {ANNOTATION_COLUMNS} FROM annotations ORDER BY session_id, step, id");
+    pub fn stream_annotations(&self) -> BoxStream<'_, Result<AnnotationExport, StoreError>> {
+        let columns = ANNOTATION_COLUMNS
+            .split(", ")
+            .map(|c| format!("a.{c}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let sql = format!(
+            "SELECT {columns}, s.preview, s.pilot, s.period FROM annotations a \
+             JOIN sessions s ON s.id = a.session_id ORDER BY a.session_id, a.step, a.id"
+        );
         on_db!(self, db => super::rows(sqlx::query_as(sqlx::AssertSqlSafe(sql)).fetch(db.readers())))
     }
 

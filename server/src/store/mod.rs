@@ -385,7 +385,7 @@ impl Store {
     /// the order sessions were created (`participants.csv`).
     pub fn stream_participants(&self) -> BoxStream<'_, Result<ParticipantRow, StoreError>> {
         const SQL: &str = "SELECT s.id AS session_id, r.platform, r.participant, r.study, r.attempt, \
-             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded \
+             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded, s.preview, s.pilot, s.period \
              FROM recruits r JOIN sessions s ON s.id = r.session_id ORDER BY s.created_at, s.id";
         on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
     }
@@ -811,7 +811,8 @@ impl Store {
     ) -> BoxStream<'a, Result<SurveyExport, StoreError>> {
         use sqlx::Row;
         let sql = format!(
-            "SELECT v.session_id, s.condition, v.submitted_at, {}, v.comment FROM surveys v \
+            "SELECT v.session_id, s.condition, v.submitted_at, {}, v.comment, s.preview, s.pilot, s.period \
+             FROM surveys v \
              JOIN sessions s ON s.id = v.session_id {} ORDER BY v.session_id",
             (1..=crate::config::SURVEY_ITEMS)
                 .map(|i| format!("v.q{i}"))
@@ -841,6 +842,11 @@ impl Store {
                         .map(|i| row.try_get::<i64, _>(format!("q{i}").as_str()))
                         .collect::<Result<_, _>>()?,
                     comment: row.try_get("comment")?,
+                    flags: SessionFlags {
+                        preview: row.try_get("preview")?,
+                        pilot: row.try_get("pilot")?,
+                        period: row.try_get("period")?,
+                    },
                 })
             })
             .boxed()

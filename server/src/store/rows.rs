@@ -131,6 +131,27 @@ pub struct ParticipantRow {
     pub created_at: String,
     pub surveyed_at: Option<String>,
     pub excluded: bool,
+    #[sqlx(flatten)]
+    pub flags: SessionFlags,
+}
+
+/// What every export of a session's rows ends with: whether the session is
+/// a researcher's preview or a pilot's, and its study period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, sqlx::FromRow)]
+pub struct SessionFlags {
+    pub preview: bool,
+    pub pilot: bool,
+    pub period: i64,
+}
+
+impl SessionRow {
+    pub fn flags(&self) -> SessionFlags {
+        SessionFlags {
+            preview: self.preview,
+            pilot: self.pilot,
+            period: self.period,
+        }
+    }
 }
 
 /// A session's platform ids as stored.
@@ -249,6 +270,8 @@ pub struct EventExport {
     pub seen: Option<bool>,
     /// The log's stage after the event.
     pub stage: shared::LogStage,
+    #[sqlx(flatten)]
+    pub flags: SessionFlags,
 }
 
 /// A row of `surveys.csv`: the answers in item order.
@@ -259,6 +282,7 @@ pub struct SurveyExport {
     pub submitted_at: Timestamp,
     pub answers: Vec<i64>,
     pub comment: String,
+    pub flags: SessionFlags,
 }
 
 /// A raffle entry.
@@ -284,7 +308,8 @@ pub struct DrawRecord {
 
 /// `events.csv`'s rows, by session and position.
 pub(super) const EVENTS_EXPORT: &str = "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, \
-     e.trial, e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+     e.trial, e.transition, e.seen, e.stage, s.preview, s.pilot, s.period \
+     FROM events e JOIN sessions s ON s.id = e.session_id \
      ORDER BY e.session_id, e.idx";
 
 /// A stored batch as the server received it.

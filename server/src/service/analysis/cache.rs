@@ -522,6 +522,7 @@ mod tests {
             submitted_at: Timestamp::parse("2026-12-15T08:30:00.000Z").unwrap(),
             answers: vec![answer; 18],
             comment: String::new(),
+            flags: Default::default(),
         }
     }
 

@@ -212,6 +212,11 @@ impl SqliteDb {
                 transition: r.get(8)?,
                 seen: r.get(9)?,
                 stage: r.get::<_, Named<shared::LogStage>>(10)?.0,
+                flags: crate::store::SessionFlags {
+                    preview: r.get(11)?,
+                    pilot: r.get(12)?,
+                    period: r.get(13)?,
+                },
             })
         })
     }
