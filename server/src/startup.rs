@@ -27,6 +27,10 @@ use crate::store::{Store, StoreError};
 pub enum StartError {
     #[error(transparent)]
     Store(#[from] StoreError),
+    #[error(transparent)]
+    Texts(#[from] crate::locale::TextsError),
+    #[error(transparent)]
+    Logo(#[from] crate::http::static_files::LogoError),
     #[error("cannot listen on {addr}: {source}")]
     Bind {
         addr: SocketAddr,
@@ -59,7 +63,14 @@ impl Application {
             Some(seed) => StdRng::seed_from_u64(seed),
             None => StdRng::from_os_rng(),
         };
+        let texts = Arc::new(study.texts()?);
+        let logo = study
+            .logo
+            .as_deref()
+            .map(crate::http::static_files::StudyLogo::read)
+            .transpose()?;
         let services = Services {
+            texts,
             batches: BatchWriter::start(&store)?,
             live: Live::new(store.shared_by_processes()),
             store,
@@ -79,6 +90,7 @@ impl Application {
             researchers: Arc::new(server.researchers.clone()),
             metrics: Arc::new(crate::http::metrics::Metrics::new()),
             public_url: server.public_url.clone(),
+            logo,
         };
         let listener = listen(server.addr).map_err(|source| StartError::Bind {
             addr: server.addr,

@@ -10,13 +10,19 @@ use shared::Condition;
 
 use crate::assign::Assignment;
 use crate::domain::{SessionId, SessionToken, new_seed};
+use crate::locale::Language;
 use crate::service::Services;
 use crate::service::live::Change;
 use crate::service::participant::{CreateError, Created};
 use crate::store::{Creation, NewSession};
 
-/// Creates a preview session of `condition`.
-pub async fn create_preview(services: &Services, condition: Condition) -> Result<Created, CreateError> {
+/// Creates a preview session of `condition`, in the page's language (as a
+/// participant's consent records it).
+pub async fn create_preview(
+    services: &Services,
+    condition: Condition,
+    language: Language,
+) -> Result<Created, CreateError> {
     let study = &services.study;
     let token = SessionToken::generate();
     let seed = new_seed();
@@ -29,6 +35,7 @@ pub async fn create_preview(services: &Services, condition: Condition) -> Result
         rehearsal: study.rehearsal,
         preview: true,
         pilot: study.pilot,
+        language,
         recruit: None,
     };
     let id = new.id;

@@ -49,6 +49,7 @@ pub const TABLES: &[(&str, &[(&str, Kind)])] = &[
             ("preview", Bool),
             ("pilot", Bool),
             ("period", Int),
+            ("language", Text),
         ],
     ),
     (

@@ -311,8 +311,8 @@ impl Store {
             let assignment = choose(counts);
             let insert = format!(
                 "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, \
-                 rehearsal, preview, pilot, period) \
-                 VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7, $8, $9, {CURRENT_PERIOD})"
+                 rehearsal, preview, pilot, period, language) \
+                 VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7, $8, $9, {CURRENT_PERIOD}, $10)"
             );
             sqlx::query(AssertSqlSafe(insert))
             .bind(new.id)
@@ -324,6 +324,7 @@ impl Store {
             .bind(new.rehearsal)
             .bind(new.preview)
             .bind(new.pilot)
+            .bind(new.language.tag())
             .execute(&mut *tx)
             .await?;
             sqlx::query(
@@ -970,6 +971,7 @@ mod tests {
             rehearsal: false,
             preview: false,
             pilot: false,
+            language: crate::locale::Language::En,
             recruit: None,
         };
         let mut rng = rand::rng();

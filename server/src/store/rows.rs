@@ -7,6 +7,7 @@ use crate::assign::Assignment;
 use crate::clock::Timestamp;
 use crate::config::AssignmentPolicy;
 use crate::domain::{SessionId, SessionStage};
+use crate::locale::Language;
 use crate::recruitment::Recruit;
 
 /// What never changes about a session: which it is and what it plays.
@@ -62,6 +63,8 @@ pub struct SessionRow {
     /// The study period the session belongs to (1, then one more at each
     /// "new study period").
     pub period: i64,
+    /// The tag of the language the session consented in (`en`, `de`).
+    pub language: String,
 }
 
 impl SessionRow {
@@ -72,7 +75,7 @@ impl SessionRow {
 
 pub(super) const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
      created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
-     exclusion_reason, excluded_at, rehearsal, preview, pilot, period";
+     exclusion_reason, excluded_at, rehearsal, preview, pilot, period, language";
 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
@@ -86,6 +89,8 @@ pub struct NewSession {
     /// A researcher's preview (the condition is the one asked for).
     pub preview: bool,
     pub pilot: bool,
+    /// The language of the consent.
+    pub language: Language,
     /// The platform's participant, if the study recruits through one.
     pub recruit: Option<NewRecruit>,
 }

@@ -512,6 +512,7 @@ mod tests {
             preview: false,
             pilot: false,
             period: 1,
+            language: "en".into(),
         }
     }
 
@@ -647,6 +648,7 @@ mod tests {
                 rehearsal: false,
                 preview: false,
                 pilot: false,
+                language: crate::locale::Language::En,
                 recruit: None,
             };
             let mut rng = rand::rng();
