@@ -412,8 +412,12 @@ fn prolific(study: &mut sophie_server::config::StudyConfig) {
     });
 }
 
-/// The raw bytes of the database file and its WAL, as text where ASCII.
-fn raw_files(app: &TestApp) -> String {
+/// The raw bytes of the database file and its WAL, as text where ASCII
+/// (on PostgreSQL, whose files are the server's, the dump instead).
+async fn raw_files(app: &TestApp) -> String {
+    if crate::helpers::postgres_server().is_some() {
+        return app.dump().await;
+    }
     let db = app.db_path();
     let mut bytes = std::fs::read(&db).unwrap();
     bytes.extend(std::fs::read(db.with_file_name("study.db-wal")).unwrap_or_default());
@@ -468,7 +472,7 @@ async fn deletion_by_prolific_id_removes_the_session_everywhere() {
         .await
         .unwrap();
     let traces = [gone.id.as_str(), PID, token_hash.as_str(), comment];
-    let files = raw_files(&app);
+    let files = raw_files(&app).await;
     for trace in traces {
         assert!(files.contains(trace), "before, `{trace}` is in the files");
     }
@@ -516,7 +520,7 @@ async fn deletion_by_prolific_id_removes_the_session_everywhere() {
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
     assert_eq!(response.headers()[LOCATION], "/admin/sessions?deleted=1");
 
-    let files = raw_files(&app);
+    let files = raw_files(&app).await;
     for trace in traces {
         assert!(!files.contains(trace), "the files still hold `{trace}`");
     }
