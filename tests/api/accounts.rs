@@ -519,6 +519,15 @@ async fn deletion_by_prolific_id_removes_the_session_everywhere() {
         .unwrap();
     assert_eq!(response.status(), StatusCode::SEE_OTHER);
     assert_eq!(response.headers()[LOCATION], "/admin/sessions?deleted=1");
+    let listed = app
+        .admin(Method::GET, "/admin/sessions?deleted=1")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(listed.contains(r#"id="deleted""#) && !listed.contains(&gone.id));
 
     let files = raw_files(&app).await;
     for trace in traces {

@@ -140,6 +140,8 @@ async fn sessions_page(
                 id => query.get("id"),
             },
             problem => problem.clone(),
+            // After the session page's "Delete": say it was done.
+            deleted => query.get("deleted").is_some(),
             list => minijinja::value::Serde(&list),
             limit => sessions::LIST_LIMIT,
         },
