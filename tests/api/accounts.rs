@@ -847,3 +847,76 @@ async fn a_new_study_period_archives_the_sessions_so_far_without_losing_them() {
     );
     assert!(row["detail"].contains("period 2 begins"));
 }
+
+/// The guide's way to give a colleague an account: `sophie researcher-token`
+/// prints a token and the study file's lines (its hash, not the token); the
+/// server started with that file signs the token in with its role.
+#[tokio::test]
+async fn a_researcher_token_made_by_the_command_signs_in_with_its_role() {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args(["researcher-token", "--name", "vera", "--role", "viewer"])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let printed = String::from_utf8(output.stdout).unwrap();
+    let token = printed
+        .lines()
+        .filter_map(|l| l.strip_prefix("# "))
+        .find(|l| l.len() == 48 && l.bytes().all(|b| b.is_ascii_hexdigit()))
+        .expect("the token is printed")
+        .to_owned();
+    let lines: String = printed
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(
+        !lines.contains(&token),
+        "the study file's lines hold no token:\n{lines}"
+    );
+    assert!(lines.contains(&sha256_hex(token.as_bytes())));
+    let dir = tempfile::tempdir().unwrap();
+    let study = dir.path().join("study.toml");
+    std::fs::write(&study, format!("[server]\n\n{lines}")).unwrap();
+    let served = crate::helpers::serve_command(&dir.path().join("study.db"))
+        .arg("--study")
+        .arg(&study)
+        .start()
+        .expect("the server starts with the researcher");
+    let client = reqwest::Client::new();
+    let overview = client
+        .get(format!("{}/admin/api/overview", served.url()))
+        .bearer_auth(&token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(overview.status(), StatusCode::OK);
+    let change = client
+        .post(format!("{}/admin/period", served.url()))
+        .bearer_auth(&token)
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(change.status(), StatusCode::FORBIDDEN, "a viewer");
+    let refused = client
+        .get(format!("{}/admin/api/overview", served.url()))
+        .bearer_auth(sha256_hex(token.as_bytes()))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(refused.status(), StatusCode::UNAUTHORIZED, "the hash is no token");
+    served.stop().unwrap();
+
+    // A name the command refuses, as the study file would.
+    let admin = std::process::Command::new(env!("CARGO_BIN_EXE_sophie"))
+        .args(["researcher-token", "--name", "admin"])
+        .output()
+        .unwrap();
+    assert!(!admin.status.success());
+    assert!(String::from_utf8_lossy(&admin.stderr).contains("admin token"));
+}
