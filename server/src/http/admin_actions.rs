@@ -132,11 +132,15 @@ async fn session_action(
 ) -> Response {
     let actor = admin.actor();
     let reason = form.get("reason").unwrap_or_default();
+    // The page's link back; a redirect names only a parsed session id (the
+    // path's text, decoded, may hold what no header can).
     let back = format!("/admin/sessions/{}", id.trim());
-    let done: Result<&str, ChangeError> = match form.get("action").map(str::trim) {
-        Some("exclude") => audit::exclude(&state, &actor, &id, reason).await.map(|_| "back"),
-        Some("restore") => audit::restore(&state, &actor, &id, reason).await.map(|_| "back"),
-        Some("delete") => audit::delete(&state, &actor, &id, reason).await.map(|_| "gone"),
+    let done: Result<Option<SessionId>, ChangeError> = match form.get("action").map(str::trim) {
+        Some("exclude") => audit::exclude(&state, &actor, &id, reason)
+            .await
+            .map(|(id, _)| Some(id)),
+        Some("restore") => audit::restore(&state, &actor, &id, reason).await.map(Some),
+        Some("delete") => audit::delete(&state, &actor, &id, reason).await.map(|_| None),
         other => {
             let error = ApiError::unprocessable(
                 "invalid_action",
@@ -149,8 +153,8 @@ async fn session_action(
         }
     };
     match done {
-        Ok("gone") => Redirect::to("/admin/sessions?deleted=1").into_response(),
-        Ok(_) => Redirect::to(&back).into_response(),
+        Ok(Some(session)) => Redirect::to(&format!("/admin/sessions/{session}")).into_response(),
+        Ok(None) => Redirect::to("/admin/sessions?deleted=1").into_response(),
         Err(e) => refused(&state, e.into(), &back),
     }
 }

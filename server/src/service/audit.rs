@@ -155,7 +155,12 @@ pub async fn restore(
 /// own withdrawal deletes them (the files' bytes included), and its id is
 /// cleared from the audit log. The audit row keeps who, when and the
 /// reason, and names no session (nothing left may name it).
-pub async fn delete(services: &Services, actor: &Actor, id: &str, reason: &str) -> Result<(), ChangeError> {
+pub async fn delete(
+    services: &Services,
+    actor: &Actor,
+    id: &str,
+    reason: &str,
+) -> Result<SessionId, ChangeError> {
     let reason = optional_reason(reason)?;
     if reason.is_empty() {
         return Err(ChangeError::Reason(
@@ -179,7 +184,7 @@ pub async fn delete(services: &Services, actor: &Actor, id: &str, reason: &str) 
     }
     services.live.publish(Change::Withdrawn(session_id));
     tracing::info!("a session was deleted by a researcher");
-    Ok(())
+    Ok(session_id)
 }
 
 /// Starts a new study period: the sessions so far are archived (kept,
