@@ -1404,6 +1404,26 @@ mod tests {
     }
 
     #[test]
+    fn the_study_file_holds_researchers_by_hash_and_a_bad_one_stops_the_start() {
+        let hash = token_sha256("t");
+        let file =
+            format!("[[server.researchers]]\nname = \"ada\"\nrole = \"admin\"\ntoken_sha256 = \"{hash}\"\n");
+        let settings = Settings::from_toml(&file).unwrap();
+        let ada = settings.server.researchers.holding("t").unwrap();
+        assert_eq!((ada.name(), ada.role()), ("ada", Role::Admin));
+        let twice = format!("{file}{file}");
+        let message = Settings::from_toml(&twice).unwrap_err();
+        assert!(
+            message.contains("[[server.researchers]]") && message.contains("twice"),
+            "{message}"
+        );
+        let plain = file.replace(&hash, "t");
+        assert!(Settings::from_toml(&plain).unwrap_err().contains("SHA-256"));
+        let no_role = file.replace("role = \"admin\"\n", "role = \"owner\"\n");
+        assert!(Settings::from_toml(&no_role).is_err());
+    }
+
+    #[test]
     fn the_study_file_reference_names_every_key_and_environment_variable() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/study-file.md");
         let doc = std::fs::read_to_string(path).unwrap();

@@ -219,30 +219,6 @@ mod tests {
     }
 
     #[test]
-    fn the_study_file_holds_researchers_by_hash_and_a_bad_one_stops_the_start() {
-        let hash = token_sha256("t");
-        let file =
-            format!("[[server.researchers]]\nname = \"ada\"\nrole = \"admin\"\ntoken_sha256 = \"{hash}\"\n");
-        let settings = crate::config::Settings::from_toml(&file).unwrap();
-        let ada = settings.server.researchers.holding("t").unwrap();
-        assert_eq!((ada.name(), ada.role()), ("ada", Role::Admin));
-        let twice = format!("{file}{file}");
-        let message = crate::config::Settings::from_toml(&twice).unwrap_err();
-        assert!(
-            message.contains("[[server.researchers]]") && message.contains("twice"),
-            "{message}"
-        );
-        let plain = file.replace(&hash, "t");
-        assert!(
-            crate::config::Settings::from_toml(&plain)
-                .unwrap_err()
-                .contains("SHA-256")
-        );
-        let no_role = file.replace("role = \"admin\"\n", "role = \"owner\"\n");
-        assert!(crate::config::Settings::from_toml(&no_role).is_err());
-    }
-
-    #[test]
     fn only_an_admin_may_change() {
         assert!(Role::Admin.may_change());
         assert!(!Role::Viewer.may_change());
