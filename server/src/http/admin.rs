@@ -1,6 +1,7 @@
 //! The researcher's side: overview, login, exclusions, exports, raffle.
-//! Every route needs the admin token (bearer, or the cookie of a sign-in;
-//! checked by `auth::admin_gate`); without it the answer is 401 and nothing
+//! Every route needs the admin token or a named researcher's (bearer, or
+//! the cookie of a sign-in; checked by `auth::admin_gate`, which also
+//! refuses a viewer's changes); without it the answer is 401 and nothing
 //! else. Every answer under `/admin` is `Cache-Control: no-store`.
 
 use axum::Json;

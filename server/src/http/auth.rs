@@ -1,13 +1,16 @@
-//! Who is calling: a participant's session (bearer token or cookie) or the
-//! researcher (admin bearer token, or the cookie of a sign-in). Tokens are
-//! compared by hash, the admin token in constant time.
+//! Who is calling: a participant's session (bearer token or cookie) or a
+//! researcher (the admin token, or a named researcher's token of
+//! `[[server.researchers]]`, as a bearer token or by the cookie of a
+//! sign-in). Tokens are compared by hash, in constant time.
 //!
 //! The admin side is checked in one place, [`admin_gate`], a middleware on
 //! every path under `/admin`: a valid credential puts [`Admin`] in the
 //! request, which the handlers extract; a wrong one (a bearer token, an
 //! unknown, signed-out, expired or revoked cookie) takes a token of the
 //! client's sign-in bucket, so guesses on any admin route are rate limited
-//! as on the sign-in form.
+//! as on the sign-in form. A researcher with the viewer role is refused
+//! every request that may change something (any method but GET, HEAD and
+//! OPTIONS) there too, with a 403, so no changing route can forget to.
 
 use std::sync::Arc;
 
