@@ -560,6 +560,21 @@ async fn deletion_by_prolific_id_removes_the_session_everywhere() {
         })
         .collect();
     assert_eq!(actions, [("exclude", ""), ("delete", "")]);
+    // A preview of this platform's study asks for no Prolific id, and keeps none.
+    let link = app
+        .admin(Method::GET, "/admin/preview/guidance")
+        .send()
+        .await
+        .unwrap();
+    let preview_cookie = set_cookies(&link).join("; ");
+    assert_eq!(
+        app.browser_get("/consent", &preview_cookie).await.status(),
+        StatusCode::OK
+    );
+    let agreed = app.browser_consent(&preview_cookie).await;
+    assert_eq!(agreed.status(), StatusCode::SEE_OTHER);
+    assert_eq!(agreed.headers()[LOCATION], "/play");
+    assert_eq!(app.export("/admin/export/participants.csv").await.rows.len(), 1);
     // Again: nothing left to delete.
     let again = app
         .admin(Method::DELETE, &format!("/admin/sessions/{}", gone.id))
