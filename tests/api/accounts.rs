@@ -755,6 +755,31 @@ async fn preview_sessions_are_counted_nowhere() {
     assert_eq!(column_of(&sessions, &id, "preview"), "false");
 }
 
+/// The sessions `sophie analyze --db` counts in its groups (`None` on
+/// PostgreSQL, whose test databases the command is not pointed at here).
+fn analysed_by_the_command(app: &TestApp) -> Option<u64> {
+    if crate::helpers::postgres_server().is_some() {
+        return None;
+    }
+    let db = app.db_path();
+    let report: Value = serde_json::from_str(&crate::tools::sophie(&[
+        "analyze",
+        "--db",
+        db.to_str().unwrap(),
+        "--format",
+        "json",
+    ]))
+    .unwrap();
+    Some(
+        report["groups"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g["sessions"].as_u64().unwrap())
+            .sum(),
+    )
+}
+
 #[tokio::test]
 async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
     let app = spawn_app_with(|s| s.pilot = true).await;
@@ -773,6 +798,8 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
         );
     }
     assert_eq!(analysed(&app).await, 0, "a pilot's sessions are not analysed");
+    // Nor by `sophie analyze`, which gives the page's numbers.
+    assert_eq!(analysed_by_the_command(&app), Some(0));
     let overview = app
         .admin(Method::GET, "/admin")
         .send()

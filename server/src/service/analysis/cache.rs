@@ -447,7 +447,7 @@ async fn read(store: &Store) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), Ana
     let mut stream = store.stream_session_rows();
     while let Some(row) = stream.next().await {
         let row = row?;
-        if analysed(&row, period) {
+        if super::analysed(&row, period) {
             rows.push(row);
         }
     }
@@ -462,12 +462,6 @@ async fn read(store: &Store) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), Ana
         }
     }
     Ok((rows, surveys))
-}
-
-/// Whether the analysis reads a session: not a preview, not a pilot, and
-/// of the study period in force.
-fn analysed(row: &SessionRow, period: i64) -> bool {
-    !row.preview && !row.pilot && row.period == period
 }
 
 /// `work` on a thread of the blocking pool; a panic in it goes on here.

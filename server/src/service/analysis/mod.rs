@@ -163,25 +163,40 @@ pub enum AnalysisError {
     },
 }
 
-/// Loads every session (with its measures, by replay of its stored log) and
-/// every survey of a study.
+/// Whether the analysis reads a session: not a researcher's preview, not a
+/// pilot's, and of the study period in force (`store.current_period()`).
+pub fn analysed(row: &crate::store::SessionRow, period: i64) -> bool {
+    !row.preview && !row.pilot && row.period == period
+}
+
+/// Loads every session the analysis reads ([`analysed`]; with its
+/// measures, by replay of its stored log) and their surveys.
 pub async fn load(
     store: &crate::store::Store,
 ) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
+    let period = store.current_period().await?;
     let mut sessions = Vec::new();
+    let mut kept = std::collections::HashSet::new();
     let mut rows = store.stream_session_rows();
     while let Some(row) = rows.next().await {
         let row = row?;
+        if !analysed(&row, period) {
+            continue;
+        }
         let measures = session_measures(store, &row).await?;
+        kept.insert(row.id);
         sessions.push(session_input(&row, measures));
     }
     drop(rows);
     let mut surveys = Vec::new();
     let mut rows = store.stream_surveys();
     while let Some(row) = rows.next().await {
-        surveys.push(survey_input(row?));
+        let row = row?;
+        if kept.contains(&row.session_id) {
+            surveys.push(survey_input(row));
+        }
     }
     Ok((sessions, surveys))
 }
