@@ -822,6 +822,7 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
         1,
         "the same session outside a pilot is analysed"
     );
+    assert_eq!(analysed_by_the_command(&real), Some(1));
 }
 
 #[tokio::test]
