@@ -596,7 +596,12 @@ fn column_of<'a>(csv: &'a Csv, id: &str, name: &str) -> &'a str {
 
 /// The sessions counted in the analysis's groups.
 async fn analysed(app: &TestApp) -> u64 {
-    let report = fetch_json(app.admin(Method::GET, "/admin/analysis?format=json")).await;
+    analysed_with(app, "").await
+}
+
+/// The same, with more of the analysis's query (`&include_pilots=true`).
+async fn analysed_with(app: &TestApp, query: &str) -> u64 {
+    let report = fetch_json(app.admin(Method::GET, &format!("/admin/analysis?format=json{query}"))).await;
     report["groups"]
         .as_array()
         .unwrap()
@@ -757,19 +762,14 @@ async fn preview_sessions_are_counted_nowhere() {
 
 /// The sessions `sophie analyze --db` counts in its groups (`None` on
 /// PostgreSQL, whose test databases the command is not pointed at here).
-fn analysed_by_the_command(app: &TestApp) -> Option<u64> {
+fn analysed_by_the_command(app: &TestApp, flags: &[&str]) -> Option<u64> {
     if crate::helpers::postgres_server().is_some() {
         return None;
     }
     let db = app.db_path();
-    let report: Value = serde_json::from_str(&crate::tools::sophie(&[
-        "analyze",
-        "--db",
-        db.to_str().unwrap(),
-        "--format",
-        "json",
-    ]))
-    .unwrap();
+    let mut args = vec!["analyze", "--db", db.to_str().unwrap(), "--format", "json"];
+    args.extend(flags);
+    let report: Value = serde_json::from_str(&crate::tools::sophie(&args)).unwrap();
     Some(
         report["groups"]
             .as_array()
@@ -799,7 +799,28 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
     }
     assert_eq!(analysed(&app).await, 0, "a pilot's sessions are not analysed");
     // Nor by `sophie analyze`, which gives the page's numbers.
-    assert_eq!(analysed_by_the_command(&app), Some(0));
+    assert_eq!(analysed_by_the_command(&app, &[]), Some(0));
+    // Unless asked for.
+    assert_eq!(analysed_with(&app, "&include_pilots=true").await, 1);
+    assert_eq!(analysed_by_the_command(&app, &["--include-pilots"]), Some(1));
+    let bad = app
+        .admin(Method::GET, "/admin/analysis?format=json&include_pilots=maybe")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(bad.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let page = app
+        .admin(Method::GET, "/admin/analysis")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains(r#"name="include_pilots""#),
+        "the analysis page offers the pilot's sessions"
+    );
     let overview = app
         .admin(Method::GET, "/admin")
         .send()
@@ -822,7 +843,7 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
         1,
         "the same session outside a pilot is analysed"
     );
-    assert_eq!(analysed_by_the_command(&real), Some(1));
+    assert_eq!(analysed_by_the_command(&real, &[]), Some(1));
 }
 
 #[tokio::test]

@@ -458,7 +458,7 @@ async fn served(app: &TestApp) -> [String; 4] {
 /// without the server's cache: the same computation as the server's, on
 /// the same rows. The JSON's annotations are the served ones.
 async fn uncached(app: &TestApp, served_json: &str) -> (String, String) {
-    let (sessions, surveys) = sophie_server::service::analysis::load(&app.store)
+    let (sessions, surveys) = sophie_server::service::analysis::load(&app.store, false)
         .await
         .expect("the study loads");
     let study = sophie_server::config::StudyConfig::default();

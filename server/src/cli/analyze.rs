@@ -31,6 +31,9 @@ pub struct Args {
     /// Count sessions that never finished training too.
     #[arg(long)]
     pub include_unfinished: bool,
+    /// Read a pilot's sessions (`pilot` in the exports) too.
+    #[arg(long)]
+    pub include_pilots: bool,
     /// Directions of the pair's hypotheses per measure, in place of the
     /// defaults: `trials:greater,score:less`.
     #[arg(long)]
@@ -75,8 +78,10 @@ const DEFAULT_STATEMENTS: &str = "Survey statements: the default questionnaire's
 
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (statements, defaults) = statements(args.study.as_ref())?;
-    let (sessions, surveys) =
-        super::with_study_db(&args.db, |store| async move { Ok(analysis::load(&store).await?) })?;
+    let include_pilots = args.include_pilots;
+    let (sessions, surveys) = super::with_study_db(&args.db, |store| async move {
+        Ok(analysis::load(&store, include_pilots).await?)
+    })?;
     let request = Request {
         pair: args.a.zip(args.b),
         include_unfinished: args.include_unfinished,

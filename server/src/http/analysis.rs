@@ -42,6 +42,8 @@ pub struct AnalysisQuery {
     pub b: Option<String>,
     pub format: Option<String>,
     pub include_unfinished: Option<String>,
+    /// Read the sessions of a pilot (`pilot = true`) too.
+    pub include_pilots: Option<String>,
     pub directions: Option<String>,
 }
 
@@ -116,6 +118,15 @@ impl IntoParams for AnalysisQuery {
                 ),
             )
             .property(
+                "include_pilots",
+                string(
+                    [&[""][..], &TRUE, &FALSE].concat(),
+                    "Read the sessions of a pilot (`pilot` in the exports) too: `true` (or `1`, `yes`, `on`) or \
+                     `false` (or `0`, `no`, `off`, empty; the default), in any case. Previews and archived \
+                     periods are never read.",
+                ),
+            )
+            .property(
                 "directions",
                 ObjectBuilder::new()
                     .schema_type(Type::String)
@@ -174,20 +185,12 @@ impl AnalysisQuery {
 
     /// `include_unfinished`, read as a checkbox or a script would send it.
     fn include_unfinished(&self) -> Result<bool, ApiError> {
-        match self
-            .include_unfinished
-            .as_deref()
-            .map(|v| v.trim().to_ascii_lowercase())
-            .as_deref()
-        {
-            None | Some("") => Ok(false),
-            Some(v) if FALSE.contains(&v) => Ok(false),
-            Some(v) if TRUE.contains(&v) => Ok(true),
-            Some(other) => Err(unprocessable(
-                "invalid_query",
-                format!("include_unfinished must be true or false, not `{other}`"),
-            )),
-        }
+        switch("include_unfinished", self.include_unfinished.as_deref())
+    }
+
+    /// `include_pilots`, read as `include_unfinished` is.
+    fn include_pilots(&self) -> Result<bool, ApiError> {
+        switch("include_pilots", self.include_pilots.as_deref())
     }
 
     /// `html` (the default), `json` or `csv`, in any case.
@@ -259,13 +262,27 @@ impl AnalysisQuery {
 /// once per version of the data (`service::analysis::cache`).
 async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<Arc<Analysis>, ApiError> {
     let request = query.request(&state.study.conditions)?;
+    let include_pilots = query.include_pilots()?;
     // The questionnaire's statements, as this study asked them.
     let statements: Vec<String> = state.study.survey.iter().map(|item| item.text.clone()).collect();
     state
         .analyses
-        .analysis(&state.store, &statements, &request)
+        .analysis(&state.store, &statements, &request, include_pilots)
         .await
         .map_err(|e| ApiError::internal("loading the study for the analysis", format!("{e:#}")))
+}
+
+/// A checkbox's value or a script's boolean: absent or empty is `false`.
+fn switch(name: &str, value: Option<&str>) -> Result<bool, ApiError> {
+    match value.map(|v| v.trim().to_ascii_lowercase()).as_deref() {
+        None | Some("") => Ok(false),
+        Some(v) if FALSE.contains(&v) => Ok(false),
+        Some(v) if TRUE.contains(&v) => Ok(true),
+        Some(other) => Err(unprocessable(
+            "invalid_query",
+            format!("{name} must be true or false, not `{other}`"),
+        )),
+    }
 }
 
 /// The query string of a request, for links to its figures.
@@ -276,6 +293,9 @@ fn query_string(query: &AnalysisQuery) -> String {
     }
     if query.include_unfinished().unwrap_or(false) {
         parts.push("include_unfinished=true".to_owned());
+    }
+    if query.include_pilots().unwrap_or(false) {
+        parts.push("include_pilots=true".to_owned());
     }
     if let Some(directions) = &query.directions {
         parts.push(format!("directions={directions}"));
@@ -338,6 +358,8 @@ async fn analysis_page(
                     a => query.a.as_deref().unwrap_or(""),
                     b => query.b.as_deref().unwrap_or(""),
                     include_unfinished => query.include_unfinished().unwrap_or(false),
+                    include_pilots => query.include_pilots().unwrap_or(false),
+                    pilot => state.study.pilot,
                     query => query_string(&query),
                     report => minijinja::value::Serde(report),
                     figures => minijinja::value::Serde(&analysis.figures),

@@ -314,8 +314,9 @@ impl AnalysisCache {
         store: &Store,
         statements: &[String],
         request: &Request,
+        include_pilots: bool,
     ) -> Result<Arc<Analysis>, AnalysisError> {
-        let (rows, surveys) = read(store).await?;
+        let (rows, surveys) = read(store, include_pilots).await?;
         let key = Key::new(DataVersion::of(&rows, &surveys), request, statements);
         let slot = self
             .inner
@@ -440,14 +441,18 @@ impl AnalysisCache {
 }
 
 /// Every session row and questionnaire the analysis reads, as stored now:
-/// neither a researcher's preview, nor a pilot, nor of an archived period.
-async fn read(store: &Store) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
+/// neither a researcher's preview nor of an archived period, and a pilot's
+/// only with `include_pilots` (the rows differ, and so does the key).
+async fn read(
+    store: &Store,
+    include_pilots: bool,
+) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
     let period = store.current_period().await?;
     let mut rows = Vec::new();
     let mut stream = store.stream_session_rows();
     while let Some(row) = stream.next().await {
         let row = row?;
-        if super::analysed(&row, period) {
+        if super::analysed(&row, period, include_pilots) {
             rows.push(row);
         }
     }
@@ -665,7 +670,7 @@ mod tests {
         let cache = AnalysisCache::with_capacity(2);
         let ask = |request: Request| {
             let (cache, store) = (cache.clone(), store.clone());
-            tokio::spawn(async move { cache.analysis(&store, &[], &request).await.unwrap() })
+            tokio::spawn(async move { cache.analysis(&store, &[], &request, false).await.unwrap() })
         };
         let together: Vec<_> = (0..4).map(|_| ask(request())).collect();
         let mut analyses = Vec::new();

@@ -163,16 +163,18 @@ pub enum AnalysisError {
     },
 }
 
-/// Whether the analysis reads a session: not a researcher's preview, not a
-/// pilot's, and of the study period in force (`store.current_period()`).
-pub fn analysed(row: &crate::store::SessionRow, period: i64) -> bool {
-    !row.preview && !row.pilot && row.period == period
+/// Whether the analysis reads a session: not a researcher's preview, of
+/// the study period in force (`store.current_period()`), and not a pilot's
+/// unless asked (`include_pilots`).
+pub fn analysed(row: &crate::store::SessionRow, period: i64, include_pilots: bool) -> bool {
+    !row.preview && (include_pilots || !row.pilot) && row.period == period
 }
 
 /// Loads every session the analysis reads ([`analysed`]; with its
 /// measures, by replay of its stored log) and their surveys.
 pub async fn load(
     store: &crate::store::Store,
+    include_pilots: bool,
 ) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
@@ -182,7 +184,7 @@ pub async fn load(
     let mut rows = store.stream_session_rows();
     while let Some(row) = rows.next().await {
         let row = row?;
-        if !analysed(&row, period) {
+        if !analysed(&row, period, include_pilots) {
             continue;
         }
         let measures = session_measures(store, &row).await?;
