@@ -155,6 +155,9 @@ async fn a_prolific_participant_goes_from_the_study_url_to_the_completion_code()
             "created_at",
             "completed_at",
             "excluded",
+            "score",
+            "bonus",
+            "attention_failed",
             "preview",
             "pilot",
             "period"

@@ -254,6 +254,7 @@ impl AnalysisQuery {
             conditions: enabled.to_vec(),
             directions,
             resamples: shared::analysis::DEFAULT_RESAMPLES,
+            survey_directions: Vec::new(),
         })
     }
 }
@@ -263,11 +264,11 @@ impl AnalysisQuery {
 async fn compute(state: &AppState, query: &AnalysisQuery) -> Result<Arc<Analysis>, ApiError> {
     let request = query.request(&state.study.conditions)?;
     let include_pilots = query.include_pilots()?;
-    // The questionnaire's statements, as this study asked them.
-    let statements: Vec<String> = state.study.survey.iter().map(|item| item.text.clone()).collect();
+    // The questionnaire's Likert items, as this study asked them.
+    let plan = crate::service::analysis::SurveyPlan::of(&state.study);
     state
         .analyses
-        .analysis(&state.store, &statements, &request, include_pilots)
+        .analysis_of(&state.store, &plan, &request, include_pilots)
         .await
         .map_err(|e| ApiError::internal("loading the study for the analysis", format!("{e:#}")))
 }

@@ -4,8 +4,13 @@
 
 use shared::{Event, EventKind, Measure, Measures};
 
-use crate::config::StudyConfig;
+use futures_util::stream::{self, BoxStream, Stream, StreamExt};
+
+use crate::config::questionnaire::Item;
+use crate::config::{Amount, BonusRule, Questionnaire, StudyConfig};
+use crate::store::StoreError;
 use crate::store::annotations::AnnotationExport;
+use crate::store::questionnaires::AnswerRow;
 use crate::store::{
     AuditRow, EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SessionFlags, SurveyExport,
 };
@@ -16,9 +21,11 @@ pub use crate::text::text_cell;
 /// `X-Schema-Version` header, and the codebook in a column. Version 2:
 /// free-text cells that a spreadsheet would run get a leading `'` ([`text_cell`]).
 /// Version 3: `sessions.csv` ends with `rehearsal`. Version 4: then `language`.
-/// Version 5: every export of sessions' rows (sessions, events, measures,
+/// Version 5: `participants.csv` ends with `score`, `bonus` and
+/// `attention_failed`; `survey_answers.csv`.
+/// Version 6: every export of sessions' rows (sessions, events, measures,
 /// surveys, participants, annotations) ends with `preview`, `pilot`, `period`.
-pub const SCHEMA_VERSION: &str = "5";
+pub const SCHEMA_VERSION: &str = "6";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -278,6 +285,9 @@ pub fn measures_columns() -> Vec<Column> {
 }
 
 pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
+    if let Some(q) = &study.questionnaire {
+        return own_surveys_columns(q);
+    }
     let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The session's condition.";
@@ -304,6 +314,167 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
     cols
 }
 
+/// `surveys.csv` of a study's own questionnaire: one column per item id,
+/// in the questionnaire's order, then `attention_failed` if it has checks.
+fn own_surveys_columns(q: &Questionnaire) -> Vec<Column> {
+    let mut cols = columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "submitted_at", "datetime", TIME => "Receipt of the questionnaire.";
+    ];
+    for (page, item) in q.items() {
+        let (kind, unit, what) = match item {
+            Item::Likert { points, labels, .. } => (
+                "integer",
+                "points",
+                format!("1 to {points}; labels: {}.", labels.join(" / ")),
+            ),
+            Item::Single { options, .. } => ("string", "", format!("One of: {}.", options.join(" / "))),
+            Item::Multiple { options, .. } => (
+                "string",
+                "",
+                format!(
+                    "The options chosen, in this order, separated by `;`: {}.",
+                    options.join(" / ")
+                ),
+            ),
+            Item::Text {
+                max_chars, required, ..
+            } => (
+                "string",
+                "",
+                format!(
+                    "Free text, at most {max_chars} characters{}. {FORMULA_NOTE}",
+                    if *required { "" } else { "; empty if not answered" }
+                ),
+            ),
+            Item::Number {
+                min, max, integer, ..
+            } => (
+                if *integer { "integer" } else { "number" },
+                "",
+                format!("From {min} to {max}."),
+            ),
+            Item::Attention { options, answer, .. } => (
+                "string",
+                "",
+                format!(
+                    "Attention check: one of {}; the right answer is `{answer}`.",
+                    options.join(" / ")
+                ),
+            ),
+        };
+        cols.push(col(
+            item.id(),
+            kind,
+            unit,
+            &format!("[{}, page {page}] \"{}\" {what}", item.kind(), item.text()),
+        ));
+    }
+    if q.has_checks() {
+        cols.push(col(
+            "attention_failed",
+            "integer",
+            "checks",
+            "Attention checks answered other than their right answer.",
+        ));
+    }
+    cols
+}
+
+/// `survey_answers.csv`: every questionnaire in long form, one row per
+/// value answered.
+pub fn survey_answers_columns() -> Vec<Column> {
+    columns![
+        "session_id", "string", "" => "The session's random id.";
+        "condition", "string", "" => "The session's condition.";
+        "page", "integer", "" => "The item's page of the questionnaire (1-based).";
+        "item", "string", "" => "The item's id: its column in surveys.csv (q1..q18 and comment by default).";
+        "kind", "string", "" => "likert, single, multiple, text, number or attention.";
+        "answer", "string", "" => format!("The value answered: a scale's point, an option as written (a multiple choice has a row per option chosen, in the options' order), the text, the number. An item not answered (optional text) has no row. {FORMULA_NOTE}");
+    ]
+}
+
+/// A cell of an answer: numbers as they are, text with the formula guard.
+fn answer_cell(kind: &str, answer: &str) -> String {
+    match kind {
+        "likert" | "number" => answer.to_owned(),
+        _ => text_cell(answer),
+    }
+}
+
+pub fn survey_answer_row(row: &AnswerRow) -> Vec<String> {
+    vec![
+        row.session_id.clone(),
+        row.condition.clone(),
+        row.page.to_string(),
+        row.item.clone(),
+        row.kind.clone(),
+        answer_cell(&row.kind, &row.answer),
+    ]
+}
+
+/// The wide rows of a study's own questionnaire from its answers (by
+/// session, in order): one row per session, one cell per item.
+pub fn own_survey_rows<'a>(
+    questionnaire: Questionnaire,
+    rows: BoxStream<'a, Result<AnswerRow, StoreError>>,
+) -> impl Stream<Item = Result<Vec<String>, String>> + 'a {
+    struct Reading<'a> {
+        rows: BoxStream<'a, Result<AnswerRow, StoreError>>,
+        next: Option<AnswerRow>,
+        questionnaire: Questionnaire,
+    }
+    let start = Reading {
+        rows,
+        next: None,
+        questionnaire,
+    };
+    stream::unfold(start, |mut reading| async move {
+        let first = match reading.next.take() {
+            Some(row) => row,
+            None => match reading.rows.next().await? {
+                Ok(row) => row,
+                Err(e) => return Some((Err(e.to_string()), reading)),
+            },
+        };
+        let mut group = vec![first];
+        while let Some(row) = reading.rows.next().await {
+            match row {
+                Err(e) => return Some((Err(e.to_string()), reading)),
+                Ok(row) if row.session_id == group[0].session_id => group.push(row),
+                Ok(row) => {
+                    reading.next = Some(row);
+                    break;
+                }
+            }
+        }
+        let row = own_survey_row(&reading.questionnaire, &group);
+        Some((Ok(row), reading))
+    })
+}
+
+fn own_survey_row(q: &Questionnaire, group: &[AnswerRow]) -> Vec<String> {
+    let head = &group[0];
+    let mut out = vec![
+        head.session_id.clone(),
+        head.condition.clone(),
+        head.submitted_at.clone(),
+    ];
+    for (_, item) in q.items() {
+        let values: Vec<&str> = group
+            .iter()
+            .filter(|a| a.item == item.id())
+            .map(|a| a.answer.as_str())
+            .collect();
+        out.push(answer_cell(item.kind(), &values.join(";")));
+    }
+    if q.has_checks() {
+        out.push(head.attention_failed.to_string());
+    }
+    out
+}
+
 pub fn raffle_columns() -> Vec<Column> {
     columns![
         "id", "string", "" => "The entry's random id (no relation to any session).";
@@ -315,9 +486,29 @@ pub fn raffle_columns() -> Vec<Column> {
 
 /// `participants.csv`: the platform's ids of each session that came
 /// through a recruitment platform, to pay its participants. The only export
-/// with them; a withdrawal deletes a session's row.
-pub fn participants_columns() -> Vec<Column> {
-    let mut cols = columns![
+/// with them (and `bonuses.csv`); a withdrawal deletes a session's row.
+pub fn participants_columns(study: &StudyConfig) -> Vec<Column> {
+    let bonus = match &study.bonus {
+        Some(rule) => format!(
+            "The bonus by the study file's [bonus] rule, in {}, with two decimals; empty until the questionnaire is answered.",
+            rule.currency()
+        ),
+        None => {
+            "The bonus by the study file's [bonus] rule; this study has none, so always empty.".to_owned()
+        }
+    };
+    let mut cols = participants_base_columns();
+    cols.extend(columns![
+        "score", "integer", "points" => "The test's score as the server checked it by replay (measures.csv's score); empty before the test ended.";
+        "bonus", "number", "currency" => bonus;
+        "attention_failed", "integer", "checks" => "Attention checks of the questionnaire answered other than their right answer; empty until the questionnaire is answered.";
+    ]);
+    cols.extend(flag_columns());
+    cols
+}
+
+fn participants_base_columns() -> Vec<Column> {
+    columns![
         "session_id", "string", "" => "The session (as in sessions.csv).";
         "platform", "string", "" => "prolific, mturk or pool.";
         "participant_id", "string", "" => "The platform's participant: Prolific's PROLIFIC_PID, MTurk's workerId, the pool's participant label.";
@@ -329,9 +520,7 @@ pub fn participants_columns() -> Vec<Column> {
         "created_at", "datetime", TIME => "Consent.";
         "completed_at", "datetime", TIME => "When the questionnaire was answered; empty if not.";
         "excluded", "boolean", "" => "Whether the researcher excluded the session from analyses.";
-    ];
-    cols.extend(flag_columns());
-    cols
+    ]
 }
 
 /// `annotations.csv`: the researcher's coding of sessions, one row per
@@ -408,8 +597,9 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("events.csv", events_columns()),
         ("measures.csv", measures_columns()),
         ("surveys.csv", surveys_columns(study)),
+        ("survey_answers.csv", survey_answers_columns()),
         ("raffle/export.csv", raffle_columns()),
-        ("participants.csv", participants_columns()),
+        ("participants.csv", participants_columns(study)),
         ("annotations.csv", annotations_columns()),
         ("audit.csv", audit_columns()),
         ("analysis.csv", analysis_columns()),
@@ -577,7 +767,49 @@ pub fn raffle_row(row: &RaffleEntryRow) -> Vec<String> {
     ]
 }
 
-pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
+/// The score of a stored `test_end` event, if any.
+fn test_score(test_end: Option<&str>) -> Result<Option<u32>, String> {
+    let Some(body) = test_end else {
+        return Ok(None);
+    };
+    let event: Event = serde_json::from_str(body).map_err(|e| format!("a test_end event: {e}"))?;
+    match event.kind {
+        EventKind::TestEnd { score, .. } => Ok(Some(score)),
+        other => Err(format!("a {} event stored as test_end", other.name())),
+    }
+}
+
+/// A completed participant's bonus under `rule`: `None` without a rule,
+/// before the questionnaire, or without a score.
+fn bonus_of(row: &ParticipantRow, score: Option<u32>, rule: Option<&BonusRule>) -> Option<Amount> {
+    let rule = rule?;
+    row.surveyed_at.as_ref()?;
+    Some(rule.amount(score?))
+}
+
+pub fn participant_row(row: &ParticipantRow, rule: Option<&BonusRule>) -> Result<Vec<String>, String> {
+    let score = test_score(row.test_end.as_deref())?;
+    let bonus = bonus_of(row, score, rule);
+    let mut out = participant_base_row(row);
+    out.push(opt(score));
+    out.push(bonus.map(Amount::to_cents_string).unwrap_or_default());
+    out.push(opt(row.attention_failed));
+    out.extend(flag_cells(row.flags));
+    Ok(out)
+}
+
+/// `bonuses.csv`'s line of a participant, as Prolific's bulk bonus payment
+/// takes it (`<participant_id>,<amount>`, no header): only a completed
+/// participant with a bonus above zero.
+pub fn bonus_line(row: &ParticipantRow, rule: &BonusRule) -> Result<Option<Vec<String>>, String> {
+    let score = test_score(row.test_end.as_deref())?;
+    Ok(bonus_of(row, score, Some(rule))
+        .map(Amount::to_cents_string)
+        .filter(|amount| amount != "0.00")
+        .map(|amount| vec![row.participant.clone(), amount]))
+}
+
+fn participant_base_row(row: &ParticipantRow) -> Vec<String> {
     let optional = |v: &Option<String>| v.clone().unwrap_or_default();
     vec![
         row.session_id.clone(),
@@ -592,9 +824,6 @@ pub fn participant_row(row: &ParticipantRow) -> Vec<String> {
         optional(&row.surveyed_at),
         boolean(row.excluded),
     ]
-    .into_iter()
-    .chain(flag_cells(row.flags))
-    .collect()
 }
 
 /// The columns of `audit.csv`, as the codebook describes them.

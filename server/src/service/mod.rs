@@ -14,6 +14,7 @@ pub mod exports;
 pub mod live;
 pub mod participant;
 pub mod preview;
+pub mod questionnaire;
 pub mod raffle;
 pub mod rate;
 pub mod sessions;

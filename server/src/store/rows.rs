@@ -107,7 +107,8 @@ pub struct NewRecruit {
 #[derive(Debug, Clone)]
 pub enum Creation {
     Created(Assignment),
-    /// `close_at_target` and the target is reached.
+    /// `close_at_target` and the target is reached, or every condition is
+    /// at its own target.
     StudyComplete,
     /// The platform's participant has played before.
     AlreadyTookPart,
@@ -136,6 +137,11 @@ pub struct ParticipantRow {
     pub created_at: String,
     pub surveyed_at: Option<String>,
     pub excluded: bool,
+    /// The body of the session's `test_end` event, whose score replay
+    /// checked; `None` before the test ended.
+    pub test_end: Option<String>,
+    /// The attention checks its questionnaire failed; `None` before it.
+    pub attention_failed: Option<i64>,
     #[sqlx(flatten)]
     pub flags: SessionFlags,
 }

@@ -316,7 +316,29 @@ impl AnalysisCache {
         request: &Request,
         include_pilots: bool,
     ) -> Result<Arc<Analysis>, AnalysisError> {
-        let (rows, surveys) = read(store, include_pilots).await?;
+        self.analysis_of(
+            store,
+            &super::SurveyPlan::source(statements),
+            request,
+            include_pilots,
+        )
+        .await
+    }
+
+    /// [`Analyses::analysis`] of a study's questionnaire as `plan` reads
+    /// it: its Likert items and their directions, its exclusion rule.
+    pub async fn analysis_of(
+        &self,
+        store: &Store,
+        plan: &super::SurveyPlan,
+        request: &Request,
+        include_pilots: bool,
+    ) -> Result<Arc<Analysis>, AnalysisError> {
+        let statements = &plan.statements[..];
+        let mut request = request.clone();
+        request.survey_directions = plan.directions.clone();
+        let request = &request;
+        let (rows, surveys) = read(store, plan, include_pilots).await?;
         let key = Key::new(DataVersion::of(&rows, &surveys), request, statements);
         let slot = self
             .inner
@@ -326,7 +348,8 @@ impl AnalysisCache {
             .get_or_insert_with(key, Slot::default);
         let analysis = slot
             .get_or_try_init(|| async {
-                let sessions = self.session_inputs(store, &rows).await?;
+                let mut sessions = self.session_inputs(store, &rows).await?;
+                plan.exclude_failed(store, &mut sessions).await?;
                 let surveys: Vec<SurveyInput> = surveys.into_iter().map(super::survey_input).collect();
                 let (statements, request) = (statements.to_vec(), request.clone());
                 let inner = Arc::clone(&self.inner);
@@ -445,6 +468,7 @@ impl AnalysisCache {
 /// only with `include_pilots` (the rows differ, and so does the key).
 async fn read(
     store: &Store,
+    plan: &super::SurveyPlan,
     include_pilots: bool,
 ) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
     let period = store.current_period().await?;
@@ -458,14 +482,12 @@ async fn read(
     }
     drop(stream);
     let kept: std::collections::HashSet<SessionId> = rows.iter().map(|r| r.id).collect();
-    let mut surveys = Vec::new();
-    let mut stream = store.stream_surveys();
-    while let Some(row) = stream.next().await {
-        let row = row?;
-        if kept.contains(&row.session_id) {
-            surveys.push(row);
-        }
-    }
+    let surveys = plan
+        .surveys(store)
+        .await?
+        .into_iter()
+        .filter(|s| kept.contains(&s.session_id))
+        .collect();
     Ok((rows, surveys))
 }
 
@@ -533,6 +555,7 @@ mod tests {
             conditions: Condition::ALL.to_vec(),
             directions: Vec::new(),
             resamples: shared::analysis::DEFAULT_RESAMPLES,
+            survey_directions: Vec::new(),
         }
     }
 
