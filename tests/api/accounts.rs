@@ -760,24 +760,19 @@ async fn preview_sessions_are_counted_nowhere() {
     assert_eq!(column_of(&sessions, &id, "preview"), "false");
 }
 
-/// The sessions `sophie analyze --db` counts in its groups (`None` on
-/// PostgreSQL, whose test databases the command is not pointed at here).
-fn analysed_by_the_command(app: &TestApp, flags: &[&str]) -> Option<u64> {
-    if crate::helpers::postgres_server().is_some() {
-        return None;
-    }
-    let db = app.db_path();
+/// The sessions `sophie analyze --db` counts in its groups, on the test's
+/// database (its SQLite file, or its PostgreSQL database).
+fn analysed_by_the_command(app: &TestApp, flags: &[&str]) -> u64 {
+    let db = crate::helpers::db_arg(&app.db_path());
     let mut args = vec!["analyze", "--db", db.to_str().unwrap(), "--format", "json"];
     args.extend(flags);
     let report: Value = serde_json::from_str(&crate::tools::sophie(&args)).unwrap();
-    Some(
-        report["groups"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|g| g["sessions"].as_u64().unwrap())
-            .sum(),
-    )
+    report["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["sessions"].as_u64().unwrap())
+        .sum()
 }
 
 #[tokio::test]
@@ -799,10 +794,10 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
     }
     assert_eq!(analysed(&app).await, 0, "a pilot's sessions are not analysed");
     // Nor by `sophie analyze`, which gives the page's numbers.
-    assert_eq!(analysed_by_the_command(&app, &[]), Some(0));
+    assert_eq!(analysed_by_the_command(&app, &[]), 0);
     // Unless asked for.
     assert_eq!(analysed_with(&app, "&include_pilots=true").await, 1);
-    assert_eq!(analysed_by_the_command(&app, &["--include-pilots"]), Some(1));
+    assert_eq!(analysed_by_the_command(&app, &["--include-pilots"]), 1);
     let bad = app
         .admin(Method::GET, "/admin/analysis?format=json&include_pilots=maybe")
         .send()
@@ -843,7 +838,7 @@ async fn a_pilot_is_flagged_and_left_out_of_the_analysis() {
         1,
         "the same session outside a pilot is analysed"
     );
-    assert_eq!(analysed_by_the_command(&real, &[]), Some(1));
+    assert_eq!(analysed_by_the_command(&real, &[]), 1);
 }
 
 #[tokio::test]
