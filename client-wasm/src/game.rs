@@ -40,11 +40,39 @@ const MAX_CATCH_UP_MS: f64 = 1000.0;
 /// The pause before the first action of a trial.
 const NEW_TRIAL_MS: f64 = 600.0;
 /// The pause between "Sophie is Ready!" and the first test action.
-const TEST_PAUSE_MS: f64 = 1200.0;
-/// The pause between two test actions.
-const TEST_GAP_MS: f64 = 250.0;
+pub const TEST_PAUSE_MS: f64 = 1200.0;
+/// The pause between two test actions at the normal pace.
+pub const TEST_GAP_MS: f64 = 250.0;
+/// The longest the test is shown, from "Sophie is Ready!" to the score
+/// (plus one frame): an agent that has not learned walks to the step cap,
+/// and a participant should not wait minutes for it.
+pub const TEST_SHOWN_MAX_MS: f64 = 20_000.0;
 /// How long the test's goal or disaster flashes over the score.
 const TEST_FLASH_MS: f64 = 1500.0;
+
+/// How long each step of a test of `steps` steps is shown (its animation
+/// and the gap after it), the rule of `docs/devices.md`: the normal pace,
+/// `action_ms` + [`TEST_GAP_MS`], when the whole walk fits in
+/// [`TEST_SHOWN_MAX_MS`] after the pause; else the steps share what is left
+/// equally (188 ms each for the 100-step cap). Only the display's pace
+/// depends on it: the steps and their order are the agent's.
+pub fn test_step_ms(action_ms: u32, steps: u32) -> f64 {
+    let normal = f64::from(action_ms) + TEST_GAP_MS;
+    if steps == 0 {
+        return normal;
+    }
+    normal.min((TEST_SHOWN_MAX_MS - TEST_PAUSE_MS) / f64::from(steps))
+}
+
+/// How the test is shown: step k (from 0) begins at `origin + k *
+/// per_step_ms` and animates for `act_ms`. One origin for all steps, so the
+/// frames' rounding does not add up over a hundred of them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TestPace {
+    origin: f64,
+    per_step_ms: f64,
+    act_ms: f64,
+}
 
 /// Whether game time `t` has come to `at` (game time is a sum of fixed
 /// steps, so it may fall short of a round number by a rounding error).
@@ -215,6 +243,7 @@ pub struct Game<C: Clock, S: Storage, N: Network> {
     /// a reload that happened during an action's animation.
     next_action_at: f64,
     result: Option<(TestResult, u32)>,
+    test_pace: Option<TestPace>,
     drag: Option<Drag>,
     sent: Vec<Sent>,
     marks: Vec<Mark>,
@@ -261,6 +290,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             ready_t: None,
             next_action_at: 0.0,
             result: None,
+            test_pace: None,
             drag: None,
             sent: Vec::new(),
             marks: Vec::new(),
@@ -466,8 +496,29 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.shown = self.world.state(self.agent.state());
         self.drag = None;
         self.marks.clear();
-        self.pause(TEST_PAUSE_MS);
+        self.pace_test();
+        self.test_goes_on();
         self.outbox.flush();
+    }
+
+    /// Sets the test's pace by its length: the walk is the agent's greedy
+    /// one, so a copy of the agent walks it first. From the pause on, the
+    /// rest of the test takes at most [`TEST_SHOWN_MAX_MS`].
+    fn pace_test(&mut self) {
+        let (done, total) = match self.agent.mode() {
+            Mode::Testing { steps } => (steps, self.agent.clone().run_test().steps),
+            Mode::Tested(result) => (result.steps, result.steps),
+            Mode::Training => (0, 0),
+        };
+        let remaining = total.saturating_sub(done);
+        let action_ms = self.page.config.action_ms;
+        let per_step_ms = test_step_ms(action_ms, remaining);
+        let normal = f64::from(action_ms) + TEST_GAP_MS;
+        self.test_pace = Some(TestPace {
+            origin: self.t + TEST_PAUSE_MS - f64::from(done) * per_step_ms,
+            per_step_ms,
+            act_ms: per_step_ms * f64::from(action_ms) / normal,
+        });
     }
 
     /// A wait without a pre-action phase (in the test).
@@ -480,12 +531,17 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         };
     }
 
-    /// In the test: the score once the agent is done, else the next action
-    /// after `ms`.
-    fn test_goes_on(&mut self, ms: f64) {
+    /// In the test: the score once the agent is done, else a pause until
+    /// the next step's turn.
+    fn test_goes_on(&mut self) {
         match self.agent.mode() {
             Mode::Tested(result) => self.finish(result),
-            _ => self.pause(ms),
+            Mode::Testing { steps } => {
+                let pace = self.test_pace.expect("the test is paced when it begins");
+                let at = pace.origin + f64::from(steps) * pace.per_step_ms;
+                self.pause((at - self.t).max(0.0));
+            }
+            Mode::Training => self.phase = Phase::Idle,
         }
     }
 
@@ -616,9 +672,13 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             }
         };
         self.actions += 1;
+        let animation_ms = match (self.stage, self.test_pace) {
+            (GameStage::Testing, Some(pace)) => pace.act_ms,
+            _ => f64::from(self.page.config.action_ms),
+        };
         self.phase = Phase::Act {
             since: self.t,
-            until: self.t + f64::from(self.page.config.action_ms),
+            until: self.t + animation_ms,
             action: choice.action,
             from,
             to: step.observation,
@@ -634,7 +694,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             Outcome::Disaster => Some(Flash::Disaster),
         };
         if self.stage == GameStage::Testing {
-            self.test_goes_on(TEST_GAP_MS);
+            self.test_goes_on();
             return;
         }
         match flash {
@@ -788,7 +848,8 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             }
             LogStage::Testing => {
                 self.stage = GameStage::Testing;
-                self.test_goes_on(TEST_PAUSE_MS);
+                self.pace_test();
+                self.test_goes_on();
             }
             LogStage::Tested => {
                 let (result, points) = test_end.expect("a tested log ends with test_end");

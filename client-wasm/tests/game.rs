@@ -824,3 +824,92 @@ fn the_display_list_has_the_kitchen_in_it() {
     assert!(texts.iter().any(|t| t.starts_with("Trial 1")), "{texts:?}");
     assert!(texts.iter().any(|t| t == "Oven"));
 }
+
+#[test]
+fn no_test_is_shown_for_longer_than_the_rule_allows() {
+    use sophie_client::game::{TEST_PAUSE_MS, TEST_SHOWN_MAX_MS, test_step_ms};
+    let cap = World::get(Variant::Online).config().test_step_limit;
+    for action_ms in [100, 800, 3000, 60_000] {
+        for steps in 1..=cap {
+            let shown = TEST_PAUSE_MS + f64::from(steps) * test_step_ms(action_ms, steps);
+            assert!(
+                shown <= TEST_SHOWN_MAX_MS + 1e-6,
+                "{steps} steps of {action_ms} ms: {shown} ms"
+            );
+        }
+    }
+    // A short test keeps the normal pace: each action as long as in training.
+    assert_eq!(test_step_ms(800, 5), 1050.0);
+    assert_eq!(test_step_ms(800, cap), 188.0);
+}
+
+/// A seed whose untrained agent's test (Ready right after Start) ends as `wanted` says.
+fn seed_whose_test(condition: Condition, wanted: impl Fn(shared::TestResult) -> bool) -> u64 {
+    (0..500)
+        .find(|&seed| {
+            let mut agent = shared::Agent::new(World::get(Variant::Online), condition, seed);
+            wanted(agent.run_test())
+        })
+        .expect("some untrained agent's test ends so")
+}
+
+/// Plays a game of `seed` from Start straight to Ready and to the score;
+/// returns how long the test was shown (ms of game time).
+fn test_shown_ms(condition: Condition, seed: u64) -> (f64, Harness) {
+    let mut page = page(condition, false);
+    page.config.seed = seed;
+    let mut h = Harness::with_page(page);
+    h.start();
+    h.push(Input::Ready);
+    h.frame();
+    let ready_at = h.game.time_ms();
+    h.run_until(|g| g.stage() == GameStage::Finished, 60_000);
+    let shown = h.game.time_ms() - ready_at;
+    h.run_until(|g| g.ui().survey, 30_000);
+    assert_complete(&h.server);
+    (shown, h)
+}
+
+#[test]
+fn the_longest_test_is_shown_within_twenty_seconds_and_keeps_its_steps() {
+    let condition = Condition::Baseline;
+    let seed = seed_whose_test(condition, |r| r.outcome == shared::TestOutcome::Truncated);
+    let (shown, h) = test_shown_ms(condition, seed);
+    // The rule's bound plus the frame the last step ends in.
+    assert!(
+        shown <= sophie_client::game::TEST_SHOWN_MAX_MS + 1000.0 / 60.0,
+        "the test took {shown} ms"
+    );
+    let cap = h.server.world.config().test_step_limit as usize;
+    let test_actions = h
+        .server
+        .events
+        .iter()
+        .skip_while(|e| e.kind != EventKind::Ready)
+        .filter(|e| matches!(e.kind, EventKind::Action { .. }))
+        .count();
+    assert_eq!(test_actions, cap, "the walk went to the cap");
+    assert!(matches!(
+        h.server.events.last().unwrap().kind,
+        EventKind::TestEnd {
+            outcome: shared::TestOutcome::Truncated,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn a_short_test_is_shown_at_the_training_pace() {
+    use sophie_client::game::{TEST_GAP_MS, TEST_PAUSE_MS};
+    let condition = Condition::Baseline;
+    let seed = seed_whose_test(condition, |r| (3..=10).contains(&r.steps));
+    let (shown, h) = test_shown_ms(condition, seed);
+    let steps = h.debug()["test"]["steps"].as_f64().unwrap();
+    let normal = f64::from(h.page.config.action_ms) + TEST_GAP_MS;
+    // Each step but the last is an action and its gap; the score comes as the last action ends.
+    let least = TEST_PAUSE_MS + (steps - 1.0) * normal + f64::from(h.page.config.action_ms);
+    assert!(
+        shown >= least && shown <= least + 2.0 * 1000.0 / 60.0,
+        "{shown} ms for {steps} steps, {least} ms expected"
+    );
+}
