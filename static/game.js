@@ -10,6 +10,18 @@ const BASE = document.getElementById("game")?.dataset.base ?? "";
 const CLIENT = `${BASE}/static/pkg/sophie_client.js`;
 const CLIENT_WASM = `${BASE}/static/pkg/sophie_client_bg.wasm`;
 
+// The game's words (`data-strings` of #game, message id -> text); a
+// missing id shows as itself, as in the game.
+function strings(root) {
+  try {
+    const parsed = JSON.parse(root?.dataset.strings ?? "{}");
+    return parsed && typeof parsed === "object" ? parsed : {};
+  } catch (_) {
+    return {};
+  }
+}
+const say = (root, id) => strings(root)[id] ?? id;
+
 function addStylesheet() {
   const href = `${BASE}/static/game.css`;
   if (!document.querySelector(`link[href="${href}"]`)) {
@@ -35,11 +47,7 @@ async function showProblem(root, error) {
   const p = document.createElement("p");
   p.id = "game-problem";
   p.setAttribute("role", "alert");
-  p.textContent = (await clientMissing())
-    ? "Sorry, the game is missing from this study's server, so it cannot start. " +
-      "Please tell the researchers running the study; reloading will not help."
-    : "Sorry, the game could not start in this browser. Please reload the page, " +
-      "or try a current version of Firefox, Chrome, Edge or Safari.";
+  p.textContent = say(root, (await clientMissing()) ? "game-missing" : "game-failed");
   root.append(p);
 }
 
@@ -60,9 +68,7 @@ function showUnsupported(root) {
   const p = document.createElement("p");
   p.id = "game-problem";
   p.setAttribute("role", "alert");
-  p.textContent =
-    "Sorry, this browser cannot run the game (it needs WebAssembly and a canvas). " +
-    "Please try a current version of Firefox, Chrome, Edge or Safari. ";
+  p.textContent = say(root, "game-unsupported") + " ";
   if (root.dataset.unsupported) {
     const back = document.createElement("a");
     back.href = root.dataset.unsupported;

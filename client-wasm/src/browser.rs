@@ -24,6 +24,8 @@ use crate::game::{Button, Game, GameStage, Input, Ui};
 use crate::ports::{Clock, NetError, Network, Reply, Request, Response, Storage};
 use crate::scene::{self, Align, Cmd, Rgba};
 use crate::session::PageData;
+use crate::strings::Strings;
+use crate::teach::Key;
 
 type Queue = Rc<RefCell<VecDeque<Input>>>;
 
@@ -160,8 +162,11 @@ struct Dom {
     ready: HtmlButtonElement,
     score: HtmlElement,
     text: HtmlElement,
+    keys: HtmlElement,
     problem: HtmlElement,
     next: HtmlElement,
+    /// The survey link's words, for when it appears.
+    to_survey: String,
 }
 
 fn element<T: JsCast>(document: &Document, tag: &str) -> Result<T, JsValue> {
@@ -172,16 +177,19 @@ fn element<T: JsCast>(document: &Document, tag: &str) -> Result<T, JsValue> {
 }
 
 impl Dom {
-    fn build(document: Document, root: HtmlElement) -> Result<Dom, JsValue> {
+    fn build(document: Document, root: HtmlElement, strings: &Strings) -> Result<Dom, JsValue> {
         let stage = element::<HtmlElement>(&document, "div")?;
         stage.set_class_name("sophie-stage");
         let canvas = element::<HtmlCanvasElement>(&document, "canvas")?;
         canvas.set_id("scene");
         canvas.set_width(scene::WIDTH as u32);
         canvas.set_height(scene::HEIGHT as u32);
-        // The picture is described in words by #scene-text.
-        canvas.set_attribute("role", "img")?;
-        canvas.set_attribute("aria-label", "Sophie's kitchen (described below)")?;
+        // The picture is described in words by #scene-text; the kitchen
+        // takes the keys of #keyboard-help while it has the focus.
+        canvas.set_tab_index(0);
+        canvas.set_attribute("role", "application")?;
+        canvas.set_attribute("aria-label", strings.get("game-canvas-label"))?;
+        canvas.set_attribute("aria-describedby", "keyboard-help scene-text")?;
         stage.append_child(&canvas)?;
 
         let controls = element::<HtmlElement>(&document, "div")?;
@@ -189,11 +197,11 @@ impl Dom {
         let start = element::<HtmlButtonElement>(&document, "button")?;
         start.set_id("start-button");
         start.set_type("button");
-        start.set_text_content(Some("Start"));
+        start.set_text_content(Some(strings.get("game-start")));
         let ready = element::<HtmlButtonElement>(&document, "button")?;
         ready.set_id("ready-button");
         ready.set_type("button");
-        ready.set_text_content(Some("Sophie is Ready!"));
+        ready.set_text_content(Some(strings.get("game-ready")));
         let score = element::<HtmlElement>(&document, "p")?;
         score.set_id("score");
         score.set_class_name("sophie-score");
@@ -212,10 +220,14 @@ impl Dom {
         problem.set_hidden(true);
         let next = element::<HtmlElement>(&document, "p")?;
         next.set_class_name("sophie-next");
+        let keys = element::<HtmlElement>(&document, "p")?;
+        keys.set_id("keyboard-help");
+        keys.set_class_name("sophie-keys");
 
         root.append_child(&stage)?;
         root.append_child(&controls)?;
         root.append_child(&text)?;
+        root.append_child(&keys)?;
         root.append_child(&problem)?;
         root.append_child(&next)?;
         Ok(Dom {
@@ -226,8 +238,10 @@ impl Dom {
             ready,
             score,
             text,
+            keys,
             problem,
             next,
+            to_survey: strings.get("game-to-survey").to_owned(),
         })
     }
 
@@ -254,6 +268,9 @@ impl Dom {
         if last.map(|l| &l.description) != Some(&ui.description) {
             self.text.set_text_content(Some(&ui.description));
         }
+        if last.map(|l| &l.keys) != Some(&ui.keys) {
+            self.keys.set_text_content(Some(&ui.keys));
+        }
         if last.map(|l| &l.problem) != Some(&ui.problem) {
             self.problem.set_hidden(ui.problem.is_none());
             self.problem.set_text_content(ui.problem.as_deref());
@@ -263,7 +280,7 @@ impl Dom {
             let link = element::<HtmlAnchorElement>(&self.document, "a")?;
             link.set_id("to-survey");
             link.set_href(&format!("{}/survey", base_of(&self.root)));
-            link.set_text_content(Some("Continue to the questionnaire"));
+            link.set_text_content(Some(&self.to_survey));
             self.next.append_child(&link)?;
             self.root.class_list().add_1("sophie-done")?;
         }
@@ -517,6 +534,7 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
         root.get_attribute("data-condition"),
         root.get_attribute("data-variant"),
         root.get_attribute("data-config"),
+        root.get_attribute("data-strings"),
     )
     .map_err(|e| JsValue::from_str(&e.0))?;
     let perf = w.performance().ok_or("no performance clock")?;
@@ -532,7 +550,7 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
     let storage = WebStorage(w.local_storage().ok().flatten());
     let game = Game::new(page, WebClock(perf.clone()), storage, network);
 
-    let dom = Dom::build(document.clone(), root)?;
+    let dom = Dom::build(document.clone(), root, game.strings())?;
     let pixel_ratio = w.device_pixel_ratio().clamp(1.0, 3.0);
     dom.canvas.set_width((scene::WIDTH * pixel_ratio) as u32);
     dom.canvas.set_height((scene::HEIGHT * pixel_ratio) as u32);
@@ -573,6 +591,7 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
                 y,
                 button: e.button(),
                 alt: e.alt_key(),
+                touch: e.pointer_type() == "touch",
             }
         })?;
         let c = canvas.clone();
@@ -591,7 +610,19 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
         queue_on(&canvas, "pointerleave", &queue, |_: &PointerEvent| {
             Input::PointerLeave
         })?;
-        // Right-click is guidance, never the browser's menu.
+        // The keys of `teach::Key` while the kitchen has the focus; the
+        // arrows then move no page.
+        let keys = queue.clone();
+        listen(&canvas, "keydown", move |e: web_sys::KeyboardEvent| {
+            if e.ctrl_key() || e.meta_key() || e.alt_key() {
+                return;
+            }
+            if let Some(key) = Key::from_dom(&e.key(), e.shift_key()) {
+                e.prevent_default();
+                keys.borrow_mut().push_back(Input::Key(key));
+            }
+        })?;
+        // Right-click (and a long press) is guidance, never the browser's menu.
         listen(&canvas, "contextmenu", move |e: web_sys::Event| {
             e.prevent_default()
         })?;
@@ -792,8 +823,16 @@ mod researcher {
             .get_context("2d")?
             .ok_or("no 2d canvas")?
             .dyn_into::<CanvasRenderingContext2d>()?;
+        // The picture's words as the participant saw them (`data-strings`
+        // of `#viewer`, as `/play` gives them); without them each shows its id.
+        let strings = root
+            .get_attribute("data-strings")
+            .map(|json| Strings::from_json(&json))
+            .transpose()
+            .map_err(|e| JsValue::from_str(&e))?
+            .unwrap_or_default();
         let app = Rc::new(RefCell::new(ViewerApp {
-            viewer: Viewer::new(),
+            viewer: Viewer::new(strings),
             ctx,
             cmds: Vec::with_capacity(256),
             dash: js_sys::Array::of2(&JsValue::from_f64(8.0), &JsValue::from_f64(6.0)).into(),

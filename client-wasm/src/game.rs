@@ -29,9 +29,10 @@ use shared::{
 
 use crate::outbox::{Outbox, Policy};
 use crate::ports::{Clock, Network, Reply, Request, RequestKind, Response, Storage};
-use crate::scene::{self, Cmd, Flash, View};
+use crate::scene::{self, Case, Cmd, Flash, View};
 use crate::session::PageData;
-use crate::teach::{self, Drag, Mark, PressKind, Sent};
+use crate::strings::Strings;
+use crate::teach::{self, Drag, Key, Mark, PressKind, Sent};
 
 /// One update of the game logic: 60 per second of game time.
 pub const STEP_MS: f64 = 1000.0 / 60.0;
@@ -74,6 +75,14 @@ struct TestPace {
     act_ms: f64,
 }
 
+/// A finger down, not yet moved: guidance at `at` if it stays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LongPress {
+    x: f64,
+    y: f64,
+    at: f64,
+}
+
 /// Whether game time `t` has come to `at` (game time is a sum of fixed
 /// steps, so it may fall short of a round number by a rounding error).
 fn reached(t: f64, at: f64) -> bool {
@@ -83,13 +92,17 @@ fn reached(t: f64, at: f64) -> bool {
 /// Something that happened outside the game: a DOM event or a network answer.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Input {
-    /// A pointer button went down at canvas coordinates (800x600).
+    /// A pointer button went down at canvas coordinates (800x600); `touch`
+    /// for a finger (a long press is then guidance).
     PointerDown {
         x: f64,
         y: f64,
         button: i16,
         alt: bool,
+        touch: bool,
     },
+    /// A key pressed while the kitchen has the keyboard focus.
+    Key(Key),
     PointerMove {
         x: f64,
         y: f64,
@@ -193,6 +206,8 @@ pub struct Ui {
     pub score: Option<String>,
     /// The scene in words (the text alternative).
     pub description: String,
+    /// How to teach with the keyboard (the canvas's description).
+    pub keys: String,
     /// Whether the link to the survey may appear: the whole log is acknowledged.
     pub survey: bool,
     /// A problem to show the participant, if any.
@@ -248,6 +263,13 @@ pub struct Game<C: Clock, S: Storage, N: Network> {
     sent: Vec<Sent>,
     marks: Vec<Mark>,
     pointer: Option<(f64, f64)>,
+    /// A finger's press that becomes guidance if held still long enough.
+    long_press: Option<LongPress>,
+    /// The object the keyboard highlights.
+    selected: Option<Object>,
+    /// Whether the participant teaches by touch (their last press was a
+    /// finger's): the hints then say so.
+    touch: bool,
     boot_asked: bool,
     boot_failures: u32,
     boot_retry_at: f64,
@@ -295,6 +317,9 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             sent: Vec::new(),
             marks: Vec::new(),
             pointer: None,
+            long_press: None,
+            selected: None,
+            touch: false,
             boot_asked: true,
             boot_failures: 0,
             boot_retry_at: 0.0,
@@ -360,10 +385,24 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
 
     fn handle(&mut self, input: Input) {
         match input {
-            Input::PointerDown { x, y, button, alt } => {
+            Input::PointerDown {
+                x,
+                y,
+                button,
+                alt,
+                touch,
+            } => {
                 self.pointer = Some((x, y));
+                self.touch = touch;
                 if !self.takes_messages() {
                     return;
+                }
+                if touch && self.page.condition.has_guidance() {
+                    self.long_press = Some(LongPress {
+                        x,
+                        y,
+                        at: self.t + teach::LONG_PRESS_MS,
+                    });
                 }
                 match teach::press_kind(button, alt) {
                     Some(PressKind::Guidance) => {
@@ -391,12 +430,18 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             }
             Input::PointerMove { x, y } => {
                 self.pointer = Some((x, y));
+                if let Some(press) = self.long_press
+                    && (press.x - x).hypot(press.y - y) > teach::LONG_PRESS_SLOP_PX
+                {
+                    self.long_press = None;
+                }
                 if let Some(drag) = &mut self.drag {
                     drag.y = y;
                 }
             }
             Input::PointerUp { x, y } => {
                 self.pointer = Some((x, y));
+                self.long_press = None;
                 if let Some(mut drag) = self.drag.take() {
                     drag.y = y;
                     if self.takes_messages() && drag.value().abs() >= teach::MIN_VALUE {
@@ -404,7 +449,11 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     }
                 }
             }
-            Input::PointerCancel => self.drag = None,
+            Input::PointerCancel => {
+                self.drag = None;
+                self.long_press = None;
+            }
+            Input::Key(key) => self.key(key),
             Input::PointerLeave => self.pointer = None,
             Input::Start => {
                 if self.stage == GameStage::Practice {
@@ -423,6 +472,82 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                 self.outbox.persist(&mut self.storage);
             }
             Input::Response(response) => self.on_response(response),
+        }
+    }
+
+    /// The keyboard's way to teach: the same messages as the pointer's.
+    fn key(&mut self, key: Key) {
+        if !self.takes_messages() {
+            return;
+        }
+        match key {
+            Key::Feedback { positive, strong } => {
+                let about = self.selected.filter(|_| self.page.config.object_rewards);
+                let (x, y) = self
+                    .selected
+                    .and_then(|o| self.box_of(o))
+                    .unwrap_or((scene::WIDTH / 2.0, scene::HEIGHT / 2.0));
+                let value = teach::key_feedback_value(positive, strong);
+                let y0 = y + value * teach::FULL_SCALE_PX / 2.0;
+                self.reward(Drag {
+                    x0: x,
+                    y0,
+                    y: y0 - value * teach::FULL_SCALE_PX,
+                    about,
+                });
+            }
+            Key::NextObject | Key::PreviousObject => {
+                let objects: Vec<Object> = scene::hit_boxes(&self.view("", "", ""))
+                    .into_iter()
+                    .map(|(o, _)| o)
+                    .collect();
+                if objects.is_empty() {
+                    return;
+                }
+                let n = objects.len();
+                let at = self.selected.and_then(|s| objects.iter().position(|&o| o == s));
+                let next = match (at, key == Key::NextObject) {
+                    (None, true) => 0,
+                    (None, false) => n - 1,
+                    (Some(i), true) => (i + 1) % n,
+                    (Some(i), false) => (i + n - 1) % n,
+                };
+                self.selected = Some(objects[next]);
+            }
+            Key::Guide => {
+                if self.page.condition.has_guidance()
+                    && let Some(object) = self.selected
+                {
+                    self.guide(object);
+                }
+            }
+            Key::Clear => self.selected = None,
+        }
+    }
+
+    /// The centre of an object's box on screen.
+    fn box_of(&self, object: Object) -> Option<(f64, f64)> {
+        scene::hit_boxes(&self.view("", "", ""))
+            .into_iter()
+            .find(|(o, _)| *o == object)
+            .map(|(_, r)| r.centre())
+    }
+
+    /// A finger held still on an object long enough guides Sophie to it.
+    fn long_press_due(&mut self) {
+        let Some(press) = self.long_press else {
+            return;
+        };
+        if !reached(self.t, press.at) {
+            return;
+        }
+        self.long_press = None;
+        if self.takes_messages()
+            && let Some(object) = self.object_at(press.x, press.y)
+        {
+            // Guidance, not feedback: the press sends nothing more.
+            self.drag = None;
+            self.guide(object);
         }
     }
 
@@ -482,6 +607,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.stage = GameStage::Training;
         self.trial = 1;
         self.drag = None;
+        self.long_press = None;
         self.marks.clear();
         self.sent.clear();
         self.outbox.flush();
@@ -495,6 +621,8 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         self.stage = GameStage::Testing;
         self.shown = self.world.state(self.agent.state());
         self.drag = None;
+        self.long_press = None;
+        self.selected = None;
         self.marks.clear();
         self.pace_test();
         self.test_goes_on();
@@ -592,6 +720,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             GameStage::Training | GameStage::Testing | GameStage::Finished => self.update_phase(),
             GameStage::Practice | GameStage::Broken => {}
         }
+        self.long_press_due();
         let t = self.t;
         self.sent.retain(|s| t - s.at < teach::AFTERGLOW_MS);
         self.marks.retain(|m| t - m.at < teach::MARK_MS);
@@ -915,8 +1044,12 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             header_right,
             footer,
             practice: self.stage == GameStage::Practice,
+            strings: &self.page.strings,
         };
-        if self.page.config.object_rewards && self.takes_messages() {
+        if self.takes_messages() {
+            view.hover = self.selected;
+        }
+        if self.page.config.object_rewards && self.takes_messages() && view.hover.is_none() {
             view.hover = self.pointer.and_then(|(x, y)| scene::object_at(&view, x, y));
         }
         view
@@ -926,39 +1059,66 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         scene::object_at(&self.view("", "", ""), x, y)
     }
 
+    /// A message of the page's strings.
+    fn say(&self, id: &str) -> String {
+        self.page.strings.get(id).to_owned()
+    }
+
+    /// A message with its placeholders filled.
+    fn say_with(&self, id: &str, args: &[(&str, &str)]) -> String {
+        self.page.strings.format(id, args)
+    }
+
+    fn object_words(&self, object: Object, case: Case) -> String {
+        scene::object_words(&self.page.strings, object, case)
+    }
+
     fn texts(&self) -> (String, String, String) {
         let guidance = self.page.condition.has_guidance();
+        let strings = &self.page.strings;
         match self.stage {
             GameStage::Loading => (
-                "Loading".into(),
+                self.say("game-loading"),
                 String::new(),
-                "Getting the kitchen ready...".into(),
+                self.say("game-loading-footer"),
             ),
             GameStage::Practice => (
-                "Practice".into(),
-                "Sophie is not learning yet".into(),
-                if guidance {
-                    "Try it: drag up or down to give feedback, right-click an object to guide. Then press Start.".into()
-                } else {
-                    "Try it: drag up or down on the kitchen to give feedback. Then press Start.".into()
-                },
+                self.say("game-practice"),
+                self.say("game-practice-not-learning"),
+                self.say(match (guidance, self.touch) {
+                    (true, false) => "game-practice-hint-mouse",
+                    (true, true) => "game-practice-hint-touch",
+                    (false, _) => "game-practice-hint",
+                }),
             ),
             GameStage::Training => {
                 let footer = match &self.phase {
-                    Phase::Act { action, .. } => format!("Sophie {}", scene::action_words(*action)),
+                    Phase::Act { action, .. } => self.say_with(
+                        "game-training-acts",
+                        &[("action", &scene::action_words(strings, *action))],
+                    ),
                     Phase::Flash {
                         flash: Flash::Goal, ..
-                    } => "The cake is baked! A new round begins.".into(),
-                    Phase::Flash { .. } => "Oh no! A new round begins.".into(),
+                    } => self.say("game-training-goal"),
+                    Phase::Flash { .. } => self.say("game-training-disaster"),
                     _ => match self.gaze_now() {
-                        Some(o) => format!("Sophie looks at the {o}"),
-                        None if guidance => "Sophie is deciding what to do next (you may guide her)".into(),
-                        None => "Sophie is deciding what to do next".into(),
+                        Some(o) => self.say_with(
+                            "game-training-gaze",
+                            &[("object", &self.object_words(o, Case::Accusative))],
+                        ),
+                        None if guidance => self.say("game-training-deciding-guidance"),
+                        None => self.say("game-training-deciding"),
                     },
                 };
                 (
-                    format!("Trial {} \u{b7} {} actions", self.trial, self.actions),
-                    "Sophie is learning".into(),
+                    self.say_with(
+                        "game-training-status",
+                        &[
+                            ("trial", &self.trial.to_string()),
+                            ("actions", &self.actions.to_string()),
+                        ],
+                    ),
+                    self.say("game-training-learning"),
                     footer,
                 )
             }
@@ -969,32 +1129,38 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
                     Mode::Training => 0,
                 };
                 let footer = match &self.phase {
-                    Phase::Act { action, .. } => format!("Test: Sophie {}", scene::action_words(*action)),
-                    _ => "Test: Sophie bakes on her own now".into(),
+                    Phase::Act { action, .. } => self.say_with(
+                        "game-test-acts",
+                        &[("action", &scene::action_words(strings, *action))],
+                    ),
+                    _ => self.say("game-test-alone"),
                 };
                 (
-                    format!("Test \u{b7} step {steps}"),
-                    "Sophie's test".into(),
+                    self.say_with("game-test-status", &[("step", &steps.to_string())]),
+                    self.say("game-test-title"),
                     footer,
                 )
             }
             GameStage::Finished => {
                 let (result, points) = self.result.expect("finished with a result");
+                let points = points.to_string();
                 let how = match result.outcome {
-                    TestOutcome::Goal => format!("Sophie baked the cake in {} steps.", result.steps),
-                    TestOutcome::Disaster => "Sophie's test ended in a disaster.".into(),
-                    TestOutcome::Truncated => "Sophie did not finish within the step limit.".into(),
+                    TestOutcome::Goal => {
+                        self.say_with("game-over-goal", &[("steps", &result.steps.to_string())])
+                    }
+                    TestOutcome::Disaster => self.say("game-over-disaster"),
+                    TestOutcome::Truncated => self.say("game-over-truncated"),
                 };
                 (
-                    "Test over".into(),
-                    format!("Score: {points}"),
-                    format!("{how} Your score: {points}."),
+                    self.say("game-over"),
+                    self.say_with("game-over-score", &[("points", &points)]),
+                    self.say_with("game-over-footer", &[("how", &how), ("points", &points)]),
                 )
             }
             GameStage::Broken => (
-                "Sorry".into(),
+                self.say("game-broken"),
                 String::new(),
-                "Something went wrong. Please reload the page.".into(),
+                self.say("game-broken-footer"),
             ),
         }
     }
@@ -1007,6 +1173,7 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
 
     /// What the page around the canvas should show.
     pub fn ui(&self) -> Ui {
+        let guidance = self.page.condition.has_guidance();
         let start = match self.stage {
             GameStage::Practice => Button::Enabled,
             GameStage::Loading => Button::Disabled,
@@ -1017,46 +1184,75 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
             GameStage::Loading | GameStage::Practice => Button::Disabled,
             _ => Button::Hidden,
         };
-        let score = self.result.map(|(result, points)| match result.outcome {
-            TestOutcome::Goal => format!(
-                "Score: {points} (Sophie baked the cake in {} steps)",
-                result.steps
-            ),
-            _ => format!("Score: {points} (Sophie did not bake the cake)"),
+        let score = self.result.map(|(result, points)| {
+            let points = points.to_string();
+            match result.outcome {
+                TestOutcome::Goal => self.say_with(
+                    "game-score-goal",
+                    &[("points", &points), ("steps", &result.steps.to_string())],
+                ),
+                _ => self.say_with("game-score-other", &[("points", &points)]),
+            }
         });
-        let mut description = match self.stage {
-            GameStage::Loading => "Loading the kitchen.".to_owned(),
-            GameStage::Practice => "Practice, Sophie is not learning yet. ".to_owned(),
-            GameStage::Training => format!("Trial {}. ", self.trial),
-            GameStage::Testing => "Test. ".to_owned(),
-            GameStage::Finished => "The test is over. ".to_owned(),
-            GameStage::Broken => String::new(),
-        };
+        // Sentences of the text alternative, joined with spaces.
+        let mut said: Vec<String> = Vec::new();
+        match self.stage {
+            GameStage::Loading => said.push(self.say("game-describe-loading")),
+            GameStage::Practice => said.push(self.say("game-describe-practice")),
+            GameStage::Training => {
+                said.push(self.say_with("game-describe-trial", &[("trial", &self.trial.to_string())]))
+            }
+            GameStage::Testing => said.push(self.say("game-describe-test")),
+            GameStage::Finished => said.push(self.say("game-describe-over")),
+            GameStage::Broken => {}
+        }
         if self.stage != GameStage::Loading {
-            description.push_str(&scene::describe(self.page.variant, &self.shown));
+            said.push(scene::describe(
+                &self.page.strings,
+                self.page.variant,
+                &self.shown,
+            ));
         }
         if let Phase::Flash { flash, .. } = self.phase {
-            description.push_str(if flash == Flash::Goal {
-                " Goal! The cake is baked."
+            said.push(self.say(if flash == Flash::Goal {
+                "game-describe-goal"
             } else {
-                " Disaster!"
-            });
+                "game-describe-disaster"
+            }));
         }
         if let Some(o) = self.gaze_now() {
-            description.push_str(&format!(" Sophie looks at the {o}."));
+            said.push(self.say_with(
+                "game-describe-gaze",
+                &[("object", &self.object_words(o, Case::Accusative))],
+            ));
+        }
+        if let Some(o) = self.selected.filter(|_| self.takes_messages()) {
+            said.push(self.say_with(
+                "game-describe-highlighted",
+                &[("object", &self.object_words(o, Case::Nominative))],
+            ));
         }
         if let Some(s) = &score {
-            description.push(' ');
-            description.push_str(s);
-            description.push('.');
+            said.push(format!("{s}."));
         }
         Ui {
             start,
             ready,
             score,
-            description,
+            description: said.join(" "),
+            keys: self.say(if guidance {
+                "game-keys-guidance"
+            } else if self.page.config.object_rewards {
+                "game-keys-object"
+            } else {
+                "game-keys"
+            }),
             survey: self.stage == GameStage::Finished && self.outbox.all_acknowledged(),
-            problem: self.problem.clone().or_else(|| self.delay_notice()),
+            problem: self
+                .problem
+                .as_ref()
+                .map(|why| self.say_with("game-problem", &[("why", why)]))
+                .or_else(|| self.delay_notice()),
         }
     }
 
@@ -1064,15 +1260,17 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
     /// is lost, the game keeps trying.
     fn delay_notice(&self) -> Option<String> {
         if self.stage == GameStage::Loading && self.boot_failures >= 3 {
-            return Some("We cannot reach the study server at the moment. The game keeps trying; please check your connection.".into());
+            return Some(self.say("game-notice-unreachable"));
         }
         if self.stage != GameStage::Loading && self.outbox.failures() >= 3 {
-            return Some(
-                "Saving is delayed, but nothing is lost: the game keeps trying. Please keep this page open."
-                    .into(),
-            );
+            return Some(self.say("game-notice-saving"));
         }
         None
+    }
+
+    /// The page's words, for the buttons and labels around the canvas.
+    pub fn strings(&self) -> &Strings {
+        &self.page.strings
     }
 
     /// A read-only snapshot for tests and debugging (`window.sophie`).

@@ -19,6 +19,8 @@
 //!     condition: shared::Condition::Baseline,
 //!     variant: shared::Variant::Online,
 //!     config: GameConfig::default(),
+//!     // `data-strings`: the game's words, here none (each shows as its id).
+//!     strings: sophie_client::strings::Strings::default(),
 //! };
 //! let clock = ManualClock::new();
 //! let net = RecordingNetwork::new();
@@ -48,8 +50,11 @@ pub mod outbox;
 pub mod ports;
 pub mod scene;
 pub mod session;
+pub mod strings;
 pub mod teach;
 pub mod viewer;
 
 #[cfg(target_arch = "wasm32")]
 mod browser;
+#[cfg(test)]
+mod ftl;

@@ -6,6 +6,7 @@
 use shared::world::{BowlState, Location, TrayState};
 use shared::{Action, Object, Place, State, Variant};
 
+use crate::strings::Strings;
 use crate::teach::{self, Drag, Mark, Sent};
 
 pub const WIDTH: f64 = 800.0;
@@ -134,6 +135,8 @@ pub struct View<'a> {
     pub header_right: &'a str,
     pub footer: &'a str,
     pub practice: bool,
+    /// The page's words (`data-strings`).
+    pub strings: &'a Strings,
 }
 
 const SOPHIE: (f64, f64) = (400.0, 455.0);
@@ -385,7 +388,7 @@ fn box_of(boxes: &[(Object, Rect)], object: Object) -> Option<&Rect> {
 /// Paints the frame into `out` (cleared first).
 pub fn draw(view: &View, out: &mut Vec<Cmd>) {
     out.clear();
-    draw_room(out);
+    draw_room(out, view.strings);
     let boxes = object_boxes(view);
     let shown = if view.progress >= 0.5 {
         &view.to
@@ -399,7 +402,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
     }
     for &(o, r) in &boxes {
         if shown.location(o) != Location::Held {
-            draw_object(out, o, r, shown);
+            draw_object(out, o, r, shown, view.strings);
         }
     }
     if let Some(g) = view.gaze
@@ -423,11 +426,11 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
             width: 3.0,
         });
     }
-    draw_sophie(out, sophie_angle(view));
+    draw_sophie(out, sophie_angle(view), view.strings);
     // Held objects sit in front of her.
     for &(o, r) in &boxes {
         if shown.location(o) == Location::Held {
-            draw_object(out, o, r, shown);
+            draw_object(out, o, r, shown, view.strings);
         }
     }
     for mark in view.marks {
@@ -450,25 +453,23 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
         let age = view.now - sent.at;
         if (0.0..teach::AFTERGLOW_MS).contains(&age) {
             let fade = 1.0 - age / teach::AFTERGLOW_MS;
-            let label = if view.practice { "practice" } else { "sent" };
-            draw_feedback(
-                out,
-                sent.x,
-                sent.y - age * 0.05,
-                sent.value,
-                sent.about,
-                fade,
-                Some(label),
-            );
+            let label = view.strings.get(if view.practice {
+                "game-feedback-practice"
+            } else {
+                "game-feedback-sent"
+            });
+            let caption = feedback_caption(view.strings, sent.value, sent.about, Some(label));
+            draw_feedback(out, sent.x, sent.y - age * 0.05, sent.value, &caption, fade);
         }
     }
     if let Some(drag) = view.drag {
-        draw_feedback(out, drag.x0, drag.y0, drag.value(), drag.about, 1.0, None);
+        let caption = feedback_caption(view.strings, drag.value(), drag.about, None);
+        draw_feedback(out, drag.x0, drag.y0, drag.value(), &caption, 1.0);
     }
     if let Some((flash, alpha)) = view.flash {
         let (label, colour) = match flash {
-            Flash::Goal => ("Goal!", Rgba::rgb(30, 140, 60)),
-            Flash::Disaster => ("Disaster", Rgba::rgb(190, 30, 30)),
+            Flash::Goal => (view.strings.get("game-flash-goal"), Rgba::rgb(30, 140, 60)),
+            Flash::Disaster => (view.strings.get("game-flash-disaster"), Rgba::rgb(190, 30, 30)),
         };
         out.push(Cmd::Fill(
             Rect {
@@ -531,7 +532,7 @@ pub fn draw(view: &View, out: &mut Vec<Cmd>) {
     );
 }
 
-fn draw_room(out: &mut Vec<Cmd>) {
+fn draw_room(out: &mut Vec<Cmd>, strings: &Strings) {
     out.push(Cmd::Fill(
         Rect {
             x: 0.0,
@@ -591,7 +592,13 @@ fn draw_room(out: &mut Vec<Cmd>) {
             WOOD,
         ));
     }
-    text(out, SHELF.x + SHELF.w / 2.0, SHELF.y - 10.0, "Shelf", LABEL);
+    text(
+        out,
+        SHELF.x + SHELF.w / 2.0,
+        SHELF.y - 10.0,
+        strings.get("game-label-shelf"),
+        LABEL,
+    );
     // The table: a top and two legs.
     out.push(Cmd::Fill(TABLE, WOOD));
     for x in [TABLE.x + 16.0, TABLE.x + TABLE.w - 28.0] {
@@ -605,7 +612,7 @@ fn draw_room(out: &mut Vec<Cmd>) {
             DARK_WOOD,
         ));
     }
-    text(out, 400.0, TABLE.y + 60.0, "Table", LABEL);
+    text(out, 400.0, TABLE.y + 60.0, strings.get("game-label-table"), LABEL);
     // The brick oven with its opening.
     out.push(Cmd::Fill(OVEN, BRICK));
     for row in 0..10 {
@@ -636,10 +643,16 @@ fn draw_room(out: &mut Vec<Cmd>) {
         },
         Rgba(255, 120, 30, 0.8),
     ));
-    text(out, OVEN.x + OVEN.w / 2.0, OVEN.y - 10.0, "Oven", LABEL);
+    text(
+        out,
+        OVEN.x + OVEN.w / 2.0,
+        OVEN.y - 10.0,
+        strings.get("game-label-oven"),
+        LABEL,
+    );
 }
 
-fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
+fn draw_sophie(out: &mut Vec<Cmd>, angle: f64, strings: &Strings) {
     let (x, y) = SOPHIE;
     let body = Rgba::rgb(120, 80, 170);
     let (c, s) = (angle.cos(), angle.sin());
@@ -684,7 +697,13 @@ fn draw_sophie(out: &mut Vec<Cmd>, angle: f64) {
             colour: INK,
         });
     }
-    text(out, x, y + 62.0, "Sophie", Style { size: 16.0, ..LABEL });
+    text(
+        out,
+        x,
+        y + 62.0,
+        strings.get("game-label-sophie"),
+        Style { size: 16.0, ..LABEL },
+    );
 }
 
 // What the tray and the bowl hold.
@@ -692,13 +711,19 @@ const FLOUR: Rgba = Rgba::rgb(250, 250, 245);
 const YOLK: Rgba = Rgba::rgb(245, 185, 60);
 const BATTER: Rgba = Rgba::rgb(240, 215, 130);
 
-fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
+fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State, strings: &Strings) {
     let (cx, cy) = r.centre();
     match object {
         Object::Flour => {
             out.push(Cmd::Fill(r, Rgba::rgb(236, 226, 200)));
             out.push(Cmd::Stroke(r, Rgba::rgb(160, 140, 100), 1.5));
-            text(out, cx, cy + 5.0, "FLOUR", Style { size: 10.0, ..LABEL });
+            text(
+                out,
+                cx,
+                cy + 5.0,
+                strings.get("game-label-flour-bag"),
+                Style { size: 10.0, ..LABEL },
+            );
         }
         Object::Eggs => {
             out.push(Cmd::Fill(r, Rgba::rgb(170, 160, 140)));
@@ -794,15 +819,28 @@ fn draw_object(out: &mut Vec<Cmd>, object: Object, r: Rect, state: &State) {
     }
 }
 
-fn draw_feedback(
-    out: &mut Vec<Cmd>,
-    x: f64,
-    y: f64,
-    value: f64,
-    about: Option<Object>,
-    alpha: f64,
-    label: Option<&str>,
-) {
+/// A feedback box's caption: its value, the object it is about, and
+/// whether it was sent (or tried in practice).
+fn feedback_caption(strings: &Strings, value: f64, about: Option<Object>, label: Option<&str>) -> String {
+    let mut caption = format!("{value:+.2}");
+    if let Some(o) = about {
+        caption = strings.format(
+            "game-feedback-about",
+            &[
+                ("value", &caption),
+                ("object", &object_words(strings, o, Case::Accusative)),
+            ],
+        );
+    }
+    if let Some(l) = label {
+        caption.push_str(" (");
+        caption.push_str(l);
+        caption.push(')');
+    }
+    caption
+}
+
+fn draw_feedback(out: &mut Vec<Cmd>, x: f64, y: f64, value: f64, caption: &str, alpha: f64) {
     let side = teach::box_size(value);
     let (r, g, b) = teach::box_colour(value);
     let rect = Rect::centred(x, y, side, side);
@@ -837,21 +875,11 @@ fn draw_feedback(
         width: 1.5,
         dashed: false,
     });
-    let mut caption = format!("{value:+.2}");
-    if let Some(o) = about {
-        caption.push_str(" about the ");
-        caption.push_str(o.name());
-    }
-    if let Some(l) = label {
-        caption.push_str(" (");
-        caption.push_str(l);
-        caption.push(')');
-    }
     text(
         out,
         x,
         y - side / 2.0 - 8.0,
-        &caption,
+        caption,
         Style {
             size: 14.0,
             colour: INK.alpha(alpha),
@@ -860,79 +888,105 @@ fn draw_feedback(
     );
 }
 
-fn contents_phrase(object: Object, state: &State) -> &'static str {
-    match object {
+/// A noun's grammatical case, for the languages that decline it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Case {
+    Nominative,
+    Accusative,
+}
+
+/// An object with its article (`game-object-flour`, `-acc`).
+pub fn object_words(strings: &Strings, object: Object, case: Case) -> String {
+    let suffix = match case {
+        Case::Nominative => "",
+        Case::Accusative => "-acc",
+    };
+    strings.format(&format!("game-object-{}{suffix}", object.name()), &[])
+}
+
+/// What the tray or the bowl holds, as its message id.
+fn contents_id(object: Object, state: &State) -> Option<&'static str> {
+    Some(match object {
         Object::Tray => match state.tray {
-            TrayState::Empty => " (empty)",
-            TrayState::Flour => " (with flour)",
-            TrayState::Eggs => " (with eggs)",
-            TrayState::Batter => " (with batter)",
-            TrayState::Baked => " (with a baked cake)",
+            TrayState::Empty => "game-contents-empty",
+            TrayState::Flour => "game-contents-flour",
+            TrayState::Eggs => "game-contents-eggs",
+            TrayState::Batter => "game-contents-batter",
+            TrayState::Baked => "game-contents-baked",
         },
         Object::Bowl => match state.bowl {
-            BowlState::Empty => " (empty)",
-            BowlState::Flour => " (with flour)",
-            BowlState::Eggs => " (with eggs)",
-            BowlState::Both => " (with flour and eggs)",
-            BowlState::Mixed => " (with mixed batter)",
+            BowlState::Empty => "game-contents-empty",
+            BowlState::Flour => "game-contents-flour",
+            BowlState::Eggs => "game-contents-eggs",
+            BowlState::Both => "game-contents-both",
+            BowlState::Mixed => "game-contents-mixed",
         },
-        _ => "",
+        _ => return None,
+    })
+}
+
+/// An object with what it holds, if it holds anything.
+fn object_with_contents(strings: &Strings, object: Object, state: &State, case: Case) -> String {
+    let words = object_words(strings, object, case);
+    match contents_id(object, state) {
+        Some(id) => strings.format(
+            "game-describe-with-contents",
+            &[("object", &words), ("contents", strings.get(id))],
+        ),
+        None => words,
     }
 }
 
 /// The state in words, for the page's text alternative.
-pub fn describe(variant: Variant, state: &State) -> String {
-    let mut out = format!("Sophie faces the {}", state.agent.name());
-    match state.held() {
-        Some(o) => {
-            out.push_str(" and holds the ");
-            out.push_str(o.name());
-            out.push_str(contents_phrase(o, state));
-            out.push('.');
-        }
-        None => out.push_str(" with empty hands."),
-    }
-    for (place, location) in [
-        (Place::Shelf, Location::Shelf),
-        (Place::Table, Location::Table),
-        (Place::Oven, Location::Oven),
+pub fn describe(strings: &Strings, variant: Variant, state: &State) -> String {
+    let place = strings.format(&format!("game-place-{}", state.agent.name()), &[]);
+    let mut out = match state.held() {
+        Some(o) => strings.format(
+            "game-describe-holds",
+            &[
+                ("place", &place),
+                (
+                    "object",
+                    &object_with_contents(strings, o, state, Case::Accusative),
+                ),
+            ],
+        ),
+        None => strings.format("game-describe-empty-handed", &[("place", &place)]),
+    };
+    for (id, location) in [
+        ("game-describe-on-shelf", Location::Shelf),
+        ("game-describe-on-table", Location::Table),
+        ("game-describe-in-oven", Location::Oven),
     ] {
         let here: Vec<String> = variant
             .objects()
             .iter()
             .filter(|&&o| state.location(o) == location)
-            .map(|&o| format!("the {}{}", o.name(), contents_phrase(o, state)))
+            .map(|&o| object_with_contents(strings, o, state, Case::Nominative))
             .collect();
-        if here.is_empty() && place == Place::Oven {
+        if here.is_empty() && location == Location::Oven {
             continue;
         }
-        out.push_str(if place == Place::Oven {
-            " In the "
+        let objects = if here.is_empty() {
+            strings.get("game-describe-nothing").to_owned()
         } else {
-            " On the "
-        });
-        out.push_str(place.name());
-        out.push_str(": ");
-        if here.is_empty() {
-            out.push_str("nothing");
-        } else {
-            out.push_str(&here.join(", "));
-        }
-        out.push('.');
+            here.join(", ")
+        };
+        out.push(' ');
+        out.push_str(&strings.format(id, &[("objects", &objects)]));
     }
     out
 }
 
-/// An action in words, for the status line.
-pub fn action_words(action: Action) -> String {
+/// An action in words, after Sophie's name, for the status line.
+pub fn action_words(strings: &Strings, action: Action) -> String {
+    let acc = |o| object_words(strings, o, Case::Accusative);
     match action {
-        Action::Go(dir) => format!(
-            "walks {}",
-            if dir == shared::Dir::Left { "left" } else { "right" }
-        ),
-        Action::PickUp(o) => format!("picks up the {o}"),
-        Action::PutDown(o) => format!("puts down the {o}"),
-        Action::Use(o, t) => format!("uses the {o} on the {t}"),
+        Action::Go(shared::Dir::Left) => strings.get("game-action-left").to_owned(),
+        Action::Go(shared::Dir::Right) => strings.get("game-action-right").to_owned(),
+        Action::PickUp(o) => strings.format("game-action-pick-up", &[("object", &acc(o))]),
+        Action::PutDown(o) => strings.format("game-action-put-down", &[("object", &acc(o))]),
+        Action::Use(o, t) => strings.format("game-action-use", &[("object", &acc(o)), ("target", &acc(t))]),
     }
 }
 
@@ -940,6 +994,10 @@ pub fn action_words(action: Action) -> String {
 mod tests {
     use super::*;
     use shared::{Dir, Kitchen, World};
+    use std::sync::LazyLock;
+
+    static ENGLISH: LazyLock<Strings> = LazyLock::new(crate::ftl::english);
+    static GERMAN: LazyLock<Strings> = LazyLock::new(crate::ftl::german);
 
     fn view(state: State) -> View<'static> {
         View {
@@ -959,6 +1017,7 @@ mod tests {
             header_right: "",
             footer: "",
             practice: false,
+            strings: &ENGLISH,
         }
     }
 
@@ -1065,15 +1124,75 @@ mod tests {
         let world = World::get(Variant::Online);
         let mut kitchen = Kitchen::new(world);
         assert_eq!(
-            describe(Variant::Online, &kitchen.state()),
+            describe(&ENGLISH, Variant::Online, &kitchen.state()),
             "Sophie faces the shelf with empty hands. On the shelf: the flour, the eggs, the tray (empty). On the table: nothing."
         );
         kitchen.step(Action::PickUp(Object::Tray)).unwrap();
         kitchen.step(Action::Go(Dir::Right)).unwrap();
-        let text = describe(Variant::Online, &kitchen.state());
+        let text = describe(&ENGLISH, Variant::Online, &kitchen.state());
         assert!(
             text.starts_with("Sophie faces the table and holds the tray (empty)."),
             "{text}"
         );
+        assert!(
+            describe(&GERMAN, Variant::Online, &kitchen.state())
+                .starts_with("Sophie steht vor dem Tisch und hält das Blech (leer)."),
+        );
+        assert_eq!(
+            action_words(&GERMAN, Action::PickUp(Object::Spoon)),
+            "nimmt den Löffel"
+        );
+    }
+
+    #[test]
+    fn every_word_of_the_picture_comes_from_the_strings() {
+        // With no strings at all, every text drawn is a message id.
+        let none = Strings::default();
+        let mut kitchen = Kitchen::new(World::get(Variant::Lab));
+        kitchen.step(Action::PickUp(Object::Bowl)).unwrap();
+        let mut v = view(kitchen.state());
+        v.variant = Variant::Lab;
+        v.strings = &none;
+        v.flash = Some((Flash::Goal, 1.0));
+        let sent = [Sent {
+            x: 400.0,
+            y: 300.0,
+            value: 0.5,
+            about: Some(Object::Eggs),
+            at: 0.0,
+        }];
+        v.sent = &sent;
+        let mut out = Vec::new();
+        draw(&v, &mut out);
+        let texts: Vec<&str> = out
+            .iter()
+            .filter_map(|c| match c {
+                // The status bar's texts are the caller's (empty here).
+                Cmd::Text { text, .. } if !text.is_empty() => Some(text.as_str()),
+                _ => None,
+            })
+            .collect();
+        assert!(texts.len() >= 6, "{texts:?}");
+        for text in texts {
+            assert!(
+                text.starts_with("game-") || text.starts_with('+'),
+                "{text:?} is compiled in"
+            );
+        }
+        let words = describe(&none, Variant::Lab, &kitchen.state());
+        for word in words.split_whitespace() {
+            assert!(word.starts_with("game-"), "{word:?} in {words:?}");
+        }
+    }
+
+    #[test]
+    fn the_shipped_catalogues_have_the_same_messages() {
+        let en: Vec<&str> = ENGLISH.ids().collect();
+        let de: Vec<&str> = GERMAN.ids().collect();
+        assert_eq!(en, de);
+        assert!(en.iter().all(|id| id.starts_with("game-")));
+        for (id, text) in en.iter().map(|id| (id, GERMAN.get(id))) {
+            assert!(!text.trim().is_empty(), "{id} is empty in German");
+        }
     }
 }

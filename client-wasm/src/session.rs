@@ -1,7 +1,10 @@
 //! What the `/play` page tells the game: the session, its condition and
-//! variant, and the timing configuration (`data-*` attributes of `#game`).
+//! variant, the timing configuration and the words to show (`data-*`
+//! attributes of `#game`).
 
 use shared::{Condition, Variant};
+
+use crate::strings::Strings;
 
 /// The game's seed, timing and switches, the JSON of `data-config`: the
 /// contract the server sends, defined once in `shared`.
@@ -14,6 +17,8 @@ pub struct PageData {
     pub condition: Condition,
     pub variant: Variant,
     pub config: GameConfig,
+    /// Every word the game shows, in the participant's language.
+    pub strings: Strings,
 }
 
 /// A `data-*` attribute that is missing or not of its format.
@@ -33,6 +38,7 @@ impl PageData {
         condition: Option<String>,
         variant: Option<String>,
         config: Option<String>,
+        strings: Option<String>,
     ) -> Result<PageData, PageDataError> {
         let missing = |name: &str| PageDataError(format!("#game has no data-{name}"));
         let session_id = session_id
@@ -48,11 +54,14 @@ impl PageData {
             .map_err(|e| PageDataError(e.to_string()))?;
         let config = serde_json::from_str(&config.ok_or_else(|| missing("config"))?)
             .map_err(|e| PageDataError(format!("data-config: {e}")))?;
+        let strings =
+            Strings::from_json(&strings.ok_or_else(|| missing("strings"))?).map_err(PageDataError)?;
         Ok(PageData {
             session_id,
             condition,
             variant,
             config,
+            strings,
         })
     }
 }
@@ -70,7 +79,15 @@ mod tests {
         let config = r#"{"seed": 9007199254740991, "action_ms": 800, "reward_window_ms": 1000,
             "guidance_wait_ms": 1500, "gaze_ms_per_object": 1000, "object_rewards": true,
             "batch_interval_ms": 1000}"#;
-        let page = PageData::parse(some("s1"), some("gaze-guide"), some("lab"), some(config)).unwrap();
+        let page = PageData::parse(
+            some("s1"),
+            some("gaze-guide"),
+            some("lab"),
+            some(config),
+            some(r#"{"game-start": "Los"}"#),
+        )
+        .unwrap();
+        assert_eq!(page.strings.get("game-start"), "Los");
         assert_eq!(page.condition, Condition::GazeGuide);
         assert_eq!(page.variant, Variant::Lab);
         assert_eq!(page.config.seed, (1u64 << 53) - 1);
@@ -79,11 +96,20 @@ mod tests {
 
     #[test]
     fn a_missing_or_unknown_attribute_is_named() {
-        let err = PageData::parse(None, some("baseline"), some("online"), some("{}")).unwrap_err();
+        let err =
+            PageData::parse(None, some("baseline"), some("online"), some("{}"), some("{}")).unwrap_err();
         assert!(err.0.contains("session-id"), "{err}");
-        let err = PageData::parse(some("s"), some("dance"), some("online"), some("{}")).unwrap_err();
+        let err =
+            PageData::parse(some("s"), some("dance"), some("online"), some("{}"), some("{}")).unwrap_err();
         assert!(err.0.contains("dance"), "{err}");
-        let err = PageData::parse(some("s"), some("undo"), some("online"), some("{}")).unwrap_err();
+        let err =
+            PageData::parse(some("s"), some("undo"), some("online"), some("{}"), some("{}")).unwrap_err();
         assert!(err.0.contains("data-config"), "{err}");
+        let config = serde_json::to_string(&GameConfig::default()).unwrap();
+        let err = PageData::parse(some("s"), some("undo"), some("online"), some(&config), None).unwrap_err();
+        assert!(err.0.contains("data-strings"), "{err}");
+        let err =
+            PageData::parse(some("s"), some("undo"), some("online"), some(&config), some("[]")).unwrap_err();
+        assert!(err.0.contains("data-strings"), "{err}");
     }
 }

@@ -54,6 +54,59 @@ pub struct Mark {
     pub at: f64,
 }
 
+/// On a touch screen, a press held this long without moving is guidance
+/// (there is no right button).
+pub const LONG_PRESS_MS: f64 = 500.0;
+
+/// A long press may wander this far (logical pixels) and still be one:
+/// a finger is not still.
+pub const LONG_PRESS_SLOP_PX: f64 = 16.0;
+
+/// The feedback of one key press: half strength, or full with Shift.
+pub fn key_feedback_value(positive: bool, strong: bool) -> f64 {
+    let size = if strong { 1.0 } else { 0.5 };
+    if positive { size } else { -size }
+}
+
+/// A key the game takes while the kitchen has the keyboard focus
+/// (`docs/devices.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Key {
+    /// Up arrow or `+` (positive), down arrow or `-` (negative); Shift for full strength.
+    Feedback {
+        positive: bool,
+        strong: bool,
+    },
+    /// Right arrow: highlight the next object (left arrow: the previous one).
+    NextObject,
+    PreviousObject,
+    /// Enter or `g`: guide Sophie to the highlighted object.
+    Guide,
+    /// Escape: no object highlighted.
+    Clear,
+}
+
+impl Key {
+    /// The key of a `KeyboardEvent.key` (with Shift held or not), if the game takes it.
+    pub fn from_dom(key: &str, shift: bool) -> Option<Key> {
+        Some(match key {
+            "ArrowUp" | "+" => Key::Feedback {
+                positive: true,
+                strong: shift,
+            },
+            "ArrowDown" | "-" => Key::Feedback {
+                positive: false,
+                strong: shift,
+            },
+            "ArrowRight" => Key::NextObject,
+            "ArrowLeft" => Key::PreviousObject,
+            "Enter" | "g" | "G" => Key::Guide,
+            "Escape" => Key::Clear,
+            _ => return None,
+        })
+    }
+}
+
 /// What a pointer press means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PressKind {
@@ -117,6 +170,28 @@ mod tests {
         assert_eq!(press_kind(0, true), Some(PressKind::Guidance));
         assert_eq!(press_kind(0, false), Some(PressKind::Feedback));
         assert_eq!(press_kind(1, false), None);
+    }
+
+    #[test]
+    fn keys_map_to_feedback_and_guidance() {
+        assert_eq!(
+            Key::from_dom("ArrowUp", false),
+            Some(Key::Feedback {
+                positive: true,
+                strong: false
+            })
+        );
+        assert_eq!(
+            Key::from_dom("-", true),
+            Some(Key::Feedback {
+                positive: false,
+                strong: true
+            })
+        );
+        assert_eq!(Key::from_dom("g", false), Some(Key::Guide));
+        assert_eq!(Key::from_dom("Tab", false), None);
+        assert_eq!(key_feedback_value(true, false), 0.5);
+        assert_eq!(key_feedback_value(false, true), -1.0);
     }
 
     #[test]

@@ -20,6 +20,7 @@ use shared::{
 };
 
 use crate::scene::{self, Cmd, Flash, View};
+use crate::strings::Strings;
 use crate::teach::{self, Mark, Sent};
 
 /// The slowest and the fastest playback.
@@ -89,17 +90,14 @@ pub struct Viewer {
     speed: f64,
     live: bool,
     error: Option<String>,
-}
-
-impl Default for Viewer {
-    fn default() -> Self {
-        Self::new()
-    }
+    /// The participant's words in the picture and Sophie's actions
+    /// (`data-strings`, as the game has them); the viewer's own are English.
+    strings: Strings,
 }
 
 impl Viewer {
-    /// A viewer with no log yet.
-    pub fn new() -> Self {
+    /// A viewer with no log yet, showing the picture in `strings`.
+    pub fn new(strings: Strings) -> Self {
         let config = SessionConfig::default();
         Self {
             session_id: String::new(),
@@ -116,6 +114,7 @@ impl Viewer {
             speed: 1.0,
             live: false,
             error: None,
+            strings,
         }
     }
 
@@ -452,7 +451,7 @@ impl Viewer {
                 frame.to = world.state(acted.state);
                 frame.action = Some(action);
                 frame.progress = (elapsed / action_ms).clamp(0.0, 1.0);
-                footer = Some(format!("Sophie {}", scene::action_words(action)));
+                footer = Some(format!("Sophie {}", scene::action_words(&self.strings, action)));
             } else if let Some(flash) = flash
                 && elapsed < action_ms + window
             {
@@ -488,7 +487,7 @@ impl Viewer {
                 EventKind::Reward { value, object } if age < teach::AFTERGLOW_MS => {
                     let (x, y) = object
                         .and_then(|o| {
-                            scene::object_boxes(&frame.view())
+                            scene::object_boxes(&frame.view(&self.strings))
                                 .into_iter()
                                 .find(|(b, _)| *b == o)
                                 .map(|(_, r)| r.centre())
@@ -540,7 +539,9 @@ impl Viewer {
         };
         let what = match &event.kind {
             EventKind::Start => "Start: training begins".to_owned(),
-            EventKind::Action { action, .. } => format!("Sophie {}", scene::action_words(*action)),
+            EventKind::Action { action, .. } => {
+                format!("Sophie {}", scene::action_words(&self.strings, *action))
+            }
             EventKind::Reward { value, object } => match object {
                 Some(o) => format!("Feedback {:+.2} about the {o}", value.value()),
                 None => format!("Feedback {:+.2}", value.value()),
@@ -558,7 +559,7 @@ impl Viewer {
 
     /// Paints the frame at the cursor into `out`.
     pub fn draw(&self, out: &mut Vec<Cmd>) {
-        scene::draw(&self.frame().view(), out);
+        scene::draw(&self.frame().view(&self.strings), out);
     }
 }
 
@@ -590,7 +591,7 @@ pub struct Frame {
 
 impl Frame {
     /// The scene's view of this frame (no drag, no hover: nobody teaches here).
-    pub fn view(&self) -> View<'_> {
+    pub fn view<'a>(&'a self, strings: &'a Strings) -> View<'a> {
         View {
             variant: self.variant,
             from: self.from,
@@ -608,6 +609,7 @@ impl Frame {
             header_right: &self.header_right,
             footer: &self.footer,
             practice: false,
+            strings,
         }
     }
 }
@@ -641,7 +643,7 @@ mod tests {
 
     fn loaded(condition: Condition) -> (Viewer, Vec<Event>) {
         let (config, events) = session(condition, 7);
-        let mut v = Viewer::new();
+        let mut v = Viewer::new(crate::ftl::english());
         v.load(&log_json(condition, &config, &events)).unwrap();
         (v, events)
     }
@@ -697,7 +699,7 @@ mod tests {
 
     #[test]
     fn the_speed_is_clamped() {
-        let mut v = Viewer::new();
+        let mut v = Viewer::new(crate::ftl::english());
         v.set_speed(100.0);
         assert_eq!(v.speed(), MAX_SPEED);
         v.set_speed(0.01);
@@ -747,7 +749,7 @@ mod tests {
     #[test]
     fn live_follows_new_batches_until_a_seek() {
         let (config, events) = session(Condition::Undo, 3);
-        let mut v = Viewer::new();
+        let mut v = Viewer::new(crate::ftl::english());
         v.load(&log_json(Condition::Undo, &config, &events[..20]))
             .unwrap();
         v.go_live();
@@ -812,7 +814,7 @@ mod tests {
     fn a_log_that_does_not_replay_is_kept_up_to_its_first_bad_event() {
         let (config, mut events) = session(Condition::Baseline, 2);
         events.insert(5, Event::new(events[4].step, events[4].t_ms, EventKind::Start));
-        let mut v = Viewer::new();
+        let mut v = Viewer::new(crate::ftl::english());
         let err = v
             .load(&log_json(Condition::Baseline, &config, &events))
             .unwrap_err();

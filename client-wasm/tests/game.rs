@@ -11,7 +11,14 @@ use sophie_client::game::{Button, Game, GameStage, Input};
 use sophie_client::ports::{
     ManualClock, MemoryStorage, NetError, RecordingNetwork, Reply, Request, Response, Storage,
 };
+use sophie_client::scene::Cmd;
 use sophie_client::session::{GameConfig, PageData};
+use sophie_client::strings;
+use sophie_client::teach::{self, Key};
+
+// The shipped catalogues, read as the server reads them.
+#[path = "../src/ftl.rs"]
+mod ftl;
 
 /// The server's side of the events API, as `docs/api.md` describes it.
 struct FakeServer {
@@ -154,6 +161,7 @@ fn page(condition: Condition, object_rewards: bool) -> PageData {
             object_rewards,
             ..GameConfig::default()
         },
+        strings: ftl::english(),
     }
 }
 
@@ -243,7 +251,13 @@ impl Harness {
     }
 
     fn press(&mut self, x: f64, y: f64, button: i16, alt: bool) {
-        self.push(Input::PointerDown { x, y, button, alt });
+        self.push(Input::PointerDown {
+            x,
+            y,
+            button,
+            alt,
+            touch: false,
+        });
     }
 
     fn drag(&mut self, x: f64, y: f64, dy: f64) {
@@ -912,4 +926,225 @@ fn a_short_test_is_shown_at_the_training_pace() {
         shown >= least && shown <= least + 2.0 * 1000.0 / 60.0,
         "{shown} ms for {steps} steps, {least} ms expected"
     );
+}
+
+/// The participant's messages as the server stored them, in order.
+fn messages(server: &FakeServer) -> Vec<EventKind> {
+    server
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Reward { .. } | EventKind::Guidance { .. }))
+        .map(|e| e.kind.clone())
+        .collect()
+}
+
+impl Harness {
+    fn touch_down(&mut self, x: f64, y: f64) {
+        self.push(Input::PointerDown {
+            x,
+            y,
+            button: 0,
+            alt: false,
+            touch: true,
+        });
+        self.frame();
+    }
+
+    fn key(&mut self, key: Key) {
+        self.push(Input::Key(key));
+        self.frame();
+    }
+}
+
+#[test]
+fn a_finger_dragging_sends_the_same_feedback_as_the_mouse() {
+    let mut h = Harness::started(Condition::Guidance);
+    h.touch_down(400.0, 420.0);
+    h.push(Input::PointerMove { x: 400.0, y: 390.0 });
+    h.frame();
+    h.push(Input::PointerUp { x: 400.0, y: 360.0 });
+    h.frame();
+    h.drag(400.0, 420.0, -60.0);
+    h.run(2000.0);
+    let m = messages(&h.server);
+    assert_eq!(m.len(), 2, "{m:?}");
+    assert_eq!(m[0], m[1], "the finger's and the mouse's drags are one event");
+    assert!(matches!(m[0], EventKind::Reward { value, object: None } if value.value() == 0.5));
+}
+
+#[test]
+fn a_long_press_on_an_object_guides_like_a_right_click() {
+    let mut h = Harness::started(Condition::Guidance);
+    let (x, y) = h.centre_of(Object::Flour);
+    h.touch_down(x, y);
+    // A finger is not still: a small wander keeps the press.
+    h.push(Input::PointerMove {
+        x: x + 5.0,
+        y: y + 5.0,
+    });
+    h.run(teach::LONG_PRESS_MS + 50.0);
+    assert_eq!(
+        h.debug()["marks"],
+        json!(1),
+        "guided while the finger is still down"
+    );
+    h.push(Input::PointerUp {
+        x: x + 5.0,
+        y: y + 5.0,
+    });
+    h.frame();
+    h.right_click(Object::Flour);
+    h.run(2000.0);
+    let guided = EventKind::Guidance {
+        object: Object::Flour,
+    };
+    assert_eq!(
+        messages(&h.server),
+        vec![guided.clone(), guided],
+        "no feedback from the press"
+    );
+}
+
+#[test]
+fn a_short_or_moving_press_is_no_guidance() {
+    let mut h = Harness::started(Condition::Guidance);
+    let (x, y) = h.centre_of(Object::Eggs);
+    h.touch_down(x, y);
+    h.run(teach::LONG_PRESS_MS / 2.0);
+    h.push(Input::PointerUp { x, y });
+    h.frame();
+    h.touch_down(x, y);
+    h.push(Input::PointerMove { x, y: y - 60.0 });
+    h.run(teach::LONG_PRESS_MS + 100.0);
+    h.push(Input::PointerUp { x, y: y - 60.0 });
+    h.frame();
+    h.run(2000.0);
+    let m = messages(&h.server);
+    assert_eq!(m.len(), 1, "only the drag's feedback: {m:?}");
+    assert!(matches!(m[0], EventKind::Reward { .. }));
+}
+
+#[test]
+fn a_long_press_is_no_guidance_where_the_condition_has_none() {
+    let mut h = Harness::started(Condition::Baseline);
+    let (x, y) = h.centre_of(Object::Flour);
+    h.touch_down(x, y);
+    h.run(teach::LONG_PRESS_MS + 100.0);
+    h.push(Input::PointerUp { x, y });
+    h.frame();
+    h.run(2000.0);
+    assert_eq!(h.debug()["marks"], json!(0));
+    assert_eq!(messages(&h.server), vec![]);
+}
+
+#[test]
+fn the_keyboard_sends_the_same_feedback_and_guidance_as_the_mouse() {
+    let mut h = Harness::started(Condition::Guidance);
+    h.key(Key::Feedback {
+        positive: true,
+        strong: false,
+    });
+    h.drag(400.0, 420.0, -60.0);
+    h.key(Key::Feedback {
+        positive: false,
+        strong: true,
+    });
+    h.drag(400.0, 420.0, 300.0);
+    // Right arrow from nothing highlights the first object, left goes back round.
+    h.key(Key::NextObject);
+    let first = h.debug()["objects"][0]["name"]
+        .as_str()
+        .unwrap()
+        .parse::<Object>()
+        .unwrap();
+    h.key(Key::NextObject);
+    h.key(Key::PreviousObject);
+    h.key(Key::Guide);
+    h.right_click(first);
+    h.key(Key::Clear);
+    h.key(Key::Guide);
+    h.run(2000.0);
+    let m = messages(&h.server);
+    assert_eq!(m.len(), 6, "{m:?}");
+    assert_eq!(m[0], m[1], "Up is the mouse's half-strength reward");
+    assert_eq!(m[2], m[3], "Shift+Down is a full punishment");
+    assert!(matches!(m[2], EventKind::Reward { value, .. } if value.value() == -1.0));
+    assert_eq!(m[4], EventKind::Guidance { object: first });
+    assert_eq!(
+        m[4], m[5],
+        "Enter guides as a right-click does; nothing after Escape"
+    );
+    assert_complete(&h.server);
+}
+
+#[test]
+fn keyboard_feedback_is_about_the_highlighted_object_with_object_rewards() {
+    let mut h = Harness::with_page(page(Condition::Baseline, true));
+    h.start();
+    h.key(Key::NextObject);
+    let first = h.debug()["objects"][0]["name"]
+        .as_str()
+        .unwrap()
+        .parse::<Object>()
+        .unwrap();
+    h.key(Key::Feedback {
+        positive: true,
+        strong: true,
+    });
+    // In baseline the keys guide nothing.
+    h.key(Key::Guide);
+    h.run(2000.0);
+    assert_eq!(
+        messages(&h.server),
+        vec![EventKind::Reward {
+            value: shared::HumanReward::try_from(1.0).unwrap(),
+            object: Some(first)
+        }]
+    );
+}
+
+/// Every text the game shows now: on the page and drawn.
+fn shown_texts(game: &Game<ManualClock, MemoryStorage, RecordingNetwork>) -> Vec<String> {
+    let ui = game.ui();
+    let mut texts = vec![ui.description, ui.keys];
+    texts.extend(ui.score);
+    texts.extend(ui.problem);
+    let mut out = Vec::new();
+    game.draw(&mut out);
+    texts.extend(out.into_iter().filter_map(|c| match c {
+        Cmd::Text { text, .. } => Some(text),
+        _ => None,
+    }));
+    texts
+}
+
+#[test]
+fn a_whole_session_shows_no_missing_message_in_english_or_german() {
+    for (strings, practice) in [(ftl::english(), "Practice"), (ftl::german(), "Übung")] {
+        let mut page = page(Condition::GazeGuide, true);
+        page.strings = strings;
+        let mut h = Harness::with_page(page);
+        let mut seen: Vec<String> = Vec::new();
+        let mut look = |h: &Harness| seen.extend(shown_texts(&h.game));
+        look(&h);
+        h.key(Key::NextObject);
+        look(&h);
+        h.start();
+        for _ in 0..40 {
+            h.run(500.0);
+            look(&h);
+        }
+        h.push(Input::Ready);
+        while h.game.stage() != GameStage::Finished {
+            h.run(200.0);
+            look(&h);
+        }
+        h.run_until(|g| g.ui().survey, 30_000);
+        look(&h);
+        let missing: Vec<&String> = seen.iter().filter(|t| t.contains("game-")).collect();
+        assert!(missing.is_empty(), "{practice}: {missing:?}");
+        assert!(seen.iter().any(|t| t.starts_with(practice)), "{practice}");
+    }
+    let german = ftl::german();
+    assert!(german.get("game-describe-empty-handed").contains("leeren Händen"));
 }

@@ -35,10 +35,23 @@ async fn play_renders_the_conditions_instructions_and_the_mount_point() {
             let config_text = attribute(&html, "data-config", '\'');
             let config: Value = serde_json::from_str(config_text).unwrap();
             let expected = format!(
-                "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
+                "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}'",
                 condition.name()
             );
             assert!(html.contains(&expected), "{html}");
+            assert!(html.contains("'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>"));
+            // The game's words: an object of `game-` ids (attribute-escaped).
+            let strings = attribute(&html, "data-strings", '\'')
+                .replace("&#39;", "'")
+                .replace("&amp;", "&");
+            let strings: Value = serde_json::from_str(&strings).unwrap();
+            let strings = strings.as_object().unwrap();
+            assert!(strings.contains_key("game-start"));
+            assert!(
+                strings
+                    .iter()
+                    .all(|(id, text)| id.starts_with("game-") && text.is_string())
+            );
             assert!(html.contains("<link rel=\"icon\" href=\"data:,\">"));
             let mut keys: Vec<&str> = config.as_object().unwrap().keys().map(String::as_str).collect();
             keys.sort();
