@@ -22,6 +22,8 @@ async function violations(page) {
   await page.addScriptTag({ path: AXE });
   const found = await page.evaluate(async () => {
     const result = await window.axe.run(document, { resultTypes: ["violations"] });
+    // Rules that found nothing wrong: proof that axe looked at the page.
+    if (result.passes.length < 10) return [{ id: "axe-did-not-run", impact: "critical", passes: result.passes.length }];
     return result.violations.map((v) => ({
       id: v.id,
       impact: v.impact,
@@ -107,6 +109,9 @@ test("no participant page has a serious or critical accessibility violation", as
   const response = await lost.goto(BASE_URL + "/no-such-page");
   assert.equal(response.status(), 404);
   await check(lost, "an error page (404)");
+  // The check itself finds what it should: an image without a text alternative.
+  await lost.evaluate(() => document.querySelector("main").append(document.createElement("img")));
+  assert.ok((await violations(lost)).some((v) => v.id === "image-alt"), "axe reports a missing alt");
   await lost.goto(BASE_URL + "/withdraw");
   await check(lost, "withdraw without a session");
   await other.close();

@@ -25,9 +25,10 @@ const browser = browserForTests();
 const GUIDED = ["guidance", "gaze-guide"];
 const PHONE = { viewport: { width: 390, height: 844 }, hasTouch: true, isMobile: true, deviceScaleFactor: 2 };
 
-/// Whether the page scrolls sideways (it must not, on a phone).
+/// Whether the page is wider than the phone (it must not be: a mobile
+/// browser would widen its layout to fit, or scroll sideways).
 async function scrollsSideways(page) {
-  return page.evaluate(() => document.documentElement.scrollWidth > window.innerWidth);
+  return page.evaluate((width) => document.documentElement.scrollWidth > width, PHONE.viewport.width);
 }
 
 /// Fresh phone participants until one is in a condition with guidance,
