@@ -199,6 +199,10 @@ async fn session_page(
             session => minijinja::value::Serde(&record),
             live => !record.summary.stage.finished(),
             step,
+            // The viewer's picture in the game's words (the study's default language).
+            strings_json => templates::json_attribute(&serde_json::Value::Object(
+                state.texts.game_strings(state.texts.default_language())
+            )),
         },
     )
 }
