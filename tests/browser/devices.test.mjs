@@ -19,6 +19,7 @@ import {
   waitForGame,
   waitForState,
 } from "./helpers.mjs";
+import { startServer } from "./servers.mjs";
 
 const browser = browserForTests();
 
@@ -275,4 +276,26 @@ test("a participant plays the whole study with the keyboard alone", async () => 
     await page.waitForURL("**/thanks");
   }
   await context.close();
+});
+
+test("the game speaks the page's language: German from the server's catalogue", async () => {
+  const server = await startServer({ name: "devices-german", study: 'languages = ["de", "en"]\n' });
+  const context = await browser().newContext({ viewport: { width: 1000, height: 1000 }, locale: "de-DE" });
+  const page = await context.newPage();
+  await page.goto(server.url + "/");
+  await page.getByRole("link", { name: "Beginnen" }).click();
+  await page.waitForURL("**/consent");
+  await page.getByRole("button", { name: "Ich stimme zu" }).click();
+  await page.waitForURL("**/play");
+  await waitForGame(page);
+  assert.equal(await page.locator("#ready-button").textContent(), "Sophie ist bereit!");
+  assert.match(await page.locator("#scene-text").textContent(), /^Übung, Sophie lernt noch nicht\. Sophie steht mit leeren Händen vor dem Regal\./);
+  assert.match(await page.locator("#keyboard-help").textContent(), /^Tasten: /);
+  assert.match(await page.locator("#instructions-feedback").textContent(), /Mit der Tastatur/);
+  // Nothing the game shows is an id the page lacked.
+  const shown = await page.locator("#game").textContent();
+  assert.doesNotMatch(shown, /game-[a-z]/, shown);
+  assert.equal(await page.locator("#scene").getAttribute("aria-label"), "Sophies Küche (unten beschrieben)");
+  await context.close();
+  await server.stop();
 });
