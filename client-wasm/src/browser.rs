@@ -548,7 +548,13 @@ pub fn start(root: HtmlElement) -> Result<Client, JsValue> {
         queue: queue.clone(),
     };
     let storage = WebStorage(w.local_storage().ok().flatten());
-    let game = Game::new(page, WebClock(perf.clone()), storage, network);
+    let mut game = Game::new(page, WebClock(perf.clone()), storage, network);
+    game.set_touch(
+        w.match_media("(pointer: coarse)")
+            .ok()
+            .flatten()
+            .is_some_and(|m| m.matches()),
+    );
 
     let dom = Dom::build(document.clone(), root, game.strings())?;
     let pixel_ratio = w.device_pixel_ratio().clamp(1.0, 3.0);

@@ -1268,6 +1268,12 @@ impl<C: Clock, S: Storage, N: Network> Game<C, S, N> {
         None
     }
 
+    /// Whether the device's main pointer is a finger (`pointer: coarse`),
+    /// before any press says so: the practice hint then speaks of fingers.
+    pub fn set_touch(&mut self, touch: bool) {
+        self.touch = touch;
+    }
+
     /// The page's words, for the buttons and labels around the canvas.
     pub fn strings(&self) -> &Strings {
         &self.page.strings

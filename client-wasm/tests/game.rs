@@ -1148,3 +1148,27 @@ fn a_whole_session_shows_no_missing_message_in_english_or_german() {
     let german = ftl::german();
     assert!(german.get("game-describe-empty-handed").contains("leeren Händen"));
 }
+
+#[test]
+fn the_practice_hint_speaks_of_fingers_on_a_touch_screen() {
+    let footer = |h: &Harness| {
+        let mut out = Vec::new();
+        h.game.draw(&mut out);
+        out.into_iter()
+            .filter_map(|c| match c {
+                Cmd::Text { text, .. } => Some(text),
+                _ => None,
+            })
+            .find(|t| t.starts_with("Try it"))
+            .unwrap()
+    };
+    let mut h = Harness::new(Condition::Guidance);
+    assert!(footer(&h).contains("right-click"));
+    h.game.set_touch(true);
+    assert!(footer(&h).contains("hold a finger"), "{}", footer(&h));
+    // A mouse press on a touch screen: the hint follows the last press.
+    h.press(400.0, 400.0, 0, false);
+    h.push(Input::PointerUp { x: 400.0, y: 400.0 });
+    h.frame();
+    assert!(footer(&h).contains("right-click"));
+}
