@@ -103,3 +103,39 @@ async fn an_event_stream_is_never_compressed() {
     assert_eq!(response.headers()["content-type"], "text/event-stream");
     assert!(response.headers().get(CONTENT_ENCODING).is_none());
 }
+
+/// A streamed export goes compressed whole: the compression polls the body
+/// after its end, which a bare `unfold` stream answered with a panic (an
+/// empty 200 to a browser or `fetch` that takes gzip).
+#[tokio::test]
+async fn a_streamed_export_goes_compressed_whole() {
+    let app = spawn_app().await;
+    let plain = app
+        .admin(Method::GET, "/admin/export/events.csv")
+        .header(ACCEPT_ENCODING, "identity")
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(plain.starts_with("session_id,"), "{plain}");
+    let response = app
+        .admin(Method::GET, "/admin/export/events.csv")
+        .header(ACCEPT_ENCODING, "gzip")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let encoding = response
+        .headers()
+        .get(CONTENT_ENCODING)
+        .map(|v| v.to_str().unwrap().to_owned());
+    let bytes = response.bytes().await.unwrap();
+    let text = match encoding.as_deref() {
+        Some("gzip") => gunzip(&bytes),
+        None => bytes.to_vec(),
+        Some(other) => panic!("{other}"),
+    };
+    assert_eq!(String::from_utf8(text).unwrap(), plain);
+}

@@ -126,9 +126,11 @@ where
             produce(sink).await;
         }
     });
-    let body = Body::from_stream(stream::unfold(rx, |mut rx| async move {
-        rx.recv().await.map(|item| (item, rx))
-    }));
+    // Fused: the compression layer polls the body once more after its end,
+    // and a bare `unfold` panics when polled again.
+    let body = Body::from_stream(
+        stream::unfold(rx, |mut rx| async move { rx.recv().await.map(|item| (item, rx)) }).fuse(),
+    );
     let disposition = format!("attachment; filename=\"{}\"", filename.replace('/', "-"));
     (
         [
