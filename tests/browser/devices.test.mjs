@@ -226,9 +226,12 @@ test("a participant plays the whole study with the keyboard alone", async () => 
 
   s = await sophieWaits(page);
   await page.keyboard.press("ArrowRight");
-  s = await waitForState(page, (s) => s.updates > 0, "a frame");
   const first = s.objects[0].name;
-  assert.match(await page.locator("#scene-text").textContent(), new RegExp(`Highlighted: the ${first}`));
+  // The text below the picture names the highlighted object (from the next frame on).
+  await waitFor(
+    async () => (await page.locator("#scene-text").textContent()).includes(`Highlighted: the ${first}`),
+    "the highlight in words",
+  );
   await page.keyboard.press("Enter");
   s = await waitForState(page, (s) => s.guidance.length === 1, "guidance by key");
   assert.equal(s.guidance[0].object, first);
