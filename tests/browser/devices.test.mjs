@@ -214,6 +214,8 @@ test("a participant plays the whole study with the keyboard alone", async () => 
   await tabTo(page, () => document.activeElement?.id === "start-button", "Start");
   await page.keyboard.press("Enter");
   await waitForState(page, (s) => s.stage === "training" && s.step >= 1, "training", 60_000);
+  assert.ok(await page.locator("#start-button").isHidden(), "Start is gone once pressed");
+  assert.equal(await page.evaluate(() => document.activeElement?.id), "ready-button", "the focus moved to Ready");
   await tabTo(page, onScene, "the kitchen", true);
 
   await sophieWaits(page);
