@@ -252,15 +252,16 @@ impl Dom {
 
     /// Brings the page in line with the game, touching only what changed.
     fn apply(&self, ui: &Ui, last: Option<&Ui>) -> Result<(), JsValue> {
+        // Ready first: the focus can move from Start only to an enabled Ready.
+        if last.map(|l| l.ready) != Some(ui.ready) {
+            self.set_button(&self.ready, ui.ready);
+        }
         if last.map(|l| l.start) != Some(ui.start) {
             let had_focus = self.document.active_element().is_some_and(|e| e == **self.start);
             self.set_button(&self.start, ui.start);
             if had_focus && ui.start == Button::Hidden {
                 self.ready.focus()?;
             }
-        }
-        if last.map(|l| l.ready) != Some(ui.ready) {
-            self.set_button(&self.ready, ui.ready);
         }
         if last.map(|l| &l.score) != Some(&ui.score) {
             self.score.set_text_content(ui.score.as_deref());
