@@ -264,6 +264,7 @@ test("a stored session replays step by step, each moment the server's, and is co
   const marks = await view.page.evaluate(() => window.sophieViewer.timeline);
   assert.ok(marks.some((m) => m.kind === "trial_start"));
   assert.equal(marks.filter((m) => m.kind === "reward").length, 6, "the participant's rewards are on the timeline");
+  await view.page.locator("#viewer-timeline").scrollIntoViewIfNeeded();
   const strip = await view.page.locator("#viewer-timeline").boundingBox();
   await view.page.mouse.click(strip.x + 6, strip.y + strip.height / 2);
   assert.ok((await viewerState(view.page)).cursor <= 3, "a click at the start goes there");
