@@ -23,7 +23,7 @@ use sqlx::AssertSqlSafe;
 use crate::assign::Assignment;
 use crate::clock::Timestamp;
 use crate::config::StudyDb;
-use crate::domain::{Email, SessionId, SessionStage, SurveyAnswers};
+use crate::domain::{Email, SessionId, SessionStage};
 
 /// Runs `$body` once for whichever database `$store` is on, with `$db` the
 /// backend (`sqlite::SqliteDb` or `postgres::PostgresDb`, which have the same
@@ -47,6 +47,7 @@ mod health;
 mod inspect;
 mod log;
 mod postgres;
+pub mod questionnaires;
 mod rows;
 mod sqlite;
 mod types;
@@ -211,14 +212,16 @@ impl Store {
 
     /// Creates a session in one transaction with its assignment: `choose`
     /// gets the counting sessions per enabled condition (finished, or seen
-    /// since `counting_since`) as this transaction sees them.
-    pub async fn create_session(
+    /// since `counting_since`) as this transaction sees them, and gives the
+    /// assignment, or `None` when no condition may take one more (every
+    /// condition at its target: the study is complete).
+    pub async fn create_session<A: Into<Option<Assignment>>>(
         &self,
         new: NewSession,
         conditions: &[Condition],
         counting_since: Timestamp,
         close_at: Option<u32>,
-        choose: impl FnOnce(Vec<(Condition, u64)>) -> Assignment,
+        choose: impl FnOnce(Vec<(Condition, u64)>) -> A,
     ) -> Result<Creation, StoreError> {
         on_db!(self, db => {
             let mut tx = db.begin_write().await?;
@@ -263,7 +266,9 @@ impl Store {
                     (*c, n as u64)
                 })
                 .collect();
-            let assignment = choose(counts);
+            let Some(assignment) = choose(counts).into() else {
+                return Ok(Creation::StudyComplete);
+            };
             sqlx::query(
                 "INSERT INTO sessions (id, token_hash, condition, variant, seed, stage, created_at, last_seen_at, \
                  rehearsal, language) VALUES ($1, $2, $3, $4, $5, 'consented', $6, $6, $7, $8)",
@@ -337,7 +342,9 @@ impl Store {
     /// the order sessions were created (`participants.csv`).
     pub fn stream_participants(&self) -> BoxStream<'_, Result<ParticipantRow, StoreError>> {
         const SQL: &str = "SELECT s.id AS session_id, r.platform, r.participant, r.study, r.attempt, \
-             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded \
+             s.condition, s.stage, s.created_at, s.surveyed_at, s.excluded, \
+             (SELECT e.body FROM events e WHERE e.session_id = s.id AND e.type = 'test_end') AS test_end, \
+             (SELECT q.attention_failed FROM questionnaires q WHERE q.session_id = s.id) AS attention_failed \
              FROM recruits r JOIN sessions s ON s.id = r.session_id ORDER BY s.created_at, s.id";
         on_db!(self, db => rows(sqlx::query_as(SQL).fetch(db.readers())))
     }
@@ -449,50 +456,6 @@ impl Store {
             .await?))
     }
 
-    /// Stores the questionnaire of a tested session, once.
-    pub async fn submit_survey<E: From<StoreError>>(
-        &self,
-        session_id: &SessionId,
-        answers: &SurveyAnswers,
-        comment: &str,
-        now: Timestamp,
-        admit: impl FnOnce(Option<SessionStage>) -> Result<(), E>,
-    ) -> Result<(), E> {
-        let items = crate::config::SURVEY_ITEMS;
-        let sql = format!(
-            "INSERT INTO surveys (session_id, submitted_at, {}, comment) VALUES ($1, $2, {}, ${})",
-            survey_columns(),
-            parameters(3, items),
-            items + 3
-        );
-        on_db!(self, db => {
-            let mut tx = db.begin_write().await?;
-            let stage: Option<SessionStage> = sqlx::query_scalar("SELECT stage FROM sessions WHERE id = $1")
-                .bind(session_id)
-                .fetch_optional(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            admit(stage)?;
-            let mut query = sqlx::query(AssertSqlSafe(sql)).bind(session_id).bind(now);
-            for v in answers.values() {
-                query = query.bind(i64::from(*v));
-            }
-            query
-                .bind(comment)
-                .execute(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            sqlx::query("UPDATE sessions SET stage = 'surveyed', surveyed_at = $1, last_seen_at = $1 WHERE id = $2")
-                .bind(now)
-                .bind(session_id)
-                .execute(&mut *tx)
-                .await
-                .map_err(StoreError::from)?;
-            tx.commit().await?;
-            Ok(())
-        })
-    }
-
     /// Withdrawal: deletes the session and every row of it. Returns whether
     /// there was such a session.
     pub async fn delete_session(&self, session_id: &SessionId) -> Result<bool, StoreError> {
@@ -504,6 +467,8 @@ impl Store {
                 "DELETE FROM events WHERE session_id = $1",
                 "DELETE FROM batches WHERE session_id = $1",
                 "DELETE FROM surveys WHERE session_id = $1",
+                "DELETE FROM survey_answers WHERE session_id = $1",
+                "DELETE FROM questionnaires WHERE session_id = $1",
                 "DELETE FROM assignments WHERE session_id = $1",
             ] {
                 sqlx::query(sql).bind(session_id).execute(&mut *tx).await?;
