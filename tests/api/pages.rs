@@ -37,6 +37,9 @@ async fn play_renders_the_conditions_instructions_and_the_mount_point() {
             let strings_text = attribute(&html, "data-strings", '\'');
             let strings: Value = serde_json::from_str(strings_text).unwrap();
             assert!(strings.is_object(), "the game's strings: {strings_text}");
+            let game = strings.as_object().unwrap();
+            assert_eq!(game["game-start"], "Start", "the game's own words are there");
+            assert!(game.keys().all(|id| id.starts_with("game-")));
             let expected = format!(
                 "<div id=\"game\" data-base=\"\" data-session-id=\"{id}\" data-condition=\"{}\" data-variant=\"online\" data-config='{config_text}' data-strings='{strings_text}'></div>\n<script type=\"module\" src=\"/static/game.js\"></script>",
                 condition.name()

@@ -202,6 +202,10 @@ async fn session_page(
             live => !record.summary.stage.finished(),
             step,
             may_change => admin.as_ref().is_some_and(|a| a.role.may_change()),
+            // The viewer's picture in the game's words (the study's default language).
+            strings_json => templates::json_attribute(&serde_json::Value::Object(
+                state.texts.game_strings(state.texts.default_language())
+            )),
         },
     )
 }
