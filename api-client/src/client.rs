@@ -10,8 +10,8 @@ use reqwest::{Method, RequestBuilder, StatusCode};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use shared::api::{
-    BatchAccepted, CreateSession, ErrorBody, EventBatch, RaffleEntered, RaffleEntry, SessionCreated,
-    SessionView, StudyInfo, SurveyStored, SurveySubmission,
+    BatchAccepted, CreateSession, ErrorBody, EventBatch, QuestionnaireView, RaffleEntered, RaffleEntry,
+    SessionCreated, SessionView, StudyInfo, SurveyStored,
 };
 
 /// A session as a bot holds it: its id and the token that authenticates it.
@@ -189,10 +189,12 @@ impl ApiClient {
     }
 
     /// `POST /api/sessions/{id}/survey` (201).
+    /// The body is the source's [`shared::api::SurveySubmission`] or any questionnaire's
+    /// [`shared::api::SurveyBody`].
     pub async fn post_survey(
         &self,
         session: &Session,
-        survey: &SurveySubmission,
+        survey: &impl Serialize,
     ) -> Result<SurveyStored, ClientError> {
         self.call(json(
             self.session_request(Method::POST, session, "/survey"),
@@ -217,6 +219,11 @@ impl ApiClient {
             true => Ok(()),
             false => Err(refusal(status, &headers, &bytes)),
         }
+    }
+
+    /// `GET /api/questionnaire`: what the study's questionnaire asks.
+    pub async fn questionnaire(&self) -> Result<QuestionnaireView, ClientError> {
+        self.call(self.request(Method::GET, "/api/questionnaire")).await
     }
 
     /// `GET /api/study`: the study's title, progress and settings.

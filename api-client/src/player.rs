@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::api::{BatchAccepted, EventBatch, SessionCreated, SurveyStored, SurveySubmission};
+use shared::api::{BatchAccepted, EventBatch, SessionCreated, SurveyStored};
 use shared::simulate::{Plan, SimTiming, StopRule, Teacher};
 use shared::{Condition, Event, Variant, World};
 
@@ -347,7 +347,7 @@ impl Player {
     pub async fn survey(
         &mut self,
         session: &Session,
-        survey: &SurveySubmission,
+        survey: &(impl serde::Serialize + Sync),
         observer: &mut impl Observer,
     ) -> Result<SurveyStored, PlayError> {
         let (stored, _) = self

@@ -228,6 +228,81 @@ impl<'de> Deserialize<'de> for SurveyBody {
     }
 }
 
+/// The body of `GET /api/questionnaire`: the questionnaire a participant
+/// answers, page by page, in the study's wording, so that a bot can answer
+/// any study's. An attention check is shown as the single choice it looks
+/// like, its right answer not given.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct QuestionnaireView {
+    /// The source's 18 statements and comment (then the source's body,
+    /// `{"answers", "comment"}`, is taken as well as `{"items"}`).
+    pub source: bool,
+    pub pages: Vec<QuestionnairePage>,
+}
+
+/// One page of the questionnaire.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct QuestionnairePage {
+    /// Its heading; empty when it has none.
+    pub title: String,
+    pub items: Vec<QuestionnaireItem>,
+}
+
+/// One item as asked: what answers it takes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum QuestionnaireItem {
+    /// A whole number from 1 to `points`.
+    Likert {
+        id: String,
+        text: String,
+        points: u8,
+        labels: Vec<String>,
+    },
+    /// Exactly one of `options`.
+    Single {
+        id: String,
+        text: String,
+        options: Vec<String>,
+    },
+    /// A list of at least one of `options`.
+    Multiple {
+        id: String,
+        text: String,
+        options: Vec<String>,
+    },
+    /// A text of at most `max_chars` characters; may be left out unless `required`.
+    Text {
+        id: String,
+        text: String,
+        max_chars: usize,
+        required: bool,
+    },
+    /// A number from `min` to `max`, whole if `integer`.
+    Number {
+        id: String,
+        text: String,
+        min: f64,
+        max: f64,
+        integer: bool,
+    },
+}
+
+impl QuestionnaireItem {
+    pub fn id(&self) -> &str {
+        match self {
+            QuestionnaireItem::Likert { id, .. }
+            | QuestionnaireItem::Single { id, .. }
+            | QuestionnaireItem::Multiple { id, .. }
+            | QuestionnaireItem::Text { id, .. }
+            | QuestionnaireItem::Number { id, .. } => id,
+        }
+    }
+}
+
 /// The questionnaire's number of items.
 pub const SURVEY_ITEMS: usize = 18;
 

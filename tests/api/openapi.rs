@@ -48,6 +48,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("delete", "/api/sessions/{id}"),
     ("post", "/api/raffle"),
     ("get", "/api/study"),
+    ("get", "/api/questionnaire"),
     ("get", "/api/openapi.json"),
     ("get", "/healthz"),
     ("get", "/readyz"),
@@ -112,6 +113,7 @@ const RATE_LIMITED: &[(&str, &str)] = &[
 /// The operations that never reach the database (so never answer 503).
 const NO_DATABASE: &[(&str, &str)] = &[
     ("get", "/api/openapi.json"),
+    ("get", "/api/questionnaire"),
     ("get", "/admin/login"),
     ("get", "/healthz"),
 ];
@@ -514,6 +516,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
     vec![
         call("get", "/"),
         call("get", "/api/study"),
+        call("get", "/api/questionnaire"),
         call("get", "/api/openapi.json"),
         call("get", "/healthz"),
         call("get", "/readyz"),

@@ -434,3 +434,64 @@ fn the_source_s_wording_is_the_english_catalogue_s() {
             .all(|s| !s.text.starts_with("survey-statement-"))
     );
 }
+
+#[tokio::test]
+async fn the_api_shows_the_questionnaire_as_asked_with_no_attention_answer() {
+    let app = spawn_app_with(own_questionnaire).await;
+    let shown = fetch_json(reqwest::Client::new().get(format!("{}/api/questionnaire", app.url))).await;
+    assert_eq!(shown["source"], json!(false));
+    let pages = shown["pages"].as_array().unwrap();
+    assert_eq!(pages.len(), 2);
+    assert_eq!(pages[0]["title"], "About you");
+    assert_eq!(
+        pages[0]["items"][0],
+        json!({"kind": "number", "id": "age", "text": "Your age", "min": 18.0, "max": 99.0, "integer": true})
+    );
+    assert_eq!(
+        pages[1]["items"][0],
+        json!({"kind": "likert", "id": "fun", "text": "Teaching Sophie was fun.", "points": 5,
+               "labels": ["not at all", "very much"]})
+    );
+    // The attention check looks like the single choice the page shows.
+    let check = &pages[1]["items"][2];
+    assert_eq!(
+        check,
+        &json!({"kind": "single", "id": "check", "text": "To show you read this, choose blue.",
+                "options": ["red", "blue"]})
+    );
+    assert!(!shown.to_string().contains("\"answer\""), "{shown}");
+
+    let default = crate::helpers::spawn_app().await;
+    let source = fetch_json(reqwest::Client::new().get(format!("{}/api/questionnaire", default.url))).await;
+    assert_eq!(source["source"], json!(true));
+    let items = source["pages"][0]["items"].as_array().unwrap();
+    assert_eq!(items.len(), 19, "18 statements and the comment");
+    assert_eq!(items[0]["points"], 7);
+    assert_eq!(items[18]["id"], "comment");
+    assert_eq!(items[18]["required"], json!(false));
+}
+
+#[tokio::test]
+async fn simulated_participants_answer_the_study_s_own_questionnaire() {
+    let app = spawn_app_with(|study| {
+        own_questionnaire(study);
+        study.rehearsal = true;
+    })
+    .await;
+    let players = sophie_server::cli::fill::fill(&app.url, shared::simulate::Teacher::Noisy, 6, 11)
+        .await
+        .expect("the bots answer the study's questionnaire");
+    assert_eq!(players.len(), 6);
+    let wide = app.export("/admin/export/surveys.csv").await;
+    assert_eq!(wide.rows.len(), 6);
+    for row in &wide.rows {
+        let cell = |column: &str| row[wide.column(column)].clone();
+        let age: i64 = cell("age").parse().expect("a whole age");
+        assert!((18..=99).contains(&age), "{age}");
+        assert!(["left", "right"].contains(&cell("hand").as_str()));
+        assert!(!cell("devices").is_empty());
+        let fun: u8 = cell("fun").parse().unwrap();
+        assert!((1..=5).contains(&fun));
+        assert!(["red", "blue"].contains(&cell("check").as_str()));
+    }
+}

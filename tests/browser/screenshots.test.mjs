@@ -19,6 +19,7 @@ import {
   canvasPoint,
   drag,
   objectCentre,
+  parseCsv,
   rightClick,
   startTraining,
   state,
@@ -277,6 +278,66 @@ test("the researcher's overview, the Prolific study URL and the analysis", async
   assert.equal(await page.evaluate(() => window.sophieViewer.state.step), 12);
   await shoot(page.locator("#viewer-section"), "viewer-replay.png");
   await context.close();
+});
+
+const PHONE = { viewport: { width: 390, height: 844 }, hasTouch: true, isMobile: true, deviceScaleFactor: 2 };
+
+/// A study offered in English and German: the introduction on an English
+/// phone, then a German phone participant the whole way, from the
+/// introduction to the thanks page, every page in German and the session
+/// recorded as German.
+test("a study in two languages on a phone: the introduction, and a German participant to the end", async () => {
+  const server = await startServer({ name: "screenshots-phone", study: 'title = "Sophie\'s Kitchen"\nlanguages = ["en", "de"]\n' });
+  const english = await browser().newContext({ ...PHONE, locale: "en-GB" });
+  const intro = await english.newPage();
+  await intro.goto(server.url + "/");
+  await intro.getByRole("link", { name: "Begin" }).waitFor();
+  await shoot(intro, "intro-phone.png");
+  await english.close();
+
+  const context = await browser().newContext({ ...PHONE, locale: "de-DE" });
+  const page = await context.newPage();
+  await page.goto(server.url + "/");
+  assert.equal(await page.locator("html").getAttribute("lang"), "de");
+  await page.getByRole("link", { name: "Beginnen" }).tap();
+  await page.waitForURL("**/consent");
+  await page.getByRole("button", { name: "Ich stimme zu" }).tap();
+  await page.waitForURL("**/play");
+  await waitForGame(page);
+  const sessionId = await page.locator("#game").getAttribute("data-session-id");
+  await page.locator("#start-button").tap();
+  await waitForState(page, (s) => s.stage === "training" && s.step >= 1, "training", 60_000);
+  await page.locator("#ready-button").tap();
+  await waitForState(page, (s) => s.stage === "finished", "the end of the test", 40_000);
+  const onward = page.locator("#to-survey");
+  await onward.waitFor({ state: "visible", timeout: 30_000 });
+  assert.equal((await onward.textContent()).trim(), "Weiter zum Fragebogen");
+  await onward.tap();
+  await page.waitForURL("**/survey");
+  assert.equal(await page.locator("h1").textContent(), "Zu Ihrer Erfahrung");
+  assert.match(await page.locator("main").textContent(), /Es hat mir Spaß gemacht, Sophie zu unterrichten\./);
+  await shoot(page, "survey-phone-de.png");
+  const names = await page.locator("fieldset.item input[type=radio]").evaluateAll((inputs) => [...new Set(inputs.map((i) => i.name))]);
+  assert.equal(names.length, 18);
+  for (const name of names) await page.locator(`input[name="${name}"][value="5"]`).tap();
+  await page.getByRole("button", { name: "Meine Antworten senden" }).tap();
+  await page.waitForURL(/\/(raffle|thanks)$/);
+  if (page.url().endsWith("/raffle")) {
+    await page.getByRole("link", { name: "Nein, danke, ich bin fertig" }).tap();
+    await page.waitForURL("**/thanks");
+  }
+  assert.equal(await page.locator("h1").textContent(), "Vielen Dank!");
+  await context.close();
+
+  const sessions = await (await fetch(`${server.url}/admin/api/sessions`, { headers: { Authorization: `Bearer ${server.token}` } })).json();
+  const row = sessions.sessions.find((s) => s.session_id === sessionId);
+  assert.ok(row, "the German session is listed");
+  assert.equal(row.stage, "surveyed");
+  const csv = await (await fetch(`${server.url}/admin/export/sessions.csv`, { headers: { Authorization: `Bearer ${server.token}` } })).text();
+  const [columns, ...rows] = parseCsv(csv);
+  const mine = rows.find((cells) => cells[columns.indexOf("session_id")] === sessionId);
+  assert.equal(mine[columns.indexOf("language")], "de", "the session is recorded as German");
+  await server.stop();
 });
 
 test("every screenshot the documents cite was written by this run", () => {

@@ -12,7 +12,8 @@
 //!                         wasm builds, browser tests
 //! cargo xtask test --quick  fmt, clippy, unit, tidy and API tests only: the inner loop
 //! cargo xtask ci          the same as test
-//! cargo xtask browser-tests  setup, build-wasm and only the browser tests
+//! cargo xtask browser-tests [FILE...]  setup, build-wasm and only the browser
+//!                         tests (those FILEs of tests/browser/ alone if named)
 //! cargo xtask measure     the client's size and speed figures (BENCHMARKS.md)
 //! cargo xtask schemathesis  property-based API tests against /api/openapi.json
 //! cargo xtask fuzz [seconds]  the fuzz targets of fuzz/, each for [seconds] (60)
@@ -98,7 +99,9 @@ fn main() -> ExitCode {
             }
         },
         Some("ci") => test(),
-        Some("browser-tests") => setup().and_then(|()| build_wasm()).and_then(|()| browser_tests()),
+        Some("browser-tests") => setup()
+            .and_then(|()| build_wasm())
+            .and_then(|()| browser_tests(&args[1..])),
         Some("measure") => measure(),
         Some("schemathesis") => schemathesis::install().and_then(|()| schemathesis::run()),
         Some("fuzz") => fuzz::command(args.get(1).map(String::as_str)),
@@ -523,7 +526,7 @@ fn test() -> Result<()> {
         step("test: cargo test -p sophie-shared (wasm32, under Node)");
         run_cmd("cargo", &["test", "-p", "sophie-shared", "--target", WASM_TARGET])
     })?;
-    timer.part("browser tests", browser_tests)?;
+    timer.part("browser tests", || browser_tests(&[]))?;
     timer.finish();
     Ok(())
 }
@@ -824,7 +827,9 @@ fn measure() -> Result<()> {
     )
 }
 
-fn browser_tests() -> Result<()> {
+/// The browser tests: every `*.test.mjs` of tests/browser/, or only the
+/// `named` ones (the inner loop's way to run one file).
+fn browser_tests(named: &[String]) -> Result<()> {
     let mut files: Vec<String> = fs::read_dir(root().join(BROWSER_TESTS))?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
@@ -833,6 +838,13 @@ fn browser_tests() -> Result<()> {
     files.sort();
     if files.is_empty() {
         bail!("no browser tests in {BROWSER_TESTS}");
+    }
+    if !named.is_empty() {
+        let unknown: Vec<&String> = named.iter().filter(|n| !files.contains(n)).collect();
+        if !unknown.is_empty() {
+            bail!("no such browser test file in {BROWSER_TESTS}: {unknown:?} (there are {files:?})");
+        }
+        files = named.to_vec();
     }
     let mut args = vec!["--test".to_owned(), "--test-concurrency=1".to_owned()];
     args.extend(files);

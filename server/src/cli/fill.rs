@@ -8,7 +8,9 @@ use anyhow::{Context, bail};
 use api_client::{ApiClient, PlayOptions, Played, Player};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shared::api::{SURVEY_ITEMS, SurveySubmission};
+use shared::api::{
+    QuestionnaireItem, QuestionnaireView, SURVEY_ITEMS, SurveyBody, SurveyByItem, SurveySubmission,
+};
 use shared::simulate::{StopRule, Teacher};
 
 /// Plays one participant through the API of the study at `player`'s
@@ -24,14 +26,74 @@ pub async fn participant(player: &mut Player, teacher: Teacher, survey_seed: u64
         Err(e) => return Err(e.into()),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(survey_seed);
-    let survey = SurveySubmission {
-        answers: (0..SURVEY_ITEMS)
-            .map(|_| serde_json::Value::from(rng.random_range(1..=7u8)))
-            .collect(),
-        comment: Some("simulated participant".to_owned()),
+    let questionnaire = player.client().questionnaire().await?;
+    let body = if questionnaire.source {
+        SurveyBody::Source(SurveySubmission {
+            answers: (0..SURVEY_ITEMS)
+                .map(|_| serde_json::Value::from(rng.random_range(1..=7u8)))
+                .collect(),
+            comment: Some("simulated participant".to_owned()),
+        })
+    } else {
+        SurveyBody::ByItem(answers_to(&questionnaire, &mut rng))
     };
-    player.survey(&played.session(), &survey, &mut ()).await?;
+    player.survey(&played.session(), &body, &mut ()).await?;
     Ok(played)
+}
+
+/// A simulated participant's answers to a study's own questionnaire: a
+/// valid answer to every item, drawn at random (an attention check is
+/// answered as the single choice it looks like, so some fail it, as people
+/// do); an optional text is sometimes left out.
+fn answers_to(questionnaire: &QuestionnaireView, rng: &mut impl Rng) -> SurveyByItem {
+    use serde_json::Value;
+    let mut items = std::collections::BTreeMap::new();
+    for item in questionnaire.pages.iter().flat_map(|page| &page.items) {
+        let answer = match item {
+            QuestionnaireItem::Likert { points, .. } => Value::from(rng.random_range(1..=*points)),
+            QuestionnaireItem::Single { options, .. } => {
+                Value::from(options[rng.random_range(0..options.len())].clone())
+            }
+            QuestionnaireItem::Multiple { options, .. } => {
+                let mut chosen: Vec<Value> = options
+                    .iter()
+                    .filter(|_| rng.random_bool(0.5))
+                    .cloned()
+                    .map(Value::from)
+                    .collect();
+                if chosen.is_empty() {
+                    chosen.push(Value::from(options[rng.random_range(0..options.len())].clone()));
+                }
+                Value::Array(chosen)
+            }
+            QuestionnaireItem::Text {
+                required, max_chars, ..
+            } => {
+                if !required && rng.random_bool(0.5) {
+                    continue;
+                }
+                Value::from(
+                    "simulated participant"
+                        .chars()
+                        .take(*max_chars)
+                        .collect::<String>(),
+                )
+            }
+            QuestionnaireItem::Number {
+                min, max, integer, ..
+            } => {
+                if *integer {
+                    Value::from(rng.random_range(min.ceil() as i64..=max.floor() as i64))
+                } else {
+                    // Two decimals, within the range.
+                    let x = (rng.random_range(*min..=*max) * 100.0).round() / 100.0;
+                    Value::from(x.clamp(*min, *max))
+                }
+            }
+        };
+        items.insert(item.id().to_owned(), answer);
+    }
+    SurveyByItem { items }
 }
 
 /// Fills the study at `base` with `count` participants, one after another.

@@ -442,6 +442,67 @@ impl Questionnaire {
         }
     }
 
+    /// The questionnaire as the JSON API shows it (`GET /api/questionnaire`):
+    /// every item as a participant sees it, an attention check as the
+    /// single choice it looks like, its right answer not given.
+    pub fn view(&self, source: bool) -> shared::api::QuestionnaireView {
+        use shared::api::{QuestionnaireItem as Shown, QuestionnairePage, QuestionnaireView};
+        let shown = |item: &Item| match item.clone() {
+            Item::Likert {
+                id,
+                text,
+                points,
+                labels,
+                ..
+            } => Shown::Likert {
+                id,
+                text,
+                points,
+                labels,
+            },
+            Item::Single { id, text, options }
+            | Item::Attention {
+                id, text, options, ..
+            } => Shown::Single { id, text, options },
+            Item::Multiple { id, text, options } => Shown::Multiple { id, text, options },
+            Item::Text {
+                id,
+                text,
+                max_chars,
+                required,
+            } => Shown::Text {
+                id,
+                text,
+                max_chars,
+                required,
+            },
+            Item::Number {
+                id,
+                text,
+                min,
+                max,
+                integer,
+            } => Shown::Number {
+                id,
+                text,
+                min,
+                max,
+                integer,
+            },
+        };
+        QuestionnaireView {
+            source,
+            pages: self
+                .pages
+                .iter()
+                .map(|page| QuestionnairePage {
+                    title: page.title.clone(),
+                    items: page.items.iter().map(shown).collect(),
+                })
+                .collect(),
+        }
+    }
+
     /// Every item with its page (1-based), in order.
     pub fn items(&self) -> impl Iterator<Item = (usize, &Item)> {
         self.pages

@@ -7,8 +7,8 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{AppendHeaders, IntoResponse, Response};
 use axum::{Extension, Json};
 use shared::api::{
-    BatchAccepted, CreateSession, EventBatch, RaffleEntered, RaffleEntry, SessionCreated, SessionStage,
-    SessionView, StudyInfo, SurveyBody, SurveyStored,
+    BatchAccepted, CreateSession, EventBatch, QuestionnaireView, RaffleEntered, RaffleEntry, SessionCreated,
+    SessionStage, SessionView, StudyInfo, SurveyBody, SurveyStored,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -30,6 +30,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         routes!(post_survey),
         routes!(post_raffle),
         routes!(get_study),
+        routes!(get_questionnaire),
     ]
     .into_iter()
     .fold(OpenApiRouter::new(), OpenApiRouter::routes)
@@ -268,4 +269,12 @@ async fn get_study(State(state): State<AppState>) -> Result<Json<StudyInfo>, Api
         raffle: study.raffle.enabled,
         rehearsal: study.rehearsal,
     }))
+}
+
+/// The questionnaire participants answer, in the study's wording: what
+/// `POST /api/sessions/{id}/survey` takes, for bots answering any study's.
+#[utoipa::path(get, path = "/api/questionnaire", tag = "study", responses((status = 200, body = QuestionnaireView)))]
+async fn get_questionnaire(State(state): State<AppState>) -> Json<QuestionnaireView> {
+    let study = &state.study;
+    Json(study.questionnaire().view(study.questionnaire.is_none()))
 }
