@@ -21,10 +21,12 @@ mod bonus;
 mod proxy;
 pub mod questionnaire;
 mod quotas;
+mod researchers;
 pub use bonus::{Amount, BonusRule};
 pub use proxy::{ProxyRange, ProxyRangeError, PublicUrl, PublicUrlError, TrustedProxies};
 pub use questionnaire::{ExternalQuestionnaire, Questionnaire};
 pub use quotas::Targets;
+pub use researchers::{ADMIN_TOKEN_NAME, Researcher, ResearcherEntry, Researchers, Role, token_sha256};
 
 /// Everything the server needs to start.
 #[derive(Debug, Clone)]
@@ -59,6 +61,8 @@ pub struct ServerSettings {
     pub rate_limits: RateLimits,
     /// Timeouts and the bound on open connections (`connections`).
     pub connections: ConnectionLimits,
+    /// Named researchers with tokens and roles, beside the admin token.
+    pub researchers: Researchers,
 }
 
 impl ServerSettings {
@@ -85,6 +89,7 @@ impl Default for ServerSettings {
             trusted_proxies: TrustedProxies::default(),
             rate_limits: RateLimits::default(),
             connections: ConnectionLimits::default(),
+            researchers: Researchers::default(),
         }
     }
 }
@@ -494,6 +499,9 @@ pub struct StudyConfig {
     /// every choice must be the agent's. Only a rehearsal may turn it off
     /// (to measure what it costs); a real study always verifies.
     pub verify_choices: bool,
+    /// A pilot: every session it creates is marked `pilot` for good, and
+    /// the analysis leaves pilot sessions out unless asked to include them.
+    pub pilot: bool,
     pub limits: SessionLimits,
     /// How participants arrive (an anonymous link, or a platform that pays
     /// them) and where each is sent back to.
@@ -644,6 +652,7 @@ impl Default for StudyConfig {
             active_within_minutes: 5,
             rehearsal: false,
             verify_choices: true,
+            pilot: false,
             limits: SessionLimits::default(),
             recruitment: Recruitment::Link,
             annotations: AnnotationsConfig::default(),
@@ -678,6 +687,7 @@ struct ServerFile {
     trusted_proxies: Option<TrustedProxies>,
     rate_limits: Option<RateLimits>,
     connections: Option<ConnectionLimits>,
+    researchers: Option<Vec<ResearcherEntry>>,
 }
 
 /// What the command line gives (all optional: the layers below fill in).
@@ -808,6 +818,8 @@ impl Settings {
                 trusted_proxies: server_file.trusted_proxies.unwrap_or_default(),
                 rate_limits: server_file.rate_limits.unwrap_or(defaults.rate_limits),
                 connections: server_file.connections.unwrap_or(defaults.connections),
+                researchers: Researchers::parse(server_file.researchers.unwrap_or_default())
+                    .map_err(|e| format!("[[server.researchers]]: {e}"))?,
             },
             study,
         })
@@ -1384,6 +1396,7 @@ mod tests {
             trusted_proxies: _,
             rate_limits: _,
             connections: _,
+            researchers: _,
         } = ServerFile::default();
         let server_keys = [
             ("addr", "\"127.0.0.1:8080\""),
@@ -1409,12 +1422,41 @@ mod tests {
             "connections".into(),
             toml::Value::try_from(ConnectionLimits::default()).unwrap(),
         );
+        let researcher = ResearcherEntry {
+            name: "ada".into(),
+            role: Role::Viewer,
+            token_sha256: "0".repeat(64),
+        };
+        server.insert(
+            "researchers".into(),
+            toml::Value::try_from(vec![researcher]).unwrap(),
+        );
         let mut file = toml::Table::new();
         file.insert("server".into(), toml::Value::Table(server));
         Settings::from_toml(&toml::to_string(&file).unwrap())
             .expect("every listed server key is one the file accepts");
         walk("", &file, &mut keys);
         keys
+    }
+
+    #[test]
+    fn the_study_file_holds_researchers_by_hash_and_a_bad_one_stops_the_start() {
+        let hash = token_sha256("t");
+        let file =
+            format!("[[server.researchers]]\nname = \"ada\"\nrole = \"admin\"\ntoken_sha256 = \"{hash}\"\n");
+        let settings = Settings::from_toml(&file).unwrap();
+        let ada = settings.server.researchers.holding("t").unwrap();
+        assert_eq!((ada.name(), ada.role()), ("ada", Role::Admin));
+        let twice = format!("{file}{file}");
+        let message = Settings::from_toml(&twice).unwrap_err();
+        assert!(
+            message.contains("[[server.researchers]]") && message.contains("twice"),
+            "{message}"
+        );
+        let plain = file.replace(&hash, "t");
+        assert!(Settings::from_toml(&plain).unwrap_err().contains("SHA-256"));
+        let no_role = file.replace("role = \"admin\"\n", "role = \"owner\"\n");
+        assert!(Settings::from_toml(&no_role).is_err());
     }
 
     #[test]

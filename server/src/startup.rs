@@ -88,6 +88,7 @@ impl Application {
         let state = AppState {
             services,
             admin_token: Arc::new(admin_token),
+            researchers: Arc::new(server.researchers.clone()),
             metrics,
             public_url: server.public_url.clone(),
             logo,

@@ -74,8 +74,9 @@ async fn participants_csv_has_the_score_and_the_bonus_and_bonuses_csv_is_prolifi
     let measures = app.export("/admin/export/measures.csv").await;
     let score_of = |session: &Session| measures.rows_where("session_id", &session.id)[0]["score"].clone();
     let participants = app.export("/admin/export/participants.csv").await;
+    // Before the session flags that end every export of sessions' rows.
     assert_eq!(
-        &participants.header[participants.header.len() - 3..],
+        &participants.header[participants.header.len() - 6..participants.header.len() - 3],
         ["score", "bonus", "attention_failed"]
     );
     let mut paid = Vec::new();

@@ -48,6 +48,7 @@ const ROUTES: &[(&str, &str)] = &[
     ("delete", "/api/sessions/{id}"),
     ("post", "/api/raffle"),
     ("get", "/api/study"),
+    ("get", "/api/questionnaire"),
     ("get", "/api/openapi.json"),
     ("get", "/healthz"),
     ("get", "/readyz"),
@@ -85,6 +86,15 @@ const ROUTES: &[(&str, &str)] = &[
     ("get", "/admin/api/sessions/{id}/live"),
     ("get", "/admin/api/sessions/{id}/mind"),
     ("get", "/admin/api/overview/live"),
+    ("delete", "/admin/sessions/{id}"),
+    ("post", "/admin/sessions/{id}/actions"),
+    ("get", "/admin/search"),
+    ("get", "/admin/api/search"),
+    ("post", "/admin/period"),
+    ("post", "/admin/raffle"),
+    ("get", "/admin/audit"),
+    ("get", "/admin/export/audit.csv"),
+    ("get", "/admin/preview/{condition}"),
 ];
 
 /// The live streams (server-sent events): their answer never ends, so a
@@ -103,6 +113,7 @@ const RATE_LIMITED: &[(&str, &str)] = &[
 /// The operations that never reach the database (so never answer 503).
 const NO_DATABASE: &[(&str, &str)] = &[
     ("get", "/api/openapi.json"),
+    ("get", "/api/questionnaire"),
     ("get", "/admin/login"),
     ("get", "/healthz"),
 ];
@@ -460,6 +471,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
     // Sessions of the API: one played through here, one to delete.
     let played = app.consent().await;
     let deleted = app.consent().await;
+    let deleted_by_researcher = app.consent().await;
     let log = shared::simulate::play(played.world(), &short_plan(&played));
     let batch = json!({"seq": 0, "events": events_json(&log)});
     app.keep_pace(&played.id, &batch).await;
@@ -504,6 +516,7 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
     vec![
         call("get", "/"),
         call("get", "/api/study"),
+        call("get", "/api/questionnaire"),
         call("get", "/api/openapi.json"),
         call("get", "/healthz"),
         call("get", "/readyz"),
@@ -601,6 +614,27 @@ async fn well_formed_calls(app: &TestApp) -> Vec<Call> {
             .param("id", &coded.id)
             .auth(Auth::Admin),
         call("get", "/admin/api/overview/live").auth(Auth::Admin),
+        call("post", "/admin/sessions/{id}/actions")
+            .param("id", &played.id)
+            .auth(Auth::Admin)
+            .form(&[("action", "exclude"), ("reason", "probed")]),
+        call("delete", "/admin/sessions/{id}")
+            .param("id", &deleted_by_researcher.id)
+            .auth(Auth::Admin)
+            .json(json!({"reason": "probed"})),
+        call("get", "/admin/search").auth(Auth::Admin),
+        call("get", "/admin/api/search").auth(Auth::Admin),
+        call("post", "/admin/raffle")
+            .auth(Auth::Admin)
+            .form(&[("winners", "1")]),
+        call("get", "/admin/audit").auth(Auth::Admin),
+        call("get", "/admin/export/audit.csv").auth(Auth::Admin),
+        call("get", "/admin/preview/{condition}")
+            .param("condition", "baseline")
+            .auth(Auth::Admin),
+        call("post", "/admin/period")
+            .auth(Auth::Admin)
+            .form(&[("reason", "probed")]),
     ]
 }
 
@@ -838,7 +872,7 @@ async fn every_operation_documents_the_errors_of_its_kind() {
 
 /// The version of the export files' columns, as their header and the
 /// codebook say it.
-const SCHEMA_VERSION: &str = "5";
+const SCHEMA_VERSION: &str = "6";
 
 /// Every export file, where it is fetched, and its header line: the
 /// contract with the researchers' scripts, written out.
@@ -849,14 +883,14 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "session_id,condition,variant,stage,seed,created_at,last_seen_at,started_at,\
          ready_at,tested_at,surveyed_at,events,batches,abandoned,raffle_entered,excluded,\
          exclusion_reason,excluded_at,assignment_policy,assignment_counts,\
-         assignment_candidates,assignment_draw,rehearsal,language",
+         assignment_candidates,assignment_draw,rehearsal,language,preview,pilot,period",
     ),
     (
         "events.csv",
         "/admin/export/events.csv",
         "session_id,condition,index,seq,type,step,t_ms,received_at,action,a_star,\
          chosen_by,value,object,ms,test_outcome,test_steps,test_score,trial,transition,\
-         seen,state,stage",
+         seen,state,stage,preview,pilot,period",
     ),
     (
         "measures.csv",
@@ -867,13 +901,13 @@ const EXPORTS: &[(&str, &str, &str)] = &[
          pct_object_rewards_last_object,rewards_empty_container_shelf,test_outcome,\
          test_steps,score,training_seconds,rewards_per_action_q1,rewards_per_action_q2,\
          rewards_per_action_q3,rewards_per_action_q4,object_rewards_first_quarter,\
-         object_rewards_last_quarter",
+         object_rewards_last_quarter,preview,pilot,period",
     ),
     (
         "surveys.csv",
         "/admin/export/surveys.csv",
         "session_id,condition,submitted_at,q1,q2,q3,q4,q5,q6,q7,q8,q9,q10,q11,q12,q13,\
-         q14,q15,q16,q17,q18,comment",
+         q14,q15,q16,q17,q18,comment,preview,pilot,period",
     ),
     (
         "survey_answers.csv",
@@ -889,12 +923,17 @@ const EXPORTS: &[(&str, &str, &str)] = &[
         "participants.csv",
         "/admin/export/participants.csv",
         "session_id,platform,participant_id,study_id,attempt_id,condition,stage,completed,created_at,\
-         completed_at,excluded,score,bonus,attention_failed",
+         completed_at,excluded,score,bonus,attention_failed,preview,pilot,period",
     ),
     (
         "annotations.csv",
         "/admin/export/annotations.csv",
-        "session,step,t_ms,span,code,note,coder",
+        "session,step,t_ms,span,code,note,coder,preview,pilot,period",
+    ),
+    (
+        "audit.csv",
+        "/admin/export/audit.csv",
+        "id,at,researcher,role,action,session_id,reason,detail",
     ),
     (
         "analysis.csv",

@@ -157,7 +157,10 @@ async fn a_prolific_participant_goes_from_the_study_url_to_the_completion_code()
             "excluded",
             "score",
             "bonus",
-            "attention_failed"
+            "attention_failed",
+            "preview",
+            "pilot",
+            "period"
         ]
     );
     assert_eq!(participants.rows.len(), 1);

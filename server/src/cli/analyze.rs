@@ -31,6 +31,9 @@ pub struct Args {
     /// Count sessions that never finished training too.
     #[arg(long)]
     pub include_unfinished: bool,
+    /// Read a pilot's sessions (`pilot` in the exports) too.
+    #[arg(long)]
+    pub include_pilots: bool,
     /// Directions of the pair's hypotheses per measure, in place of the
     /// defaults: `trials:greater,score:less`.
     #[arg(long)]
@@ -78,9 +81,10 @@ const DEFAULT_STATEMENTS: &str = "Survey statements: the default questionnaire's
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (plan, defaults) = plan(args.study.as_ref())?;
     let statements = plan.statements.clone();
+    let include_pilots = args.include_pilots;
     let (sessions, surveys) = super::with_study_db(&args.db, |store| {
         let plan = plan.clone();
-        async move { Ok(analysis::load_with(&store, &plan).await?) }
+        async move { Ok(analysis::load_with(&store, &plan, include_pilots).await?) }
     })?;
     let request = Request {
         pair: args.a.zip(args.b),

@@ -7,6 +7,7 @@ pub mod db;
 pub mod fill;
 pub mod logging;
 pub mod power;
+pub mod researcher_token;
 pub mod serve;
 pub mod simulate;
 pub mod simulation;

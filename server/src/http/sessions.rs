@@ -140,6 +140,8 @@ async fn sessions_page(
                 id => query.get("id"),
             },
             problem => problem.clone(),
+            // After the session page's "Delete": say it was done.
+            deleted => query.get("deleted").is_some(),
             list => minijinja::value::Serde(&list),
             limit => sessions::LIST_LIMIT,
         },
@@ -199,6 +201,11 @@ async fn session_page(
             session => minijinja::value::Serde(&record),
             live => !record.summary.stage.finished(),
             step,
+            may_change => admin.as_ref().is_some_and(|a| a.role.may_change()),
+            // The viewer's picture in the game's words (the study's default language).
+            strings_json => templates::json_attribute(&serde_json::Value::Object(
+                state.texts.game_strings(state.texts.default_language())
+            )),
         },
     )
 }

@@ -9,9 +9,11 @@ use futures_util::stream::{self, BoxStream, Stream, StreamExt};
 use crate::config::questionnaire::Item;
 use crate::config::{Amount, BonusRule, Questionnaire, StudyConfig};
 use crate::store::StoreError;
-use crate::store::annotations::AnnotationRow;
+use crate::store::annotations::AnnotationExport;
 use crate::store::questionnaires::AnswerRow;
-use crate::store::{EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SurveyExport};
+use crate::store::{
+    AuditRow, EventExport, ParticipantRow, RaffleEntryRow, SessionExport, SessionFlags, SurveyExport,
+};
 pub use crate::text::text_cell;
 
 /// The version of the exports' layout; it changes whenever a column's
@@ -21,7 +23,9 @@ pub use crate::text::text_cell;
 /// Version 3: `sessions.csv` ends with `rehearsal`. Version 4: then `language`.
 /// Version 5: `participants.csv` ends with `score`, `bonus` and
 /// `attention_failed`; `survey_answers.csv`.
-pub const SCHEMA_VERSION: &str = "5";
+/// Version 6: every export of sessions' rows (sessions, events, measures,
+/// surveys, participants, annotations) ends with `preview`, `pilot`, `period`.
+pub const SCHEMA_VERSION: &str = "6";
 
 /// One column of an export, as the codebook describes it.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -58,7 +62,7 @@ const FORMULA_NOTE: &str = "Text that starts with =, +, -, @, a tab or a carriag
                             drop that ' to get the text as written.";
 
 pub fn sessions_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The learner: baseline, guidance, gaze-guide or undo.";
         "variant", "string", "" => "The kitchen: online or lab.";
@@ -83,11 +87,32 @@ pub fn sessions_columns() -> Vec<Column> {
         "assignment_draw", "integer", "" => "The random draw: an index into assignment_candidates (0-based).";
         "rehearsal", "boolean", "" => "Created while the study was a rehearsal: simulated participants whose event times may run ahead of the server's clock. Not data of a real study.";
         "language", "string", "" => "The language the participant saw at consent, and so, unless they chose another with the page's `?lang=`, throughout: a shipped language's tag (`en` English, `de` German; `docs/languages.md`).";
+    ];
+    cols.extend(flag_columns());
+    cols
+}
+
+/// What every export of sessions ends with: whether the session is a
+/// researcher's preview or a pilot, and its study period.
+fn flag_columns() -> Vec<Column> {
+    columns![
+        "preview", "boolean", "" => "A researcher's preview of a condition (from the admin page's preview links): counted nowhere (not in the counts, the balance, the target, the analysis or the raffle). Not data of a participant.";
+        "pilot", "boolean", "" => "Created while the study was a pilot (`pilot = true`); left out of the analysis.";
+        "period", "integer", "" => "The study period the session belongs to: 1, then one more at each \"start a new study period\". Sessions of an earlier period are archived: kept and exported, out of the counts, the balance and the analysis.";
+    ]
+}
+
+/// The cells of [`flag_columns`].
+pub fn flag_cells(flags: SessionFlags) -> [String; 3] {
+    [
+        boolean(flags.preview),
+        boolean(flags.pilot),
+        flags.period.to_string(),
     ]
 }
 
 pub fn events_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session_id", "string", "" => "The session's random id.";
         "condition", "string", "" => "The session's condition.";
         "index", "integer", "" => "Position of the event in the session's log (0-based).";
@@ -110,7 +135,9 @@ pub fn events_columns() -> Vec<Column> {
         "seen", "boolean", "" => "Replay, guidance: whether the agent could see the object.";
         "state", "string", "" => "Replay: the world's state after the event (State::describe).";
         "stage", "string", "" => "Replay: the log's stage after the event.";
-    ]
+    ];
+    cols.extend(flag_columns());
+    cols
 }
 
 /// The measures of `shared`, in `docs/api.md`'s order.
@@ -253,6 +280,7 @@ pub fn measures_columns() -> Vec<Column> {
         "rewards",
         "Object rewards in the last quarter of training.",
     ));
+    cols.extend(flag_columns());
     cols
 }
 
@@ -282,6 +310,7 @@ pub fn surveys_columns(study: &StudyConfig) -> Vec<Column> {
         "",
         &format!("The optional free comment. {FORMULA_NOTE}"),
     ));
+    cols.extend(flag_columns());
     cols
 }
 
@@ -474,6 +503,7 @@ pub fn participants_columns(study: &StudyConfig) -> Vec<Column> {
         "bonus", "number", "currency" => bonus;
         "attention_failed", "integer", "checks" => "Attention checks of the questionnaire answered other than their right answer; empty until the questionnaire is answered.";
     ]);
+    cols.extend(flag_columns());
     cols
 }
 
@@ -496,7 +526,7 @@ fn participants_base_columns() -> Vec<Column> {
 /// `annotations.csv`: the researcher's coding of sessions, one row per
 /// annotation, by session, step and id.
 pub fn annotations_columns() -> Vec<Column> {
-    columns![
+    let mut cols = columns![
         "session", "string", "" => "The annotated session (session_id of sessions.csv).";
         "step", "integer", "actions" => "Where: 0 is the log's first event; k is right after the session's k-th action (the event of events.csv of type action with step k - 1).";
         "t_ms", "integer", "ms" => "The log's client time at the step (that event's t_ms), computed by the server.";
@@ -504,10 +534,13 @@ pub fn annotations_columns() -> Vec<Column> {
         "code", "string", "" => format!("A code of the study file's [annotations] code book. {FORMULA_NOTE}");
         "note", "string", "" => format!("The coder's note; may be empty. {FORMULA_NOTE}");
         "coder", "string", "" => format!("Who coded. {FORMULA_NOTE}");
-    ]
+    ];
+    cols.extend(flag_columns());
+    cols
 }
 
-pub fn annotation_row(row: &AnnotationRow) -> Vec<String> {
+pub fn annotation_row(export: &AnnotationExport) -> Vec<String> {
+    let row = &export.annotation;
     vec![
         row.session_id.to_string(),
         row.step.to_string(),
@@ -517,6 +550,9 @@ pub fn annotation_row(row: &AnnotationRow) -> Vec<String> {
         text_cell(&row.note),
         text_cell(&row.coder),
     ]
+    .into_iter()
+    .chain(flag_cells(export.flags))
+    .collect()
 }
 
 /// The columns of `GET /admin/analysis?format=csv` (`analysis.csv`): one
@@ -565,6 +601,7 @@ pub fn codebook(study: &StudyConfig) -> Vec<(&'static str, Vec<Column>)> {
         ("raffle/export.csv", raffle_columns()),
         ("participants.csv", participants_columns(study)),
         ("annotations.csv", annotations_columns()),
+        ("audit.csv", audit_columns()),
         ("analysis.csv", analysis_columns()),
     ]
 }
@@ -618,6 +655,9 @@ pub fn session_row(row: &SessionExport, abandoned: bool) -> Vec<String> {
         boolean(s.rehearsal),
         s.language.clone(),
     ]
+    .into_iter()
+    .chain(flag_cells(s.flags()))
+    .collect()
 }
 
 pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
@@ -683,6 +723,7 @@ pub fn event_row(row: &EventExport) -> Result<Vec<String>, String> {
         row.state.clone(),
         row.stage.name().to_owned(),
     ]);
+    out.extend(flag_cells(row.flags));
     Ok(out)
 }
 
@@ -713,6 +754,7 @@ pub fn survey_row(row: &SurveyExport) -> Vec<String> {
     ];
     out.extend(row.answers.iter().map(|a| a.to_string()));
     out.push(text_cell(&row.comment));
+    out.extend(flag_cells(row.flags));
     out
 }
 
@@ -752,6 +794,7 @@ pub fn participant_row(row: &ParticipantRow, rule: Option<&BonusRule>) -> Result
     out.push(opt(score));
     out.push(bonus.map(Amount::to_cents_string).unwrap_or_default());
     out.push(opt(row.attention_failed));
+    out.extend(flag_cells(row.flags));
     Ok(out)
 }
 
@@ -783,6 +826,54 @@ fn participant_base_row(row: &ParticipantRow) -> Vec<String> {
     ]
 }
 
+/// The columns of `audit.csv`, as the codebook describes them.
+pub fn audit_columns() -> Vec<Column> {
+    let column =
+        |name: &str, kind: &'static str, unit: &'static str, meaning: String| col(name, kind, unit, &meaning);
+    vec![
+        column("id", "integer", "", "The change's number: 1, 2, ... in the order the changes were made.".into()),
+        column("at", "datetime", TIME, "When the change was made, server time.".into()),
+        column(
+            "researcher",
+            "string",
+            "",
+            format!("Who made it: a researcher's name of `[[server.researchers]]`, or `admin` for the admin token. {FORMULA_NOTE}"),
+        ),
+        column("role", "string", "", "Their role: admin (a viewer changes nothing).".into()),
+        column(
+            "action",
+            "string",
+            "",
+            format!(
+                "What changed: {}.",
+                crate::service::audit::Action::ALL.iter().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+        column(
+            "session_id",
+            "string",
+            "",
+            "The session changed; empty for a change of no session (a draw, a new period), and for a session deleted since (a deletion leaves nothing that names the session).".into(),
+        ),
+        column("reason", "string", "", format!("The reason the researcher gave; may be empty. {FORMULA_NOTE}")),
+        column("detail", "string", "", format!("What the server adds: a draw's id and seed, an annotation's id, the period begun. {FORMULA_NOTE}")),
+    ]
+}
+
+/// A row of `audit.csv`.
+pub fn audit_row(row: &AuditRow) -> Vec<String> {
+    vec![
+        row.id.to_string(),
+        row.at.to_string(),
+        text_cell(&row.researcher),
+        row.role.clone(),
+        row.action.clone(),
+        row.session_id.clone().unwrap_or_default(),
+        text_cell(&row.reason),
+        text_cell(&row.detail),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -796,7 +887,8 @@ mod tests {
             rewards_empty_container_shelf, test_outcome, test_steps, score, training_seconds";
         let listed: Vec<&str> = listed.split(',').map(str::trim).collect();
         assert_eq!(&names[..listed.len()], &listed[..]);
-        assert_eq!(names.len(), 5 + measure_cells(None).len());
+        assert_eq!(names.len(), 5 + measure_cells(None).len() + flag_columns().len());
+        assert_eq!(&names[names.len() - 3..], ["preview", "pilot", "period"]);
         // The cells come from `shared`'s column list: the codebook must name them in that order.
         let documented: Vec<String> = measure_columns()
             .into_iter()

@@ -159,7 +159,8 @@ impl Store {
     /// left out.
     pub async fn own_surveys(&self, likert: &[String]) -> Result<Vec<SurveyExport>, StoreError> {
         use sqlx::Row;
-        const HEADS: &str = "SELECT q.session_id, s.condition, q.submitted_at FROM questionnaires q \
+        const HEADS: &str = "SELECT q.session_id, s.condition, q.submitted_at, s.preview, s.pilot, s.period \
+             FROM questionnaires q \
              JOIN sessions s ON s.id = q.session_id ORDER BY q.session_id";
         const LIKERT: &str = "SELECT session_id, item, answer FROM survey_answers WHERE kind = 'likert'";
         let (heads, answers) = on_db!(self, db => {
@@ -167,7 +168,14 @@ impl Store {
             let answers: Vec<(String, String, String)> = sqlx::query_as(LIKERT).fetch_all(db.readers()).await?;
             let heads = heads
                 .iter()
-                .map(|row| Ok((row.try_get("session_id")?, row.try_get("condition")?, row.try_get("submitted_at")?)))
+                .map(|row| {
+                    let flags = super::SessionFlags {
+                        preview: row.try_get("preview")?,
+                        pilot: row.try_get("pilot")?,
+                        period: row.try_get("period")?,
+                    };
+                    Ok((row.try_get("session_id")?, row.try_get("condition")?, row.try_get("submitted_at")?, flags))
+                })
                 .collect::<Result<Vec<_>, sqlx::Error>>()?;
             (heads, answers)
         });
@@ -177,20 +185,23 @@ impl Store {
             .collect();
         Ok(heads
             .into_iter()
-            .filter_map(|(session_id, condition, submitted_at): (SessionId, _, _)| {
-                let id = session_id.to_string();
-                let values = likert
-                    .iter()
-                    .map(|item| answers.get(&(id.clone(), item.clone())).copied())
-                    .collect::<Option<Vec<i64>>>()?;
-                Some(SurveyExport {
-                    session_id,
-                    condition,
-                    submitted_at,
-                    answers: values,
-                    comment: String::new(),
-                })
-            })
+            .filter_map(
+                |(session_id, condition, submitted_at, flags): (SessionId, _, _, _)| {
+                    let id = session_id.to_string();
+                    let values = likert
+                        .iter()
+                        .map(|item| answers.get(&(id.clone(), item.clone())).copied())
+                        .collect::<Option<Vec<i64>>>()?;
+                    Some(SurveyExport {
+                        session_id,
+                        condition,
+                        submitted_at,
+                        answers: values,
+                        comment: String::new(),
+                        flags,
+                    })
+                },
+            )
             .collect())
     }
 }

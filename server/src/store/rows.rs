@@ -56,6 +56,13 @@ pub struct SessionRow {
     pub excluded_at: Option<Timestamp>,
     /// Created while the study was a rehearsal.
     pub rehearsal: bool,
+    /// A researcher's preview of a condition: counted nowhere.
+    pub preview: bool,
+    /// Created while the study was a pilot (`pilot = true`).
+    pub pilot: bool,
+    /// The study period the session belongs to (1, then one more at each
+    /// "new study period").
+    pub period: i64,
     /// The tag of the language the session consented in (`en`, `de`).
     pub language: String,
 }
@@ -68,7 +75,7 @@ impl SessionRow {
 
 pub(super) const SESSION_COLUMNS: &str = "id, token_hash, condition, variant, seed, stage, next_seq, event_count, \
      created_at, last_seen_at, started_at, ready_at, tested_at, surveyed_at, raffle_entered, excluded, \
-     exclusion_reason, excluded_at, rehearsal, language";
+     exclusion_reason, excluded_at, rehearsal, preview, pilot, period, language";
 
 /// What a new session starts with (the condition comes from the assignment).
 #[derive(Debug, Clone)]
@@ -79,6 +86,9 @@ pub struct NewSession {
     pub seed: u64,
     pub now: Timestamp,
     pub rehearsal: bool,
+    /// A researcher's preview (the condition is the one asked for).
+    pub preview: bool,
+    pub pilot: bool,
     /// The language of the consent.
     pub language: Language,
     /// The platform's participant, if the study recruits through one.
@@ -132,6 +142,27 @@ pub struct ParticipantRow {
     pub test_end: Option<String>,
     /// The attention checks its questionnaire failed; `None` before it.
     pub attention_failed: Option<i64>,
+    #[sqlx(flatten)]
+    pub flags: SessionFlags,
+}
+
+/// What every export of a session's rows ends with: whether the session is
+/// a researcher's preview or a pilot's, and its study period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, sqlx::FromRow)]
+pub struct SessionFlags {
+    pub preview: bool,
+    pub pilot: bool,
+    pub period: i64,
+}
+
+impl SessionRow {
+    pub fn flags(&self) -> SessionFlags {
+        SessionFlags {
+            preview: self.preview,
+            pilot: self.pilot,
+            period: self.period,
+        }
+    }
 }
 
 /// A session's platform ids as stored.
@@ -250,6 +281,8 @@ pub struct EventExport {
     pub seen: Option<bool>,
     /// The log's stage after the event.
     pub stage: shared::LogStage,
+    #[sqlx(flatten)]
+    pub flags: SessionFlags,
 }
 
 /// A row of `surveys.csv`: the answers in item order.
@@ -260,6 +293,7 @@ pub struct SurveyExport {
     pub submitted_at: Timestamp,
     pub answers: Vec<i64>,
     pub comment: String,
+    pub flags: SessionFlags,
 }
 
 /// A raffle entry.
@@ -285,7 +319,8 @@ pub struct DrawRecord {
 
 /// `events.csv`'s rows, by session and position.
 pub(super) const EVENTS_EXPORT: &str = "SELECT e.session_id, s.condition, e.idx, e.seq, e.body, e.received_at, e.state, \
-     e.trial, e.transition, e.seen, e.stage FROM events e JOIN sessions s ON s.id = e.session_id \
+     e.trial, e.transition, e.seen, e.stage, s.preview, s.pilot, s.period \
+     FROM events e JOIN sessions s ON s.id = e.session_id \
      ORDER BY e.session_id, e.idx";
 
 /// A stored batch as the server received it.
@@ -304,4 +339,30 @@ pub struct LoggedEvent {
     /// The event's JSON as the client sent it (canonical).
     pub body: String,
     pub received_at: Timestamp,
+}
+
+/// An audit row as it is written: who, what, when, which session, why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AuditEntry {
+    pub at: Timestamp,
+    pub researcher: String,
+    pub role: &'static str,
+    pub action: &'static str,
+    pub session_id: Option<SessionId>,
+    pub reason: String,
+    pub detail: String,
+}
+
+/// An audit row as stored.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct AuditRow {
+    pub id: i64,
+    pub at: Timestamp,
+    pub researcher: String,
+    pub role: String,
+    pub action: String,
+    /// `None`: no session, or one deleted since.
+    pub session_id: Option<String>,
+    pub reason: String,
+    pub detail: String,
 }

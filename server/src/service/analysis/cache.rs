@@ -314,9 +314,15 @@ impl AnalysisCache {
         store: &Store,
         statements: &[String],
         request: &Request,
+        include_pilots: bool,
     ) -> Result<Arc<Analysis>, AnalysisError> {
-        self.analysis_of(store, &super::SurveyPlan::source(statements), request)
-            .await
+        self.analysis_of(
+            store,
+            &super::SurveyPlan::source(statements),
+            request,
+            include_pilots,
+        )
+        .await
     }
 
     /// [`Analyses::analysis`] of a study's questionnaire as `plan` reads
@@ -326,12 +332,13 @@ impl AnalysisCache {
         store: &Store,
         plan: &super::SurveyPlan,
         request: &Request,
+        include_pilots: bool,
     ) -> Result<Arc<Analysis>, AnalysisError> {
         let statements = &plan.statements[..];
         let mut request = request.clone();
         request.survey_directions = plan.directions.clone();
         let request = &request;
-        let (rows, surveys) = read(store, plan).await?;
+        let (rows, surveys) = read(store, plan, include_pilots).await?;
         let key = Key::new(DataVersion::of(&rows, &surveys), request, statements);
         let slot = self
             .inner
@@ -456,18 +463,32 @@ impl AnalysisCache {
     }
 }
 
-/// Every session row and questionnaire, as stored now.
+/// Every session row and questionnaire the analysis reads, as stored now:
+/// neither a researcher's preview nor of an archived period, and a pilot's
+/// only with `include_pilots` (the rows differ, and so does the key).
 async fn read(
     store: &Store,
     plan: &super::SurveyPlan,
+    include_pilots: bool,
 ) -> Result<(Vec<SessionRow>, Vec<SurveyExport>), AnalysisError> {
+    let period = store.current_period().await?;
     let mut rows = Vec::new();
     let mut stream = store.stream_session_rows();
     while let Some(row) = stream.next().await {
-        rows.push(row?);
+        let row = row?;
+        if super::analysed(&row, period, include_pilots) {
+            rows.push(row);
+        }
     }
     drop(stream);
-    Ok((rows, plan.surveys(store).await?))
+    let kept: std::collections::HashSet<SessionId> = rows.iter().map(|r| r.id).collect();
+    let surveys = plan
+        .surveys(store)
+        .await?
+        .into_iter()
+        .filter(|s| kept.contains(&s.session_id))
+        .collect();
+    Ok((rows, surveys))
 }
 
 /// `work` on a thread of the blocking pool; a panic in it goes on here.
@@ -509,6 +530,9 @@ mod tests {
             exclusion_reason: None,
             excluded_at: None,
             rehearsal: false,
+            preview: false,
+            pilot: false,
+            period: 1,
             language: "en".into(),
         }
     }
@@ -520,6 +544,7 @@ mod tests {
             submitted_at: Timestamp::parse("2026-12-15T08:30:00.000Z").unwrap(),
             answers: vec![answer; 18],
             comment: String::new(),
+            flags: Default::default(),
         }
     }
 
@@ -643,6 +668,8 @@ mod tests {
                 seed: i as u64,
                 now,
                 rehearsal: false,
+                preview: false,
+                pilot: false,
                 language: crate::locale::Language::En,
                 recruit: None,
             };
@@ -666,7 +693,7 @@ mod tests {
         let cache = AnalysisCache::with_capacity(2);
         let ask = |request: Request| {
             let (cache, store) = (cache.clone(), store.clone());
-            tokio::spawn(async move { cache.analysis(&store, &[], &request).await.unwrap() })
+            tokio::spawn(async move { cache.analysis(&store, &[], &request, false).await.unwrap() })
         };
         let together: Vec<_> = (0..4).map(|_| ask(request())).collect();
         let mut analyses = Vec::new();

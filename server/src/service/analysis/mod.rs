@@ -266,12 +266,20 @@ pub enum AnalysisError {
     },
 }
 
-/// Loads every session (with its measures, by replay of its stored log) and
-/// every survey of a study.
+/// Whether the analysis reads a session: not a researcher's preview, of
+/// the study period in force (`store.current_period()`), and not a pilot's
+/// unless asked (`include_pilots`).
+pub fn analysed(row: &crate::store::SessionRow, period: i64, include_pilots: bool) -> bool {
+    !row.preview && (include_pilots || !row.pilot) && row.period == period
+}
+
+/// Loads every session the analysis reads ([`analysed`]; with its
+/// measures, by replay of its stored log) and their surveys.
 pub async fn load(
     store: &crate::store::Store,
+    include_pilots: bool,
 ) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
-    load_with(store, &SurveyPlan::default()).await
+    load_with(store, &SurveyPlan::default(), include_pilots).await
 }
 
 /// [`load`], the questionnaires as `plan` reads them (a study's own
@@ -279,19 +287,32 @@ pub async fn load(
 pub async fn load_with(
     store: &crate::store::Store,
     plan: &SurveyPlan,
+    include_pilots: bool,
 ) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
+    let period = store.current_period().await?;
     let mut sessions = Vec::new();
+    let mut kept = std::collections::HashSet::new();
     let mut rows = store.stream_session_rows();
     while let Some(row) = rows.next().await {
         let row = row?;
+        if !analysed(&row, period, include_pilots) {
+            continue;
+        }
         let measures = session_measures(store, &row).await?;
+        kept.insert(row.id);
         sessions.push(session_input(&row, measures));
     }
     drop(rows);
     plan.exclude_failed(store, &mut sessions).await?;
-    let surveys = plan.surveys(store).await?.into_iter().map(survey_input).collect();
+    let surveys = plan
+        .surveys(store)
+        .await?
+        .into_iter()
+        .filter(|s| kept.contains(&s.session_id))
+        .map(survey_input)
+        .collect();
     Ok((sessions, surveys))
 }
 
