@@ -30,14 +30,4 @@ macro_rules! from_str_by {
 
 pub(crate) use from_str_by;
 
-/// A cell of text that people wrote (a comment, an address, a reason). Text
-/// that starts with `=`, `+`, `-`, `@`, a tab or a carriage return would be
-/// a formula to a spreadsheet (OWASP's CSV injection), so it gets a leading
-/// `'`. Numbers never pass through here: a reward of -0.5 stays -0.5.
-pub fn text_cell(text: &str) -> String {
-    if text.starts_with(['=', '+', '-', '@', '\t', '\r']) {
-        format!("'{text}")
-    } else {
-        text.to_owned()
-    }
-}
+pub use study::render::text_cell;

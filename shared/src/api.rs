@@ -11,7 +11,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use serde_json::value::RawValue;
 
 use crate::events::{Event, MalformedEvent};
-use crate::named::named_enum;
+use crate::named_enum;
 use crate::replay::LogStage;
 use crate::session::SessionConfig;
 

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::KitchenConfig;
-use crate::named::named_enum;
+use crate::named_enum;
 use crate::world::{Action, ActionId, IllegalAction, Object, Outcome, StateId, Step, World};
 
 named_enum! {

@@ -1,5 +1,8 @@
-//! Sophie's Kitchen: the world, the learners, the event log, the measures
-//! and the statistics of the study (`docs/kitchen-spec.md`).
+//! Sophie's Kitchen: the world, the learners, the event log, replay and
+//! verification, the measures, the mind and the protocol
+//! (`docs/kitchen-spec.md`): what the participant's browser and the
+//! server's ingest run. The statistics, power and analysis of a study are
+//! the `study` crate's.
 //!
 //! Pure logic: no I/O, no clock, no global randomness. The same code runs in
 //! the participant's browser (WASM), in the server's replay and in the
@@ -16,8 +19,6 @@
 //! assert!(m.actions > 0);
 //! ```
 
-pub mod adjust;
-pub mod analysis;
 pub mod api;
 pub mod config;
 pub mod events;
@@ -26,15 +27,11 @@ pub mod learner;
 pub mod measures;
 pub mod mind;
 mod named;
-pub mod power;
-pub mod ranks;
 pub mod replay;
 pub mod session;
 pub mod simulate;
-pub mod source;
 #[cfg(feature = "sqlx")]
 pub mod sql;
-pub mod stats;
 pub mod teacher;
 pub mod verify;
 pub mod world;

@@ -7,6 +7,8 @@
 /// [`ParseError`](crate::world::ParseError) naming `what` and the expected
 /// names) and the names as serde's. The enum's own attributes (derives, docs)
 /// go before `enum`; it must derive `Serialize`/`Deserialize`.
+#[macro_export]
+#[doc(hidden)]
 macro_rules! named_enum {
     (
         $(#[$meta:meta])*
@@ -55,8 +57,6 @@ macro_rules! named_enum {
         }
     };
 }
-
-pub(crate) use named_enum;
 
 #[cfg(test)]
 mod tests {

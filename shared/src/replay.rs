@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::events::{Event, EventKind};
 pub use crate::inconsistency::Inconsistency;
 use crate::learner::{Agent, Choice, ChosenBy, Condition, HumanReward, TestOutcome, TestResult, score};
-use crate::named::named_enum;
+use crate::named_enum;
 use crate::session::SessionConfig;
 use crate::verify::{AgentCheck, T_MS_LIMIT};
 use crate::world::{Object, Outcome, StateId, World};

@@ -9,26 +9,13 @@ use crate::events::{Event, EventKind};
 use crate::learner::{
     Agent, ChosenBy, Condition, HumanReward, Mode, PreActionPhase, TestOutcome, TestResult, score,
 };
-use crate::named::named_enum;
 use crate::session::SessionConfig;
 use crate::teacher::TeacherProfile;
 use crate::world::{Object, Outcome, StateId, World};
 
-named_enum! {
-    /// The preset teachers; each is a [`TeacherProfile`] (`Teacher::profile`).
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-    pub enum Teacher("teacher") {
-        /// The source's expert protocol: +1 for every action that brings the
-        /// goal closer, -1 for every other; guidance to a shortest-path object.
-        Expert = "expert",
-        /// The expert's feedback 70% of the time, with its sign flipped 10% of
-        /// the time; guidance half the time; three in ten of its messages name
-        /// the object the action was about.
-        Noisy = "noisy",
-        /// No human input at all.
-        None = "none",
-    }
-}
+/// The presets live with the profiles they are (`teacher`); named here too,
+/// where the plans that play them are.
+pub use crate::teacher::Teacher;
 
 /// How long things take on the simulated clock, in milliseconds (the
 /// defaults are the study's: the score depends on the training minutes).

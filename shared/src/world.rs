@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 
 use crate::config::KitchenConfig;
-use crate::named::named_enum;
+use crate::named_enum;
 
 named_enum! {
     /// Which task the study runs.
@@ -58,7 +58,8 @@ pub struct ParseError {
 }
 
 impl ParseError {
-    pub(crate) fn new(what: &'static str, got: &str, expected: &'static str) -> Self {
+    #[doc(hidden)] // for `named_enum!` in other crates
+    pub fn new(what: &'static str, got: &str, expected: &'static str) -> Self {
         Self {
             what,
             got: got.to_owned(),

@@ -852,6 +852,17 @@ async fn a_new_study_period_archives_the_sessions_so_far_without_losing_them() {
     assert_eq!(analysed(&app).await, 1);
     let events_before = app.export("/admin/export/events.csv").await.rows.len();
 
+    // A bare POST, with no body at all, archives nothing.
+    let bare = app.admin(Method::POST, "/admin/period").send().await.unwrap();
+    assert_eq!(bare.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let refusal: serde_json::Value = bare.json().await.unwrap();
+    assert_eq!(refusal["error"], "body_required", "{refusal}");
+    assert_eq!(
+        fetch_json(app.request(Method::GET, "/api/study")).await["completed"],
+        1
+    );
+    assert!(app.export("/admin/export/audit.csv").await.rows.is_empty());
+
     // By the overview's form, as a browser sends it.
     let response = app
         .admin(Method::POST, "/admin/period")

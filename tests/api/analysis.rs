@@ -10,8 +10,8 @@ use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 use shared::simulate::Teacher;
 use sophie_server::cli::fill;
-use sophie_server::service::analysis::plots::{BAR, MARK, fill_of};
 use statrs::distribution::{ContinuousCDF, StudentsT};
+use study::plots::{BAR, MARK, fill_of};
 
 use crate::helpers::{Csv, TestApp, short_plan, spawn_app, spawn_app_with};
 
@@ -463,19 +463,19 @@ async fn uncached(app: &TestApp, served_json: &str) -> (String, String) {
         .expect("the study loads");
     let study = sophie_server::config::StudyConfig::default();
     let statements: Vec<String> = study.survey.iter().map(|item| item.text.clone()).collect();
-    let request = shared::analysis::Request {
+    let request = study::analysis::Request {
         pair: None,
         include_unfinished: false,
         conditions: study.conditions.clone(),
         directions: Vec::new(),
-        resamples: shared::analysis::DEFAULT_RESAMPLES,
+        resamples: study::analysis::DEFAULT_RESAMPLES,
         survey_directions: Vec::new(),
     };
-    let report = shared::analysis::report(&sessions, &surveys, &statements, &request);
+    let report = study::analysis::report(&sessions, &surveys, &statements, &request);
     let served: Value = serde_json::from_str(served_json).unwrap();
     let mut json = serde_json::to_value(&report).unwrap();
     json["annotations"] = served["annotations"].clone();
-    let csv = sophie_server::service::analysis::render::report_csv(&report).unwrap();
+    let csv = study::render::report_csv(&report).unwrap();
     (serde_json::to_string(&json).unwrap(), csv)
 }
 

@@ -31,6 +31,7 @@ mod privacy;
 mod proxy;
 mod questionnaire;
 mod quotas;
+mod recorded;
 mod recruitment;
 mod security;
 mod standalone;

@@ -21,7 +21,10 @@
 //! - `server-layers` ([`layers`]): the server's modules import only their own
 //!   layer and those below ([`layers::SERVER_LAYERS`]), and form no cycle;
 //! - `architecture` ([`architecture`]): every path ARCHITECTURE.md names
-//!   exists, and its crate table names exactly the workspace's members.
+//!   exists, and its crate table names exactly the workspace's members;
+//! - `study-in-browser`: the crates compiled to WASM ([`BROWSER_CRATES`])
+//!   neither depend on the `study` crate in their `Cargo.toml` nor name it
+//!   in their code: planning and analysis never reach the participant.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt;
@@ -68,6 +71,10 @@ const SQL_ALLOWLIST: &[(&str, &str)] = &[
 
 /// The one Rust file that may use `web_sys`: the client's port to the browser.
 const WEB_SYS_HOME: &str = "client-wasm/src/browser.rs";
+
+/// The crates compiled to WASM: the game and the viewer (`client-wasm`) and
+/// the core it runs (`shared`). Neither may reach the `study` crate.
+const BROWSER_CRATES: &[&str] = &["shared/", "client-wasm/"];
 
 /// Library code, which returns typed errors rather than `anyhow`.
 const ANYHOW_FORBIDDEN: &[&str] = &[
@@ -122,6 +129,7 @@ const WEB_SYS: &str = "web-sys";
 const ANYHOW: &str = "anyhow";
 const MARKDOWN_LINK: &str = "markdown-link";
 const DOC_COMMENT: &str = "doc-comment";
+const STUDY_IN_BROWSER: &str = "study-in-browser";
 
 /// One broken rule, shown as `path:line: rule: what`.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -609,6 +617,59 @@ fn word_violations(path: &str, src: &str, word: &str, rule: &'static str, what: 
         .collect()
 }
 
+/// The `study-in-browser` rule: in a crate of [`BROWSER_CRATES`], a
+/// dependency on `study` (by its key or its package name) in `Cargo.toml`,
+/// or a path rooted at `study` (`study::`, `::study::`, `extern crate study`)
+/// in Rust code. `crate::study::` or `x.study` are other things and pass.
+fn study_in_browser(path: &str, src: &str) -> Vec<Violation> {
+    if !BROWSER_CRATES.iter().any(|c| path.starts_with(c)) {
+        return Vec::new();
+    }
+    let what = "the `study` crate in a crate compiled to WASM: planning and analysis stay out of \
+                the participant's browser (ARCHITECTURE.md)";
+    let violation_at = |line| violation(path, line, STUDY_IN_BROWSER, what.to_owned());
+    if path.ends_with("Cargo.toml") {
+        return src
+            .lines()
+            .enumerate()
+            .filter(|(_, line)| {
+                let line = line.trim_start();
+                let key = line.split(['=', ' ', '.']).next().unwrap_or("");
+                !line.starts_with('#')
+                    && (key == "study"
+                        || key == "sophie-study"
+                        || line.contains("\"sophie-study\"")
+                        || line.contains("dependencies.study]"))
+            })
+            .map(|(i, _)| violation_at(i + 1))
+            .collect();
+    }
+    if !path.ends_with(".rs") {
+        return Vec::new();
+    }
+    let lexed = lex(src);
+    let code = lexed.code.as_str();
+    find_word(code, "study")
+        .into_iter()
+        .filter(|&at| {
+            let before = code[..at].trim_end();
+            let after = code[at + "study".len()..].trim_start();
+            // `::study::` is rooted; `crate::study::` and `x.study::<T>()` are not.
+            let absolute = before.strip_suffix("::").is_some_and(|rest| {
+                !rest
+                    .trim_end()
+                    .ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_' || c == '>')
+            });
+            let rooted = absolute || !before.ends_with("::") && !before.ends_with('.');
+            (after.starts_with("::") && !after.starts_with("::<") && rooted)
+                || before.ends_with("extern crate")
+        })
+        .map(|at| violation_at(line_of(src, at)))
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect()
+}
+
 // ---------------------------------------------------------------------------
 // Rule d: Markdown links.
 
@@ -844,6 +905,7 @@ pub fn check(files: &[(String, String)], tree: &Tree, members: &[String]) -> Vec
         violations.extend(anyhow_in_library(path, contents));
         violations.extend(markdown_links(path, contents, tree));
         violations.extend(opening_doc_comment(path, contents));
+        violations.extend(study_in_browser(path, contents));
     }
     violations.extend(layers::server_layers(files));
     for (path, contents) in files {
@@ -884,7 +946,7 @@ fn tidy_repository() {
     let paths = repository_files(&root);
     let files: Vec<(String, String)> = paths
         .iter()
-        .filter(|p| (p.ends_with(".rs") || p.ends_with(".md")) && !skipped(p))
+        .filter(|p| (p.ends_with(".rs") || p.ends_with(".md") || p.ends_with("Cargo.toml")) && !skipped(p))
         .filter_map(|p| {
             let bytes = fs::read(root.join(p)).ok()?;
             Some((p.clone(), String::from_utf8_lossy(&bytes).into_owned()))
@@ -1092,6 +1154,38 @@ fn f<'a>(x: &'a str) -> char {
         assert_eq!(web_sys_outside_browser("client-wasm/src/game.rs", src), []);
         let toml = "[dependencies]\nweb-sys = \"0.3\"\nweb_sys = 1\n";
         assert_eq!(web_sys_outside_browser("client-wasm/Cargo.toml", toml), []);
+    }
+
+    #[test]
+    fn the_study_crate_planted_in_a_browser_crate_is_reported() {
+        let src = "//! The game.\nuse study::stats::compare;\nfn f() { ::study::power::x(); }\nextern crate study;\n";
+        let found = study_in_browser("client-wasm/src/game.rs", src);
+        assert_eq!(
+            rules(&found),
+            [
+                (2, STUDY_IN_BROWSER),
+                (3, STUDY_IN_BROWSER),
+                (4, STUDY_IN_BROWSER)
+            ],
+            "{found:#?}"
+        );
+        assert_eq!(rules(&study_in_browser("shared/src/measures.rs", src)).len(), 3);
+        let toml = "[dependencies]\nshared.workspace = true\nstudy.workspace = true\n\n[dev-dependencies]\nanalysis = { path = \"../study\", package = \"sophie-study\" }\n";
+        assert_eq!(
+            rules(&study_in_browser("shared/Cargo.toml", toml)),
+            [(3, STUDY_IN_BROWSER), (6, STUDY_IN_BROWSER)]
+        );
+        // The server and the tools may use it.
+        assert_eq!(study_in_browser("server/src/cli/power.rs", src), []);
+        assert_eq!(study_in_browser("server/Cargo.toml", toml), []);
+    }
+
+    #[test]
+    fn other_things_called_study_in_a_browser_crate_pass() {
+        let src = "//! Not `study::stats`: the core.\nfn f(study: &Study) { let s = \"study::x\"; study.name(); crate::study::y(); self.study::<u8>(); }\n";
+        assert_eq!(study_in_browser("shared/src/api.rs", src), []);
+        let toml = "# study = never\n[dependencies]\nstudyish = \"1\"\n";
+        assert_eq!(study_in_browser("client-wasm/Cargo.toml", toml), []);
     }
 
     // --- rule c: anyhow

@@ -5,10 +5,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use shared::Condition;
-use shared::analysis::{Request, report};
+use study::analysis::{Request, report};
 
 use crate::config::StudyDb;
-use crate::service::analysis::{self, render};
+use crate::service::analysis;
+use study::render;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
@@ -94,7 +95,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             Some(text) => analysis::parse_directions(text).map_err(anyhow::Error::msg)?,
             None => Vec::new(),
         },
-        resamples: shared::analysis::DEFAULT_RESAMPLES,
+        resamples: study::analysis::DEFAULT_RESAMPLES,
         survey_directions: plan.directions.clone(),
     };
     let report = report(&sessions, &surveys, &statements, &request);

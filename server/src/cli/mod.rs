@@ -4,6 +4,7 @@ pub mod admin_token;
 pub mod analyze;
 pub mod backup;
 pub mod db;
+#[cfg(feature = "bots")]
 pub mod fill;
 pub mod logging;
 pub mod power;

@@ -15,15 +15,15 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail, ensure};
 use rayon::prelude::*;
 use serde::Serialize;
-use shared::analysis::default_hypothesis;
-use shared::power::{analytic_power, binomial_interval, smallest_n};
-use shared::source::{SourceFigures, measure_named};
-use shared::stats::{Hypothesis, compare};
-use shared::teacher::Population;
 use shared::{Condition, Event, Measure, Variant, World};
+use study::analysis::default_hypothesis;
+use study::population::Population;
+use study::power::{analytic_power, binomial_interval, smallest_n};
+use study::source::{SourceFigures, measure_named};
+use study::stats::{Hypothesis, compare};
 
 use super::simulation::{Participant, derived_seed, measure_one, pool};
-use crate::service::analysis::plots::{PowerPoint, power_curve};
+use study::plots::{PowerPoint, power_curve};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

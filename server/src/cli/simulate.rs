@@ -9,16 +9,16 @@ use std::sync::LazyLock;
 
 use anyhow::Context;
 use serde_json::json;
-use shared::analysis::{Row, View, default_views, table};
 use shared::measures::MEASURE_COLUMNS;
 use shared::simulate::Teacher;
-use shared::source::{FIRST_STUDY, SourceTable, SourceTables, TaughtBy, TeachingFigures};
-use shared::teacher::Population;
 use shared::{Condition, Measures, Variant, World};
+use study::analysis::{Row, View, default_views, table};
+use study::population::Population;
+use study::source::{FIRST_STUDY, SourceTable, SourceTables, TaughtBy, TeachingFigures};
 
 use super::simulation::{CHUNK, Participant, measure_all, pool};
 use super::source_text::Beside;
-use crate::service::analysis::render::render;
+use study::render::render;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
@@ -532,6 +532,17 @@ fn compare_source(args: &Args, out: &mut impl Write) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Without the `bots` feature there is no HTTP client to play with.
+#[cfg(not(feature = "bots"))]
+fn fill(_: &Args) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "--into and --db play simulated participants through the JSON API, which this build of sophie \
+         leaves out: build it with the `bots` feature \
+         (cargo run --release -p sophie-server --features bots -- simulate --into URL)"
+    )
+}
+
+#[cfg(feature = "bots")]
 fn fill(args: &Args) -> anyhow::Result<()> {
     let teacher = args.teacher().as_preset().with_context(|| {
         format!(

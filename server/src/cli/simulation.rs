@@ -6,8 +6,8 @@
 use anyhow::Context;
 use rayon::prelude::*;
 use shared::simulate::{Plan, SimTiming, StopRule, play_into};
-use shared::teacher::Population;
 use shared::{Condition, Event, Measures, World, measures};
+use study::population::Population;
 
 /// Sessions simulated together before their results are handed on: enough
 /// to keep every core busy, few enough that memory stays flat.

@@ -6,11 +6,11 @@ use std::fmt::Write;
 use serde::Serialize;
 use serde_json::json;
 use shared::Variant;
-use shared::analysis::Row;
-use shared::source::SourceTable;
-use shared::source::{FIRST_STUDY, SourceFigures, SourceRow, TeachingFigures, printed_number};
+use study::analysis::Row;
+use study::source::SourceTable;
+use study::source::{FIRST_STUDY, SourceFigures, SourceRow, TeachingFigures, printed_number};
 
-use crate::service::analysis::render::num;
+use study::render::num;
 
 /// A simulated set beside one of the source's tables: the table's kitchen
 /// and teachers, and its n, unless the arguments say otherwise.
@@ -130,10 +130,10 @@ pub fn side_by_side(set: &Beside<'_>, simulated: &str) -> String {
         );
     }
     let sign = match table.printed_sign {
-        shared::source::PrintedSign::AMinusB => {
+        study::source::PrintedSign::AMinusB => {
             "printed t is of A \u{2212} B (positive where B is lower); the simulated t is of B \u{2212} A"
         }
-        shared::source::PrintedSign::BMinusA => "printed t and the simulated t are both of B \u{2212} A",
+        study::source::PrintedSign::BMinusA => "printed t and the simulated t are both of B \u{2212} A",
     };
     let _ = writeln!(out, "({sign}. {})", table.note);
     out

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use shared::simulate::Teacher;
-use shared::teacher::Population;
+use study::population::Population;
 
 /// `teachers/people.toml`, built in: simulated people, the population the
 /// source's tables of non-experts are set beside.

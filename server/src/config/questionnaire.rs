@@ -419,8 +419,8 @@ impl Questionnaire {
                 points: 7,
                 labels: vec!["strongly disagree".into(), "strongly agree".into()],
                 // The item on useless actions is the one where the helped
-                // condition should score lower (`shared::analysis::survey_hypothesis`).
-                direction: if shared::analysis::survey_hypothesis(i + 1) == shared::stats::Hypothesis::Less {
+                // condition should score lower (`study::analysis::survey_hypothesis`).
+                direction: if study::analysis::survey_hypothesis(i + 1) == study::stats::Hypothesis::Less {
                     Direction::Less
                 } else {
                     Direction::Greater

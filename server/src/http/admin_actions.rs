@@ -247,7 +247,7 @@ pub struct NewPeriod {
     responses(
         (status = 200, body = NewPeriod),
         (status = 303, description = "A browser's form: back to the overview"),
-        (status = 422, description = "`reason_required`: a reason over 1000 characters (a page for a browser)",
+        (status = 422, description = "`body_required`: no body at all (a bare POST archives nothing); `reason_required`: a reason over 1000 characters (a page for a browser)",
             content((ErrorBody = "application/json"), ("text/html"))),
     ))]
 async fn new_period(
@@ -257,6 +257,18 @@ async fn new_period(
     form: FormFields,
 ) -> Response {
     let page = accepts_html(&headers);
+    if !form.was_sent() {
+        let refusal = ApiError::unprocessable(
+            "body_required",
+            "starting a new study period takes a form or a JSON object (its `reason` may be empty): \
+             a bare POST archives nothing",
+        );
+        return if page {
+            refused(&state, refusal, "/admin")
+        } else {
+            refusal.into_response()
+        };
+    }
     match audit::new_period(&state, &admin.actor(), form.get("reason").unwrap_or_default()).await {
         Ok(_) if page => Redirect::to("/admin").into_response(),
         Ok(period) => Json(NewPeriod { period }).into_response(),

@@ -10,7 +10,7 @@ use minijinja::context;
 use serde::Deserialize;
 use serde_json::json;
 use shared::Condition;
-use shared::analysis::Request;
+use study::analysis::Request;
 use utoipa::IntoParams;
 use utoipa::openapi::ObjectBuilder;
 use utoipa::openapi::Required;
@@ -26,7 +26,7 @@ use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::QueryParams;
 use crate::http::templates;
 use crate::service::analysis::cache::Analysis;
-use crate::service::analysis::render;
+use study::render;
 
 pub fn router() -> OpenApiRouter<AppState> {
     [routes!(analysis_page), routes!(figure)]
@@ -253,7 +253,7 @@ impl AnalysisQuery {
             include_unfinished: self.include_unfinished()?,
             conditions: enabled.to_vec(),
             directions,
-            resamples: shared::analysis::DEFAULT_RESAMPLES,
+            resamples: study::analysis::DEFAULT_RESAMPLES,
             survey_directions: Vec::new(),
         })
     }

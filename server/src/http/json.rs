@@ -202,7 +202,12 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
 /// is neither gives no fields: the page then says what is missing. A body
 /// of another declared type is a 415 page, one over the limit a 413 page.
 #[derive(Debug, Default)]
-pub struct FormFields(pub HashMap<String, String>);
+pub struct FormFields {
+    fields: HashMap<String, String>,
+    /// Whether the request had a body at all: an empty form or `{}` is
+    /// one; a bare POST is not.
+    sent: bool,
+}
 
 /// A request's query parameters (a participant's link: a platform's ids).
 /// Read leniently: a query that does not parse has no parameters, and the
@@ -227,7 +232,12 @@ impl<S: Send + Sync> FromRequestParts<S> for QueryFields {
 
 impl FormFields {
     pub fn get(&self, name: &str) -> Option<&str> {
-        self.0.get(name).map(String::as_str)
+        self.fields.get(name).map(String::as_str)
+    }
+
+    /// Whether the request had a body (see [`FormFields::sent`]).
+    pub fn was_sent(&self) -> bool {
+        self.sent
     }
 
     /// The first of `names` that the form has.
@@ -246,13 +256,16 @@ impl FormFields {
 
     fn from_urlencoded(bytes: &[u8]) -> FormFields {
         let text = String::from_utf8_lossy(bytes);
-        FormFields(serde_urlencoded::from_str(text.trim()).unwrap_or_default())
+        FormFields {
+            fields: serde_urlencoded::from_str(text.trim()).unwrap_or_default(),
+            sent: true,
+        }
     }
 
     fn from_json(bytes: &[u8]) -> FormFields {
         let object: HashMap<String, serde_json::Value> = serde_json::from_slice(bytes).unwrap_or_default();
-        FormFields(
-            object
+        FormFields {
+            fields: object
                 .into_iter()
                 .filter_map(|(k, v)| match v {
                     serde_json::Value::String(s) => Some((k, s)),
@@ -260,7 +273,8 @@ impl FormFields {
                     other => Some((k, other.to_string())),
                 })
                 .collect(),
-        )
+            sent: true,
+        }
     }
 }
 
@@ -367,6 +381,6 @@ mod tests {
 
     #[test]
     fn a_body_that_is_no_form_has_no_fields() {
-        assert!(FormFields::parse(b"{not json").0.is_empty());
+        assert!(FormFields::parse(b"{not json").fields.is_empty());
     }
 }

@@ -900,9 +900,7 @@ mod tests {
     #[test]
     fn the_codebook_describes_the_analysis_csv_in_order() {
         let names = header(&analysis_columns());
-        let written: Vec<&str> = std::iter::once("kind")
-            .chain(crate::service::analysis::render::CSV_HEADER)
-            .collect();
+        let written: Vec<&str> = std::iter::once("kind").chain(study::render::CSV_HEADER).collect();
         assert_eq!(names, written);
     }
 

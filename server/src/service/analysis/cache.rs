@@ -38,10 +38,10 @@ use std::sync::{Arc, Mutex};
 
 use futures_util::{StreamExt, TryStreamExt};
 use sha2::{Digest, Sha256};
-use shared::analysis::{PermutationJob, Report, Request, SessionInput, SurveyInput};
-use shared::ranks::PermutationTest;
-use shared::stats::Hypothesis;
 use shared::{Condition, Measures, Variant};
+use study::analysis::{PermutationJob, Report, Request, SessionInput, SurveyInput};
+use study::ranks::PermutationTest;
+use study::stats::Hypothesis;
 use tokio::sync::OnceCell;
 
 use super::{AnalysisError, Figure};
@@ -145,7 +145,7 @@ impl Analysis {
         tests: &Tests,
     ) -> Analysis {
         let report =
-            shared::analysis::report_with(sessions, surveys, statements, request, |jobs| tests.run(jobs));
+            study::analysis::report_with(sessions, surveys, statements, request, |jobs| tests.run(jobs));
         Analysis {
             figures: super::figures(&report, sessions),
             report,
@@ -554,7 +554,7 @@ mod tests {
             include_unfinished: false,
             conditions: Condition::ALL.to_vec(),
             directions: Vec::new(),
-            resamples: shared::analysis::DEFAULT_RESAMPLES,
+            resamples: study::analysis::DEFAULT_RESAMPLES,
             survey_directions: Vec::new(),
         }
     }

@@ -1,18 +1,17 @@
 //! The researcher's analysis (issue 5): the source's tables and figures
 //! computed from this study's data. The numbers come from
-//! `shared::analysis::report`; this module loads the data, renders the
+//! `study::analysis::report`; this module loads the data, renders the
 //! report as text, CSV, JSON or HTML, and draws the figures.
 
 pub mod cache;
-pub mod plots;
-pub mod render;
 
 use std::collections::HashSet;
 
 use serde::Serialize;
-use shared::analysis::{Report, SessionInput};
-use shared::stats::Summary;
 use shared::{Condition, Measure};
+use study::analysis::{Report, SessionInput};
+use study::plots;
+use study::stats::Summary;
 
 /// One figure of the analysis.
 #[derive(Debug, Clone, Serialize)]
@@ -149,7 +148,7 @@ pub struct SurveyPlan {
     /// Each compared item's wording, as the participants read it.
     pub statements: Vec<String>,
     /// Each item's one-tailed hypothesis (empty: the source's).
-    pub directions: Vec<shared::stats::Hypothesis>,
+    pub directions: Vec<study::stats::Hypothesis>,
     /// Sessions that failed at least this many attention checks are left out.
     pub exclude_failed_checks: Option<u32>,
 }
@@ -167,7 +166,7 @@ impl SurveyPlan {
     /// source's statements.
     pub fn of(study: &crate::config::StudyConfig) -> SurveyPlan {
         use crate::config::questionnaire::{Direction, Item};
-        use shared::stats::Hypothesis;
+        use study::stats::Hypothesis;
         let Some(q) = &study.questionnaire else {
             let statements: Vec<String> = study.survey.iter().map(|item| item.text.clone()).collect();
             return SurveyPlan::source(&statements);
@@ -244,8 +243,8 @@ impl SurveyPlan {
 }
 
 /// A questionnaire as the analysis reads it.
-pub fn survey_input(row: crate::store::SurveyExport) -> shared::analysis::SurveyInput {
-    shared::analysis::SurveyInput {
+pub fn survey_input(row: crate::store::SurveyExport) -> study::analysis::SurveyInput {
+    study::analysis::SurveyInput {
         condition: row.condition,
         session_id: row.session_id.to_string(),
         answers: row.answers.iter().map(|&a| a.clamp(0, 255) as u8).collect(),
@@ -278,7 +277,7 @@ pub fn analysed(row: &crate::store::SessionRow, period: i64, include_pilots: boo
 pub async fn load(
     store: &crate::store::Store,
     include_pilots: bool,
-) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
+) -> Result<(Vec<SessionInput>, Vec<study::analysis::SurveyInput>), AnalysisError> {
     load_with(store, &SurveyPlan::default(), include_pilots).await
 }
 
@@ -288,7 +287,7 @@ pub async fn load_with(
     store: &crate::store::Store,
     plan: &SurveyPlan,
     include_pilots: bool,
-) -> Result<(Vec<SessionInput>, Vec<shared::analysis::SurveyInput>), AnalysisError> {
+) -> Result<(Vec<SessionInput>, Vec<study::analysis::SurveyInput>), AnalysisError> {
     use futures_util::StreamExt;
 
     let period = store.current_period().await?;
@@ -325,7 +324,7 @@ pub fn conditions_present(sessions: &[SessionInput]) -> Vec<Condition> {
 }
 
 /// Parses `trials:greater,score:less` into per-measure directions.
-pub fn parse_directions(text: &str) -> Result<Vec<(Measure, shared::stats::Hypothesis)>, String> {
+pub fn parse_directions(text: &str) -> Result<Vec<(Measure, study::stats::Hypothesis)>, String> {
     text.split(',')
         .filter(|part| !part.trim().is_empty())
         .map(|part| {
@@ -335,8 +334,8 @@ pub fn parse_directions(text: &str) -> Result<Vec<(Measure, shared::stats::Hypot
             let measure = Measure::from_column(measure.trim())
                 .ok_or_else(|| format!("`{measure}` is not a measure column"))?;
             let direction = match direction.trim() {
-                "less" => shared::stats::Hypothesis::Less,
-                "greater" => shared::stats::Hypothesis::Greater,
+                "less" => study::stats::Hypothesis::Less,
+                "greater" => study::stats::Hypothesis::Greater,
                 other => return Err(format!("direction `{other}` is not `less` or `greater`")),
             };
             Ok((measure, direction))

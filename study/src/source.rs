@@ -16,10 +16,10 @@
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use crate::learner::Condition;
-use crate::measures::{Measure, Measures};
 use crate::stats::Hypothesis;
-use crate::world::Variant;
+use shared::learner::Condition;
+use shared::measures::{Measure, Measures};
+use shared::world::Variant;
 
 /// One of the source's comparison tables: B against A.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

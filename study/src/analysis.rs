@@ -7,10 +7,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::adjust::{benjamini_hochberg, holm};
-use crate::learner::Condition;
-use crate::measures::{Measure, Measures};
 use crate::ranks::{PermutationTest, RankTest, mann_whitney, permutation};
 use crate::stats::{Comparison, Hypothesis, Summary, compare};
+use shared::learner::Condition;
+use shared::measures::{Measure, Measures};
 
 /// The permutation test's random splits per row unless a request says otherwise.
 pub const DEFAULT_RESAMPLES: u64 = 10_000;
@@ -754,7 +754,7 @@ mod tests {
     /// A tested session with these counts (everything else undefined or 0).
     fn session(trials: u32, actions: u32, failures: u32, actions_to_goal: Option<u32>) -> Measures {
         Measures {
-            stage: crate::LogStage::Tested,
+            stage: shared::LogStage::Tested,
             trials,
             actions,
             failures,
@@ -889,7 +889,7 @@ mod tests {
     #[test]
     fn a_survey_table_is_one_family_of_items_with_their_statements() {
         let sessions = finished_sessions();
-        let items = crate::api::SURVEY_ITEMS;
+        let items = shared::api::SURVEY_ITEMS;
         let surveys: Vec<SurveyInput> = sessions
             .iter()
             .enumerate()
@@ -943,7 +943,7 @@ mod tests {
             .map(|(i, s)| SurveyInput {
                 session_id: s.session_id.clone(),
                 condition: s.condition,
-                answers: (0..crate::api::SURVEY_ITEMS)
+                answers: (0..shared::api::SURVEY_ITEMS)
                     .map(|q| 1 + ((i * 5 + q) % 7) as u8)
                     .collect(),
             })

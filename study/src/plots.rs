@@ -5,11 +5,11 @@
 
 use std::ops::Range;
 
+use crate::analysis::Histogram;
+use crate::stats::Summary;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use shared::Condition;
-use shared::analysis::Histogram;
-use shared::stats::Summary;
 
 /// Fill of the bars of a bar chart.
 pub const BAR: RGBColor = RGBColor(70, 110, 170);

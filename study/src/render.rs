@@ -5,12 +5,22 @@
 
 use std::fmt::Write;
 
+use crate::analysis::{ItemRow, Row};
+use crate::ranks::{PermutationTest, RankTest};
+use crate::stats::{Comparison, Hypothesis};
 use shared::Condition;
-use shared::analysis::{ItemRow, Row};
-use shared::ranks::{PermutationTest, RankTest};
-use shared::stats::{Comparison, Hypothesis};
 
-use crate::text::text_cell;
+/// A cell of text that people wrote (a comment, an address, a reason). Text
+/// that starts with `=`, `+`, `-`, `@`, a tab or a carriage return would be
+/// a formula to a spreadsheet (OWASP's CSV injection), so it gets a leading
+/// `'`. Numbers never pass through here: a reward of -0.5 stays -0.5.
+pub fn text_cell(text: &str) -> String {
+    if text.starts_with(['=', '+', '-', '@', '\t', '\r']) {
+        format!("'{text}")
+    } else {
+        text.to_owned()
+    }
+}
 
 /// A figure with `decimals` places, or `n/a`.
 pub fn num(value: f64, decimals: usize) -> String {
@@ -265,7 +275,7 @@ pub fn render_survey(a: Condition, b: Condition, rows: &[ItemRow]) -> String {
 
 /// The CSV of a whole report: every comparison row (measures and survey
 /// items) in one tidy table, `kind` telling which.
-pub fn report_csv(report: &shared::analysis::Report) -> Result<String, csv::Error> {
+pub fn report_csv(report: &crate::analysis::Report) -> Result<String, csv::Error> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     writer.write_record(std::iter::once("kind").chain(CSV_HEADER))?;
     for table in &report.tables {
@@ -314,7 +324,7 @@ pub fn report_csv(report: &shared::analysis::Report) -> Result<String, csv::Erro
     Ok(String::from_utf8(bytes).expect("CSV of strings is UTF-8"))
 }
 
-fn summary_text(s: &Option<shared::stats::Summary>) -> String {
+fn summary_text(s: &Option<crate::stats::Summary>) -> String {
     match s {
         Some(s) => format!(
             "{:.2} (sd {}, n {})",
@@ -327,7 +337,7 @@ fn summary_text(s: &Option<shared::stats::Summary>) -> String {
 }
 
 /// A whole report as text, for `sophie analyze --format table`.
-pub fn report_text(report: &shared::analysis::Report) -> String {
+pub fn report_text(report: &crate::analysis::Report) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "Groups (n in the comparisons):");
     for g in &report.groups {
@@ -436,7 +446,7 @@ mod tests {
     use super::*;
 
     fn comparison() -> Comparison {
-        shared::stats::compare(&[1.0, 2.0, 4.0], &[2.0, 3.0, 6.0], Hypothesis::Greater).expect("two groups")
+        crate::stats::compare(&[1.0, 2.0, 4.0], &[2.0, 3.0, 6.0], Hypothesis::Greater).expect("two groups")
     }
 
     #[test]
