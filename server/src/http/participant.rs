@@ -23,7 +23,7 @@ use crate::http::json::{FormFields, QueryFields};
 use crate::http::templates::{self, json_attribute};
 use crate::locale::{ConsentText, tr, tr_with};
 use crate::recruitment::{Arrival, Exit, Outcome, Recruit};
-use crate::service::participant::{self, CreateError, RaffleError, SurveyError};
+use crate::service::participant::{self, CreateError, RaffleError, Step, SurveyError};
 use crate::service::preview;
 use crate::service::questionnaire::Submission;
 use crate::store::SessionRow;
@@ -110,13 +110,14 @@ fn message_page(state: &AppState, title: &str, message: &str) -> Result<Html<Str
     )
 }
 
+/// Where a session belongs in the flow (`participant::Step`, the one rule).
+fn step(state: &AppState, session: &SessionRow, stage: SessionStage) -> Step {
+    Step::of(stage, state.study.raffle.enabled && !session.raffle_entered)
+}
+
 /// Where a session belongs once its game is over.
 fn after_game(state: &AppState, session: &SessionRow, stage: SessionStage) -> &'static str {
-    match stage {
-        SessionStage::Tested => "/survey",
-        _ if state.study.raffle.enabled && !session.raffle_entered => "/raffle",
-        _ => "/thanks",
-    }
+    step(state, session, stage).page()
 }
 
 async fn current(
@@ -678,12 +679,10 @@ async fn session_for_survey(
     let Some((session, stage)) = current(state, headers).await? else {
         return Ok(Err(no_session()));
     };
-    match stage {
-        SessionStage::Tested => Ok(Ok(session)),
-        SessionStage::Surveyed => Ok(Err(
-            Redirect::to(after_game(state, &session, stage)).into_response()
-        )),
-        _ => Err(
+    match step(state, &session, stage) {
+        Step::Questionnaire => Ok(Ok(session)),
+        onwards @ (Step::Raffle | Step::Done) => Ok(Err(Redirect::to(onwards.page()).into_response())),
+        Step::Game => Err(
             PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("survey-not-yet"))
                 .with_link("/play", "Back to the game"),
         ),
@@ -785,12 +784,12 @@ async fn session_for_raffle(
         return Ok(Err(no_session()));
     };
     if !state.study.raffle.enabled || session.raffle_entered {
-        return Ok(Err(Redirect::to("/thanks").into_response()));
+        return Ok(Err(Redirect::to(Step::Done.page()).into_response()));
     }
-    match stage {
-        SessionStage::Surveyed => Ok(Ok(session)),
-        SessionStage::Tested => Ok(Err(Redirect::to("/survey").into_response())),
-        _ => Err(
+    match step(state, &session, stage) {
+        Step::Raffle => Ok(Ok(session)),
+        onwards @ (Step::Questionnaire | Step::Done) => Ok(Err(Redirect::to(onwards.page()).into_response())),
+        Step::Game => Err(
             PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("raffle-not-yet"))
                 .with_link("/play", "Back to the game"),
         ),
@@ -858,13 +857,12 @@ async fn raffle_submit(
     ))]
 async fn thanks(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, PageError> {
     let session = current(&state, &headers).await?;
+    // Thanks once the game and the questionnaire are over (a raffle is
+    // optional: its page links here).
     if let Some((_, stage)) = &session
-        && !stage.finished()
+        && let back @ (Step::Game | Step::Questionnaire) = Step::of(*stage, false)
     {
-        return Ok(Redirect::to("/play").into_response());
-    }
-    if let Some((_, SessionStage::Tested)) = &session {
-        return Ok(Redirect::to("/survey").into_response());
+        return Ok(Redirect::to(back.page()).into_response());
     }
     if let Some((row, _)) = &session {
         let recruit = participant::recruit_of(&state, &row.id).await?;

@@ -197,6 +197,43 @@ pub enum SurveyError {
     AlreadyAnswered,
 }
 
+/// Where a session belongs in the participant's flow: the one rule the
+/// pages follow and the questionnaire's and the raffle's writes check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// The game is not over.
+    Game,
+    /// Tested: the questionnaire is next.
+    Questionnaire,
+    /// Surveyed, with a raffle it has not entered.
+    Raffle,
+    /// Nothing more to do.
+    Done,
+}
+
+impl Step {
+    /// The step of a session at `stage`; `raffle_open`: the study has a
+    /// raffle and this session has not entered it.
+    pub fn of(stage: SessionStage, raffle_open: bool) -> Step {
+        match stage {
+            stage if !stage.finished() => Step::Game,
+            SessionStage::Tested => Step::Questionnaire,
+            _ if raffle_open => Step::Raffle,
+            _ => Step::Done,
+        }
+    }
+
+    /// The page of this step.
+    pub fn page(self) -> &'static str {
+        match self {
+            Step::Game => "/play",
+            Step::Questionnaire => "/survey",
+            Step::Raffle => "/raffle",
+            Step::Done => "/thanks",
+        }
+    }
+}
+
 /// Stores the questionnaire of a tested session, once, and only whole:
 /// every answer is checked against its item first.
 pub async fn submit_survey(
@@ -212,11 +249,13 @@ pub async fn submit_survey(
     let now = services.clock.timestamp();
     services
         .store
-        .submit_survey(session_id, &questionnaire, now, |stage| match stage {
-            None => Err(SurveyError::NoSession),
-            Some(SessionStage::Surveyed) => Err(SurveyError::AlreadyAnswered),
-            Some(SessionStage::Tested) => Ok(()),
-            Some(_) => Err(SurveyError::NotTested),
+        .submit_survey(session_id, &questionnaire, now, |stage| {
+            match stage.map(|s| Step::of(s, false)) {
+                None => Err(SurveyError::NoSession),
+                Some(Step::Questionnaire) => Ok(()),
+                Some(Step::Game) => Err(SurveyError::NotTested),
+                Some(Step::Raffle | Step::Done) => Err(SurveyError::AlreadyAnswered),
+            }
         })
         .await?;
     services.live.publish(Change::Surveyed(*session_id));
@@ -277,7 +316,9 @@ pub async fn enter_raffle(
             |check: RaffleCheck| match check.session {
                 None => Err(RaffleError::NoSession),
                 Some((_, true)) => Err(RaffleError::SessionEntered),
-                Some((stage, false)) if stage != SessionStage::Surveyed => Err(RaffleError::NotSurveyed),
+                Some((stage, false)) if Step::of(stage, true) != Step::Raffle => {
+                    Err(RaffleError::NotSurveyed)
+                }
                 Some(_) if check.email_taken => Err(RaffleError::EmailEntered),
                 Some(_) => Ok(()),
             },
@@ -295,4 +336,28 @@ pub async fn withdraw(services: &Services, session_id: &SessionId) -> Result<Opt
     services.live.publish(Change::Withdrawn(*session_id));
     tracing::info!("a session was withdrawn");
     Ok(recruit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_stage_has_one_step_and_the_raffle_only_once_surveyed() {
+        use SessionStage::*;
+        for (stage, closed, open) in [
+            (Consented, Step::Game, Step::Game),
+            (Training, Step::Game, Step::Game),
+            (Testing, Step::Game, Step::Game),
+            (Tested, Step::Questionnaire, Step::Questionnaire),
+            (Surveyed, Step::Done, Step::Raffle),
+        ] {
+            assert_eq!(Step::of(stage, false), closed, "{stage}");
+            assert_eq!(Step::of(stage, true), open, "{stage}");
+        }
+        assert_eq!(
+            [Step::Game, Step::Questionnaire, Step::Raffle, Step::Done].map(Step::page),
+            ["/play", "/survey", "/raffle", "/thanks"]
+        );
+    }
 }
