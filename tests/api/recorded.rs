@@ -79,18 +79,22 @@ fn recorded() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/api/recorded")
 }
 
+/// `printed` is the recorded `name`, byte for byte (with `SOPHIE_RECORD`
+/// set: `printed` becomes the record).
+fn as_recorded(name: &str, printed: &str, what: &str) {
+    let path = recorded().join(name);
+    if std::env::var_os("SOPHIE_RECORD").is_some() {
+        std::fs::write(&path, printed).unwrap();
+        return;
+    }
+    let kept = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(printed == kept, "{what} differs from {}", path.display());
+}
+
 #[test]
 fn simulate_and_power_print_as_recorded() {
-    let record = std::env::var_os("SOPHIE_RECORD").is_some();
     for (name, args) in COMMANDS {
-        let printed = sophie(args);
-        let path = recorded().join(name);
-        if record {
-            std::fs::write(&path, &printed).unwrap();
-            continue;
-        }
-        let kept = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        assert!(printed == kept, "sophie {args:?} differs from {}", path.display());
+        as_recorded(name, &sophie(args), &format!("sophie {args:?}"));
     }
 }
 
@@ -112,15 +116,9 @@ fn the_power_curve_draws_as_recorded() {
         "--svg",
         svg_arg,
     ]);
-    let drawn = std::fs::read_to_string(&svg).unwrap();
-    let path = recorded().join("power-states.svg");
-    if std::env::var_os("SOPHIE_RECORD").is_some() {
-        std::fs::write(&path, &drawn).unwrap();
-        return;
-    }
-    assert!(
-        drawn == std::fs::read_to_string(&path).unwrap(),
-        "the figure differs from {}",
-        path.display()
+    as_recorded(
+        "power-states.svg",
+        &std::fs::read_to_string(&svg).unwrap(),
+        "the figure",
     );
 }
