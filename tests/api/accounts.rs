@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use reqwest::header::{ACCEPT, AUTHORIZATION, LOCATION};
+use reqwest::header::{ACCEPT, AUTHORIZATION, CONTENT_TYPE, LOCATION};
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
 
@@ -852,17 +852,6 @@ async fn a_new_study_period_archives_the_sessions_so_far_without_losing_them() {
     assert_eq!(analysed(&app).await, 1);
     let events_before = app.export("/admin/export/events.csv").await.rows.len();
 
-    // A bare POST, with no body at all, archives nothing.
-    let bare = app.admin(Method::POST, "/admin/period").send().await.unwrap();
-    assert_eq!(bare.status(), StatusCode::UNPROCESSABLE_ENTITY);
-    let refusal: serde_json::Value = bare.json().await.unwrap();
-    assert_eq!(refusal["error"], "body_required", "{refusal}");
-    assert_eq!(
-        fetch_json(app.request(Method::GET, "/api/study")).await["completed"],
-        1
-    );
-    assert!(app.export("/admin/export/audit.csv").await.rows.is_empty());
-
     // By the overview's form, as a browser sends it.
     let response = app
         .admin(Method::POST, "/admin/period")
@@ -916,6 +905,39 @@ async fn a_new_study_period_archives_the_sessions_so_far_without_losing_them() {
         ("new_period", "the pilot is over")
     );
     assert!(row["detail"].contains("period 2 begins"));
+}
+
+/// A new period takes a body, which may be empty: a bare POST (no body, no
+/// type) archives nothing; an empty form or `{}` starts one.
+#[tokio::test]
+async fn a_new_period_takes_a_body_and_a_bare_post_archives_nothing() {
+    let app = spawn_app().await;
+    app.surveyed_session(None).await;
+    let completed =
+        || async { fetch_json(app.request(Method::GET, "/api/study")).await["completed"].clone() };
+    let bare = app.admin(Method::POST, "/admin/period").send().await.unwrap();
+    assert_eq!(bare.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let refusal: serde_json::Value = bare.json().await.unwrap();
+    assert_eq!(refusal["error"], "body_required", "{refusal}");
+    assert_eq!(completed().await, 1);
+    assert!(app.export("/admin/export/audit.csv").await.rows.is_empty());
+
+    let empty_form = app
+        .admin(Method::POST, "/admin/period")
+        .header(CONTENT_TYPE, "application/x-www-form-urlencoded")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(empty_form.status(), StatusCode::OK);
+    assert_eq!(empty_form.json::<serde_json::Value>().await.unwrap()["period"], 2);
+    assert_eq!(completed().await, 0);
+    let empty_object = fetch_json(
+        app.admin(Method::POST, "/admin/period")
+            .json(&serde_json::json!({})),
+    )
+    .await;
+    assert_eq!(empty_object["period"], 3);
+    assert_eq!(app.export("/admin/export/audit.csv").await.rows.len(), 2);
 }
 
 /// The guide's way to give a colleague an account: `sophie researcher-token`

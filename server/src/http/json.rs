@@ -204,8 +204,8 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
 #[derive(Debug, Default)]
 pub struct FormFields {
     fields: HashMap<String, String>,
-    /// Whether the request had a body at all: an empty form or `{}` is
-    /// one; a bare POST is not.
+    /// Whether the request had a body at all: an empty form (with its
+    /// content type) or `{}` is one; a bare POST is not.
     sent: bool,
 }
 
@@ -302,7 +302,12 @@ impl<S: Send + Sync> FromRequest<S> for FormFields {
             Err(_) => return Ok(FormFields::default()),
         };
         if is_blank(&bytes) {
-            return Ok(FormFields::default());
+            // An empty form (or object) that says what it is was sent; a
+            // bare request with neither a body nor a type was not.
+            return Ok(FormFields {
+                fields: HashMap::new(),
+                sent: matches!(declared, Declared::Form | Declared::Json),
+            });
         }
         match declared {
             Declared::Form => Ok(FormFields::from_urlencoded(&bytes)),
