@@ -7,6 +7,8 @@
 //! - [`analysis`]: the study's comparison tables from per-session measures.
 //! - [`source`]: the source study's published tables, held beside ours.
 //! - [`render`], [`plots`]: the tables as text and CSV, the figures as SVG.
+//! - [`simulation`]: simulated participants measured on every core, the
+//!   same whatever the number of threads (`sophie simulate` and `power`).
 //! - [`population`]: the distributions simulated participants draw their
 //!   teaching from (a teacher file).
 //!
@@ -41,5 +43,6 @@ pub mod population;
 pub mod power;
 pub mod ranks;
 pub mod render;
+pub mod simulation;
 pub mod source;
 pub mod stats;

@@ -11,7 +11,6 @@ pub mod power;
 pub mod researcher_token;
 pub mod serve;
 pub mod simulate;
-pub mod simulation;
 pub mod source_text;
 pub mod teachers;
 pub mod world_stats;

@@ -22,8 +22,8 @@ use study::power::{analytic_power, binomial_interval, smallest_n};
 use study::source::{SourceFigures, measure_named};
 use study::stats::{Hypothesis, compare};
 
-use super::simulation::{Participant, derived_seed, measure_one, pool};
 use study::plots::{PowerPoint, power_curve};
+use study::simulation::{Participant, derived_seed, measure_one, pool};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

@@ -16,9 +16,9 @@ use study::analysis::{Row, View, default_views, table};
 use study::population::Population;
 use study::source::{FIRST_STUDY, SourceTable, SourceTables, TaughtBy, TeachingFigures};
 
-use super::simulation::{CHUNK, Participant, measure_all, pool};
 use super::source_text::Beside;
 use study::render::render;
+use study::simulation::{CHUNK, Participant, measure_all, pool};
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {

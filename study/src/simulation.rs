@@ -3,11 +3,31 @@
 //! its plan, so the results are the same whatever the number of threads;
 //! only the order of work differs, and every result is put back in place.
 
-use anyhow::Context;
 use rayon::prelude::*;
 use shared::simulate::{Plan, SimTiming, StopRule, play_into};
-use shared::{Condition, Event, Measures, World, measures};
-use study::population::Population;
+use shared::{Condition, Event, Measures, ReplayError, World, measures};
+
+use crate::population::Population;
+
+/// A simulated session that its own replay refused: a bug of the
+/// simulator or the learner, never of a teacher's parameters.
+#[derive(Debug, thiserror::Error)]
+#[error("replaying simulated session {condition} seed {seed}")]
+pub struct ReplayFailed {
+    pub condition: Condition,
+    pub seed: u64,
+    #[source]
+    pub source: ReplayError,
+}
+
+/// Why no pool of workers was started.
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    #[error("--threads must be at least 1")]
+    NoThreads,
+    #[error("starting the worker threads")]
+    Build(#[from] rayon::ThreadPoolBuildError),
+}
 
 /// Sessions simulated together before their results are handed on: enough
 /// to keep every core busy, few enough that memory stays flat.
@@ -28,7 +48,7 @@ pub fn measure_one(
     teachers: &Population,
     participant: Participant,
     log: &mut Vec<Event>,
-) -> anyhow::Result<Measures> {
+) -> Result<Measures, ReplayFailed> {
     let plan = Plan {
         condition: participant.condition,
         teacher: teachers.draw(participant.seed),
@@ -37,11 +57,10 @@ pub fn measure_one(
         stop: StopRule::default(),
     };
     play_into(world, &plan, log);
-    measures(world, participant.condition, log).with_context(|| {
-        format!(
-            "replaying simulated session {} seed {}",
-            participant.condition, participant.seed
-        )
+    measures(world, participant.condition, log).map_err(|source| ReplayFailed {
+        condition: participant.condition,
+        seed: participant.seed,
+        source,
     })
 }
 
@@ -50,7 +69,7 @@ pub fn measure_all(
     world: &World,
     teachers: &Population,
     participants: &[Participant],
-) -> anyhow::Result<Vec<Measures>> {
+) -> Result<Vec<Measures>, ReplayFailed> {
     participants
         .par_iter()
         .map_init(
@@ -61,13 +80,15 @@ pub fn measure_all(
 }
 
 /// A pool of `threads` workers (every core when `None`).
-pub fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, PoolError> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(threads) = threads {
-        anyhow::ensure!(threads > 0, "--threads must be at least 1");
+        if threads == 0 {
+            return Err(PoolError::NoThreads);
+        }
         builder = builder.num_threads(threads);
     }
-    builder.build().context("starting the worker threads")
+    Ok(builder.build()?)
 }
 
 /// A seed for one participant of one simulated study, from the run's seed
