@@ -214,7 +214,7 @@ pub async fn record(
 ) {
     let entry = actor.entry(services.clock.timestamp(), action, session_id, "", detail);
     if let Err(e) = services.store.record_audit(&entry).await {
-        tracing::error!("the audit row of a {} was not stored: {e}", action.name());
+        tracing::error!(action = action.name(), error = %e, "an audit row was not stored");
     }
 }
 
