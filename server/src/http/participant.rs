@@ -679,13 +679,26 @@ async fn session_for_survey(
     let Some((session, stage)) = current(state, headers).await? else {
         return Ok(Err(no_session()));
     };
+    at_step(state, session, stage, Step::Questionnaire, "survey-not-yet")
+}
+
+/// The session of a page of step `here`: a session at another step is
+/// sent there, one whose game is not over is told so (`not_yet`, a
+/// catalogue id), with the way back to it.
+fn at_step(
+    state: &AppState,
+    session: SessionRow,
+    stage: SessionStage,
+    here: Step,
+    not_yet: &str,
+) -> Result<Result<SessionRow, Response>, PageError> {
     match step(state, &session, stage) {
-        Step::Questionnaire => Ok(Ok(session)),
-        onwards @ (Step::Raffle | Step::Done) => Ok(Err(Redirect::to(onwards.page()).into_response())),
+        now if now == here => Ok(Ok(session)),
         Step::Game => Err(
-            PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("survey-not-yet"))
-                .with_link("/play", "Back to the game"),
+            PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr(not_yet))
+                .with_link(Step::Game.page(), "Back to the game"),
         ),
+        elsewhere => Ok(Err(Redirect::to(elsewhere.page()).into_response())),
     }
 }
 
@@ -786,14 +799,7 @@ async fn session_for_raffle(
     if !state.study.raffle.enabled || session.raffle_entered {
         return Ok(Err(Redirect::to(Step::Done.page()).into_response()));
     }
-    match step(state, &session, stage) {
-        Step::Raffle => Ok(Ok(session)),
-        onwards @ (Step::Questionnaire | Step::Done) => Ok(Err(Redirect::to(onwards.page()).into_response())),
-        Step::Game => Err(
-            PageError::new(StatusCode::CONFLICT, tr("not-yet-title"), tr("raffle-not-yet"))
-                .with_link("/play", "Back to the game"),
-        ),
-    }
+    at_step(state, session, stage, Step::Raffle, "raffle-not-yet")
 }
 
 /// An email address for the raffle (only once surveyed).
