@@ -124,11 +124,12 @@ async fn an_annotation_is_created_listed_changed_and_deleted_with_the_logs_time(
     keys.sort();
     assert_eq!(keys, expected);
 
-    // Step 3: right after the third action, whose own `step` is 2.
+    // Step 3: right after the third action, whose own `step` is 2. Written
+    // as decimals, as JSON Schema's integers may be.
     let later = annotated(
         &app,
         &session.id,
-        json!({"step": 3, "span": 1, "code": "reward as guidance", "note": "points at the flour", "coder": "ada"}),
+        json!({"step": 3.0, "span": 1.0, "code": "reward as guidance", "note": "points at the flour", "coder": "ada"}),
     )
     .await;
     assert_eq!(later["t_ms"], actions[2]);
@@ -166,7 +167,7 @@ async fn an_annotation_is_created_listed_changed_and_deleted_with_the_logs_time(
         &app,
         Method::PATCH,
         &path,
-        Some(json!({"step": 1, "note": "=after all, the bowl", "code": "anticipatory reward"})),
+        Some(json!({"step": 1.0, "note": "=after all, the bowl", "code": "anticipatory reward"})),
     )
     .await;
     assert_eq!(status, StatusCode::OK, "{changed}");

@@ -196,6 +196,35 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
     }
 }
 
+/// A whole number as JSON Schema counts one: `453` and `453.0` alike (an
+/// `integer` in the document), from 0 to `u32::MAX`.
+pub fn whole_u32<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<u32, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Number {
+        Whole(u64),
+        Decimal(f64),
+    }
+    let out_of_range = || serde::de::Error::custom("expected a whole number from 0 to 4294967295");
+    match Number::deserialize(deserializer)? {
+        Number::Whole(n) => u32::try_from(n).map_err(|_| out_of_range()),
+        Number::Decimal(x) if x.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&x) => Ok(x as u32),
+        Number::Decimal(_) => Err(out_of_range()),
+    }
+}
+
+/// [`whole_u32`] of a field that may be left out (`#[serde(default)]`) or
+/// `null`.
+pub fn some_whole_u32<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u32>, D::Error> {
+    struct Whole(u32);
+    impl<'de> Deserialize<'de> for Whole {
+        fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+            whole_u32(deserializer).map(Whole)
+        }
+    }
+    Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(n)| n))
+}
+
 /// The fields of a submitted form (`name=value&...`, what a browser sends);
 /// a JSON object is read too, its values as text, and a body without a
 /// content type is read as whichever of the two it looks like. A body that
@@ -387,5 +416,28 @@ mod tests {
     #[test]
     fn a_body_that_is_no_form_has_no_fields() {
         assert!(FormFields::parse(b"{not json").fields.is_empty());
+    }
+
+    #[test]
+    fn a_whole_number_may_be_written_as_a_decimal_but_no_fraction_passes() {
+        #[derive(Debug, Deserialize)]
+        struct Body {
+            #[serde(deserialize_with = "whole_u32")]
+            step: u32,
+            #[serde(default, deserialize_with = "some_whole_u32")]
+            span: Option<u32>,
+        }
+        let read = |text: &str| serde_json::from_str::<Body>(text).map(|b| (b.step, b.span));
+        assert_eq!(read(r#"{"step": 26992.0, "span": 3}"#).unwrap(), (26992, Some(3)));
+        assert_eq!(read(r#"{"step": 7, "span": null}"#).unwrap(), (7, None));
+        assert_eq!(read(r#"{"step": 7}"#).unwrap(), (7, None));
+        for refused in [
+            r#"{"step": 1.5}"#,
+            r#"{"step": -1}"#,
+            r#"{"step": 4294967296}"#,
+            r#"{"step": "3"}"#,
+        ] {
+            assert!(read(refused).is_err(), "{refused}");
+        }
     }
 }
