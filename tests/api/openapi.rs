@@ -1031,3 +1031,104 @@ async fn the_codebook_in_json_is_the_csv_codebook() {
         }
     }
 }
+
+/// The participant's two forms refuse a POST with no form at all (no body,
+/// no content type) before anything else, and store nothing; an empty form
+/// that says what it is goes on through the flow as ever.
+#[tokio::test]
+async fn a_post_of_no_form_at_all_is_refused_and_stores_nothing() {
+    let app = spawn_app().await;
+    for path in ["/survey", "/raffle"] {
+        let bare = app.request(Method::POST, path).send().await.unwrap();
+        assert_eq!(bare.status(), StatusCode::UNPROCESSABLE_ENTITY, "{path}");
+        assert!(
+            bare.text().await.unwrap().contains("This form is empty"),
+            "{path}"
+        );
+        let empty = app
+            .request(Method::POST, path)
+            .header(CONTENT_TYPE, "application/x-www-form-urlencoded")
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(
+            empty.status(),
+            StatusCode::SEE_OTHER,
+            "{path}: no session, to the consent"
+        );
+    }
+    assert!(app.export("/admin/export/surveys.csv").await.rows.is_empty());
+}
+
+/// The live streams' events as the document gives them: an object of the
+/// event's name and its data, a JSON text of the named schema; the sessions
+/// list's filters name their values.
+#[tokio::test]
+async fn the_document_gives_the_streams_events_and_the_filters_values() {
+    let app = spawn_app().await;
+    let doc = served_document(&app).await;
+    let stream = |path: &str| {
+        doc["paths"][path]["get"]["responses"]["200"]["content"]["text/event-stream"]["schema"].clone()
+    };
+    let session = stream("/admin/api/sessions/{id}/live");
+    let events: Vec<(&str, &str)> = session["oneOf"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let data = &e["properties"]["data"];
+            assert_eq!(data["contentMediaType"], "application/json");
+            (
+                e["properties"]["event"]["const"].as_str().unwrap(),
+                data["contentSchema"]["$ref"].as_str().unwrap_or("{}"),
+            )
+        })
+        .collect();
+    assert_eq!(
+        events,
+        [
+            ("log", "#/components/schemas/SessionLog"),
+            ("batch", "#/components/schemas/BatchAppended"),
+            ("gone", "{}"),
+        ]
+    );
+    assert!(doc["components"]["schemas"]["BatchAppended"]["properties"]["first_event"].is_object());
+    let overview = stream("/admin/api/overview/live");
+    assert_eq!(overview["properties"]["event"]["const"], "overview");
+    for path in ["/admin/sessions", "/admin/api/sessions"] {
+        let params = doc["paths"][path]["get"]["parameters"].as_array().unwrap();
+        let stage = params.iter().find(|p| p["name"] == "stage").unwrap();
+        assert_eq!(
+            stage["schema"]["enum"],
+            json!(["", "consented", "training", "testing", "tested", "surveyed"]),
+            "{path}"
+        );
+    }
+}
+
+/// An optional JSON body may be JSON's `null`, as the document allows: the
+/// same as no body (undoing an exclusion, with no reason).
+#[tokio::test]
+async fn an_optional_body_may_be_null() {
+    let app = spawn_app().await;
+    let session = app.consent().await;
+    let path = format!("/admin/sessions/{}/exclude", session.id);
+    let excluded = app
+        .admin(Method::POST, &path)
+        .json(&json!({"reason": "a bot"}))
+        .send()
+        .await
+        .unwrap();
+    assert!(excluded.status().is_success(), "{}", excluded.status());
+    let restored = app
+        .admin(Method::DELETE, &path)
+        .header(CONTENT_TYPE, "application/json")
+        .body("null")
+        .send()
+        .await
+        .unwrap();
+    assert!(restored.status().is_success(), "{}", restored.status());
+    let sessions = app.export("/admin/export/sessions.csv").await;
+    let rows = sessions.rows_where("session_id", &session.id);
+    assert_eq!(rows[0]["excluded"], "false");
+}

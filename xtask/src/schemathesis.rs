@@ -28,10 +28,6 @@ const MAX_EXAMPLES: &str = "40";
 const SIMULATED: &str = "8";
 /// `DELETE /api/sessions/{id}` (its `operationId`).
 const WITHDRAWAL: &str = "delete_session";
-/// The live streams (server-sent events): an answer that never ends by
-/// design, which a test of whole answers would wait for; the API tests
-/// (`tests/api/live.rs`) read them.
-const STREAMS: [&str; 2] = ["session_live", "overview_live"];
 
 fn venv_bin(name: &str) -> PathBuf {
     root().join(VENV).join("bin").join(name)
@@ -130,19 +126,12 @@ fn create_session(base_url: &str) -> Result<(String, String)> {
 /// Secrets stay in the environment (`${...}` is read by Schemathesis).
 const CONFIG: &str = r#"# Written by `cargo xtask schemathesis` (xtask/src/schemathesis.rs).
 
-# Every check Schemathesis has, on every operation, with no exception per
-# operation: the document says what each operation answers.
+# Every check Schemathesis has, in its default configuration: the document
+# says what each operation answers. The server runs with its rate limits
+# off (`--no-rate-limits`), since repeated wrong credentials rightly reach a
+# 429; the two exceptions per operation are below, each with its reason.
 [checks]
 enabled = true
-
-# Schema-valid input that the server refuses for what the input means, not
-# its shape, is a 422 (RFC 9110: well-formed, but unprocessable), as the
-# document says: a batch must follow from the stored log by replay, every
-# choice must be the session's own agent's, and its times must be times that
-# could have passed. No schema can hold that state, so a valid-by-schema
-# request may be answered 422 as well as the defaults.
-[checks.positive_data_acceptance]
-expected-statuses = ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
 
 # The document's security schemes: a participant's session (its token as
 # bearer for the JSON API, as cookie for the pages) and the admin token for
@@ -171,6 +160,34 @@ parameters = { id = "${SOPHIE_ST_SESSION_ID}" }
 [[operations]]
 include-operation-id = "figure"
 parameters = { name = "measure-trials.svg" }
+
+# Schema-valid input that the server refuses for what it means, not its
+# shape, is a 422 (RFC 9110: well-formed, but unprocessable), as the document
+# says of these operations alone: a rule that follows from stored state or
+# the study's own file, which no schema of the document holds. A batch must
+# follow from the stored log by replay (every choice the session's agent's
+# own, its times ones that could have passed); the mind's step and an
+# annotation's step must lie within the session's log, and an annotation's
+# code be one of the study's code book; the questionnaire's answers are the
+# study's own questionnaire's. Every other operation keeps the default list.
+[[operations]]
+include-operation-id = ["post_events", "session_mind", "create", "edit", "post_survey"]
+checks.positive_data_acceptance.expected-statuses = ["2xx", "3xx", "401", "403", "404", "409", "422", "429", "5xx"]
+
+# The participant's two forms send a session that is elsewhere in the flow
+# on (a 303: to the game, the questionnaire, the raffle or the thanks; with
+# no session, to the consent) before they read what was typed: that answer
+# is the browser's whatever the form holds, as the document says. A request
+# with no form at all is refused first (422).
+[[operations]]
+include-operation-id = ["survey_submit", "raffle_submit"]
+checks.negative_data_rejection.expected-statuses = ["303", "400", "401", "403", "404", "405", "406", "409", "415", "422", "428", "429", "5xx"]
+
+# The live streams never end: they are read for a second each (their first
+# event comes at once), not for the default ten.
+[[operations]]
+include-operation-id = ["session_live", "overview_live"]
+request-timeout = 1
 
 "#;
 
@@ -270,14 +287,7 @@ pub fn run() -> Result<()> {
         &admin_token,
         &session,
         "all",
-        &[
-            "--exclude-operation-id",
-            WITHDRAWAL,
-            "--exclude-operation-id",
-            STREAMS[0],
-            "--exclude-operation-id",
-            STREAMS[1],
-        ],
+        &["--exclude-operation-id", WITHDRAWAL],
     )
     .and_then(|()| {
         schemathesis(

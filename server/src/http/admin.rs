@@ -23,7 +23,7 @@ use crate::http::auth::{self, Admin, Credential};
 use crate::http::csv::{self, CsvSink};
 use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::accepts_html;
-use crate::http::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams};
+use crate::http::json::{FormFields, JsonBody, JsonOrEmpty, QueryParams, whole_or_null};
 use crate::http::templates;
 use crate::recruitment::Outcome;
 use crate::service::admin::{self, DrawResult, Overview};
@@ -578,12 +578,6 @@ pub struct DrawRequest {
     #[serde(default, deserialize_with = "whole_or_null")]
     #[schema(maximum = 18446744073709551615_u64)]
     pub seed: Option<u64>,
-}
-
-fn whole_or_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u64>, D::Error> {
-    #[derive(Deserialize)]
-    struct Whole(#[serde(deserialize_with = "shared::api::whole")] u64);
-    Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(v)| v))
 }
 
 /// Draws winners weighted by tickets from a seed that is stored and shown.

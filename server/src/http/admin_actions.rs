@@ -74,12 +74,27 @@ pub struct Deleted {
     pub deleted: bool,
 }
 
+/// Why a session is deleted on its participant's behalf (documentation:
+/// the handler reads it as a `Restoration`, whose reason is checked here).
+#[derive(ToSchema)]
+#[allow(dead_code)] // the document's description of the body
+pub struct Deletion {
+    /// Who asked, and how: some character that is not white space, at most
+    /// 1000 characters.
+    #[schema(
+        min_length = 1,
+        max_length = 1000,
+        pattern = r"[^\t\n\u000b\f\r \u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+    )]
+    reason: String,
+}
+
 /// Deletes a session on its participant's behalf (a withdrawal they asked
 /// for): everything of it, as the participant's own withdrawal deletes it.
 /// `{"reason": "..."}` is required and goes to the audit log.
 #[utoipa::path(delete, path = "/admin/sessions/{id}", tag = "admin",
     params(("id" = String, Path, description = "The session id")),
-    request_body = Restoration,
+    request_body = Deletion,
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, body = Deleted),
@@ -101,13 +116,46 @@ async fn delete_session(
     }))
 }
 
-/// The session page's buttons' fields (documentation: the handler reads [`FormFields`]).
+/// The session page's buttons' fields (documentation: the handler reads
+/// [`FormFields`]): to exclude or delete, a reason; to restore, one may be
+/// given.
 #[derive(ToSchema)]
-pub struct SessionActionForm {
-    /// `exclude`, `restore` or `delete`.
-    pub action: String,
-    /// Required to exclude or delete; optional to restore.
-    pub reason: Option<String>,
+#[allow(dead_code)] // the document's description of the form
+#[serde(untagged)]
+pub enum SessionActionForm {
+    Change {
+        action: ChangeAction,
+        /// Why (for the audit log): some character that is not white
+        /// space, at most 1000 characters.
+        #[schema(
+            min_length = 1,
+            max_length = 1000,
+            pattern = r"[^\t\n\u000b\f\r \u0085\u00a0\u1680\u2000-\u200a\u2028\u2029\u202f\u205f\u3000]"
+        )]
+        reason: String,
+    },
+    Restore {
+        action: RestoreAction,
+        #[schema(max_length = 1000)]
+        reason: Option<String>,
+    },
+}
+
+/// The actions that need a reason.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[serde(rename_all = "lowercase")]
+pub enum ChangeAction {
+    Exclude,
+    Delete,
+}
+
+/// Undoing an exclusion, whose reason is optional.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[serde(rename_all = "lowercase")]
+pub enum RestoreAction {
+    Restore,
 }
 
 /// The session page's buttons: exclude, restore or delete with a reason,
@@ -277,10 +325,38 @@ async fn new_period(
     }
 }
 
+/// The raffle draw's form fields (documentation: the handler reads
+/// [`FormFields`], as `DrawRequest` reads JSON).
+#[derive(ToSchema)]
+#[allow(dead_code)] // the document's description of the form
+pub struct RaffleDrawForm {
+    /// How many winners (at most the number of entries are drawn).
+    #[schema(minimum = 1, maximum = 2147483647)]
+    winners: u32,
+    /// Repeat a draw with its seed; empty or left out, a seed is drawn.
+    #[schema(schema_with = seed_or_empty)]
+    seed: Option<String>,
+}
+
+/// A seed (a whole number from 0 to 2^64 - 1) or nothing (empty).
+fn seed_or_empty() -> utoipa::openapi::schema::Schema {
+    use utoipa::openapi::schema::{AnyOfBuilder, ObjectBuilder, Type};
+    AnyOfBuilder::new()
+        .item(
+            ObjectBuilder::new()
+                .schema_type(Type::Integer)
+                .minimum(Some(0))
+                .maximum(Some(18_446_744_073_709_551_615_u64)),
+        )
+        .item(ObjectBuilder::new().schema_type(Type::String).max_length(Some(0)))
+        .build()
+        .into()
+}
+
 /// The raffle draw's form (`winners`, an optional `seed`): the winners on a
 /// page. The JSON equivalent is `POST /admin/raffle/draw`.
 #[utoipa::path(post, path = "/admin/raffle", tag = "raffle",
-    request_body(content = String, content_type = "application/x-www-form-urlencoded",
+    request_body(content = RaffleDrawForm, content_type = "application/x-www-form-urlencoded",
         description = "`winners` (a whole number from 1), `seed` (optional: repeats a draw)"),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(

@@ -16,7 +16,7 @@ use crate::http::AppState;
 use crate::http::auth::Admin;
 use crate::http::csv;
 use crate::http::error::{ApiError, ErrorBody};
-use crate::http::json::{JsonBody, some_whole_u32, whole_u32};
+use crate::http::json::{JsonBody, whole_or_null};
 use crate::service::annotations::{self, AnnotationEdit, NewAnnotation};
 use crate::service::audit::{self, Action};
 use crate::service::exports;
@@ -90,11 +90,11 @@ pub struct Annotations {
 #[serde(deny_unknown_fields)]
 pub struct AnnotationBody {
     /// 0: the log's first event; k: right after the session's k-th action.
-    #[serde(deserialize_with = "whole_u32")]
+    #[serde(deserialize_with = "shared::api::whole")]
     pub step: u32,
     /// Steps after `step` that the code covers (0: the moment only);
     /// `step + span` is at most the log's actions.
-    #[serde(default, deserialize_with = "whole_u32")]
+    #[serde(default, deserialize_with = "shared::api::whole")]
     pub span: u32,
     /// A code of `GET /admin/api/codebook`.
     pub code: String,
@@ -115,9 +115,9 @@ pub struct AnnotationBody {
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AnnotationPatch {
-    #[serde(default, deserialize_with = "some_whole_u32")]
+    #[serde(default, deserialize_with = "whole_or_null")]
     pub step: Option<u32>,
-    #[serde(default, deserialize_with = "some_whole_u32")]
+    #[serde(default, deserialize_with = "whole_or_null")]
     pub span: Option<u32>,
     pub code: Option<String>,
     #[schema(max_length = 2000)]

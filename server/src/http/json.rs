@@ -148,7 +148,8 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
     }
 }
 
-/// As [`JsonBody`], but no body at all (or only whitespace) is `T::default()`:
+/// As [`JsonBody`], but no body at all (or only whitespace, or JSON's
+/// `null`, which the document's optional bodies allow) is `T::default()`:
 /// for calls whose every field is optional or checked by the handler, so that
 /// a missing body gets the same answer as `{}` (e.g. 422 without consent).
 #[derive(Debug)]
@@ -160,7 +161,7 @@ impl<S: Send + Sync, T: DeserializeOwned + Default> FromRequest<S> for JsonOrEmp
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         match json_bytes(req, state).await? {
             None => Ok(JsonOrEmpty(T::default())),
-            Some(bytes) => parse(&bytes).map(JsonOrEmpty),
+            Some(bytes) => parse::<Option<T>>(&bytes).map(|body| JsonOrEmpty(body.unwrap_or_default())),
         }
     }
 }
@@ -196,33 +197,20 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for QueryParams<T>
     }
 }
 
-/// A whole number as JSON Schema counts one: `453` and `453.0` alike (an
-/// `integer` in the document), from 0 to `u32::MAX`.
-pub fn whole_u32<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<u32, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Number {
-        Whole(u64),
-        Decimal(f64),
-    }
-    let out_of_range = || serde::de::Error::custom("expected a whole number from 0 to 4294967295");
-    match Number::deserialize(deserializer)? {
-        Number::Whole(n) => u32::try_from(n).map_err(|_| out_of_range()),
-        Number::Decimal(x) if x.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&x) => Ok(x as u32),
-        Number::Decimal(_) => Err(out_of_range()),
-    }
-}
-
-/// [`whole_u32`] of a field that may be left out (`#[serde(default)]`) or
-/// `null`.
-pub fn some_whole_u32<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<u32>, D::Error> {
-    struct Whole(u32);
-    impl<'de> Deserialize<'de> for Whole {
+/// [`shared::api::whole`] of a field that may be left out
+/// (`#[serde(default)]`) or `null`.
+pub fn whole_or_null<'de, D, T>(deserializer: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: TryFrom<u64>,
+{
+    struct Whole<T>(T);
+    impl<'de, T: TryFrom<u64>> Deserialize<'de> for Whole<T> {
         fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-            whole_u32(deserializer).map(Whole)
+            shared::api::whole(deserializer).map(Whole)
         }
     }
-    Ok(Option::<Whole>::deserialize(deserializer)?.map(|Whole(n)| n))
+    Ok(Option::<Whole<T>>::deserialize(deserializer)?.map(|Whole(n)| n))
 }
 
 /// The fields of a submitted form (`name=value&...`, what a browser sends);
@@ -422,9 +410,9 @@ mod tests {
     fn a_whole_number_may_be_written_as_a_decimal_but_no_fraction_passes() {
         #[derive(Debug, Deserialize)]
         struct Body {
-            #[serde(deserialize_with = "whole_u32")]
+            #[serde(deserialize_with = "shared::api::whole")]
             step: u32,
-            #[serde(default, deserialize_with = "some_whole_u32")]
+            #[serde(default, deserialize_with = "whole_or_null")]
             span: Option<u32>,
         }
         let read = |text: &str| serde_json::from_str::<Body>(text).map(|b| (b.step, b.span));

@@ -106,8 +106,11 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
     doc
 }
 
-static OPENAPI: LazyLock<serde_json::Value> =
-    LazyLock::new(|| serde_json::to_value(openapi()).expect("the OpenAPI document serialises"));
+static OPENAPI: LazyLock<serde_json::Value> = LazyLock::new(|| {
+    let mut doc = serde_json::to_value(openapi()).expect("the OpenAPI document serialises");
+    openapi::document_streams(&mut doc);
+    doc
+});
 
 /// This document.
 #[utoipa::path(get, path = "/api/openapi.json", tag = "study",

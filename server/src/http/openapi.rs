@@ -274,3 +274,39 @@ impl Modify for CommonErrors {
         }
     }
 }
+
+/// The live streams' events, in the form a reader of event streams checks
+/// them by (Schemathesis among them): each event an object of its `event`
+/// name and its `data`, a JSON text of the named schema (JSON Schema's
+/// `contentMediaType` and `contentSchema`, which utoipa cannot write, so the
+/// served document is given them here).
+pub fn document_streams(doc: &mut serde_json::Value) {
+    use serde_json::json;
+    let event = |name: &str, data: serde_json::Value| {
+        json!({
+            "type": "object",
+            "required": ["event", "data"],
+            "properties": {
+                "event": {"const": name},
+                "data": {"type": "string", "contentMediaType": "application/json", "contentSchema": data},
+                "id": {"type": "string"},
+                "retry": {"type": "integer"},
+            },
+        })
+    };
+    let named = |name: &str| json!({"$ref": format!("#/components/schemas/{name}")});
+    let session = json!({"oneOf": [
+        event("log", named("SessionLog")),
+        event("batch", named("BatchAppended")),
+        event("gone", json!({"type": "object", "maxProperties": 0})),
+    ]});
+    let overview = event("overview", named("Overview"));
+    let batch = <crate::service::sessions::BatchAppended as utoipa::PartialSchema>::schema();
+    doc["components"]["schemas"]["BatchAppended"] = serde_json::to_value(batch).expect("a schema serialises");
+    for (path, schema) in [
+        ("/admin/api/sessions/{id}/live", session),
+        ("/admin/api/overview/live", overview),
+    ] {
+        doc["paths"][path]["get"]["responses"]["200"]["content"]["text/event-stream"]["schema"] = schema;
+    }
+}

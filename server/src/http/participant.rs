@@ -110,6 +110,20 @@ fn message_page(state: &AppState, title: &str, message: &str) -> Result<Html<Str
     )
 }
 
+/// A form's POST with no body at all (neither fields nor a content type)
+/// is refused before anything else: a browser always sends its fields.
+fn refuse_no_form(form: &FormFields) -> Result<(), PageError> {
+    if form.was_sent() {
+        Ok(())
+    } else {
+        Err(PageError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            tr("form-empty-title"),
+            tr("form-empty"),
+        ))
+    }
+}
+
 /// Where a session belongs in the flow (`participant::Step`, the one rule).
 fn step(state: &AppState, session: &SessionRow, stage: SessionStage) -> Step {
     Step::of(stage, state.study.raffle.enabled && !session.raffle_entered)
@@ -724,15 +738,16 @@ async fn survey_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
     request_body(content = SurveyForm, content_type = "application/x-www-form-urlencoded",
         description = "Each item's id: by default `q1`..`q18` (1..7) and `comment`; a multiple choice's boxes are `<id>[<n>]`"),
     responses(
-        (status = 303, description = "Stored (or already answered): on to the raffle or the thanks; no session (no cookie, or not a session's), whatever the form: to /consent"),
+        (status = 303, description = "Stored (or already answered): on to the raffle or the thanks; no session (no cookie, or not a session's), whatever the form sent: to /consent"),
         (status = 409, description = "The game is not over", content_type = "text/html"),
-        (status = 422, description = "Missing or invalid answers, named on the page", content_type = "text/html"),
+        (status = 422, description = "Missing or invalid answers, named on the page; no form at all (no body, no content type)", content_type = "text/html"),
     ))]
 async fn survey_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
     form: FormFields,
 ) -> Result<Response, PageError> {
+    refuse_no_form(&form)?;
     let session = match session_for_survey(&state, &headers).await? {
         Ok(s) => s,
         Err(response) => return Ok(response),
@@ -824,13 +839,14 @@ async fn raffle_page(State(state): State<AppState>, headers: HeaderMap) -> Resul
     responses(
         (status = 303, description = "Entered (or already entered, or no raffle): on to /thanks; no session (no cookie, or not a session's), whatever the form: to /consent; not yet surveyed: to /survey"),
         (status = 409, description = "This address has already entered, or the game is not over", content_type = "text/html"),
-        (status = 422, description = "Not an email address", content_type = "text/html"),
+        (status = 422, description = "Not an email address; no form at all (no body, no content type)", content_type = "text/html"),
     ))]
 async fn raffle_submit(
     State(state): State<AppState>,
     headers: HeaderMap,
     form: FormFields,
 ) -> Result<Response, PageError> {
+    refuse_no_form(&form)?;
     let session = match session_for_raffle(&state, &headers).await? {
         Ok(s) => s,
         Err(response) => return Ok(response),

@@ -78,6 +78,71 @@ fn filter_of(query: &QueryFields) -> Result<SessionFilter, String> {
     })
 }
 
+/// The sessions list's filters as the document gives them: each may be
+/// left out or empty ("any", as the page's form sends it), else one of the
+/// names the server reads. `filter_of` reads them.
+#[derive(utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // the document's description of the query; read by `filter_of`
+struct SessionFilterParams {
+    /// One condition.
+    #[param(schema_with = condition_filter)]
+    condition: Option<String>,
+    /// One stage.
+    #[param(schema_with = stage_filter)]
+    stage: Option<String>,
+    /// `true` or `false` (`yes`, `no`).
+    #[param(schema_with = excluded_filter)]
+    excluded: Option<String>,
+    /// Consent on or after this day (YYYY-MM-DD, UTC).
+    #[param(schema_with = day_filter)]
+    from: Option<String>,
+    /// Consent on or before this day (YYYY-MM-DD, UTC).
+    #[param(schema_with = day_filter)]
+    to: Option<String>,
+    /// Part of the session id.
+    id: Option<String>,
+}
+
+/// A text that is empty (any) or one of `names`.
+fn names_or_empty(names: impl IntoIterator<Item = &'static str>) -> utoipa::openapi::Object {
+    let values: Vec<&str> = std::iter::once("").chain(names).collect();
+    utoipa::openapi::ObjectBuilder::new()
+        .schema_type(utoipa::openapi::schema::Type::String)
+        .enum_values(Some(values))
+        .build()
+}
+
+fn condition_filter() -> utoipa::openapi::Object {
+    names_or_empty(Condition::ALL.map(Condition::name))
+}
+
+fn stage_filter() -> utoipa::openapi::Object {
+    names_or_empty(SessionStage::ALL.map(SessionStage::name))
+}
+
+fn excluded_filter() -> utoipa::openapi::Object {
+    names_or_empty(["true", "false", "yes", "no"])
+}
+
+/// Empty (any day) or a day, `YYYY-MM-DD`.
+fn day_filter() -> utoipa::openapi::schema::Schema {
+    use utoipa::openapi::schema::{AnyOfBuilder, KnownFormat, ObjectBuilder, SchemaFormat, Type};
+    AnyOfBuilder::new()
+        .item(
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .enum_values(Some([""])),
+        )
+        .item(
+            ObjectBuilder::new()
+                .schema_type(Type::String)
+                .format(Some(SchemaFormat::KnownFormat(KnownFormat::Date))),
+        )
+        .build()
+        .into()
+}
+
 fn invalid_filter(message: String) -> ApiError {
     ApiError::unprocessable("invalid_filter", message)
 }
@@ -97,14 +162,7 @@ fn page(name: &str, context: minijinja::Value) -> Result<Response, ApiError> {
 /// Every session, newest first, filtered by condition, stage, exclusion,
 /// the day of consent, and part of the id.
 #[utoipa::path(get, path = "/admin/sessions", tag = "admin",
-    params(
-        ("condition" = Option<String>, Query, description = "One condition"),
-        ("stage" = Option<String>, Query, description = "One stage"),
-        ("excluded" = Option<String>, Query, description = "`true` or `false`"),
-        ("from" = Option<String>, Query, description = "Consent on or after this day (YYYY-MM-DD, UTC)"),
-        ("to" = Option<String>, Query, description = "Consent on or before this day (YYYY-MM-DD, UTC)"),
-        ("id" = Option<String>, Query, description = "Part of the session id"),
-    ),
+    params(SessionFilterParams),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, description = "The sessions page", content_type = "text/html"),
@@ -212,14 +270,7 @@ async fn session_page(
 
 /// The sessions list as JSON (the same filters as the page; at most 500 shown).
 #[utoipa::path(get, path = "/admin/api/sessions", tag = "admin",
-    params(
-        ("condition" = Option<String>, Query, description = "One condition"),
-        ("stage" = Option<String>, Query, description = "One stage"),
-        ("excluded" = Option<String>, Query, description = "`true` or `false`"),
-        ("from" = Option<String>, Query, description = "Consent on or after this day (YYYY-MM-DD, UTC)"),
-        ("to" = Option<String>, Query, description = "Consent on or before this day (YYYY-MM-DD, UTC)"),
-        ("id" = Option<String>, Query, description = "Part of the session id"),
-    ),
+    params(SessionFilterParams),
     security(("admin_bearer" = []), ("admin_cookie" = [])),
     responses(
         (status = 200, body = SessionList),
