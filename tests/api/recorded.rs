@@ -8,6 +8,19 @@ use std::path::{Path, PathBuf};
 
 use crate::tools::sophie;
 
+/// The power of table 3.1's states, small enough for a test.
+const POWER_STATES: &[&str] = &[
+    "power",
+    "--comparison",
+    "3.1.states",
+    "--n",
+    "5:15:5",
+    "--studies",
+    "20",
+    "--seed",
+    "3",
+];
+
 /// Each recorded output: its file and the arguments that print it. The
 /// tests run in `server/`, so the teacher file is named from there.
 const COMMANDS: &[(&str, &[&str])] = &[
@@ -41,20 +54,7 @@ const COMMANDS: &[(&str, &[&str])] = &[
         "simulate-source.txt",
         &["simulate", "--compare-source", "--sessions", "8", "--seed", "3"],
     ),
-    (
-        "power-states.txt",
-        &[
-            "power",
-            "--comparison",
-            "3.1.states",
-            "--n",
-            "5:15:5",
-            "--studies",
-            "20",
-            "--seed",
-            "3",
-        ],
-    ),
+    ("power-states.txt", POWER_STATES),
     (
         "power-undo.json",
         &[
@@ -103,19 +103,7 @@ fn the_power_curve_draws_as_recorded() {
     let dir = tempfile::tempdir().unwrap();
     let svg = dir.path().join("power.svg");
     let svg_arg = svg.to_str().unwrap();
-    sophie(&[
-        "power",
-        "--comparison",
-        "3.1.states",
-        "--n",
-        "5:15:5",
-        "--studies",
-        "20",
-        "--seed",
-        "3",
-        "--svg",
-        svg_arg,
-    ]);
+    sophie(&[POWER_STATES, &["--svg", svg_arg]].concat());
     as_recorded(
         "power-states.svg",
         &std::fs::read_to_string(&svg).unwrap(),
