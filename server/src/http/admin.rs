@@ -483,9 +483,7 @@ pub struct CodebookQuery {
 }
 
 fn codebook_format() -> utoipa::openapi::Object {
-    utoipa::openapi::ObjectBuilder::new()
-        .schema_type(utoipa::openapi::schema::Type::String)
-        .enum_values(Some(["csv", "json"]))
+    crate::http::openapi::names(["csv", "json"])
         .description(Some("`csv` (default) or `json`, in any case."))
         .build()
 }

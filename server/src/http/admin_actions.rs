@@ -340,17 +340,13 @@ pub struct RaffleDrawForm {
 
 /// A seed (a whole number from 0 to 2^64 - 1) or nothing (empty).
 fn seed_or_empty() -> utoipa::openapi::schema::Schema {
-    use utoipa::openapi::schema::{AnyOfBuilder, ObjectBuilder, Type};
-    AnyOfBuilder::new()
-        .item(
-            ObjectBuilder::new()
-                .schema_type(Type::Integer)
-                .minimum(Some(0))
-                .maximum(Some(18_446_744_073_709_551_615_u64)),
-        )
-        .item(ObjectBuilder::new().schema_type(Type::String).max_length(Some(0)))
-        .build()
-        .into()
+    use utoipa::openapi::schema::{ObjectBuilder, Type};
+    crate::http::openapi::or_empty(
+        ObjectBuilder::new()
+            .schema_type(Type::Integer)
+            .minimum(Some(0))
+            .maximum(Some(18_446_744_073_709_551_615_u64)),
+    )
 }
 
 /// The raffle draw's form (`winners`, an optional `seed`): the winners on a

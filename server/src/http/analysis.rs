@@ -59,11 +59,8 @@ const FALSE: [&str; 4] = ["false", "0", "no", "off"];
 /// handler also reads them in any case, trimmed, with `_` for `-`.
 impl IntoParams for AnalysisQuery {
     fn into_params(_: impl Fn() -> Option<ParameterIn>) -> Vec<Parameter> {
-        let string = |values: Vec<&str>, description: &str| {
-            ObjectBuilder::new()
-                .schema_type(Type::String)
-                .enum_values(Some(values))
-                .description(Some(description))
+        let string = |values: Vec<&'static str>, description: &str| {
+            crate::http::openapi::names(values).description(Some(description))
         };
         let conditions = || Condition::ALL.map(|c| c.name()).to_vec();
         let with_none = |mut values: Vec<&'static str>| {

@@ -275,6 +275,22 @@ impl Modify for CommonErrors {
     }
 }
 
+/// A text that is one of `names`.
+pub fn names(names: impl IntoIterator<Item = &'static str>) -> ObjectBuilder {
+    ObjectBuilder::new()
+        .schema_type(Type::String)
+        .enum_values(Some(names.into_iter().collect::<Vec<_>>()))
+}
+
+/// `schema`, or the empty text a form sends for a field left empty.
+pub fn or_empty(schema: ObjectBuilder) -> utoipa::openapi::schema::Schema {
+    utoipa::openapi::schema::AnyOfBuilder::new()
+        .item(names([""]))
+        .item(schema)
+        .build()
+        .into()
+}
+
 /// The live streams' events, in the form a reader of event streams checks
 /// them by (Schemathesis among them): each event an object of its `event`
 /// name and its `data`, a JSON text of the named schema (JSON Schema's

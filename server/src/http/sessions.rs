@@ -24,7 +24,7 @@ use crate::http::admin::not_signed_in;
 use crate::http::auth::Admin;
 use crate::http::error::{ApiError, ErrorBody};
 use crate::http::json::QueryFields;
-use crate::http::templates;
+use crate::http::{openapi, templates};
 use crate::service::admin::{self, Overview};
 use crate::service::live::{Change, Wake, Watcher};
 use crate::service::sessions::{
@@ -106,11 +106,7 @@ struct SessionFilterParams {
 
 /// A text that is empty (any) or one of `names`.
 fn names_or_empty(names: impl IntoIterator<Item = &'static str>) -> utoipa::openapi::Object {
-    let values: Vec<&str> = std::iter::once("").chain(names).collect();
-    utoipa::openapi::ObjectBuilder::new()
-        .schema_type(utoipa::openapi::schema::Type::String)
-        .enum_values(Some(values))
-        .build()
+    openapi::names(std::iter::once("").chain(names)).build()
 }
 
 fn condition_filter() -> utoipa::openapi::Object {
@@ -127,20 +123,12 @@ fn excluded_filter() -> utoipa::openapi::Object {
 
 /// Empty (any day) or a day, `YYYY-MM-DD`.
 fn day_filter() -> utoipa::openapi::schema::Schema {
-    use utoipa::openapi::schema::{AnyOfBuilder, KnownFormat, ObjectBuilder, SchemaFormat, Type};
-    AnyOfBuilder::new()
-        .item(
-            ObjectBuilder::new()
-                .schema_type(Type::String)
-                .enum_values(Some([""])),
-        )
-        .item(
-            ObjectBuilder::new()
-                .schema_type(Type::String)
-                .format(Some(SchemaFormat::KnownFormat(KnownFormat::Date))),
-        )
-        .build()
-        .into()
+    use utoipa::openapi::schema::{KnownFormat, ObjectBuilder, SchemaFormat, Type};
+    openapi::or_empty(
+        ObjectBuilder::new()
+            .schema_type(Type::String)
+            .format(Some(SchemaFormat::KnownFormat(KnownFormat::Date))),
+    )
 }
 
 fn invalid_filter(message: String) -> ApiError {
